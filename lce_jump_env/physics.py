@@ -1,0 +1,872 @@
+"""Every numba kernel of the package: the right-hand side, the paper's RK4 and the event integrator.
+
+The model (dimensionless, Eqs. 15-19 of Sun et al. 2023), state ``(y, ydot, r, rdot, phi)``::
+
+    y''  = -g - beta y' + (4/3) E sqrt(r) (r - y)^(3/2)      while y <= r (Hertz contact)
+    y''  = -g - beta y'                                        while y > r  (flight)
+    r''  = n1/(rho_L V_L r) - P_ext r^2/(rho_L V_L)
+           - 2 (r - 1 - eps_L)/(r rho_L (1 + eps_L)) - alpha r^2/(rho_L V_L) r',  eps_L = -C0 phi
+    phi' = I (1 - phi) - phi     while r > R_p (coating open, lit)
+    phi' = -phi                  while r <= R_p (dark)
+
+The radius and cis fraction do not depend on the height: ``(r, r', phi)`` is an autonomous
+self-oscillator (the "beating"), and the height is a ball bouncing on the beating balloon.
+
+Kernels are pure: flat float arrays in, arrays and a status code out; no Python objects, no
+randomness, no exceptions. Parameters arrive as ``p``, a float64 array in the order of
+:data:`lce_jump_env.params.PARAM_NAMES`. All kernels live in this one module because numba's
+``cache=True`` does not notice edits to a cached kernel imported from another module.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+from numba import prange
+
+# One decorator for every kernel. cache=True: compiled code is reused across processes.
+# No fastmath: chaotic trajectories amplify re-associated floating point into different orbits,
+# and bit-for-bit determinism (same seed, same episode) is part of the env contract.
+# error_model="numpy": division by zero gives inf/nan (caught by the finiteness checks) instead of
+# raising inside a kernel.
+jit = nb.njit(cache=True, error_model="numpy")
+pjit = nb.njit(cache=True, error_model="numpy", parallel=True)
+
+# Parameter indices (the order of PARAM_NAMES).
+C0_, V_L_, P_EXT_, BETA_, N1_, RHO_L_, ALPHA_, E_, G_, R_P_, I_ = range(11)
+
+# Status codes returned by the integrators.
+DONE = 0  # reached t_end
+OUT_FULL = 1  # the output buffer is full; call again to continue
+EV_FULL = 2  # the event buffer is full; call again to continue
+MAX_STEPS = 3  # the step budget is spent
+NONFINITE = 4  # the state became NaN or infinite
+STEP_UNDERFLOW = 5  # the adaptive step fell below its floor
+NONPHYSICAL = 6  # the radius became <= 0
+STATUS_NAMES = ("done", "output buffer full", "event buffer full", "max_steps reached",
+                "non-finite state", "step size underflow", "radius <= 0")
+
+# Event kinds, the first column of the event buffer (columns: kind, t, y, ydot, r, rdot, phi).
+APEX = 0  # maximum of y in flight (ydot crosses 0 downwards)
+CONTACT_ON = 1  # y falls to r: contact with the substrate begins
+CONTACT_OFF = 2  # y rises above r: take-off
+LIGHT_ON = 3  # r rises above R_p: the coating opens
+LIGHT_OFF = 4  # r falls to R_p: the coating shuts
+R_MAX = 5  # maximum of r (rdot crosses 0 downwards): one per beating cycle
+EVENT_NAMES = ("apex", "contact_on", "contact_off", "light_on", "light_off", "r_max")
+N_EV_COLS = 7
+N_OUT_COLS = 7  # t, y, ydot, r, rdot, phi, lit
+
+# Room an integrator step may need in the event buffer (record events + one mode event).
+_EV_ROOM = 4
+
+
+# --------------------------------------------------------------------------------------------
+# The right-hand side
+# --------------------------------------------------------------------------------------------
+@jit
+def hertz_force(y, r, E):
+    """Hertz contact force (Eq. 1, per unit mass): (4/3) E sqrt(r) d^(3/2), d = r - y >= 0."""
+    d = r - y
+    if d <= 0.0:
+        return 0.0
+    return (4.0 / 3.0) * E * math.sqrt(r) * d * math.sqrt(d)
+
+
+@jit
+def radial_accel(r, rdot, phi, p):
+    """r'' of Eq. 16: gas pressure, external pressure, membrane tension and radial damping."""
+    C0 = p[C0_]
+    V_L = p[V_L_]
+    P_ext = p[P_EXT_]
+    n1 = p[N1_]
+    rho_L = p[RHO_L_]
+    alpha = p[ALPHA_]
+    eps_L = -C0 * phi
+    rV = rho_L * V_L
+    return (n1 / (rV * r) - P_ext * r * r / rV
+            - 2.0 * (r - 1.0 - eps_L) / (r * rho_L * (1.0 + eps_L))
+            - alpha * r * r / rV * rdot)
+
+
+@jit
+def accel(y, ydot, r, rdot, phi, p):
+    """Accelerations ``(y'', r'')`` of Eqs. 15 and 16 at the given state."""
+    yddot = -p[G_] - p[BETA_] * ydot + hertz_force(y, r, p[E_])
+    return yddot, radial_accel(r, rdot, phi, p)
+
+
+@jit
+def phi_rate(phi, lit, I):
+    """phi' of Eq. 10 in dimensionless form: I(1 - phi) - phi when lit, -phi in the dark."""
+    if lit:
+        return I * (1.0 - phi) - phi
+    return -phi
+
+
+@jit
+def phi_exact(tau, phi_a, lit, I):
+    """Closed form of phi a time ``tau`` after it was ``phi_a`` on one light piece (Eqs. 17-19)."""
+    if lit:
+        phi_inf = I / (I + 1.0)
+        return phi_inf + (phi_a - phi_inf) * math.exp(-(I + 1.0) * tau)
+    return phi_a * math.exp(-tau)
+
+
+@jit
+def rhs5(t, s, p, lit, out):
+    """Full five-component right-hand side with the light state ``lit`` held fixed."""
+    y = s[0]
+    ydot = s[1]
+    r = s[2]
+    rdot = s[3]
+    phi = s[4]
+    yddot, rddot = accel(y, ydot, r, rdot, phi, p)
+    out[0] = ydot
+    out[1] = yddot
+    out[2] = rdot
+    out[3] = rddot
+    out[4] = phi_rate(phi, lit, p[I_])
+
+
+@jit
+def free_flight(tau, y, ydot, g, beta):
+    """Exact free flight ``y'' = -g - beta y'`` over a time ``tau``: returns ``(y, ydot)``."""
+    if beta * tau < 1e-8:
+        return y + ydot * tau - 0.5 * g * tau * tau, ydot - g * tau
+    e = math.exp(-beta * tau)
+    vinf = g / beta
+    return y + (ydot + vinf) * (1.0 - e) / beta - vinf * tau, (ydot + vinf) * e - vinf
+
+
+@jit
+def flight_apex(y, ydot, g, beta):
+    """Exact time-to-apex and apex height of a free flight from ``(y, ydot)`` with ``ydot > 0``.
+
+    From ``ydot(tau) = 0``: ``tau = log(1 + x)/beta`` with ``x = beta ydot/g``, and
+    ``y_apex = y + g (x - log(1 + x))/beta^2`` (series for small ``x`` avoids cancellation).
+    """
+    x = beta * ydot / g
+    if x < 1e-4:
+        # x - log1p(x) = x^2/2 - x^3/3 + x^4/4 - ...;  log1p(x)/x = 1 - x/2 + x^2/3 - ...
+        tau = ydot / g * (1.0 - x / 2.0 + x * x / 3.0 - x * x * x / 4.0)
+        h = ydot * ydot / g * (0.5 - x / 3.0 + x * x / 4.0 - x * x * x / 5.0)
+        return tau, y + h
+    return math.log1p(x) / beta, y + g * (x - math.log1p(x)) / (beta * beta)
+
+
+# --------------------------------------------------------------------------------------------
+# The paper's method: classic RK4 at a fixed step
+# --------------------------------------------------------------------------------------------
+@jit
+def _rk4_step(t, s, h, p, lit, k1, k2, k3, k4, tmp, out):
+    rhs5(t, s, p, lit, k1)
+    for i in range(5):
+        tmp[i] = s[i] + 0.5 * h * k1[i]
+    rhs5(t + 0.5 * h, tmp, p, lit, k2)
+    for i in range(5):
+        tmp[i] = s[i] + 0.5 * h * k2[i]
+    rhs5(t + 0.5 * h, tmp, p, lit, k3)
+    for i in range(5):
+        tmp[i] = s[i] + h * k3[i]
+    rhs5(t + h, tmp, p, lit, k4)
+    for i in range(5):
+        out[i] = s[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@jit
+def _put_event(ev, n_ev, kind, t, y, ydot, r, rdot, phi):
+    ev[n_ev, 0] = kind
+    ev[n_ev, 1] = t
+    ev[n_ev, 2] = y
+    ev[n_ev, 3] = ydot
+    ev[n_ev, 4] = r
+    ev[n_ev, 5] = rdot
+    ev[n_ev, 6] = phi
+    return n_ev + 1
+
+
+@jit
+def _put_lerp_event(ev, n_ev, kind, t, h, theta, s0, s1):
+    return _put_event(ev, n_ev, kind, t + theta * h,
+                      s0[0] + theta * (s1[0] - s0[0]), s0[1] + theta * (s1[1] - s0[1]),
+                      s0[2] + theta * (s1[2] - s0[2]), s0[3] + theta * (s1[3] - s0[3]),
+                      s0[4] + theta * (s1[4] - s0[4]))
+
+
+@jit
+def rk4_integrate(s, t0, n_steps, h, p, locate_switch, stride, out, ev, record_from):
+    """Fixed-step RK4 (Eqs. 20-21) on all five components, as in the paper.
+
+    The light state is decided from ``r`` at the start of each step and held over the step (the
+    paper's method, first order at each crossing of ``R_p``). With ``locate_switch`` the step that
+    crosses ``R_p`` is split at the crossing, found by secant iteration on the step length, and the
+    rest of the step is taken with the new light state; the time grid is kept.
+
+    Parameters
+    ----------
+    s : float64[5], the state, advanced in place.
+    t0 : start time. n_steps : number of steps of size h.
+    stride : store every ``stride``-th step in ``out`` (rows t, y, ydot, r, rdot, phi, lit);
+        ``stride <= 0`` stores nothing.
+    ev : event buffer (rows kind, t, y, ydot, r, rdot, phi); events are located by interpolation
+        between steps (apex by cubic Hermite, others linearly).
+    record_from : events and output before this time are not stored.
+
+    Returns
+    -------
+    (status, steps_done, n_out, n_ev)
+    """
+    k1 = np.empty(5)
+    k2 = np.empty(5)
+    k3 = np.empty(5)
+    k4 = np.empty(5)
+    tmp = np.empty(5)
+    s1 = np.empty(5)
+    sm = np.empty(5)
+    R_p = p[R_P_]
+    n_out = 0
+    n_ev = 0
+    n_out_max = out.shape[0]
+    n_ev_max = ev.shape[0]
+    for k in range(n_steps):
+        t = t0 + k * h
+        store = stride > 0 and (k + 1) % stride == 0 and t + h >= record_from
+        if store and n_out >= n_out_max:
+            return OUT_FULL, k, n_out, n_ev
+        lit = s[2] > R_p
+        _rk4_step(t, s, h, p, lit, k1, k2, k3, k4, tmp, s1)
+        crossed = (s1[2] > R_p) != lit
+        if locate_switch and crossed:
+            # secant on theta in (0, 1): r(t + theta h) = R_p under the old light state
+            a = 0.0
+            fa = s[2] - R_p
+            b = 1.0
+            fb = s1[2] - R_p
+            theta = 0.5
+            for _ in range(60):
+                theta = b - fb * (b - a) / (fb - fa)
+                if not (0.0 < theta < 1.0):
+                    theta = 0.5 * (a + b)
+                _rk4_step(t, s, theta * h, p, lit, k1, k2, k3, k4, tmp, sm)
+                fm = sm[2] - R_p
+                if abs(fm) < 1e-15 or abs(b - a) < 1e-15:
+                    break
+                if (fm > 0.0) == (fa > 0.0):
+                    a, fa = theta, fm
+                else:
+                    b, fb = theta, fm
+            _rk4_step(t + theta * h, sm, (1.0 - theta) * h, p, not lit, k1, k2, k3, k4, tmp, s1)
+        if not (math.isfinite(s1[0]) and math.isfinite(s1[1]) and math.isfinite(s1[2])
+                and math.isfinite(s1[3]) and math.isfinite(s1[4])):
+            return NONFINITE, k, n_out, n_ev
+        if s1[2] <= 0.0:
+            return NONPHYSICAL, k, n_out, n_ev
+        t1 = t + h
+        if t1 >= record_from:
+            if n_ev + _EV_ROOM > n_ev_max:
+                return EV_FULL, k, n_out, n_ev
+            g0 = s[0] - s[2]
+            g1 = s1[0] - s1[2]
+            if g0 > 0.0 and g1 > 0.0 and s[1] > 0.0 and s1[1] <= 0.0:
+                # apex: cubic Hermite of y on the step; ydot linear gives its time
+                theta = s[1] / (s[1] - s1[1])
+                th2 = theta * theta
+                th3 = th2 * theta
+                yh = ((2 * th3 - 3 * th2 + 1) * s[0] + (th3 - 2 * th2 + theta) * h * s[1]
+                      + (-2 * th3 + 3 * th2) * s1[0] + (th3 - th2) * h * s1[1])
+                n_ev = _put_event(ev, n_ev, APEX, t + theta * h, yh, 0.0,
+                                  s[2] + theta * (s1[2] - s[2]), s[3] + theta * (s1[3] - s[3]),
+                                  s[4] + theta * (s1[4] - s[4]))
+            if s[3] > 0.0 and s1[3] <= 0.0:
+                n_ev = _put_lerp_event(ev, n_ev, R_MAX, t, h, s[3] / (s[3] - s1[3]), s, s1)
+            if (g0 > 0.0) != (g1 > 0.0):
+                kind = CONTACT_ON if g0 > 0.0 else CONTACT_OFF
+                n_ev = _put_lerp_event(ev, n_ev, kind, t, h, g0 / (g0 - g1), s, s1)
+            if crossed:
+                f0 = s[2] - R_p
+                f1 = s1[2] - R_p
+                kind = LIGHT_ON if f1 > 0.0 else LIGHT_OFF
+                n_ev = _put_lerp_event(ev, n_ev, kind, t, h, f0 / (f0 - f1), s, s1)
+        for i in range(5):
+            s[i] = s1[i]
+        if store:
+            out[n_out, 0] = t1
+            for i in range(5):
+                out[n_out, i + 1] = s[i]
+            out[n_out, 6] = 1.0 if s[2] > R_p else 0.0
+            n_out += 1
+    return DONE, n_steps, n_out, n_ev
+
+
+@jit
+def rk4_bare(s, t0, n_steps, h, p):
+    """Hand-tight scalar RK4 with no events and no output: the speed baseline of ``lce-jump bench``.
+
+    Same method and same light rule as :func:`rk4_integrate`, written on scalars.
+    """
+    y, ydot, r, rdot, phi = s[0], s[1], s[2], s[3], s[4]
+    R_p = p[R_P_]
+    I = p[I_]
+    for k in range(n_steps):
+        t = t0 + k * h
+        lit = r > R_p
+        a1, b1 = accel(y, ydot, r, rdot, phi, p)
+        f1 = phi_rate(phi, lit, I)
+        y2 = y + 0.5 * h * ydot
+        v2 = ydot + 0.5 * h * a1
+        r2 = r + 0.5 * h * rdot
+        w2 = rdot + 0.5 * h * b1
+        q2 = phi + 0.5 * h * f1
+        a2, b2 = accel(y2, v2, r2, w2, q2, p)
+        f2 = phi_rate(q2, lit, I)
+        y3 = y + 0.5 * h * v2
+        v3 = ydot + 0.5 * h * a2
+        r3 = r + 0.5 * h * w2
+        w3 = rdot + 0.5 * h * b2
+        q3 = phi + 0.5 * h * f2
+        a3, b3 = accel(y3, v3, r3, w3, q3, p)
+        f3 = phi_rate(q3, lit, I)
+        y4 = y + h * v3
+        v4 = ydot + h * a3
+        r4 = r + h * w3
+        w4 = rdot + h * b3
+        q4 = phi + h * f3
+        a4, b4 = accel(y4, v4, r4, w4, q4, p)
+        f4 = phi_rate(q4, lit, I)
+        c = h / 6.0
+        y = y + c * (ydot + 2.0 * v2 + 2.0 * v3 + v4)
+        ydot = ydot + c * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        r = r + c * (rdot + 2.0 * w2 + 2.0 * w3 + w4)
+        rdot = rdot + c * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        phi = phi + c * (f1 + 2.0 * f2 + 2.0 * f3 + f4)
+    s[0], s[1], s[2], s[3], s[4] = y, ydot, r, rdot, phi
+
+
+# --------------------------------------------------------------------------------------------
+# The event integrator: DOP853 on (y, ydot, r, rdot) with phi in closed form, stopping exactly at
+# every light switch and contact change
+# --------------------------------------------------------------------------------------------
+# Dormand & Prince DOP853 (Hairer, Norsett & Wanner, Solving ODEs I, 2nd ed.), coefficients as
+# in scipy.integrate (BSD-3-Clause). Stages 0-11 step, 12 = f(t + h, z_new), 13-15 dense output.
+_DC = np.array([0.0, 0.05260015195876773, 0.0789002279381516, 0.1183503419072274, 0.2816496580927726, 0.3333333333333333, 0.25, 0.3076923076923077, 0.6512820512820513, 0.6, 0.8571428571428571, 1.0, 1.0, 0.1, 0.2, 0.7777777777777778])
+_DA = np.array([
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.05260015195876773, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.0197250569845379, 0.0591751709536137, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.02958758547680685, 0.0, 0.08876275643042054, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.2413651341592667, 0.0, -0.8845494793282861, 0.924834003261792, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.037037037037037035, 0.0, 0.0, 0.17082860872947386, 0.12546768756682242, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.037109375, 0.0, 0.0, 0.17025221101954405, 0.06021653898045596, -0.017578125, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.03709200011850479, 0.0, 0.0, 0.17038392571223998, 0.10726203044637328, -0.015319437748624402, 0.008273789163814023, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.6241109587160757, 0.0, 0.0, -3.3608926294469414, -0.868219346841726, 27.59209969944671, 20.154067550477894, -43.48988418106996, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.47766253643826434, 0.0, 0.0, -2.4881146199716677, -0.590290826836843, 21.230051448181193, 15.279233632882423, -33.28821096898486, -0.020331201708508627, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [-0.9371424300859873, 0.0, 0.0, 5.186372428844064, 1.0914373489967295, -8.149787010746927, -18.52006565999696, 22.739487099350505, 2.4936055526796523, -3.0467644718982196, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [2.273310147516538, 0.0, 0.0, -10.53449546673725, -2.0008720582248625, -17.9589318631188, 27.94888452941996, -2.8589982771350235, -8.87285693353063, 12.360567175794303, 0.6433927460157636, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.054293734116568765, 0.0, 0.0, 0.0, 0.0, 4.450312892752409, 1.8915178993145003, -5.801203960010585, 0.3111643669578199, -0.1521609496625161, 0.20136540080403034, 0.04471061572777259, 0.0, 0.0, 0.0, 0.0],
+    [0.056167502283047954, 0.0, 0.0, 0.0, 0.0, 0.0, 0.25350021021662483, -0.2462390374708025, -0.12419142326381637, 0.15329179827876568, 0.00820105229563469, 0.007567897660545699, -0.008298, 0.0, 0.0, 0.0],
+    [0.03183464816350214, 0.0, 0.0, 0.0, 0.0, 0.028300909672366776, 0.053541988307438566, -0.05492374857139099, 0.0, 0.0, -0.00010834732869724932, 0.0003825710908356584, -0.00034046500868740456, 0.1413124436746325, 0.0, 0.0],
+    [-0.42889630158379194, 0.0, 0.0, 0.0, 0.0, -4.697621415361164, 7.683421196062599, 4.06898981839711, 0.3567271874552811, 0.0, 0.0, 0.0, -0.0013990241651590145, 2.9475147891527724, -9.15095847217987, 0.0],
+])
+_DB = np.array([0.054293734116568765, 0.0, 0.0, 0.0, 0.0, 4.450312892752409, 1.8915178993145003, -5.801203960010585, 0.3111643669578199, -0.1521609496625161, 0.20136540080403034, 0.04471061572777259])
+_DE3 = np.array([-0.18980075407240762, 0.0, 0.0, 0.0, 0.0, 4.450312892752409, 1.8915178993145003, -5.801203960010585, -0.4226823213237919, -0.1521609496625161, 0.20136540080403034, 0.02265179219836082, 0.0])
+_DE5 = np.array([0.01312004499419488, 0.0, 0.0, 0.0, 0.0, -1.2251564463762044, -0.4957589496572502, 1.6643771824549864, -0.35032884874997366, 0.3341791187130175, 0.08192320648511571, -0.022355307863886294, 0.0])
+_DD = np.array([
+    [-8.428938276109013, 0.0, 0.0, 0.0, 0.0, 0.5667149535193777, -3.0689499459498917, 2.38466765651207, 2.117034582445028, -0.871391583777973, 2.2404374302607883, 0.6315787787694688, -0.08899033645133331, 18.148505520854727, -9.194632392478356, -4.436036387594894],
+    [10.427508642579134, 0.0, 0.0, 0.0, 0.0, 242.28349177525817, 165.20045171727028, -374.5467547226902, -22.113666853125306, 7.733432668472264, -30.674084731089398, -9.332130526430229, 15.697238121770845, -31.139403219565178, -9.35292435884448, 35.81684148639408],
+    [19.985053242002433, 0.0, 0.0, 0.0, 0.0, -387.0373087493518, -189.17813819516758, 527.8081592054236, -11.57390253995963, 6.8812326946963, -1.0006050966910838, 0.7777137798053443, -2.778205752353508, -60.19669523126412, 84.32040550667716, 11.99229113618279],
+    [-25.69393346270375, 0.0, 0.0, 0.0, 0.0, -154.18974869023643, -231.5293791760455, 357.6391179106141, 93.40532418362432, -37.45832313645163, 104.0996495089623, 29.8402934266605, -43.53345659001114, 96.32455395918828, -39.17726167561544, -149.72683625798564],
+])
+
+STOPPED = 7  # stopped at the requested event kind (stop_kind)
+STATUS_NAMES = STATUS_NAMES + ("stopped at event",)
+ALL_EVENTS = (1 << len(EVENT_NAMES)) - 1  # record_mask recording every kind
+
+
+@jit
+def _f4(t, z, p, t_a, phi_a, lit, contact, K, m):
+    """Right-hand side of (y, ydot, r, rdot) on one piece, into row ``m`` of ``K``.
+
+    phi comes from its closed form on the current light piece. In flight the Hertz force is left
+    out even where a trial stage reaches ``y < r``: each mode keeps its own smooth vector field,
+    extended past the boundary, so steps that cross it stay accurate and the crossing is located
+    on their dense output instead of being rejected over and over.
+    """
+    phi = phi_exact(t - t_a, phi_a, lit, p[I_])
+    yddot = -p[G_] - p[BETA_] * z[1]
+    if contact:
+        yddot += hertz_force(z[0], z[2], p[E_])
+    rddot = radial_accel(z[2], z[3], phi, p)
+    K[m, 0] = z[1]
+    K[m, 1] = yddot
+    K[m, 2] = z[3]
+    K[m, 3] = rddot
+
+
+@jit
+def _dop853_step(t, z, h, p, t_a, phi_a, lit, contact, K, tmp, znew, rtol, atol):
+    """One DOP853 step from (t, z) with ``K[0] = f(t, z)``: fills K[1..12] and znew.
+
+    Returns the scaled error norm of Hairer's combined 5th/3rd-order estimate (<= 1: accept).
+    """
+    for s in range(1, 12):
+        for i in range(4):
+            acc = 0.0
+            for j in range(s):
+                acc += _DA[s, j] * K[j, i]
+            tmp[i] = z[i] + h * acc
+        _f4(t + _DC[s] * h, tmp, p, t_a, phi_a, lit, contact, K, s)
+    for i in range(4):
+        acc = 0.0
+        for j in range(12):
+            acc += _DB[j] * K[j, i]
+        znew[i] = z[i] + h * acc
+    _f4(t + h, znew, p, t_a, phi_a, lit, contact, K, 12)
+    e5 = 0.0
+    e3 = 0.0
+    for i in range(4):
+        sc = atol + rtol * max(abs(z[i]), abs(znew[i]))
+        a5 = 0.0
+        a3 = 0.0
+        for j in range(13):
+            a5 += _DE5[j] * K[j, i]
+            a3 += _DE3[j] * K[j, i]
+        a5 /= sc
+        a3 /= sc
+        e5 += a5 * a5
+        e3 += a3 * a3
+    if e5 == 0.0 and e3 == 0.0:
+        return 0.0
+    return abs(h) * e5 / math.sqrt((e5 + 0.01 * e3) * 4.0)
+
+
+@jit
+def _dop853_dense(t, z, h, znew, p, t_a, phi_a, lit, contact, K, tmp, F):
+    """Seventh-order dense output of the step just taken (three extra stages): fills F."""
+    for s in range(13, 16):
+        for i in range(4):
+            acc = 0.0
+            for j in range(s):
+                acc += _DA[s, j] * K[j, i]
+            tmp[i] = z[i] + h * acc
+        _f4(t + _DC[s] * h, tmp, p, t_a, phi_a, lit, contact, K, s)
+    for i in range(4):
+        dz = znew[i] - z[i]
+        F[0, i] = dz
+        F[1, i] = h * K[0, i] - dz
+        F[2, i] = 2.0 * dz - h * (K[12, i] + K[0, i])
+        for r in range(4):
+            acc = 0.0
+            for j in range(16):
+                acc += _DD[r, j] * K[j, i]
+            F[3 + r, i] = h * acc
+
+
+@jit
+def _dense(z, F, i, x):
+    """Component ``i`` of the dense output at fraction ``x`` of the step."""
+    omx = 1.0 - x
+    v = F[6, i] * x
+    v = (v + F[5, i]) * omx
+    v = (v + F[4, i]) * x
+    v = (v + F[3, i]) * omx
+    v = (v + F[2, i]) * x
+    v = (v + F[1, i]) * omx
+    v = (v + F[0, i]) * x
+    return z[i] + v
+
+
+@jit
+def _gfun(which, z, F, x, R_p):
+    """Event functions on the dense output: 0 -> r - R_p (switch), 1 -> y - r (contact gap),
+    2 -> ydot, 3 -> rdot."""
+    if which == 0:
+        return _dense(z, F, 2, x) - R_p
+    if which == 1:
+        return _dense(z, F, 0, x) - _dense(z, F, 2, x)
+    if which == 2:
+        return _dense(z, F, 1, x)
+    return _dense(z, F, 3, x)
+
+
+@jit
+def _root(which, z, F, R_p, xa, ga, xb, gb):
+    """Root of an event function on [xa, xb] (signs of ga, gb differ): Illinois regula falsi."""
+    side = 0
+    for _ in range(100):
+        x = (xa * gb - xb * ga) / (gb - ga)
+        if not (xa < x < xb):
+            x = 0.5 * (xa + xb)
+        gx = _gfun(which, z, F, x, R_p)
+        if gx == 0.0 or (xb - xa) < 4e-16:
+            return x
+        if (gx > 0.0) == (gb > 0.0):
+            xb, gb = x, gx
+            if side == -1:
+                ga *= 0.5
+            side = -1
+        else:
+            xa, ga = x, gx
+            if side == 1:
+                gb *= 0.5
+            side = 1
+    return 0.5 * (xa + xb)
+
+
+_N_SAMPLES = 4  # sub-intervals per step scanned for the mode events (catches grazing pairs)
+
+
+@jit
+def _first_exit(which, z, F, R_p, exit_positive):
+    """Earliest x in (0, 1] where event function ``which`` reaches its exit side, or -1.0.
+
+    The value at x = 0 is not trusted (right after an event it sits on the boundary, on either
+    side by rounding); interior samples make a touch-and-go pair inside one step visible.
+    """
+    xp = 0.0
+    gp = 0.0
+    for j in range(1, _N_SAMPLES + 1):
+        x = j / _N_SAMPLES
+        gx = _gfun(which, z, F, x, R_p)
+        out = gx > 0.0 if exit_positive else gx <= 0.0
+        if out:
+            if j == 1:
+                g0 = _gfun(which, z, F, 0.0, R_p)
+                inside0 = (g0 <= 0.0) if exit_positive else (g0 > 0.0)
+                if not inside0:
+                    return 0.0  # already across at the start: change mode now
+                xp, gp = 0.0, g0
+            if gx == 0.0:
+                return x
+            return _root(which, z, F, R_p, xp, gp, x, gx)
+        xp, gp = x, gx
+    return -1.0
+
+
+@jit
+def _maybe_exits(g0, g1, m0, m1, exit_positive):
+    """Whether an event function may reach its exit side within a step, judged cheaply.
+
+    ``g0, g1`` are its values at the ends of the step and ``m0, m1`` its derivatives times the
+    step. The cubic Hermite interpolant is checked at the scan points with a safety margin of
+    half the function's variation over the step: a well-resolved step is far closer to a cubic
+    than that, so only steps that come near the boundary pay for the dense output.
+    """
+    margin = 0.5 * max(abs(m0), abs(m1), abs(g1 - g0))
+    for j in range(1, _N_SAMPLES + 1):
+        x = j / _N_SAMPLES
+        x2 = x * x
+        x3 = x2 * x
+        hx = ((2.0 * x3 - 3.0 * x2 + 1.0) * g0 + (x3 - 2.0 * x2 + x) * m0
+              + (-2.0 * x3 + 3.0 * x2) * g1 + (x3 - x2) * m1)
+        if exit_positive:
+            if hx > -margin:
+                return True
+        elif hx <= margin:
+            return True
+    return False
+
+
+@jit
+def _x_rmax(z, F, R_p, x_end):
+    """Fraction of the step at which rdot crosses zero downwards within (0, x_end], or -1.0."""
+    if z[3] > 0.0:
+        g_end = _dense(z, F, 3, x_end)
+        if g_end <= 0.0:
+            return _root(3, z, F, R_p, 0.0, z[3], x_end, g_end)
+    return -1.0
+
+
+@jit
+def _x_apex(z, F, h, x_end, g, beta, contact):
+    """Fraction of the step at the apex of a free flight within (0, x_end], or -1.0."""
+    if not contact and z[1] > 0.0 and _dense(z, F, 1, x_end) <= 0.0:
+        tau, _ = flight_apex(z[0], z[1], g, beta)
+        return min(tau / h, x_end)
+    return -1.0
+
+
+@jit
+def _emit_records(ev, n_ev, t, h, x_end, z, F, p, t_a, phi_a, lit, contact, record_from,
+                  record_mask):
+    """Record apexes (exact free flight) and radius maxima within (0, x_end] of the step."""
+    g = p[G_]
+    beta = p[BETA_]
+    I = p[I_]
+    R_p = p[R_P_]
+    x_a = _x_apex(z, F, h, x_end, g, beta, contact) if record_mask & (1 << APEX) else -1.0
+    x_r = _x_rmax(z, F, R_p, x_end) if record_mask & (1 << R_MAX) else -1.0
+    for pass_ in range(2):
+        # the two records in time order
+        first_apex = x_a >= 0.0 and (x_r < 0.0 or x_a <= x_r)
+        if (pass_ == 0) == first_apex and x_a >= 0.0 and t + x_a * h >= record_from:
+            _, y_apex = flight_apex(z[0], z[1], g, beta)
+            ta = t + x_a * h
+            n_ev = _put_event(ev, n_ev, APEX, ta, y_apex, 0.0, _dense(z, F, 2, x_a),
+                              _dense(z, F, 3, x_a), phi_exact(ta - t_a, phi_a, lit, I))
+        elif (pass_ == 0) != first_apex and x_r >= 0.0 and t + x_r * h >= record_from:
+            tr = t + x_r * h
+            n_ev = _put_event(ev, n_ev, R_MAX, tr, _dense(z, F, 0, x_r), _dense(z, F, 1, x_r),
+                              _dense(z, F, 2, x_r), 0.0, phi_exact(tr - t_a, phi_a, lit, I))
+    return n_ev
+
+
+@jit
+def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out, out_k, out, ev,
+                    record_from, record_mask, max_steps, stop_kind):
+    """Integrate from ``t0`` to ``t_end``, stopping exactly at every mode change.
+
+    DOP853 (8th order, adaptive) integrates ``(y, ydot, r, rdot)``; ``phi`` is never integrated:
+    on each light piece it is the exponential of Eqs. 17-19. Every accepted step is scanned on
+    its 7th-order dense output for the light switch ``r = R_p`` and the contact change ``y = r``;
+    the first one found is located by regula falsi and the step is redone to end exactly there,
+    so no step straddles a point where the right-hand side is not smooth. Apex heights come from
+    the exact free-flight solution.
+
+    Parameters
+    ----------
+    s : float64[5], state ``(y, ydot, r, rdot, phi)`` at ``t0``, advanced in place.
+    mode : int64[2], ``(lit, contact)`` flags, advanced in place. Set them from the state with
+        :func:`initial_mode` at the start of a run and carry them between calls.
+    p : float64[11] parameters. rtol, atol : error tolerances of the adaptive step.
+    h0 : first step to try (carry the returned ``h_next`` between calls); h_max : largest step.
+    out_t0, dt_out, out_k : the output grid is ``out_t0 + k dt_out``; ``out_k`` is the index of
+        the next sample to write (``dt_out <= 0``: no output).
+    out : output buffer (rows t, y, ydot, r, rdot, phi, lit) from the dense output.
+    ev : event buffer (rows kind, t, y, ydot, r, rdot, phi).
+    record_from : events and output before this time are not stored.
+    record_mask : bit ``k`` set records events of kind ``k`` (:data:`ALL_EVENTS` for all).
+    max_steps : budget of attempted steps for this call.
+    stop_kind : ``R_MAX`` or ``APEX`` stops right after the first such event (status
+        ``STOPPED``); -1 runs to ``t_end``.
+
+    Returns
+    -------
+    (status, t, n_accepted, n_rejected, n_out, n_ev, h_next, out_k)
+    """
+    K = np.empty((16, 4))
+    F = np.empty((7, 4))
+    z = np.empty(4)
+    znew = np.empty(4)
+    tmp = np.empty(4)
+    for i in range(4):
+        z[i] = s[i]
+    phi_a = s[4]
+    t_a = t0
+    lit = mode[0] != 0
+    contact = mode[1] != 0
+    R_p = p[R_P_]
+    I = p[I_]
+    g = p[G_]
+    beta = p[BETA_]
+    t = t0
+    h = min(h0, h_max)
+    h_mem_flight = -1.0  # flight step proposal, restored at take-off
+    h_onset = -1.0  # first accepted step of the last contact, tried first at the next onset
+    onset_pending = False
+    aimed = False
+    n_acc = 0
+    n_rej = 0
+    n_out = 0
+    n_ev = 0
+    n_out_max = out.shape[0]
+    n_ev_max = ev.shape[0]
+    status = DONE
+    h_min = 1e-14 * max(1.0, abs(t_end))
+    _f4(t, z, p, t_a, phi_a, lit, contact, K, 0)
+    while t < t_end:
+        if n_acc + n_rej >= max_steps:
+            status = MAX_STEPS
+            break
+        if n_ev + _EV_ROOM > n_ev_max:
+            status = EV_FULL
+            break
+        last = False
+        hs = h
+        if t + hs >= t_end:
+            hs = t_end - t
+            last = True
+        err = _dop853_step(t, z, hs, p, t_a, phi_a, lit, contact, K, tmp, znew, rtol, atol)
+        if not math.isfinite(err):
+            err = 1e10
+        if err > 1.0:
+            n_rej += 1
+            h = hs * max(0.2, 0.9 * err ** -0.125)
+            if contact and not aimed and znew[0] > znew[2]:
+                # The step failed because it ran past take-off, where the force's second
+                # derivative is singular: aim the next try once at the take-off itself.
+                _dop853_dense(t, z, hs, znew, p, t_a, phi_a, lit, contact, K, tmp, F)
+                x_off = _first_exit(1, z, F, R_p, True)
+                if 0.0 < x_off < 0.99:
+                    h = max(h, x_off * hs)
+                    aimed = True
+            else:
+                aimed = False
+            if h < h_min:
+                status = STEP_UNDERFLOW
+                break
+            continue
+        # the step is acceptable: look inside it for mode changes (and the requested stop).
+        # The dense output costs three more stages, so it is built only where needed.
+        near_sw = _maybe_exits(z[2] - R_p, znew[2] - R_p, hs * z[3], hs * znew[3], not lit)
+        near_ct = _maybe_exits(z[0] - z[2], znew[0] - znew[2], hs * (z[1] - z[3]),
+                               hs * (znew[1] - znew[3]), contact)
+        rec = (z[3] > 0.0 and znew[3] <= 0.0) or (not contact and z[1] > 0.0 and znew[1] <= 0.0)
+        outs = dt_out > 0.0 and out_t0 + out_k * dt_out <= t + hs
+        x_ev = 2.0
+        which = -1
+        dense = near_sw or near_ct or rec or outs
+        if dense:
+            _dop853_dense(t, z, hs, znew, p, t_a, phi_a, lit, contact, K, tmp, F)
+            if near_sw:
+                x_sw = _first_exit(0, z, F, R_p, not lit)
+                if x_sw >= 0.0:
+                    x_ev = x_sw
+                    which = 0
+            if near_ct:
+                x_ct = _first_exit(1, z, F, R_p, contact)
+                if 0.0 <= x_ct < x_ev:
+                    x_ev = x_ct
+                    which = 1
+            if stop_kind == R_MAX:
+                x_st = _x_rmax(z, F, R_p, 1.0)
+            elif stop_kind == APEX:
+                x_st = _x_apex(z, F, hs, 1.0, g, beta, contact)
+            else:
+                x_st = -1.0
+            if 0.0 <= x_st < x_ev:
+                x_ev = x_st
+                which = 2
+        x_end = 1.0 if which < 0 else x_ev
+        t_step_end = t + x_end * hs
+        # output samples and records on (t, t_step_end], from this step's dense output
+        if dt_out > 0.0:
+            k_last = out_k - 1
+            while out_t0 + (k_last + 1) * dt_out <= t_step_end:
+                k_last += 1
+            if n_out + (k_last - out_k + 1) > n_out_max:
+                status = OUT_FULL
+                break
+            while out_k <= k_last:
+                t_o = out_t0 + out_k * dt_out
+                x = (t_o - t) / hs
+                if t_o >= record_from:
+                    out[n_out, 0] = t_o
+                    for i in range(4):
+                        out[n_out, i + 1] = _dense(z, F, i, x)
+                    out[n_out, 5] = phi_exact(t_o - t_a, phi_a, lit, I)
+                    out[n_out, 6] = 1.0 if lit else 0.0
+                    n_out += 1
+                out_k += 1
+        if dense:
+            n_ev = _emit_records(ev, n_ev, t, hs, x_end, z, F, p, t_a, phi_a, lit, contact,
+                                 record_from, record_mask)
+        n_acc += 1
+        aimed = False
+        if onset_pending:
+            h_onset = hs
+            onset_pending = False
+        if which < 0:
+            for i in range(4):
+                z[i] = znew[i]
+                K[0, i] = K[12, i]
+            t = t_end if last else t + hs
+            if not last:
+                fac = 10.0 if err == 0.0 else min(10.0, max(0.2, 0.9 * err ** -0.125))
+                h = min(hs * fac, h_max)
+        else:
+            # redo the step to end exactly at the event
+            he = x_ev * hs
+            if he > 0.0:
+                _dop853_step(t, z, he, p, t_a, phi_a, lit, contact, K, tmp, znew, rtol, atol)
+                for i in range(4):
+                    z[i] = znew[i]
+                t = t + he
+            phi_e = phi_exact(t - t_a, phi_a, lit, I)
+            h = min(max(hs, 1e-3 * h_max), h_max)
+            if which == 0:
+                lit = not lit
+                phi_a = phi_e
+                t_a = t
+                kind = LIGHT_ON if lit else LIGHT_OFF
+            elif which == 1:
+                contact = not contact
+                kind = CONTACT_ON if contact else CONTACT_OFF
+                if contact:
+                    h_mem_flight = h
+                    onset_pending = True
+                    if h_onset > 0.0:
+                        h = h_onset
+                elif h_mem_flight > 0.0:
+                    h = h_mem_flight
+            else:
+                kind = stop_kind
+            if which < 2 and t >= record_from and record_mask & (1 << kind):
+                n_ev = _put_event(ev, n_ev, kind, t, z[0], z[1], z[2], z[3], phi_e)
+            _f4(t, z, p, t_a, phi_a, lit, contact, K, 0)
+            if which == 2:
+                status = STOPPED
+                break
+        if not (math.isfinite(z[0]) and math.isfinite(z[1]) and math.isfinite(z[2])
+                and math.isfinite(z[3])):
+            status = NONFINITE
+            break
+        if z[2] <= 0.0:
+            status = NONPHYSICAL
+            break
+    for i in range(4):
+        s[i] = z[i]
+    s[4] = phi_exact(t - t_a, phi_a, lit, I)
+    mode[0] = 1 if lit else 0
+    mode[1] = 1 if contact else 0
+    return status, t, n_acc, n_rej, n_out, n_ev, h, out_k
+
+
+@jit
+def initial_mode(s, p, mode):
+    """Set ``(lit, contact)`` from a state; on a boundary, the direction of motion decides."""
+    R_p = p[R_P_]
+    tol = 1e-12
+    if abs(s[2] - R_p) <= tol * max(1.0, R_p):
+        mode[0] = 1 if s[3] > 0.0 else 0
+    else:
+        mode[0] = 1 if s[2] > R_p else 0
+    gap = s[0] - s[2]
+    if abs(gap) <= tol * max(1.0, abs(s[2])):
+        mode[1] = 1 if (s[1] - s[3]) < 0.0 else 0
+    else:
+        mode[1] = 1 if gap <= 0.0 else 0
+
+
+# --------------------------------------------------------------------------------------------
+# Batches across cores
+# --------------------------------------------------------------------------------------------
+@pjit
+def batch_integrate(S, M, T, T_END, H, P, rtol, atol, h_max, EV, N_EV, STATUS, RECORD_FROM,
+                    record_mask, max_steps, stop_kind):
+    """Advance many trajectories in parallel (numba ``prange`` over both cores), events only.
+
+    Row ``k`` is one trajectory: state ``S[k]`` (5), modes ``M[k]`` (2), time ``T[k]``, step
+    proposal ``H[k]`` and parameters ``P[k]`` (11) are advanced in place, up to ``T_END[k]``.
+    Its events go to ``EV[k]`` (m, 7), their count to ``N_EV[k]``, its status to ``STATUS[k]``;
+    events before ``RECORD_FROM[k]`` are not stored. On ``EV_FULL`` call again to continue.
+    """
+    n = S.shape[0]
+    for k in prange(n):
+        out = np.empty((0, N_OUT_COLS))
+        res = event_integrate(S[k], M[k], T[k], T_END[k], P[k], rtol, atol, H[k], h_max, 0.0,
+                              0.0, 0, out, EV[k], RECORD_FROM[k], record_mask, max_steps,
+                              stop_kind)
+        STATUS[k] = res[0]
+        T[k] = res[1]
+        N_EV[k] = res[5]
+        H[k] = res[6]
+
+
+@pjit
+def rk4_batch(S, t0, n_steps, h, P):
+    """Bare RK4 (no events) over many trajectories in parallel, for the benchmark's baseline."""
+    for k in prange(S.shape[0]):
+        rk4_bare(S[k], t0, n_steps, h, P[k])
