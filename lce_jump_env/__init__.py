@@ -20,3 +20,26 @@ __all__ = [
     "simulate",
     "__version__",
 ]
+
+
+# ----------------------------------------------------------------------------------------------
+# Gymnasium registrations (the env modules are imported only when an env is made)
+# ----------------------------------------------------------------------------------------------
+def _register_envs() -> None:
+    import gymnasium
+
+    from .tasks import VARIANTS
+
+    for env_id, (kwargs, max_steps) in VARIANTS.items():
+        if env_id in gymnasium.registry:
+            continue
+        gymnasium.register(
+            id=env_id,
+            entry_point="lce_jump_env.env:LCEBalloonJumpEnv",
+            vector_entry_point="lce_jump_env.vector:LCEBalloonJumpVectorEnv",
+            max_episode_steps=max_steps,
+            kwargs=dict(kwargs),
+        )
+
+
+_register_envs()

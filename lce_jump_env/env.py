@@ -1,0 +1,598 @@
+"""``LCEBalloonJumpEnv``: the Gymnasium environment of the self-jumping LCE balloon.
+
+The env is thin: :class:`EnvSettings` validates the constructor kwargs once and turns them into
+the arrays the step kernel reads, and :class:`BatchCore` holds the state of a batch of envs and
+runs the kernel (:mod:`lce_jump_env._env_kernels`). The single env is a batch of one; the vector
+envs of :mod:`lce_jump_env.vector` are the same core with more rows, so one env gives identical
+results alone or in a batch.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from . import _env_kernels as K
+from . import physics as ph
+from .params import DEFAULT_STATE0, PARAM_NAMES, BalloonParams, as_params, as_state
+from .simulate import SimulationError
+from .tasks import Task, make_task
+
+__all__ = ["LCEBalloonJumpEnv", "EnvSettings", "BatchCore", "CONTROLS", "DECISIONS"]
+
+CONTROLS = {"intensity": K.CTRL_INTENSITY, "painting_radius": K.CTRL_RADIUS, "both": K.CTRL_BOTH}
+DECISIONS = {"fixed": K.DEC_FIXED, "cycle": K.DEC_CYCLE}
+
+#: Event-integrator tolerance of the env. Looser than simulate()'s 1e-10 (twice as fast);
+#: trajectories are deterministic at any tolerance, and the attractor statistics do not change.
+ENV_RTOL = 1e-8
+ENV_ATOL = 1e-8
+_H_MAX = 0.5
+_HIST = 96  # apex history kept per env (room for the running period detection up to 16)
+_EV_ROWS = 64  # event buffer rows per env and integrator call
+_PERIOD_MAX = 16
+
+# Observation scaling: (value - centre) / scale for y, ydot, r, rdot, phi, lit, apex height.
+# Chosen from the attractors of I in [0.4, 0.6]: the scaled values stay within about [-2, 4].
+OBS_CENTER = np.array([2.5, 0.0, 1.1, 0.0, 0.15, 0.0, 3.0])
+OBS_SCALE = np.array([2.5, 3.0, 0.3, 0.6, 0.15, 1.0, 2.0])
+OBS_NAMES = ("y", "ydot", "r", "rdot", "phi", "lit")
+OBS_CLIP = 10.0
+
+
+def _pos(name: str, v: Any, *, strict: bool = True, allow_none: bool = False) -> float | None:
+    if v is None and allow_none:
+        return None
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number, got {v!r}")
+    x = float(v)
+    if not math.isfinite(x) or (x <= 0 if strict else x < 0):
+        raise ValueError(f"{name} must be a finite number {'>' if strict else '>='} 0, got {v!r}")
+    return x
+
+
+def _param_ranges(ranges: Mapping[str, Sequence[float]] | None) -> dict[str, tuple[float, float]]:
+    out: dict[str, tuple[float, float]] = {}
+    if ranges is None:
+        return out
+    if not isinstance(ranges, Mapping):
+        raise TypeError(f"param_ranges must be a mapping name -> (low, high), got {ranges!r}")
+    for name in sorted(ranges):
+        if name not in PARAM_NAMES:
+            raise ValueError(f"param_ranges: unknown parameter {name!r}; valid: {list(PARAM_NAMES)}")
+        try:
+            lo, hi = (float(x) for x in ranges[name])
+        except (TypeError, ValueError):
+            raise ValueError(f"param_ranges[{name!r}] must be (low, high), got {ranges[name]!r}") from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+            raise ValueError(f"param_ranges[{name!r}] needs finite low <= high, got {(lo, hi)}")
+        BalloonParams(**{name: lo})  # both ends must be physical
+        BalloonParams(**{name: hi})
+        out[name] = (lo, hi)
+    return out
+
+
+@dataclass
+class EnvSettings:
+    """The validated configuration of an env (shared by every env of a batch).
+
+    Built by :meth:`from_kwargs` from the constructor kwargs of :class:`LCEBalloonJumpEnv`;
+    see there for their meaning.
+    """
+
+    task: Task
+    control: str
+    decision: str
+    control_dt: float
+    params: BalloonParams
+    param_ranges: dict[str, tuple[float, float]]
+    intensity_band: float
+    radius_band: float
+    init_noise: float
+    warmup: float
+    n_obs_apexes: int
+    max_cycle_time: float
+    rtol: float
+    atol: float
+    cfg: np.ndarray = field(repr=False, default=None)
+    icfg: np.ndarray = field(repr=False, default=None)
+    task_array: np.ndarray = field(repr=False, default=None)
+
+    @classmethod
+    def from_kwargs(
+        cls,
+        task: str | Task = "periodic",
+        task_kwargs: Mapping[str, Any] | None = None,
+        control: str = "intensity",
+        decision: str = "fixed",
+        control_dt: float = 0.5,
+        params: BalloonParams | Mapping[str, float] | None = None,
+        param_ranges: Mapping[str, Sequence[float]] | None = None,
+        intensity_band: float = 0.05,
+        radius_band: float = 0.05,
+        init_noise: float = 0.01,
+        warmup: float | None = None,
+        n_obs_apexes: int | None = None,
+        max_cycle_time: float = 20.0,
+        rtol: float = ENV_RTOL,
+        atol: float = ENV_ATOL,
+    ) -> "EnvSettings":
+        t = make_task(task, task_kwargs)
+        if control not in CONTROLS:
+            raise ValueError(f"unknown control {control!r}; expected one of {list(CONTROLS)}")
+        if decision not in DECISIONS:
+            raise ValueError(f"unknown decision {decision!r}; expected one of {list(DECISIONS)}")
+        base = BalloonParams(**t.default_params)
+        if params is not None:
+            if isinstance(params, BalloonParams):
+                p = params
+            elif isinstance(params, Mapping):
+                p = base.replace(**dict(params))
+            else:
+                raise TypeError(f"params must be a BalloonParams or a mapping, got {params!r}")
+        else:
+            p = base
+        ranges = _param_ranges(param_ranges)
+        ib = _pos("intensity_band", intensity_band, strict=False)
+        rb = _pos("radius_band", radius_band, strict=False)
+        lo_I = min([p.I] + [r[0] for n, r in ranges.items() if n == "I"])
+        lo_R = min([p.R_p] + [r[0] for n, r in ranges.items() if n == "R_p"])
+        if control in ("intensity", "both") and lo_I - ib < 0:
+            raise ValueError(f"intensity_band = {ib:g} would make the intensity negative "
+                             f"(nominal I = {lo_I:g})")
+        if control in ("painting_radius", "both") and lo_R - rb <= 0:
+            raise ValueError(f"radius_band = {rb:g} would make the painting radius <= 0 "
+                             f"(nominal R_p = {lo_R:g})")
+        if n_obs_apexes is None:
+            n_obs_apexes = max(4, 2 * t.lag) if t.lag <= 8 else 16
+        if isinstance(n_obs_apexes, bool) or not isinstance(n_obs_apexes, (int, np.integer)) \
+                or not 1 <= n_obs_apexes <= _HIST:
+            raise ValueError(f"n_obs_apexes must be an integer in [1, {_HIST}], got {n_obs_apexes!r}")
+        if t.lag >= _HIST:
+            raise ValueError(f"the task looks back {t.lag} returns; at most {_HIST - 1} are kept")
+        s = cls(
+            task=t, control=control, decision=decision,
+            control_dt=_pos("control_dt", control_dt), params=p, param_ranges=ranges,
+            intensity_band=ib, radius_band=rb, init_noise=_pos("init_noise", init_noise, strict=False),
+            warmup=_pos("warmup", t.default_warmup if warmup is None else warmup, strict=False),
+            n_obs_apexes=int(n_obs_apexes), max_cycle_time=_pos("max_cycle_time", max_cycle_time),
+            rtol=_pos("rtol", rtol), atol=_pos("atol", atol))
+        s.cfg = np.zeros(K.N_CFG)
+        s.cfg[K.C_DT] = s.control_dt
+        s.cfg[K.C_MAX_CYCLE] = s.max_cycle_time
+        s.cfg[K.C_MIN_CYCLE] = 0.5  # a beating cycle lasts ~3.4: a later maximum of r is the next one
+        s.cfg[K.C_RTOL] = s.rtol
+        s.cfg[K.C_ATOL] = s.atol
+        s.cfg[K.C_HMAX] = _H_MAX
+        s.cfg[K.C_I_BAND] = s.intensity_band
+        s.cfg[K.C_RP_BAND] = s.radius_band
+        s.cfg[K.C_OBS_CLIP] = OBS_CLIP
+        s.cfg[K.C_PERIOD_ATOL] = getattr(t, "tol", 0.02)
+        s.icfg = np.zeros(K.N_ICFG, dtype=np.int64)
+        s.icfg[K.I_CONTROL] = CONTROLS[control]
+        s.icfg[K.I_DECISION] = DECISIONS[decision]
+        s.icfg[K.I_MAX_STEPS] = 1_000_000
+        s.icfg[K.I_N_OBS_APEX] = s.n_obs_apexes
+        s.icfg[K.I_PERIOD_MAX] = _PERIOD_MAX
+        s.task_array = t.as_array()
+        return s
+
+    @property
+    def act_dim(self) -> int:
+        return 2 if self.control == "both" else 1
+
+    @property
+    def obs_dim(self) -> int:
+        return K.N_OBS_STATE + self.n_obs_apexes
+
+    @property
+    def period_tol(self) -> float:
+        return float(self.cfg[K.C_PERIOD_ATOL])
+
+    def single_spaces(self) -> tuple[spaces.Box, spaces.Box]:
+        """``(observation_space, action_space)`` of one env."""
+        obs = spaces.Box(-OBS_CLIP, OBS_CLIP, (self.obs_dim,), np.float32)
+        act = spaces.Box(-1.0, 1.0, (self.act_dim,), np.float32)
+        return obs, act
+
+    def draw_start(self, rng: np.random.Generator, options: Mapping[str, Any] | None,
+                   params: BalloonParams | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, float]:
+        """Draw the start of an episode: ``(state, parameter array, warm-up)``.
+
+        ``params`` (default the settings' nominal set) is randomised over ``param_ranges``
+        (names in sorted order, one uniform draw each), then ``options["params"]`` set fields
+        exactly. The state is :data:`DEFAULT_STATE0` with ``(y, ydot, r, rdot)`` perturbed by
+        ``init_noise * U(-1, 1)``, or exactly ``options["state"]``.
+        """
+        opts = dict(options or {})
+        unknown = sorted(set(opts) - {"state", "params", "warmup"})
+        if unknown:
+            raise ValueError(f"unknown reset options {unknown}; expected 'state', 'params', 'warmup'")
+        p = params if params is not None else self.params
+        if self.param_ranges:
+            draws = {n: float(rng.uniform(lo, hi)) for n, (lo, hi) in self.param_ranges.items()}
+            p = p.replace(**draws)
+        if opts.get("params") is not None:
+            over = opts["params"]
+            if isinstance(over, BalloonParams):
+                p = over
+            elif isinstance(over, Mapping):
+                p = p.replace(**dict(over))
+            else:
+                raise TypeError(f"options['params'] must be a mapping or BalloonParams, got {over!r}")
+        noise = rng.uniform(-1.0, 1.0, 4)
+        if opts.get("state") is not None:
+            s = as_state(opts["state"])
+        else:
+            s = np.array(DEFAULT_STATE0, dtype=np.float64)
+            s[:4] += self.init_noise * noise
+        w = self.warmup if opts.get("warmup") is None else _pos("options['warmup']", opts["warmup"],
+                                                                 strict=False)
+        return s, p.as_array(), w
+
+
+class BatchCore:
+    """The state of ``n`` envs and the kernel call that advances them (no Gymnasium API here).
+
+    Arrays, one row per env: state ``S`` (n, 5), modes ``M`` (n, 2), time ``T``, step proposal
+    ``H``, current and nominal parameters ``P``/``PB`` (n, 11), apex history ``HIST``, counters
+    ``CNT``/``ACC``, and the outputs ``OBS`` (float32), ``REW``, ``TERMS``, ``DIAG``.
+    """
+
+    def __init__(self, n: int, settings: EnvSettings, parallel: bool | None = None):
+        self.n = n
+        self.settings = settings
+        self.parallel = n >= 8 if parallel is None else bool(parallel)
+        act = settings.act_dim
+        self.JOB = np.zeros(n, dtype=np.int64)
+        self.A = np.zeros((n, act))
+        self.S = np.tile(np.array(DEFAULT_STATE0, dtype=np.float64), (n, 1))
+        self.M = np.zeros((n, 2), dtype=np.int64)
+        self.T = np.zeros(n)
+        self.H = np.full(n, 1e-3)
+        pa = settings.params.as_array()
+        self.P = np.tile(pa, (n, 1))
+        self.PB = np.tile(pa, (n, 1))
+        self.W = np.zeros(n)
+        self.HIST = np.zeros((n, _HIST))
+        self.CNT = np.zeros((n, K.N_CNT), dtype=np.int64)
+        self.ACC = np.zeros((n, K.N_ACC))
+        self.EV = np.zeros((n, _EV_ROWS, ph.N_EV_COLS))
+        self.OBS = np.zeros((n, settings.obs_dim), dtype=np.float32)
+        self.REW = np.zeros(n)
+        self.TERMS = np.zeros((n, K.N_TERMS))
+        self.DIAG = np.zeros((n, K.N_DIAG))
+        self._args = (self.JOB, self.A, self.S, self.M, self.T, self.H, self.P, self.PB, self.W,
+                      self.HIST, self.CNT, self.ACC, self.EV, self.OBS, self.REW, self.TERMS,
+                      self.DIAG, settings.cfg, settings.icfg, settings.task_array,
+                      OBS_CENTER, OBS_SCALE)
+
+    def run(self) -> None:
+        """Run the job in ``JOB`` (skip, step with ``A``, reset) of every env in one call."""
+        (K.batch_run if self.parallel else K.serial_run)(*self._args)
+
+    def set_start(self, k: int, state: np.ndarray, params: np.ndarray, warmup: float) -> None:
+        """Stage env ``k`` for a reset (then set ``JOB[k] = RESET`` and :meth:`run`)."""
+        self.S[k] = state
+        self.PB[k] = params
+        self.W[k] = warmup
+
+    def reset_failed(self, idx: Sequence[int] | np.ndarray) -> None:
+        """Raise a clear error if the warm-up of a freshly reset env failed."""
+        for k in idx:
+            st = int(self.DIAG[k, K.D_STATUS])
+            if st != K.OK:
+                raise SimulationError(
+                    f"env {k}: the warm-up before the episode failed ({ph.STATUS_NAMES[st]}); "
+                    f"parameters {dict(zip(PARAM_NAMES, self.PB[k].tolist()))}")
+
+    # ------------------------------------------------------------------ info
+    def episode_values(self, k: int) -> tuple[float, int, int]:
+        """Running episode metrics of env ``k``: mean apex height (0 before the first apex),
+        number of apexes, detected period (0: none)."""
+        n = int(self.CNT[k, K.K_NEP])
+        mean_h = float(self.ACC[k, K.A_SUM_H]) / n if n else 0.0
+        return mean_h, n, int(self.CNT[k, K.K_PERIOD])
+
+    def step_info(self, k: int) -> dict[str, Any]:
+        """The ``info`` dict of env ``k`` after a step."""
+        d = self.DIAG[k].tolist()
+        names = self.settings.task.term_names
+        tr = self.TERMS[k].tolist()
+        info: dict[str, Any] = {
+            "t": d[K.D_T],
+            "n_apexes": int(d[K.D_NAPEX]),
+            "in_contact": bool(d[K.D_CONTACT]),
+            "lit": bool(d[K.D_LIT]),
+            "intensity": d[K.D_I],
+            "painting_radius": d[K.D_RP],
+            names[0]: tr[0],
+            names[1]: tr[1],
+            names[2]: tr[2],
+        }
+        if d[K.D_NAPEX] > 0:
+            info["apex_height"] = d[K.D_APEX]
+            if d[K.D_ERR] == d[K.D_ERR]:
+                info["return_error"] = d[K.D_ERR]
+        if self.settings.task.has_success:
+            info["is_success"] = d[K.D_SUCCESS] == 1.0
+        mean_h, n, period = self.episode_values(k)
+        info["episode_mean_apex_height"] = mean_h
+        info["episode_n_apexes"] = n
+        info["episode_period"] = period
+        if d[K.D_STATUS] != K.OK:
+            info["sim_failed"] = True
+            info["sim_status"] = ph.STATUS_NAMES[int(d[K.D_STATUS])]
+        return info
+
+    def reset_info(self, k: int) -> dict[str, Any]:
+        """The ``info`` dict of env ``k`` after a reset."""
+        d = self.DIAG[k].tolist()
+        return {"t": d[K.D_T], "in_contact": bool(d[K.D_CONTACT]), "lit": bool(d[K.D_LIT]),
+                "intensity": d[K.D_I], "painting_radius": d[K.D_RP]}
+
+    def apex_history(self, k: int, episode_only: bool = True) -> np.ndarray:
+        """The kept apex heights of env ``k``, oldest first (at most the last 96)."""
+        n = int(self.CNT[k, K.K_NHIST])
+        if episode_only:
+            n_keep = min(n, int(self.CNT[k, K.K_NEP]), _HIST)
+        else:
+            n_keep = min(n, _HIST)
+        idx = (np.arange(n - n_keep, n)) % _HIST
+        return self.HIST[k, idx].copy()
+
+    def state(self, k: int) -> np.ndarray:
+        return self.S[k].copy()
+
+
+class LCEBalloonJumpEnv(gym.Env):
+    """## Description
+
+    A liquid crystal elastomer (LCE) balloon under steady light beats by itself: while its radius
+    ``r`` exceeds the painting radius ``R_p`` the opaque coating cracks open, light converts
+    trans isomers to cis (fraction ``phi``), the membrane contracts, the balloon shrinks, the
+    coating closes, the cis isomers relax and it swells again. Resting on an elastic substrate
+    (Hertz contact) the beating throws the balloon into the air. Depending on the light the
+    jumping is periodic or chaotic (Sun, Dai, Li & Xu, Polymers 15, 4651, 2023). The agent
+    modulates the light intensity ``I`` and/or the painting radius ``R_p`` (an actuated coating)
+    within a band around their nominal values to shape the sequence of jump heights: stabilise a
+    periodic orbit out of chaos (OGY-style), restore chaos, jump high, or hit a target height.
+
+    Time is dimensionless (unit: the cis-to-trans relaxation time); one beating cycle lasts about
+    3.4 units, a jump a few units, a contact about 0.065. The dynamics is integrated exactly
+    between decisions by the event integrator of :mod:`lce_jump_env.physics` (DOP853, every light
+    switch and contact located; tolerance 1e-8).
+
+    ## Action Space
+
+    ``Box(-1, 1, (d,), float32)``, ``d = 2`` for ``control="both"`` else 1, mapped to
+
+    | control             | component | physical control                                |
+    |---------------------|-----------|-------------------------------------------------|
+    | ``intensity``       | 0         | ``I = I_nom + intensity_band * a``              |
+    | ``painting_radius`` | 0         | ``R_p = R_p_nom + radius_band * a``             |
+    | ``both``            | 0, 1      | intensity, then painting radius                 |
+
+    Out-of-range actions are clipped to [-1, 1]; a NaN or infinite action raises ``ValueError``.
+    The action is held for ``control_dt`` (``decision="fixed"``) or until the next maximum of
+    ``r``, one beating cycle, one Poincare return (``decision="cycle"``; at most
+    ``max_cycle_time``).
+
+    ## Observation Space
+
+    ``Box(-10, 10, (6 + n_obs_apexes,), float32)``, a fresh array every step:
+
+    | index   | observation                     | scaling ``(x - c) / s``  |
+    |---------|---------------------------------|--------------------------|
+    | 0       | height of the centre ``y``      | c = 2.5, s = 2.5         |
+    | 1       | its velocity ``ydot``           | c = 0,   s = 3           |
+    | 2       | radius ``r``                    | c = 1.1, s = 0.3         |
+    | 3       | radial velocity ``rdot``        | c = 0,   s = 0.6         |
+    | 4       | cis fraction ``phi``            | c = 0.15, s = 0.15       |
+    | 5       | coating open (lit), 0 or 1      |                          |
+    | 6 + j   | apex height ``h_(n-j)``, newest first | c = 3, s = 2       |
+
+    The first six are the Markov state; the apex heights are the returns the periodic and
+    chaotic rewards compare (default ``n_obs_apexes = max(4, 2 k)``). Values are clipped to the
+    bounds (the attractors stay well inside); history slots not yet filled read 0.
+
+    ## Rewards
+
+    Set by ``task`` (see :mod:`lce_jump_env.tasks`, where each formula is documented); always
+    three named terms, all in ``info``: ``reward_<main>`` summed over the apexes of the step,
+    ``reward_ctrl = -w_ctrl mean(a^2) dt`` and ``reward_light = -w_light I tau_lit``.
+
+    - ``"periodic"`` (default): ``exp(-|h_n - h_(n-k)| / sigma)`` per return; period ``k = 1``;
+    - ``"chaotic"``: ``min(1, min_j |h_n - h_(n-j)| / sigma)`` per return;
+    - ``"height"``: ``h_n`` per return, with the light cost ``w_light = 1``;
+    - ``"target_height"``: ``exp(-|h_n - target| / sigma)`` per return.
+
+    ``info["is_success"]`` (not for ``height``): the last ``window`` returns of the episode all
+    met the task's tolerance.
+
+    ## Starting State
+
+    The default state ``(y, ydot, r, rdot, phi) = (1.5, 0, 1, 0, 0)`` with ``(y, ydot, r, rdot)``
+    perturbed by ``init_noise * U(-1, 1)`` from ``np_random``, then a warm-up of ``warmup`` time
+    units at the nominal control (60 by default, enough for the beating to reach its limit
+    cycle; 500 for ``chaotic`` so that the jumping has settled on a periodic orbit). Parameters
+    are the task's nominal set (``I = 0.51``, chaotic jumping; ``I = 0.44``, period 2, for
+    ``chaotic``), uniformly randomised over ``param_ranges`` if given. ``reset(options=...)``
+    takes ``"state"`` (exact; pass ``"warmup": 0`` to start there), ``"params"`` (a mapping of
+    fields set exactly) and ``"warmup"``.
+
+    ## Episode End
+
+    Truncation by the time limit of the registration: ``max_episode_steps = 800`` at
+    ``control_dt = 0.5`` (400 time units, about 108 jumps; 120 cycles for the ``cycle``
+    variants). Pass a matching ``max_episode_steps`` to ``gymnasium.make`` when changing
+    ``control_dt``. A numerical failure (non-finite state, step underflow, ``r <= 0``) terminates
+    with ``info["sim_failed"] = True`` and ``info["sim_status"]``; the observation is then the
+    last finite state, never NaN.
+
+    ``info`` always has ``t``, ``n_apexes``, ``in_contact``, ``lit``, ``intensity``,
+    ``painting_radius``, the reward terms and the running episode metrics
+    ``episode_mean_apex_height``, ``episode_n_apexes``, ``episode_period`` (smallest period
+    <= 16 of the latest returns within the task tolerance, 0 if none), so the final info of any
+    episode carries them; ``apex_height`` and ``return_error`` when an apex occurred in the step.
+    :meth:`episode_metrics` adds the 0-1 test ``K`` when the analysis module provides it.
+
+    ## Arguments
+
+    ```python
+    >>> import gymnasium as gym
+    >>> import lce_jump_env
+    >>> env = gym.make("LCEBalloonJump-v0", control="both", task="periodic",
+    ...                task_kwargs={"period": 2}, control_dt=0.5)
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape, obs.dtype
+    ((10,), dtype('float32'))
+
+    ```
+
+    - ``task`` (``"periodic"``): ``"periodic"``, ``"chaotic"``, ``"height"``, ``"target_height"``
+      or a :class:`~lce_jump_env.tasks.Task`; ``task_kwargs`` its fields (``period``, ``sigma``,
+      ``tol``, ``window``, ``w_main``, ``w_ctrl``, ``w_light``, ``lags``, ``target``).
+    - ``control`` (``"intensity"``), ``intensity_band`` (0.05), ``radius_band`` (0.05).
+    - ``decision`` (``"fixed"``), ``control_dt`` (0.5), ``max_cycle_time`` (20).
+    - ``params``: a mapping of :class:`~lce_jump_env.params.BalloonParams` fields over the
+      task's nominal set; ``param_ranges``: ``{name: (low, high)}`` for domain randomisation.
+    - ``init_noise`` (0.01), ``warmup`` (task default), ``n_obs_apexes``.
+    - ``rtol``, ``atol`` (1e-8): integrator tolerances.
+    - ``render_mode``: ``"rgb_array"`` (``"human"`` through ``HumanRendering``, applied by
+      ``gymnasium.make``); ``render_width``, ``render_height`` (256).
+
+    ## Version History
+
+    - v0: initial release.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(self, render_mode: str | None = None, render_width: int = 256,
+                 render_height: int = 256, **kwargs: Any):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
+                             f"got {render_mode!r} ('human' comes through gymnasium.make)")
+        self.render_mode = render_mode
+        self.render_width = int(render_width)
+        self.render_height = int(render_height)
+        self.settings = EnvSettings.from_kwargs(**kwargs)
+        self._kwargs = dict(kwargs)
+        self.observation_space, self.action_space = self.settings.single_spaces()
+        self._act_shape = self.action_space.shape
+        self._core = BatchCore(1, self.settings)
+        self._nominal = self.settings.params
+        self._has_reset = False
+
+    # -------------------------------------------------------------- Gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        core = self._core
+        s, pa, w = self.settings.draw_start(self.np_random, options, self._nominal)
+        core.set_start(0, s, pa, w)
+        core.JOB[0] = K.RESET
+        core.run()
+        core.reset_failed([0])
+        self._has_reset = True
+        return core.OBS[0].copy(), core.reset_info(0)
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if not self._has_reset:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != self._act_shape:
+            if a.size != self._act_shape[0]:
+                raise ValueError(f"action must have shape {self._act_shape}, got {a.shape}")
+            a = a.reshape(self._act_shape)
+        if not np.isfinite(a).all():
+            raise ValueError(f"action must be finite, got {a.tolist()}")
+        core = self._core
+        core.A[0] = a
+        core.JOB[0] = K.STEP
+        core.run()
+        info = core.step_info(0)
+        terminated = "sim_failed" in info
+        if terminated:
+            self._has_reset = False
+        return core.OBS[0].copy(), float(core.REW[0]), terminated, False, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
+            return None
+        from .render import draw_frame
+
+        c = self._core
+        return draw_frame(c.S[0], c.P[0], bool(c.M[0, 0]), width=self.render_width,
+                          height=self.render_height, t=float(c.T[0]),
+                          intensity_range=self._intensity_range())
+
+    def close(self) -> None:
+        pass
+
+    # -------------------------------------------------------------- extras
+    def _intensity_range(self) -> tuple[float, float]:
+        I0 = float(self._core.PB[0, ph.I_])
+        b = self.settings.intensity_band if self.settings.control != "painting_radius" else 0.0
+        return (max(0.0, I0 - b), I0 + b)
+
+    def set_params(self, params: BalloonParams | Mapping[str, float]) -> None:
+        """Set the nominal parameters used from the next reset on (for ``env_method``).
+
+        A mapping replaces the given fields of the current nominal set.
+        """
+        self._nominal = params if isinstance(params, BalloonParams) else self._nominal.replace(**dict(params))
+
+    @property
+    def params(self) -> BalloonParams:
+        """The nominal parameters of the current episode (the action moves I or R_p around them)."""
+        return BalloonParams(*self._core.PB[0].tolist())
+
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the physical state ``(y, ydot, r, rdot, phi)``."""
+        return self._core.state(0)
+
+    @property
+    def sim_time(self) -> float:
+        """Simulated time since the start of the episode (after the warm-up)."""
+        return float(self._core.T[0])
+
+    def apex_history(self) -> np.ndarray:
+        """The apex heights of this episode so far (at most the last 96), oldest first."""
+        return self._core.apex_history(0)
+
+    def episode_metrics(self) -> dict[str, Any]:
+        """Metrics of the episode so far: mean apex height, apexes, detected period, 0-1 test K.
+
+        ``K`` is computed by ``lce_jump_env.analysis.zero_one_test`` when that exists and
+        there are at least 32 returns, else NaN.
+        """
+        return episode_metrics(self._core, 0)
+
+
+def episode_metrics(core: BatchCore, k: int) -> dict[str, Any]:
+    """The episode metrics of env ``k`` of ``core`` (see :meth:`LCEBalloonJumpEnv.episode_metrics`)."""
+    from . import analysis
+
+    mean_h, n, _ = core.episode_values(k)
+    h = core.apex_history(k)
+    period = analysis.detect_period(h, max_period=_PERIOD_MAX, rtol=0.0,
+                                    atol=core.settings.period_tol) if h.size else None
+    K01 = math.nan
+    fn = getattr(analysis, "zero_one_test", None)
+    if fn is not None and h.size >= 32:
+        try:
+            K01 = float(fn(h))
+        except Exception:  # noqa: BLE001 - an analysis failure must not break an episode
+            K01 = math.nan
+    return {"mean_apex_height": mean_h, "n_apexes": n, "period": period or 0, "K": K01,
+            "sum_reward": float(core.ACC[k, K.A_SUM_REWARD])}
