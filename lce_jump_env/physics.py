@@ -535,9 +535,22 @@ def _first_exit(which, z, F, R_p, exit_positive):
             if j == 1:
                 g0 = _gfun(which, z, F, 0.0, R_p)
                 inside0 = (g0 <= 0.0) if exit_positive else (g0 > 0.0)
-                if not inside0:
-                    return 0.0  # already across at the start: change mode now
                 xp, gp = 0.0, g0
+                if not inside0:
+                    # On the exit side at the start: a rounding remnant of the event that just
+                    # happened (the function goes inside, then comes back), or a real
+                    # inconsistency. Look closer to the start for an inside point.
+                    xi = x
+                    found = False
+                    for _ in range(40):
+                        xi *= 0.25
+                        gi = _gfun(which, z, F, xi, R_p)
+                        if (gi <= 0.0) if exit_positive else (gi > 0.0):
+                            found = True
+                            break
+                    if not found:
+                        return 0.0  # across from the start: change mode now
+                    xp, gp = xi, gi
             if gx == 0.0:
                 return x
             return _root(which, z, F, R_p, xp, gp, x, gx)

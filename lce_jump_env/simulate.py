@@ -180,7 +180,8 @@ def simulate(
         exactly at every light switch and contact change. ``"rk4"``: the paper's fixed-step RK4
         with step ``dt``, light decided at the start of each step.
     dt : float
-        RK4 step (the paper uses 1e-4). Ignored by ``"event"``.
+        RK4 step (the paper uses 1e-4); ``t_end`` is rounded up to a whole number of steps.
+        Ignored by ``"event"``.
     state0 : sequence of 5 floats, mapping or None
         Initial ``(y, ydot, r, rdot, phi)``; default :data:`~lce_jump_env.params.DEFAULT_STATE0`,
         the stress-free balloon released from rest 0.5 above contact.
@@ -226,17 +227,14 @@ def simulate(
     settings: dict[str, Any]
     if method == "rk4":
         dt = _check_positive("dt", dt)
-        n_total = int(round((t_end - t0) / dt))
-        if n_total < 1:
-            raise ValueError(f"t_end - t0 = {t_end - t0:g} is shorter than one step dt = {dt:g}")
-        if abs(n_total * dt - (t_end - t0)) > 1e-9 * max(1.0, t_end - t0):
-            raise ValueError(f"t_end - t0 = {t_end - t0:g} is not a whole number of steps dt = {dt:g}")
+        # a whole number of steps: t_end is rounded up to the step grid
+        n_total = max(1, int(math.ceil((t_end - t0) / dt - 1e-9)))
         stride = 0 if events_only else (1 if dt_out is None else max(1, int(round(dt_out / dt))))
         done = 0
         while done < n_total:
             status, k, n_out, n_ev = ph.rk4_integrate(
                 s, t0 + done * dt, n_total - done, dt, pa, locate_switch,
-                stride if stride == 0 else stride, outs.buf, evs.buf, record_from)
+                stride, outs.buf, evs.buf, record_from)
             # keep the output grid aligned with multiples of stride from t0
             outs.keep(n_out)
             evs.keep(n_ev)
@@ -245,8 +243,6 @@ def simulate(
                 _raise_status(status, t0 + done * dt, "rk4")
             if status == ph.DONE:
                 break
-            if stride > 1 and done % stride:
-                raise AssertionError("rk4 output restart off the stride grid")  # cannot happen
         n_steps, n_rej = n_total, 0
         t_final = t0 + n_total * dt
         ph.initial_mode(s, pa, mode)
