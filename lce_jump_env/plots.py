@@ -171,7 +171,7 @@ def plot_bifurcation(res: "BifurcationResult", path: str | Path | None = None, *
                 c = "C0" if r.regime.kind == "periodic" else _KIND_COLOURS.get(r.regime.kind, "k")
             cs.extend([c] * h.size)
     if xs:
-        ax.scatter(np.concatenate(xs), np.concatenate(ys), s=0.15 if res.starts == 1 else 0.08,
+        ax.scatter(np.concatenate(xs), np.concatenate(ys), s=1.2 if res.starts == 1 else 0.6,
                    c=cs, marker=".", linewidths=0, rasterized=True)
     # mark values where the balloon came to rest (no jumps to draw)
     rest = [v for v, row in zip(res.values, res.runs) if any(r.regime.kind == "rest" for r in row)]

@@ -1,0 +1,634 @@
+"""Drivers for many runs: bifurcation diagrams, ensembles of nearby starts, basin and regime maps.
+
+All runs go through :func:`lce_jump_env.physics.batch_integrate` (events only, both cores) in
+blocks; each run is reduced at once to a :class:`RunSummary` (its :class:`~.analysis.Regime`
+and short tails of its Poincare section and apex heights), so memory stays small however many
+runs a sweep has.
+
+Long sweeps are resumable: with a ``cache_dir`` every finished parameter value (or grid row) is
+written to its own ``.npz`` file under a key made of every setting that affects the result, and
+``resume=True`` loads what is there instead of recomputing it. A ``KeyboardInterrupt`` stops a
+sweep after the current block; the result holds what was finished (``interrupted=True``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from . import physics as ph
+from .analysis import (MAX_PERIOD, PERIOD_TOL, REGIME_KINDS, Regime, _balanced, classify,
+                       same_attractor)
+from .params import PARAM_NAMES, BalloonParams, as_params, as_state
+
+__all__ = [
+    "SweepSettings",
+    "RunSummary",
+    "perturbed_starts",
+    "run_many",
+    "BifurcationResult",
+    "bifurcation",
+    "ensemble",
+    "EnsembleResult",
+    "AttractorCatalogue",
+    "BasinResult",
+    "basin_map",
+    "RegimeMapResult",
+    "regime_map",
+    "PAPER_RANGES",
+]
+
+_CACHE_VERSION = 1
+
+#: The paper's bifurcation ranges (Section 4); R_p's stated range 0.6-1.0 excludes its own
+#: examples (1.2 and 1.05), so the range around them is a second entry.
+PAPER_RANGES: dict[str, tuple[float, float]] = {
+    "I": (0.45, 0.55), "C0": (0.35, 0.45), "V_L": (0.7, 0.9), "P_ext": (0.15, 0.31),
+    "beta": (0.03, 0.15), "n1": (0.57, 0.61), "rho_L": (0.9, 1.3), "alpha": (0.07, 0.11),
+    "E": (5000.0, 25000.0), "g": (0.6, 1.0), "R_p": (0.6, 1.0),
+}
+
+
+@dataclass(frozen=True)
+class SweepSettings:
+    """Integration and classification settings shared by every run of a sweep.
+
+    ``t_end`` and ``transient`` are measured from each run's own start (with continuation, each
+    parameter value runs ``t_end`` from the previous value's final state). ``keep`` is the
+    length of the section and apex tails kept per run for plotting.
+    """
+
+    t_end: float = 5000.0
+    transient: float = 3000.0
+    rtol: float = 1e-10
+    atol: float = 1e-10
+    h_max: float = 0.5
+    tol: float = PERIOD_TOL
+    max_period: int = MAX_PERIOD
+    keep: int = 200
+    max_steps_per_unit: float = 2000.0
+
+    def __post_init__(self):
+        if not (math.isfinite(self.t_end) and self.t_end > 0):
+            raise ValueError(f"t_end must be a positive number, got {self.t_end!r}")
+        if not (0 <= self.transient < self.t_end):
+            raise ValueError(f"transient must be in [0, t_end), got {self.transient!r}")
+        if not (self.rtol > 0 and self.atol > 0):
+            raise ValueError("rtol and atol must be positive")
+        if self.keep < 1:
+            raise ValueError("keep must be >= 1")
+
+    def describe(self) -> str:
+        return (f"DOP853 event integrator, rtol = atol = {self.rtol:g}, t = 0..{self.t_end:g}, "
+                f"transient {self.transient:g}, period tolerance {self.tol:g}")
+
+
+@dataclass
+class RunSummary:
+    """One run reduced to its regime, its final state and short tails for plotting."""
+
+    regime: Regime
+    final_state: np.ndarray
+    section_tail: np.ndarray  # (m, 2): y, ydot at the last m maxima of r
+    apex_tail: np.ndarray  # (m,): the last m apex heights
+    status: int = 0
+
+
+def perturbed_starts(n: int, state0=None, eps: float = 1e-9, seed: int = 0) -> np.ndarray:
+    """``n`` starts near ``state0``: row 0 is ``state0`` itself, rows ``1..n-1`` add
+    ``eps * N(0, 1)`` to the height ``y`` (seeded)."""
+    s = as_state(state0)
+    S = np.repeat(s[None], n, axis=0)
+    if n > 1:
+        S[1:, 0] += eps * np.random.default_rng(seed).standard_normal(n - 1)
+    return S
+
+
+# --------------------------------------------------------------------------------------------
+# The block runner
+# --------------------------------------------------------------------------------------------
+_MASK = (1 << ph.APEX) | (1 << ph.R_MAX) | (1 << ph.LIGHT_ON)
+
+
+def _summarise(ev: np.ndarray, status: int, final: np.ndarray, st: SweepSettings) -> RunSummary:
+    kind = ev[:, 0]
+    sec = ev[kind == ph.R_MAX, 1:]
+    ap = ev[kind == ph.APEX, 1:3]
+    n_sw = int(np.sum(kind == ph.LIGHT_ON))
+    reg = classify(sec, ap, n_sw, tol=st.tol, max_period=st.max_period, status=status,
+                   keep=st.keep)
+    return RunSummary(reg, final.copy(), sec[-st.keep:, 1:3].copy(), ap[-st.keep:, 1].copy(),
+                      int(status))
+
+
+def _integrate_rows(P: np.ndarray, S0: np.ndarray, st: SweepSettings) -> list[RunSummary]:
+    """Run every row from ``t = 0`` to ``st.t_end`` in one parallel batch and summarise it."""
+    n = P.shape[0]
+    S = np.ascontiguousarray(S0, dtype=np.float64).copy()
+    P = np.ascontiguousarray(P, dtype=np.float64)
+    M = np.zeros((n, 2), dtype=np.int64)
+    for k in range(n):
+        ph.initial_mode(S[k], P[k], M[k])
+    T = np.zeros(n)
+    T_END = np.full(n, float(st.t_end))
+    H = np.full(n, 1e-3)
+    span = st.t_end - st.transient
+    m = int(1.5 * span) + 64
+    EV = np.empty((n, m, ph.N_EV_COLS))
+    N_EV = np.zeros(n, dtype=np.int64)
+    STATUS = np.zeros(n, dtype=np.int64)
+    REC = np.full(n, float(st.transient))
+    chunks: list[list[np.ndarray]] = [[] for _ in range(n)]
+    max_steps = int(st.max_steps_per_unit * st.t_end) + 100000
+    active = np.ones(n, dtype=bool)
+    final_status = np.zeros(n, dtype=np.int64)
+    while True:
+        with _balanced():
+            ph.batch_integrate(S, M, T, T_END, H, P, st.rtol, st.atol, st.h_max, EV, N_EV,
+                               STATUS, REC, _MASK, max_steps, -1)
+        for k in np.flatnonzero(active):
+            if N_EV[k]:
+                chunks[k].append(EV[k, :N_EV[k]].copy())
+        final_status = np.where(active, STATUS, final_status)
+        active &= STATUS == ph.EV_FULL
+        if not active.any():
+            break
+        # rows that are done (or stopped) return at once; only the full ones continue
+        T_END = np.where(active, T_END, T)
+    out = []
+    for k in range(n):
+        ev = np.concatenate(chunks[k]) if chunks[k] else np.empty((0, ph.N_EV_COLS))
+        out.append(_summarise(ev, int(final_status[k]), S[k], st))
+    return out
+
+
+def run_many(P: np.ndarray, S0: np.ndarray, settings: SweepSettings | None = None, *,
+             block: int = 64, progress: Callable[[int], None] | None = None) -> list[RunSummary]:
+    """Run rows ``(P[k], S0[k])`` in parallel blocks of ``block`` rows; ``progress(n)`` is called
+    after each block with the number of rows it finished."""
+    st = settings or SweepSettings()
+    P = np.atleast_2d(np.asarray(P, dtype=float))
+    S0 = np.atleast_2d(np.asarray(S0, dtype=float))
+    if P.shape[0] != S0.shape[0]:
+        raise ValueError(f"P has {P.shape[0]} rows but S0 has {S0.shape[0]}")
+    out: list[RunSummary] = []
+    for a in range(0, P.shape[0], block):
+        out.extend(_integrate_rows(P[a:a + block], S0[a:a + block], st))
+        if progress is not None:
+            progress(min(block, P.shape[0] - a))
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Encoding summaries for the cache
+# --------------------------------------------------------------------------------------------
+def _pad(rows: Sequence[np.ndarray], shape_tail: tuple[int, ...]) -> np.ndarray:
+    n_max = max([r.shape[0] for r in rows] + [0])
+    out = np.full((len(rows), n_max) + shape_tail, np.nan)
+    for i, r in enumerate(rows):
+        out[i, :r.shape[0]] = r
+    return out
+
+
+def _encode(runs: Sequence[RunSummary]) -> dict[str, np.ndarray]:
+    return dict(
+        kind=np.array([REGIME_KINDS.index(r.regime.kind) for r in runs], dtype=np.int64),
+        period=np.array([r.regime.period for r in runs], dtype=np.int64),
+        jumps=np.array([r.regime.jumps for r in runs], dtype=float),
+        cycle_time=np.array([r.regime.cycle_time for r in runs], dtype=float),
+        tol=np.array([r.regime.tol for r in runs], dtype=float),
+        section=_pad([r.regime.section for r in runs], (2,)),
+        heights=_pad([r.regime.apex_heights for r in runs], ()),
+        sec_tail=_pad([r.section_tail for r in runs], (2,)),
+        apex_tail=_pad([r.apex_tail for r in runs], ()),
+        final_state=np.array([r.final_state for r in runs]).reshape(-1, 5),
+        status=np.array([r.status for r in runs], dtype=np.int64),
+        notes=np.array([r.regime.note for r in runs], dtype=str),
+    )
+
+
+def _decode(d: dict[str, np.ndarray]) -> list[RunSummary]:
+    out = []
+    for i in range(d["kind"].shape[0]):
+        kind = REGIME_KINDS[int(d["kind"][i])]
+        sec = d["section"][i]
+        sec = sec[~np.isnan(sec[:, 0])] if sec.size else np.empty((0, 2))
+        hts = d["heights"][i]
+        hts = hts[~np.isnan(hts)] if hts.size else np.empty(0)
+        jumps = float(d["jumps"][i])
+        if kind in ("periodic", "no_jump"):
+            jumps = int(round(jumps))
+        reg = Regime(kind, int(d["period"][i]), jumps, sec, hts, float(d["cycle_time"][i]),
+                     float(d["tol"][i]), str(d["notes"][i]) if "notes" in d else "")
+        st = d["sec_tail"][i]
+        st = st[~np.isnan(st[:, 0])] if st.size else np.empty((0, 2))
+        at = d["apex_tail"][i]
+        at = at[~np.isnan(at)] if at.size else np.empty(0)
+        out.append(RunSummary(reg, d["final_state"][i].copy(), st, at, int(d["status"][i])))
+    return out
+
+
+class _Cache:
+    """A folder of ``.npz`` files, one per finished unit of a sweep, under a settings key."""
+
+    def __init__(self, root: str | Path | None, key_data: dict[str, Any], resume: bool):
+        self.dir = None
+        self.resume = resume
+        if root is None:
+            return
+        blob = json.dumps(dict(key_data, version=_CACHE_VERSION), sort_keys=True, default=str)
+        key = hashlib.sha1(blob.encode()).hexdigest()[:16]
+        self.dir = Path(root) / key
+        self.dir.mkdir(parents=True, exist_ok=True)
+        (self.dir / "settings.json").write_text(blob)
+
+    def _path(self, name: str) -> Path:
+        return self.dir / f"{name}.npz"
+
+    def load(self, name: str) -> list[RunSummary] | None:
+        if self.dir is None or not self.resume:
+            return None
+        p = self._path(name)
+        if not p.exists():
+            return None
+        try:
+            with np.load(p) as z:
+                return _decode({k: z[k] for k in z.files})
+        except (OSError, ValueError, KeyError):
+            return None  # a file cut short by an interruption: recompute it
+
+    def save(self, name: str, runs: Sequence[RunSummary]) -> None:
+        if self.dir is None:
+            return
+        tmp = self.dir / f".{name}.tmp.npz"
+        np.savez(tmp, **_encode(runs))
+        tmp.replace(self._path(name))
+
+
+def _value_name(v: float) -> str:
+    return "v_" + repr(float(v)).replace("-", "m").replace(".", "p")
+
+
+def _progress_bar(total: int, desc: str, enabled: bool, unit: str = "run"):
+    if not enabled:
+        return None
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:  # pragma: no cover
+        return None
+    return tqdm(total=total, desc=desc, unit=unit, leave=False, dynamic_ncols=True)
+
+
+# --------------------------------------------------------------------------------------------
+# Bifurcation diagrams
+# --------------------------------------------------------------------------------------------
+@dataclass
+class BifurcationResult:
+    """Runs over the values of one parameter: ``runs[i][j]`` is start ``j`` at ``values[i]``.
+
+    ``values`` holds only the finished values when the sweep was interrupted.
+    """
+
+    param: str
+    values: np.ndarray
+    runs: list[list[RunSummary]]
+    base: BalloonParams
+    settings: SweepSettings
+    starts: int
+    eps: float
+    continuation: bool
+    wall_time: float = 0.0
+    interrupted: bool = False
+    n_cached: int = 0
+
+    def kinds(self) -> np.ndarray:
+        """``(n_values, starts)`` array of regime kinds."""
+        return np.array([[r.regime.kind for r in row] for row in self.runs], dtype=object)
+
+    def labels(self) -> np.ndarray:
+        return np.array([[r.regime.label for r in row] for row in self.runs], dtype=object)
+
+    def periodic_fraction(self) -> np.ndarray:
+        """Fraction of starts that end periodic, per value."""
+        return np.array([np.mean([r.regime.kind == "periodic" for r in row]) for row in self.runs])
+
+    def fractions(self, i: int) -> dict[str, float]:
+        """Fractions of the starts at value ``i`` ending in each regime label."""
+        labs = [r.regime.label for r in self.runs[i]]
+        return {lab: labs.count(lab) / len(labs) for lab in sorted(set(labs))}
+
+    def interval_summary(self, a: float, b: float) -> dict[str, Any]:
+        """Over values in ``[a, b]``: the fraction of (value, start) runs that are periodic,
+        chaotic, at rest, ... and the number of values."""
+        sel = [i for i, v in enumerate(self.values) if a - 1e-12 <= v <= b + 1e-12]
+        kinds = [r.regime.kind for i in sel for r in self.runs[i]]
+        n = len(kinds)
+        return dict(a=a, b=b, n_values=len(sel), n_runs=n,
+                    **{k: (kinds.count(k) / n if n else float("nan")) for k in REGIME_KINDS})
+
+    def to_json(self) -> dict[str, Any]:
+        return dict(
+            param=self.param, values=self.values.tolist(), base=self.base._asdict(),
+            settings=asdict(self.settings), starts=self.starts, eps=self.eps,
+            continuation=self.continuation, wall_time=self.wall_time,
+            interrupted=self.interrupted,
+            runs=[[dict(r.regime.to_dict(), status=r.status,
+                        final_state=r.final_state.tolist(),
+                        apex_tail=r.apex_tail.tolist(),
+                        section_tail=r.section_tail.tolist()) for r in row]
+                  for row in self.runs])
+
+
+def _check_param(param: str) -> None:
+    if param not in PARAM_NAMES:
+        raise ValueError(f"unknown parameter {param!r}; valid names: {', '.join(PARAM_NAMES)}")
+
+
+def bifurcation(param: str, values: Sequence[float], *, base: BalloonParams | None = None,
+                starts: int = 1, eps: float = 1e-9, seed: int = 0, state0=None,
+                continuation: bool = False, settings: SweepSettings | None = None,
+                cache_dir: str | Path | None = None, resume: bool = False,
+                progress: bool = True, block_rows: int = 32) -> BifurcationResult:
+    """Sweep ``param`` over ``values``, ``starts`` runs per value.
+
+    Without ``continuation`` every value starts from ``state0`` (default: the default initial
+    state) and its ``starts - 1`` perturbations (:func:`perturbed_starts`); all runs of a block
+    go to both cores together. With ``continuation`` each start carries its final state on to
+    the next value, as an experiment sweeping a knob would; the values then run in order (the
+    starts of one value in parallel).
+    """
+    _check_param(param)
+    st = settings or SweepSettings()
+    b = as_params(base)
+    vals = np.asarray(values, dtype=float).ravel()
+    if vals.size < 1:
+        raise ValueError("need at least one parameter value")
+    if starts < 1:
+        raise ValueError(f"starts must be >= 1, got {starts}")
+    s0 = as_state(state0)
+    P_all = [b.replace(**{param: float(v)}).as_array() for v in vals]  # validates every value
+    key = dict(kind="bifurcation", param=param, base=b._asdict(), settings=asdict(st),
+               starts=starts, eps=eps, seed=seed, state0=s0.tolist(), continuation=continuation,
+               values=vals.tolist() if continuation else None)
+    cache = _Cache(cache_dir, key, resume)
+    S_base = perturbed_starts(starts, s0, eps, seed)
+    runs: list[list[RunSummary] | None] = [None] * vals.size
+    n_cached = 0
+    for i, v in enumerate(vals):
+        got = cache.load(_value_name(v))
+        if got is not None and len(got) == starts:
+            runs[i] = got
+            n_cached += 1
+    bar = _progress_bar(vals.size * starts, f"bifurcation {param}", progress)
+    if bar is not None:
+        bar.update(n_cached * starts)
+    t_wall = time.perf_counter()
+    interrupted = False
+    try:
+        if continuation:
+            S = S_base
+            for i, v in enumerate(vals):
+                if runs[i] is None:
+                    P = np.repeat(P_all[i][None], starts, axis=0)
+                    runs[i] = _integrate_rows(P, S, st)
+                    cache.save(_value_name(v), runs[i])
+                    if bar is not None:
+                        bar.update(starts)
+                S = np.array([r.final_state for r in runs[i]])
+        else:
+            todo = [(i, j) for i in range(vals.size) if runs[i] is None for j in range(starts)]
+            per_block = max(1, block_rows // starts) * starts
+            pending: dict[int, list[RunSummary | None]] = {}
+            for a in range(0, len(todo), per_block):
+                blk = todo[a:a + per_block]
+                P = np.array([P_all[i] for i, _ in blk])
+                S = np.array([S_base[j] for _, j in blk])
+                res = _integrate_rows(P, S, st)
+                for (i, j), r in zip(blk, res):
+                    pending.setdefault(i, [None] * starts)[j] = r
+                    if all(x is not None for x in pending[i]):
+                        runs[i] = pending.pop(i)
+                        cache.save(_value_name(vals[i]), runs[i])
+                if bar is not None:
+                    bar.update(len(blk))
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t_wall
+    done = [i for i in range(vals.size) if runs[i] is not None]
+    if continuation:  # only the unbroken chain from the first value counts
+        done = done[:next((n for n, i in enumerate(done) if i != n), len(done))]
+    return BifurcationResult(param, vals[done], [runs[i] for i in done], b, st, starts, eps,
+                             continuation, wall, interrupted or len(done) < vals.size, n_cached)
+
+
+# --------------------------------------------------------------------------------------------
+# Ensembles of nearby starts and the attractors they reach
+# --------------------------------------------------------------------------------------------
+class AttractorCatalogue:
+    """Distinct attractors met in a set of runs: periodic orbits told apart by their section
+    points (:func:`~.analysis.same_attractor`); ``chaotic``, ``rest``, ``failed`` one each."""
+
+    def __init__(self, tol: float = 1e-3):
+        self.tol = tol
+        self.regimes: list[Regime] = []
+        self.counts: list[int] = []
+
+    def index(self, reg: Regime) -> int:
+        for i, known in enumerate(self.regimes):
+            if same_attractor(known, reg, self.tol):
+                self.counts[i] += 1
+                return i
+        self.regimes.append(reg)
+        self.counts.append(1)
+        return len(self.regimes) - 1
+
+    def name(self, i: int) -> str:
+        reg = self.regimes[i]
+        if reg.kind == "periodic":
+            h = ", ".join(f"{x:.3f}" for x in reg.apex_heights[:4])
+            more = ", ..." if reg.apex_heights.size > 4 else ""
+            return f"{reg.label}: apexes {h}{more}"
+        return reg.label
+
+    def ordered(self) -> list[int]:
+        """Indices by descending count."""
+        return sorted(range(len(self.regimes)), key=lambda i: -self.counts[i])
+
+
+@dataclass
+class EnsembleResult:
+    """Runs from nearby starts at one parameter set, grouped by the attractor reached."""
+
+    params: BalloonParams
+    settings: SweepSettings
+    eps: float
+    runs: list[RunSummary]
+    catalogue: AttractorCatalogue
+    which: np.ndarray  # attractor index of each run
+
+    def fractions(self) -> list[tuple[str, float, Regime]]:
+        n = len(self.runs)
+        return [(self.catalogue.name(i), self.catalogue.counts[i] / n, self.catalogue.regimes[i])
+                for i in self.catalogue.ordered()]
+
+    def kind_fractions(self) -> dict[str, float]:
+        kinds = [r.regime.kind for r in self.runs]
+        return {k: kinds.count(k) / len(kinds) for k in REGIME_KINDS if k in kinds}
+
+
+def ensemble(params: BalloonParams | None = None, *, starts: int = 32, eps: float = 1e-9,
+             seed: int = 0, state0=None, settings: SweepSettings | None = None) -> EnsembleResult:
+    """``starts`` runs from :func:`perturbed_starts` at one parameter set, run in parallel."""
+    st = settings or SweepSettings()
+    p = as_params(params)
+    S = perturbed_starts(starts, state0, eps, seed)
+    P = np.repeat(p.as_array()[None], starts, axis=0)
+    runs = run_many(P, S, st, block=max(starts, 1))
+    cat = AttractorCatalogue()
+    which = np.array([cat.index(r.regime) for r in runs])
+    return EnsembleResult(p, st, eps, runs, cat, which)
+
+
+# --------------------------------------------------------------------------------------------
+# Basin of attraction and two-parameter regime maps
+# --------------------------------------------------------------------------------------------
+@dataclass
+class BasinResult:
+    """Attractor index reached from each initial ``(y0, r0)`` (``ydot0 = rdot0 = phi0 = 0``)."""
+
+    params: BalloonParams
+    y0: np.ndarray
+    r0: np.ndarray
+    which: np.ndarray  # (len(y0), len(r0)) attractor index, -1 where not computed
+    catalogue: AttractorCatalogue
+    settings: SweepSettings
+    wall_time: float = 0.0
+    interrupted: bool = False
+
+
+def basin_map(params: BalloonParams | None = None, y0: Sequence[float] | None = None,
+              r0: Sequence[float] | None = None, *, settings: SweepSettings | None = None,
+              cache_dir: str | Path | None = None, resume: bool = False,
+              progress: bool = True) -> BasinResult:
+    """Which attractor each initial ``(y0, r0)`` reaches, the balloon released from rest with
+    ``phi0 = 0``. Rows of the grid (one ``y0`` each) are cached and resumable."""
+    st = settings or SweepSettings(t_end=4000.0, transient=2500.0, keep=50)
+    p = as_params(params)
+    y0 = np.linspace(1.2, 4.0, 48) if y0 is None else np.asarray(y0, float)
+    r0 = np.linspace(0.8, 1.6, 48) if r0 is None else np.asarray(r0, float)
+    cache = _Cache(cache_dir, dict(kind="basin", params=p._asdict(), settings=asdict(st),
+                                   y0=y0.tolist(), r0=r0.tolist()), resume)
+    cat = AttractorCatalogue()
+    which = np.full((y0.size, r0.size), -1, dtype=np.int64)
+    bar = _progress_bar(y0.size * r0.size, "basin map", progress)
+    t_wall = time.perf_counter()
+    interrupted = False
+    pa = p.as_array()
+    # rows of several y0 per block keep both cores busy
+    rows_per_block = max(1, 64 // max(r0.size, 1))
+    try:
+        for a in range(0, y0.size, rows_per_block):
+            idx = list(range(a, min(a + rows_per_block, y0.size)))
+            names = [f"row_{i}" for i in idx]
+            cached = [cache.load(nm) for nm in names]
+            need = [i for i, c in zip(idx, cached) if c is None or len(c) != r0.size]
+            results = {i: c for i, c in zip(idx, cached) if c is not None and len(c) == r0.size}
+            if need:
+                S = np.array([[y0[i], 0.0, rr, 0.0, 0.0] for i in need for rr in r0])
+                P = np.repeat(pa[None], S.shape[0], axis=0)
+                res = run_many(P, S, st, block=S.shape[0])
+                for n, i in enumerate(need):
+                    results[i] = res[n * r0.size:(n + 1) * r0.size]
+                    cache.save(f"row_{i}", results[i])
+            for i in idx:
+                which[i] = [cat.index(r.regime) for r in results[i]]
+            if bar is not None:
+                bar.update(len(idx) * r0.size)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if bar is not None:
+            bar.close()
+    return BasinResult(p, y0, r0, which, cat, st, time.perf_counter() - t_wall, interrupted)
+
+
+@dataclass
+class RegimeMapResult:
+    """Regime of each cell of a two-parameter grid: ``period[i, j]`` (beats; 0 if not periodic)
+    and ``kind[i, j]`` for ``x = xs[j]``, ``y = ys[i]``."""
+
+    base: BalloonParams
+    x_name: str
+    xs: np.ndarray
+    y_name: str
+    ys: np.ndarray
+    kind: np.ndarray  # (ny, nx) of REGIME_KINDS strings, "" where not computed
+    period: np.ndarray  # (ny, nx) int
+    jumps: np.ndarray  # (ny, nx)
+    settings: SweepSettings
+    wall_time: float = 0.0
+    interrupted: bool = False
+
+
+def regime_map(x_name: str, xs: Sequence[float], y_name: str, ys: Sequence[float], *,
+               base: BalloonParams | None = None, state0=None,
+               settings: SweepSettings | None = None, cache_dir: str | Path | None = None,
+               resume: bool = False, progress: bool = True) -> RegimeMapResult:
+    """The regime from ``state0`` at every ``(x, y)`` of a grid of two parameters, in parallel
+    blocks of grid rows (cached and resumable per row)."""
+    _check_param(x_name)
+    _check_param(y_name)
+    if x_name == y_name:
+        raise ValueError("the two parameters of a regime map must differ")
+    st = settings or SweepSettings(t_end=4000.0, transient=2500.0, keep=20)
+    b = as_params(base)
+    xs = np.asarray(xs, float)
+    ys = np.asarray(ys, float)
+    s0 = as_state(state0)
+    cache = _Cache(cache_dir, dict(kind="regime_map", base=b._asdict(), settings=asdict(st),
+                                   x=x_name, xs=xs.tolist(), y=y_name, ys=ys.tolist(),
+                                   state0=s0.tolist()), resume)
+    kind = np.full((ys.size, xs.size), "", dtype=object)
+    period = np.zeros((ys.size, xs.size), dtype=np.int64)
+    jumps = np.zeros((ys.size, xs.size))
+    bar = _progress_bar(xs.size * ys.size, "regime map", progress)
+    t_wall = time.perf_counter()
+    interrupted = False
+    rows_per_block = max(1, 64 // max(xs.size, 1))
+    try:
+        for a in range(0, ys.size, rows_per_block):
+            idx = list(range(a, min(a + rows_per_block, ys.size)))
+            cached = {i: cache.load(f"row_{i}") for i in idx}
+            need = [i for i in idx if cached[i] is None or len(cached[i]) != xs.size]
+            if need:
+                P = np.array([b.replace(**{x_name: float(x), y_name: float(ys[i])}).as_array()
+                              for i in need for x in xs])
+                S = np.repeat(s0[None], P.shape[0], axis=0)
+                res = run_many(P, S, st, block=P.shape[0])
+                for n, i in enumerate(need):
+                    cached[i] = res[n * xs.size:(n + 1) * xs.size]
+                    cache.save(f"row_{i}", cached[i])
+            for i in idx:
+                for j, r in enumerate(cached[i]):
+                    kind[i, j] = r.regime.kind
+                    period[i, j] = r.regime.period
+                    jumps[i, j] = r.regime.jumps
+            if bar is not None:
+                bar.update(len(idx) * xs.size)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if bar is not None:
+            bar.close()
+    return RegimeMapResult(b, x_name, xs, y_name, ys, kind, period, jumps, st,
+                           time.perf_counter() - t_wall, interrupted)
