@@ -19,12 +19,21 @@ compile costs a few seconds per process. (Meant to move into ``physics.py`` late
 from __future__ import annotations
 
 import math
+import os
 
 import numba as nb
 import numpy as np
 from numba import prange
 
 from . import physics as ph
+
+# Threading layer. With numba's default choice here (OpenMP, GNU libgomp) a parallel batch on
+# this 2-core machine runs 5-10x *slower* than one core: the spin-waiting OpenMP worker competes
+# with the threads that do the work. numba's own "workqueue" layer scales (2x on 2 cores). Pick
+# it unless the user chose a layer (NUMBA_THREADING_LAYER); it takes effect only if no parallel
+# kernel has run yet in this process. OMP_WAIT_POLICY=passive also cures the OpenMP layer.
+if "NUMBA_THREADING_LAYER" not in os.environ and nb.config.THREADING_LAYER == "default":
+    nb.config.THREADING_LAYER = "workqueue"
 
 # No fastmath (bit-for-bit determinism of chaotic trajectories); error_model="numpy" as in
 # physics: a division by zero gives inf/nan, which the status checks catch.
@@ -306,6 +315,10 @@ def _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERM
         if W[k] > 0.0:
             status = _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, 0.0, -1, False, task, cfg,
                               icfg, out)
+        if status == OK and icfg[I_DECISION] == DEC_CYCLE:
+            # one decision per beating cycle: start the episode on the Poincare section too
+            status = _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, T[k] + cfg[C_MAX_CYCLE],
+                              ph.R_MAX, False, task, cfg, icfg, out)
         T[k] = 0.0
         REW[k] = 0.0
         for i in range(TERMS.shape[1]):

@@ -382,7 +382,8 @@ class LCEBalloonJumpEnv(gym.Env):
     Out-of-range actions are clipped to [-1, 1]; a NaN or infinite action raises ``ValueError``.
     The action is held for ``control_dt`` (``decision="fixed"``) or until the next maximum of
     ``r``, one beating cycle, one Poincare return (``decision="cycle"``; at most
-    ``max_cycle_time``).
+    ``max_cycle_time``; the episode then starts at the first maximum of ``r`` after the
+    warm-up, so every observation lies on the Poincare section).
 
     ## Observation Space
 

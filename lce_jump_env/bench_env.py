@@ -1,0 +1,186 @@
+"""Speed of the env: ``python -m lce_jump_env.bench_env`` prints a table.
+
+Protocol (as EnvPool and gymnax report theirs): uniform random actions drawn beforehand, no
+rendering, episodes auto-reset (warm-up included), JIT compilation excluded and reported apart,
+the median of ``--repeats`` runs. Rows: the single env from ``gymnasium.make`` (with its
+checker, order and time-limit wrappers) and unwrapped; the numba-batched ``VectorEnv`` and the
+SB3 ``VecEnv`` adapter with ``--num-envs`` envs; ``SyncVectorEnv`` of as many single envs as
+the baseline of the speed-up. ``--ppo`` adds Stable-Baselines3 PPO's training throughput on
+the adapter next to the env's own.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+from typing import Callable
+
+import gymnasium as gym
+import numpy as np
+
+import lce_jump_env  # noqa: F401  (registers the envs)
+
+ENV_ID = "LCEBalloonJump-v0"
+
+
+def _median_rate(run: Callable[[], int], repeats: int) -> float:
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        n = run()
+        rates.append(n / (time.perf_counter() - t0))
+    return statistics.median(rates)
+
+
+def bench_single(steps: int, repeats: int, unwrapped: bool) -> float:
+    env = gym.make(ENV_ID)
+    target = env.unwrapped if unwrapped else env
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (steps, 1)).astype(np.float32)
+    target.reset(seed=0)
+    limit = env.spec.max_episode_steps
+
+    def run() -> int:
+        k = 0
+        for a in actions:
+            _, _, term, trunc, _ = target.step(a)
+            k += 1
+            if term or trunc or (unwrapped and k % limit == 0):
+                target.reset()
+        return steps
+
+    return _median_rate(run, repeats)
+
+
+def bench_vector(num_envs: int, batch_steps: int, repeats: int) -> float:
+    venv = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (batch_steps, num_envs, 1)).astype(np.float32)
+    venv.reset(seed=0)
+
+    def run() -> int:
+        for a in actions:
+            venv.step(a)
+        return batch_steps * num_envs
+
+    return _median_rate(run, repeats)
+
+
+def bench_sb3(num_envs: int, batch_steps: int, repeats: int) -> float:
+    from lce_jump_env.vector import make_sb3_vec_env
+
+    venv = make_sb3_vec_env(ENV_ID, n_envs=num_envs)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (batch_steps, num_envs, 1)).astype(np.float32)
+    venv.seed(0)
+    venv.reset()
+
+    def run() -> int:
+        for a in actions:
+            venv.step(a)
+        return batch_steps * num_envs
+
+    return _median_rate(run, repeats)
+
+
+def bench_sync(num_envs: int, batch_steps: int, repeats: int) -> float:
+    venv = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="sync")
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (batch_steps, num_envs, 1)).astype(np.float32)
+    venv.reset(seed=0)
+
+    def run() -> int:
+        for a in actions:
+            venv.step(a)
+        return batch_steps * num_envs
+
+    return _median_rate(run, repeats)
+
+
+def bench_ppo(num_envs: int, timesteps: int) -> tuple[float, float]:
+    """(PPO training steps/s, share of the wall time spent in the env)."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    from lce_jump_env.vector import make_sb3_vec_env
+
+    class _Timed(VecEnvWrapper):
+        spent = 0.0
+
+        def reset(self):  # noqa: D102
+            return self.venv.reset()
+
+        def step_wait(self):  # noqa: D102
+            t0 = time.perf_counter()
+            out = self.venv.step_wait()
+            _Timed.spent += time.perf_counter() - t0
+            return out
+
+        def step_async(self, actions):  # noqa: D102
+            t0 = time.perf_counter()
+            self.venv.step_async(actions)
+            _Timed.spent += time.perf_counter() - t0
+
+    torch.set_num_threads(2)
+    venv = _Timed(make_sb3_vec_env(ENV_ID, n_envs=num_envs))
+    model = PPO("MlpPolicy", venv, n_steps=max(8, 2048 // num_envs), batch_size=256,
+                n_epochs=10, seed=0, device="cpu", verbose=0)
+    t0 = time.perf_counter()
+    model.learn(timesteps)
+    wall = time.perf_counter() - t0
+    return model.num_timesteps / wall, _Timed.spent / wall
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--num-envs", type=int, default=256)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--single-steps", type=int, default=20_000)
+    ap.add_argument("--batch-steps", type=int, default=200)
+    ap.add_argument("--sync-batch-steps", type=int, default=20)
+    ap.add_argument("--ppo", action="store_true", help="also time SB3 PPO training on the adapter")
+    ap.add_argument("--ppo-timesteps", type=int, default=100_000)
+    args = ap.parse_args(argv)
+
+    dt = gym.spec(ENV_ID).kwargs.get("control_dt", 0.5)
+    t0 = time.perf_counter()
+    e = gym.make(ENV_ID)
+    e.reset(seed=0)
+    e.step(np.zeros(1, np.float32))
+    v = gym.make_vec(ENV_ID, num_envs=args.num_envs, vectorization_mode="vector_entry_point")
+    v.reset(seed=0)
+    v.step(np.zeros((args.num_envs, 1), np.float32))
+    jit = time.perf_counter() - t0
+
+    rows: list[tuple[str, float]] = []
+    rows.append(("single env, gymnasium.make (wrapped)",
+                 bench_single(args.single_steps, args.repeats, unwrapped=False)))
+    rows.append(("single env, unwrapped",
+                 bench_single(args.single_steps, args.repeats, unwrapped=True)))
+    vec = bench_vector(args.num_envs, args.batch_steps, args.repeats)
+    rows.append((f"VectorEnv (numba batch), {args.num_envs} envs", vec))
+    rows.append((f"SB3 VecEnv adapter, {args.num_envs} envs",
+                 bench_sb3(args.num_envs, args.batch_steps, args.repeats)))
+    sync = bench_sync(args.num_envs, args.sync_batch_steps, max(1, args.repeats // 2))
+    rows.append((f"SyncVectorEnv of single envs, {args.num_envs} envs", sync))
+
+    print(f"lce_jump_env {lce_jump_env.__version__}, {ENV_ID}, control_dt = {dt}, "
+          f"{os.cpu_count()} cores, numba threads = {__import__('numba').get_num_threads()}")
+    print(f"first-call JIT compile (single + batch kernels): {jit:.1f} s\n")
+    w = max(len(r[0]) for r in rows)
+    print(f"| {'setup':<{w}} | {'env steps/s':>12} | {'sim time / wall s':>17} |")
+    print(f"|{'-' * (w + 2)}|{'-' * 14}|{'-' * 19}|")
+    for name, rate in rows:
+        print(f"| {name:<{w}} | {rate:>12,.0f} | {rate * dt:>17,.0f} |")
+    print(f"\nspeed-up of the numba VectorEnv over SyncVectorEnv: {vec / sync:.1f}x")
+    if args.ppo:
+        fps, share = bench_ppo(16, args.ppo_timesteps)
+        print(f"SB3 PPO (MlpPolicy, 16 envs, CPU): {fps:,.0f} training steps/s, "
+              f"env share of the wall time {100 * share:.1f}%")
+
+
+if __name__ == "__main__":
+    main()
