@@ -574,8 +574,10 @@ class LCEBalloonJumpEnv(gym.Env):
     def episode_metrics(self) -> dict[str, Any]:
         """Metrics of the episode so far: mean apex height, apexes, detected period, 0-1 test K.
 
-        ``K`` is computed by ``lce_jump_env.analysis.zero_one_test`` when that exists and
-        there are at least 32 returns, else NaN.
+        ``K`` is the Gottwald-Melbourne 0-1 test (:func:`lce_jump_env.analysis.zero_one_test`)
+        of the last (at most 96) apex heights: near 1 chaotic, near 0 regular; NaN with fewer
+        than 50 returns. It costs a few milliseconds, so it is not computed at every episode
+        end.
         """
         return episode_metrics(self._core, 0)
 
@@ -590,7 +592,7 @@ def episode_metrics(core: BatchCore, k: int) -> dict[str, Any]:
                                     atol=core.settings.period_tol) if h.size else None
     K01 = math.nan
     fn = getattr(analysis, "zero_one_test", None)
-    if fn is not None and h.size >= 32:
+    if fn is not None and h.size >= 50:
         try:
             K01 = float(fn(h))
         except Exception:  # noqa: BLE001 - an analysis failure must not break an episode

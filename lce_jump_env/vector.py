@@ -147,47 +147,60 @@ class _Batch:
 
 def _info_arrays(core: BatchCore, stepped: np.ndarray, reset: np.ndarray,
                  failed: np.ndarray) -> dict[str, Any]:
-    """The Gymnasium vector info: the single envs' info keys as arrays with ``_key`` masks."""
-    D = core.DIAG
+    """The Gymnasium vector info: the single envs' info keys as arrays with ``_key`` masks.
+
+    Entries an env does not have are 0 (None for strings) and masked out, as ``SyncVectorEnv``
+    leaves them; keys no env has are left out. Every array is new (rows of fresh blocks).
+    """
     n = core.n
+    Dt = core.DIAG.T.copy()  # one fresh block; its rows become the info arrays
     info: dict[str, Any] = {}
     some = stepped | reset
+    every = bool(some.all())
+    all_stepped = bool(stepped.all())
+    ones = np.ones((16, n), dtype=bool)
+    used = [0]
 
-    def put(key: str, values: np.ndarray, mask: np.ndarray) -> None:
-        info[key] = _masked(values, mask)
-        info["_" + key] = mask.copy()
+    def put(key: str, values: np.ndarray, mask: np.ndarray, full: bool) -> None:
+        if full:  # the common case: every env has the key
+            info[key] = values
+            info["_" + key] = ones[used[0]]
+            used[0] += 1
+        elif mask.any():
+            info[key] = _masked(values, mask)
+            info["_" + key] = mask.copy()
 
-    put("t", D[:, K.D_T], some)
-    put("in_contact", D[:, K.D_CONTACT] != 0, some)
-    put("lit", D[:, K.D_LIT] != 0, some)
-    put("intensity", D[:, K.D_I], some)
-    put("painting_radius", D[:, K.D_RP], some)
-    if stepped.any():
-        napex = D[:, K.D_NAPEX].astype(np.int64)
-        put("n_apexes", napex, stepped)
-        for j, name in enumerate(core.settings.task.term_names):
-            put(name, core.TERMS[:, j], stepped)
-        had = stepped & (napex > 0)
-        put("apex_height", D[:, K.D_APEX], had)
-        err = D[:, K.D_ERR]
-        put("return_error", err, had & ~np.isnan(err))
-        if core.settings.task.has_success:
-            put("is_success", D[:, K.D_SUCCESS] == 1.0, stepped)
-        nep = core.CNT[:, K.K_NEP]
-        mean_h = np.where(nep > 0, core.ACC[:, K.A_SUM_H] / np.maximum(nep, 1), 0.0)
-        put("episode_mean_apex_height", mean_h, stepped)
-        put("episode_n_apexes", nep.copy(), stepped)
-        put("episode_period", core.CNT[:, K.K_PERIOD].copy(), stepped)
-        if failed.any():
-            put("sim_failed", failed.copy(), failed)
-            status = np.full(n, None, dtype=object)
-            for i in np.flatnonzero(failed):
-                status[i] = ph.STATUS_NAMES[int(D[i, K.D_STATUS])]
-            info["sim_status"] = status
-            info["_sim_status"] = failed.copy()
-    for key in [k for k in info if not k.startswith("_")]:
-        if not info["_" + key].any():
-            del info[key], info["_" + key]
+    put("t", Dt[K.D_T], some, every)
+    put("in_contact", Dt[K.D_CONTACT] != 0, some, every)
+    put("lit", Dt[K.D_LIT] != 0, some, every)
+    put("intensity", Dt[K.D_I], some, every)
+    put("painting_radius", Dt[K.D_RP], some, every)
+    if not stepped.any():
+        return info
+    napex = Dt[K.D_NAPEX].astype(np.int64)
+    put("n_apexes", napex, stepped, all_stepped)
+    Tt = core.TERMS.T.copy()
+    for j, name in enumerate(core.settings.task.term_names):
+        put(name, Tt[j], stepped, all_stepped)
+    had = stepped & (napex > 0)
+    put("apex_height", Dt[K.D_APEX], had, False)
+    err = Dt[K.D_ERR]
+    put("return_error", err, had & ~np.isnan(err), False)
+    if core.settings.task.has_success:
+        put("is_success", Dt[K.D_SUCCESS] == 1.0, stepped, all_stepped)
+    Ct = core.CNT.T.copy()
+    nep = Ct[K.K_NEP]
+    mean_h = core.ACC[:, K.A_SUM_H] / np.maximum(nep, 1)
+    put("episode_mean_apex_height", mean_h, stepped, all_stepped)
+    put("episode_n_apexes", nep, stepped, all_stepped)
+    put("episode_period", Ct[K.K_PERIOD], stepped, all_stepped)
+    if failed.any():
+        put("sim_failed", failed.copy(), failed, False)
+        status = np.full(n, None, dtype=object)
+        for i in np.flatnonzero(failed):
+            status[i] = ph.STATUS_NAMES[int(Dt[K.D_STATUS, i])]
+        info["sim_status"] = status
+        info["_sim_status"] = failed.copy()
     return info
 
 
