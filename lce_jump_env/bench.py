@@ -75,7 +75,7 @@ def run_bench(quick: bool = False, repeats: int = 5) -> dict:
 
     # 2. Accuracy at t = 50 from the default start, and wall time of a long run per method
     ref50 = simulate(p47, 50.0, events_only=True, rtol=_REF_TOL, atol=_REF_TOL).final_state
-    orbit = find_periodic_orbit(p47)
+    orbit = find_periodic_orbit(p47, period=2)
     t_orb = 20 * orbit.cycle_time
     ref_orb = simulate(p47, t_orb, state0=orbit.state, events_only=True, rtol=_REF_TOL,
                        atol=_REF_TOL).apex_heights

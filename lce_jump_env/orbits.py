@@ -29,15 +29,16 @@ class PeriodicOrbit:
     cycle_time: float
 
 
-def find_periodic_orbit(params: BalloonParams | None = None, *, max_period: int = 8,
+def find_periodic_orbit(params: BalloonParams | None = None, *, period: int | None = None,
+                        max_period: int = 8,
                         t_settle: float = 3000.0, n_tries: int = 64, perturbation: float = 1e-6,
                         seed: int = 0, tol: float = 1e-7, rtol: float = 1e-12) -> PeriodicOrbit:
     """Find a stable periodic jumping orbit by simulation from perturbed default starts.
 
     Attractor selection is sensitive here (fractal basins), so starts are the default state
     perturbed in ``y`` by ``perturbation * N(0, 1)`` until one settles, within ``t_settle``, on a
-    period ``<= max_period`` of the apex heights. The orbit is then polished by running it on
-    for more cycles at tolerance ``rtol``.
+    period ``<= max_period`` of the apex heights (exactly ``period`` when given). The orbit is
+    then polished by running it on for more cycles at tolerance ``rtol``.
 
     Raises
     ------
@@ -53,8 +54,8 @@ def find_periodic_orbit(params: BalloonParams | None = None, *, max_period: int 
             s0[0] += perturbation * rng.standard_normal()
         tr = simulate(p, t_settle, state0=s0, events_only=True, transient=0.5 * t_settle,
                       rtol=1e-10, atol=1e-10)
-        k = detect_period(tr.apex_heights, max_period=max_period, rtol=tol, atol=tol)
-        if k is None:
+        k = detect_period(tr.apex_heights, max_period=max(max_period, period or 0), rtol=tol, atol=tol)
+        if k is None or (period is not None and k != period):
             continue
         apex = tr.event_states("apex")[-k - 1]  # t, y, ydot, r, rdot, phi
         t_apex = apex[0]
@@ -71,5 +72,6 @@ def find_periodic_orbit(params: BalloonParams | None = None, *, max_period: int 
         cycle = float(ev[n - 1 + k, 0] - ev[n - 1, 0])
         return PeriodicOrbit(params=p, state=state, period=k, apex_heights=heights,
                              cycle_time=cycle)
-    raise RuntimeError(f"no periodic orbit (period <= {max_period}) reached from {n_tries} starts "
+    which = f"period {period}" if period is not None else f"period <= {max_period}"
+    raise RuntimeError(f"no periodic orbit ({which}) reached from {n_tries} starts "
                        f"at {p}; the parameters may give only chaotic jumping")

@@ -386,47 +386,68 @@ ALL_EVENTS = (1 << len(EVENT_NAMES)) - 1  # record_mask recording every kind
 
 
 @jit
-def _f4(t, z, p, t_a, phi_a, lit, contact, K, m):
-    """Right-hand side of (y, ydot, r, rdot) on one piece, into row ``m`` of ``K``.
+def _f4(x, z, p, t_a, phi_a, lit, contact, sig, t_base, K, m):
+    """Right-hand side on one piece, into row ``m`` of ``K``.
 
-    phi comes from its closed form on the current light piece. In flight the Hertz force is left
-    out even where a trial stage reaches ``y < r``: each mode keeps its own smooth vector field,
-    extended past the boundary, so steps that cross it stay accurate and the crossing is located
-    on their dense output instead of being rejected over and over.
+    Time mode (``sig`` False): ``x`` is the time and ``z = (y, ydot, r, rdot)``. phi comes from
+    its closed form on the current light piece. In flight the Hertz force is left out even where
+    a trial stage reaches ``y < r``: each mode keeps its own smooth vector field, extended past
+    the boundary, so steps that cross it stay accurate and the crossing is located on their dense
+    output instead of being rejected over and over.
+
+    Contact-boundary mode (``sig`` True): the independent variable is ``x = sigma =
+    sqrt(r - y)`` and ``z = (y, ydot, r, rdot, tau)`` with ``t = t_base + tau``. The Hertz force
+    is ``(4/3) E sqrt(r) sigma^3``, smooth in sigma, while in time it has a singular second
+    derivative at ``d = 0``; every derivative is multiplied by ``dt/dsigma = 2 sigma/d'``.
     """
+    if sig:
+        t = t_base + z[4]
+    else:
+        t = x
     phi = phi_exact(t - t_a, phi_a, lit, p[I_])
     yddot = -p[G_] - p[BETA_] * z[1]
-    if contact:
+    if sig:
+        yddot += (4.0 / 3.0) * p[E_] * math.sqrt(z[2]) * x * x * x
+    elif contact:
         yddot += hertz_force(z[0], z[2], p[E_])
     rddot = radial_accel(z[2], z[3], phi, p)
-    K[m, 0] = z[1]
-    K[m, 1] = yddot
-    K[m, 2] = z[3]
-    K[m, 3] = rddot
+    if sig:
+        ft = 2.0 * x / (z[3] - z[1])
+        K[m, 0] = z[1] * ft
+        K[m, 1] = yddot * ft
+        K[m, 2] = z[3] * ft
+        K[m, 3] = rddot * ft
+        K[m, 4] = ft
+    else:
+        K[m, 0] = z[1]
+        K[m, 1] = yddot
+        K[m, 2] = z[3]
+        K[m, 3] = rddot
 
 
 @jit
-def _dop853_step(t, z, h, p, t_a, phi_a, lit, contact, K, tmp, znew, rtol, atol):
-    """One DOP853 step from (t, z) with ``K[0] = f(t, z)``: fills K[1..12] and znew.
+def _dop853_step(t, z, h, p, t_a, phi_a, lit, contact, sig, t_base, n, K, tmp, znew, rtol,
+                 atol):
+    """One DOP853 step from (t, z) with ``K[0] = f(t, z)``: fills K[1..12] and znew[:n].
 
     Returns the scaled error norm of Hairer's combined 5th/3rd-order estimate (<= 1: accept).
     """
     for s in range(1, 12):
-        for i in range(4):
+        for i in range(n):
             acc = 0.0
             for j in range(s):
                 acc += _DA[s, j] * K[j, i]
             tmp[i] = z[i] + h * acc
-        _f4(t + _DC[s] * h, tmp, p, t_a, phi_a, lit, contact, K, s)
-    for i in range(4):
+        _f4(t + _DC[s] * h, tmp, p, t_a, phi_a, lit, contact, sig, t_base, K, s)
+    for i in range(n):
         acc = 0.0
         for j in range(12):
             acc += _DB[j] * K[j, i]
         znew[i] = z[i] + h * acc
-    _f4(t + h, znew, p, t_a, phi_a, lit, contact, K, 12)
+    _f4(t + h, znew, p, t_a, phi_a, lit, contact, sig, t_base, K, 12)
     e5 = 0.0
     e3 = 0.0
-    for i in range(4):
+    for i in range(n):
         sc = atol + rtol * max(abs(z[i]), abs(znew[i]))
         a5 = 0.0
         a3 = 0.0
@@ -439,20 +460,20 @@ def _dop853_step(t, z, h, p, t_a, phi_a, lit, contact, K, tmp, znew, rtol, atol)
         e3 += a3 * a3
     if e5 == 0.0 and e3 == 0.0:
         return 0.0
-    return abs(h) * e5 / math.sqrt((e5 + 0.01 * e3) * 4.0)
+    return abs(h) * e5 / math.sqrt((e5 + 0.01 * e3) * n)
 
 
 @jit
-def _dop853_dense(t, z, h, znew, p, t_a, phi_a, lit, contact, K, tmp, F):
+def _dop853_dense(t, z, h, znew, p, t_a, phi_a, lit, contact, sig, t_base, n, K, tmp, F):
     """Seventh-order dense output of the step just taken (three extra stages): fills F."""
     for s in range(13, 16):
-        for i in range(4):
+        for i in range(n):
             acc = 0.0
             for j in range(s):
                 acc += _DA[s, j] * K[j, i]
             tmp[i] = z[i] + h * acc
-        _f4(t + _DC[s] * h, tmp, p, t_a, phi_a, lit, contact, K, s)
-    for i in range(4):
+        _f4(t + _DC[s] * h, tmp, p, t_a, phi_a, lit, contact, sig, t_base, K, s)
+    for i in range(n):
         dz = znew[i] - z[i]
         F[0, i] = dz
         F[1, i] = h * K[0, i] - dz
@@ -626,6 +647,109 @@ def _emit_records(ev, n_ev, t, h, x_end, z, F, p, t_a, phi_a, lit, contact, reco
     return n_ev
 
 
+_SIG_FAIL = -1.0
+
+
+@jit
+def _sigma_phase(z, t, sig0, sig1, t_limit, p, t_a, phi_a, lit, rtol, atol, K, F, tmp, znew,
+                 out, n_out, out_t0, dt_out, out_k, ev, n_ev, record_from, record_mask,
+                 forbid_rmax):
+    """Integrate a contact boundary layer with ``sigma = sqrt(r - y)`` as the variable.
+
+    From ``sigma = sig0`` to ``sig1`` (up or down), ``z = (y, ydot, r, rdot)`` at time ``t``.
+    In sigma the Hertz force is a cube and the solution analytic, so a few large steps cross the
+    layer where time steps are throttled by the force's singular derivative at ``d = 0``. The
+    phase fails (returns ``tau = -1``, ``z`` untouched) if ``d'`` changes sign, the light
+    switches, the phase would pass ``t_limit``, or (with ``forbid_rmax``) a maximum of r falls
+    inside it: the caller then steps in time as usual.
+
+    Returns ``(tau, n_out, n_ev, out_k, n_steps)``; on success ``z`` is advanced by ``tau``.
+    """
+    R_p = p[R_P_]
+    I = p[I_]
+    n_ev0 = n_ev
+    n_out0 = n_out
+    out_k0 = out_k
+    direction = 1.0 if sig1 > sig0 else -1.0
+    w = np.empty(5)
+    for i in range(4):
+        w[i] = z[i]
+    w[4] = 0.0
+    dsign = 1.0 if (w[3] - w[1]) > 0.0 else -1.0
+    x = sig0
+    h = (sig1 - sig0) / 3.0
+    _f4(x, w, p, t_a, phi_a, lit, True, True, t, K, 0)
+    n_steps = 0
+    done = False
+    while not done:
+        if n_steps > 60:
+            return _SIG_FAIL, n_out0, n_ev0, out_k0, n_steps
+        hs = h
+        last = False
+        if (x + hs - sig1) * direction >= 0.0:
+            hs = sig1 - x
+            last = True
+        err = _dop853_step(x, w, hs, p, t_a, phi_a, lit, True, True, t, 5, K, tmp, znew, rtol,
+                           atol)
+        n_steps += 1
+        if not math.isfinite(err) or err > 1.0:
+            fac = 0.2 if not math.isfinite(err) else max(0.2, 0.9 * err ** -0.125)
+            h = hs * fac
+            continue
+        if ((znew[3] - znew[1]) * dsign <= 0.0 or (znew[2] > R_p) != lit
+                or t + znew[4] > t_limit or znew[4] < w[4]):
+            return _SIG_FAIL, n_out0, n_ev0, out_k0, n_steps
+        t_step_end = t + znew[4]
+        need_out = dt_out > 0.0 and out_t0 + out_k * dt_out <= t_step_end
+        rmax = w[3] > 0.0 and znew[3] <= 0.0
+        if rmax and forbid_rmax:
+            return _SIG_FAIL, n_out0, n_ev0, out_k0, n_steps
+        if need_out or rmax:
+            _dop853_dense(x, w, hs, znew, p, t_a, phi_a, lit, True, True, t, 5, K, tmp, F)
+            while dt_out > 0.0 and out_t0 + out_k * dt_out <= t_step_end:
+                if n_out >= out.shape[0]:
+                    return _SIG_FAIL, n_out0, n_ev0, out_k0, n_steps
+                t_o = out_t0 + out_k * dt_out
+                # the sample's sigma: bisect tau(x) = t_o - t on the step (tau is monotone)
+                lo = 0.0
+                hi = 1.0
+                for _ in range(60):
+                    mid = 0.5 * (lo + hi)
+                    if _dense(w, F, 4, mid) < t_o - t:
+                        lo = mid
+                    else:
+                        hi = mid
+                xo = 0.5 * (lo + hi)
+                if t_o >= record_from:
+                    out[n_out, 0] = t_o
+                    for i in range(4):
+                        out[n_out, i + 1] = _dense(w, F, i, xo)
+                    out[n_out, 5] = phi_exact(t_o - t_a, phi_a, lit, I)
+                    out[n_out, 6] = 1.0 if lit else 0.0
+                    n_out += 1
+                out_k += 1
+            if rmax and record_mask & (1 << R_MAX):
+                if n_ev >= ev.shape[0]:
+                    return _SIG_FAIL, n_out0, n_ev0, out_k0, n_steps
+                xr = _root(3, w, F, R_p, 0.0, w[3], 1.0, znew[3])
+                tr = t + _dense(w, F, 4, xr)
+                if tr >= record_from:
+                    n_ev = _put_event(ev, n_ev, R_MAX, tr, _dense(w, F, 0, xr),
+                                      _dense(w, F, 1, xr), _dense(w, F, 2, xr), 0.0,
+                                      phi_exact(tr - t_a, phi_a, lit, I))
+        for i in range(5):
+            w[i] = znew[i]
+            K[0, i] = K[12, i]
+        x = sig1 if last else x + hs
+        done = last
+        if not last:
+            fac = 10.0 if err == 0.0 else min(10.0, max(0.2, 0.9 * err ** -0.125))
+            h = hs * fac
+    for i in range(4):
+        z[i] = w[i]
+    return w[4], n_out, n_ev, out_k, n_steps
+
+
 @jit
 def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out, out_k, out, ev,
                     record_from, record_mask, max_steps, stop_kind):
@@ -659,11 +783,11 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
     -------
     (status, t, n_accepted, n_rejected, n_out, n_ev, h_next, out_k)
     """
-    K = np.empty((16, 4))
-    F = np.empty((7, 4))
-    z = np.empty(4)
-    znew = np.empty(4)
-    tmp = np.empty(4)
+    K = np.empty((16, 5))
+    F = np.empty((7, 5))
+    z = np.empty(5)
+    znew = np.empty(5)
+    tmp = np.empty(5)
     for i in range(4):
         z[i] = s[i]
     phi_a = s[4]
@@ -680,6 +804,12 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
     h_onset = -1.0  # first accepted step of the last contact, tried first at the next onset
     onset_pending = False
     aimed = False
+    d_max = 0.0  # deepest indentation seen in the current contact
+    v_min = 1e-3  # boundary layers in sigma only for transversal contacts (|d'| above this)
+    # the sigma layers take few steps, so they are run tighter than the rest: their errors
+    # then stay below the time steps' at every tolerance
+    sig_rtol = 0.01 * rtol
+    sig_atol = 0.01 * atol
     n_acc = 0
     n_rej = 0
     n_out = 0
@@ -688,7 +818,7 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
     n_ev_max = ev.shape[0]
     status = DONE
     h_min = 1e-14 * max(1.0, abs(t_end))
-    _f4(t, z, p, t_a, phi_a, lit, contact, K, 0)
+    _f4(t, z, p, t_a, phi_a, lit, contact, False, 0.0, K, 0)
     while t < t_end:
         if n_acc + n_rej >= max_steps:
             status = MAX_STEPS
@@ -698,10 +828,18 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
             break
         last = False
         hs = h
+        if dt_out > 0.0:
+            # a step may cover at most as many output samples as the buffer has room for
+            room = n_out_max - n_out
+            if room < 2:
+                status = OUT_FULL
+                break
+            hs = min(hs, (room - 1) * dt_out)
         if t + hs >= t_end:
             hs = t_end - t
             last = True
-        err = _dop853_step(t, z, hs, p, t_a, phi_a, lit, contact, K, tmp, znew, rtol, atol)
+        err = _dop853_step(t, z, hs, p, t_a, phi_a, lit, contact, False, 0.0, 4, K, tmp, znew,
+                           rtol, atol)
         if not math.isfinite(err):
             err = 1e10
         if err > 1.0:
@@ -710,7 +848,7 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
             if contact and not aimed and znew[0] > znew[2]:
                 # The step failed because it ran past take-off, where the force's second
                 # derivative is singular: aim the next try once at the take-off itself.
-                _dop853_dense(t, z, hs, znew, p, t_a, phi_a, lit, contact, K, tmp, F)
+                _dop853_dense(t, z, hs, znew, p, t_a, phi_a, lit, contact, False, 0.0, 4, K, tmp, F)
                 x_off = _first_exit(1, z, F, R_p, True)
                 if 0.0 < x_off < 0.99:
                     h = max(h, x_off * hs)
@@ -732,7 +870,7 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
         which = -1
         dense = near_sw or near_ct or rec or outs
         if dense:
-            _dop853_dense(t, z, hs, znew, p, t_a, phi_a, lit, contact, K, tmp, F)
+            _dop853_dense(t, z, hs, znew, p, t_a, phi_a, lit, contact, False, 0.0, 4, K, tmp, F)
             if near_sw:
                 x_sw = _first_exit(0, z, F, R_p, not lit)
                 if x_sw >= 0.0:
@@ -789,11 +927,33 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
             if not last:
                 fac = 10.0 if err == 0.0 else min(10.0, max(0.2, 0.9 * err ** -0.125))
                 h = min(hs * fac, h_max)
+            if contact:
+                d = z[2] - z[0]
+                if d > d_max:
+                    d_max = d
+                elif (z[3] - z[1] < -v_min and 0.0 < d < 0.5 * d_max
+                      and n_ev + _EV_ROOM <= n_ev_max):
+                    # cross the take-off boundary layer in sigma, down to sigma = 0 exactly
+                    tau, n_out, n_ev, out_k, n_sig = _sigma_phase(
+                        z, t, math.sqrt(d), 0.0, t_end, p, t_a, phi_a, lit, sig_rtol, sig_atol, K, F,
+                        tmp, znew, out, n_out, out_t0, dt_out, out_k, ev, n_ev, record_from,
+                        record_mask, stop_kind == R_MAX)
+                    n_acc += n_sig
+                    if tau > 0.0:
+                        t = t + tau
+                        contact = False
+                        if t >= record_from and record_mask & (1 << CONTACT_OFF):
+                            n_ev = _put_event(ev, n_ev, CONTACT_OFF, t, z[0], z[1], z[2], z[3],
+                                              phi_exact(t - t_a, phi_a, lit, I))
+                        if h_mem_flight > 0.0:
+                            h = h_mem_flight
+                    _f4(t, z, p, t_a, phi_a, lit, contact, False, 0.0, K, 0)
         else:
             # redo the step to end exactly at the event
             he = x_ev * hs
             if he > 0.0:
-                _dop853_step(t, z, he, p, t_a, phi_a, lit, contact, K, tmp, znew, rtol, atol)
+                _dop853_step(t, z, he, p, t_a, phi_a, lit, contact, False, 0.0, 4, K, tmp,
+                             znew, rtol, atol)
                 for i in range(4):
                     z[i] = znew[i]
                 t = t + he
@@ -818,7 +978,24 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
                 kind = stop_kind
             if which < 2 and t >= record_from and record_mask & (1 << kind):
                 n_ev = _put_event(ev, n_ev, kind, t, z[0], z[1], z[2], z[3], phi_e)
-            _f4(t, z, p, t_a, phi_a, lit, contact, K, 0)
+            if which == 1 and contact:
+                # cross the onset boundary layer in sigma = sqrt(d), up to half the estimated
+                # deepest indentation (energy balance of the impact against the Hertz force)
+                d_max = 0.0
+                v = z[3] - z[1]
+                if v > v_min and n_ev + _EV_ROOM <= n_ev_max:
+                    d_est = (15.0 * v * v / (16.0 * p[E_] * math.sqrt(z[2]))) ** 0.4
+                    tau, n_out, n_ev, out_k, n_sig = _sigma_phase(
+                        z, t, 0.0, math.sqrt(0.5 * d_est), t_end, p, t_a, phi_a, lit, sig_rtol, sig_atol,
+                        K, F, tmp, znew, out, n_out, out_t0, dt_out, out_k, ev, n_ev,
+                        record_from, record_mask, stop_kind == R_MAX)
+                    n_acc += n_sig
+                    if tau > 0.0:
+                        t = t + tau
+                        d_max = z[2] - z[0]
+                        h = min(tau, h_max)
+                        onset_pending = False
+            _f4(t, z, p, t_a, phi_a, lit, contact, False, 0.0, K, 0)
             if which == 2:
                 status = STOPPED
                 break

@@ -26,7 +26,7 @@ def p47():
 def orbit47(p47):
     from lce_jump_env.orbits import find_periodic_orbit
 
-    return find_periodic_orbit(p47)
+    return find_periodic_orbit(p47, period=2)
 
 
 @pytest.fixture(scope="session")

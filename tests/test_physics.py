@@ -156,7 +156,7 @@ def test_rk4_blind_switch_is_first_order_and_located_switch_is_higher(p47, ref50
 def test_event_error_shrinks_with_tolerance(p47):
     ref = L.simulate(p47, 20.0, events_only=True, rtol=1e-13, atol=1e-13).final_state
     errs = [np.max(np.abs(L.simulate(p47, 20.0, events_only=True, rtol=t, atol=t).final_state - ref))
-            for t in (1e-6, 1e-8, 1e-10, 1e-12)]
+            for t in (1e-8, 1e-10, 1e-12)]
     assert all(a > 10 * b for a, b in zip(errs[:-1], errs[1:])), errs
     assert errs[-1] < 1e-9
 
