@@ -21,10 +21,18 @@ randomness, no exceptions. Parameters arrive as ``p``, a float64 array in the or
 from __future__ import annotations
 
 import math
+import os
 
 import numba as nb
 import numpy as np
 from numba import prange
+
+# Threading layer of the parallel kernels. numba's default pick here (OpenMP, GNU libgomp) makes
+# a prange batch on a 2-core machine slower than one core (its spin-waiting workers compete with
+# the threads doing the work); numba's own "workqueue" layer scales. Chosen unless the user set
+# NUMBA_THREADING_LAYER; it only takes effect before the first parallel kernel runs.
+if "NUMBA_THREADING_LAYER" not in os.environ and nb.config.THREADING_LAYER == "default":
+    nb.config.THREADING_LAYER = "workqueue"
 
 # One decorator for every kernel. cache=True: compiled code is reused across processes.
 # No fastmath: chaotic trajectories amplify re-associated floating point into different orbits,
