@@ -1,7 +1,8 @@
 """Speed of the env: ``python -m lce_jump_env.bench_env`` prints a table.
 
 Protocol (as EnvPool and gymnax report theirs): uniform random actions drawn beforehand, no
-rendering, episodes auto-reset (warm-up included), JIT compilation excluded and reported apart,
+rendering, episodes auto-reset (warm-up included: a vector run spans a whole 800-step episode,
+so its synchronised autoreset is in the average), JIT compilation excluded and reported apart,
 the median of ``--repeats`` runs. Rows: the single env from ``gymnasium.make`` (with its
 checker, order and time-limit wrappers) and unwrapped; the numba-batched ``VectorEnv`` and the
 SB3 ``VecEnv`` adapter with ``--num-envs`` envs; ``SyncVectorEnv`` of as many single envs as
@@ -25,16 +26,18 @@ import lce_jump_env  # noqa: F401  (registers the envs)
 ENV_ID = "LCEBalloonJump-v0"
 
 
-def _median_rate(run: Callable[[], int], repeats: int) -> float:
-    rates = []
+def _median_rate(run: Callable[[], int], repeats: int) -> tuple[float, float]:
+    """Median of (steps per wall second, steps per CPU second of this process)."""
+    rates, cpu_rates = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         n = run()
         rates.append(n / (time.perf_counter() - t0))
-    return statistics.median(rates)
+        cpu_rates.append(n / max(time.process_time() - c0, 1e-9))
+    return statistics.median(rates), statistics.median(cpu_rates)
 
 
-def bench_single(steps: int, repeats: int, unwrapped: bool) -> float:
+def bench_single(steps: int, repeats: int, unwrapped: bool) -> tuple[float, float]:
     env = gym.make(ENV_ID)
     target = env.unwrapped if unwrapped else env
     rng = np.random.default_rng(0)
@@ -54,7 +57,7 @@ def bench_single(steps: int, repeats: int, unwrapped: bool) -> float:
     return _median_rate(run, repeats)
 
 
-def bench_vector(num_envs: int, batch_steps: int, repeats: int) -> float:
+def bench_vector(num_envs: int, batch_steps: int, repeats: int) -> tuple[float, float]:
     venv = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point")
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, (batch_steps, num_envs, 1)).astype(np.float32)
@@ -68,7 +71,7 @@ def bench_vector(num_envs: int, batch_steps: int, repeats: int) -> float:
     return _median_rate(run, repeats)
 
 
-def bench_sb3(num_envs: int, batch_steps: int, repeats: int) -> float:
+def bench_sb3(num_envs: int, batch_steps: int, repeats: int) -> tuple[float, float]:
     from lce_jump_env.vector import make_sb3_vec_env
 
     venv = make_sb3_vec_env(ENV_ID, n_envs=num_envs)
@@ -85,7 +88,7 @@ def bench_sb3(num_envs: int, batch_steps: int, repeats: int) -> float:
     return _median_rate(run, repeats)
 
 
-def bench_sync(num_envs: int, batch_steps: int, repeats: int) -> float:
+def bench_sync(num_envs: int, batch_steps: int, repeats: int) -> tuple[float, float]:
     venv = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="sync")
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, (batch_steps, num_envs, 1)).astype(np.float32)
@@ -139,13 +142,15 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--num-envs", type=int, default=256)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--single-steps", type=int, default=20_000)
-    ap.add_argument("--batch-steps", type=int, default=200)
-    ap.add_argument("--sync-batch-steps", type=int, default=20)
+    ap.add_argument("--batch-steps", type=int, default=800,
+                    help="vector steps per run (800: one full episode, its autoreset included)")
+    ap.add_argument("--sync-batch-steps", type=int, default=40)
     ap.add_argument("--ppo", action="store_true", help="also time SB3 PPO training on the adapter")
     ap.add_argument("--ppo-timesteps", type=int, default=100_000)
     args = ap.parse_args(argv)
 
     dt = gym.spec(ENV_ID).kwargs.get("control_dt", 0.5)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     t0 = time.perf_counter()
     e = gym.make(ENV_ID)
     e.reset(seed=0)
@@ -155,7 +160,7 @@ def main(argv: list[str] | None = None) -> None:
     v.step(np.zeros((args.num_envs, 1), np.float32))
     jit = time.perf_counter() - t0
 
-    rows: list[tuple[str, float]] = []
+    rows: list[tuple[str, tuple[float, float]]] = []
     rows.append(("single env, gymnasium.make (wrapped)",
                  bench_single(args.single_steps, args.repeats, unwrapped=False)))
     rows.append(("single env, unwrapped",
@@ -168,14 +173,20 @@ def main(argv: list[str] | None = None) -> None:
     rows.append((f"SyncVectorEnv of single envs, {args.num_envs} envs", sync))
 
     print(f"lce_jump_env {lce_jump_env.__version__}, {ENV_ID}, control_dt = {dt}, "
-          f"{os.cpu_count()} cores, numba threads = {__import__('numba').get_num_threads()}")
+          f"{os.cpu_count()} cores, numba threads = {__import__('numba').get_num_threads()}, "
+          f"threading layer = {__import__('numba').threading_layer()}, "
+          f"load average before = {load:.2f}")
     print(f"first-call JIT compile (single + batch kernels): {jit:.1f} s\n")
     w = max(len(r[0]) for r in rows)
-    print(f"| {'setup':<{w}} | {'env steps/s':>12} | {'sim time / wall s':>17} |")
-    print(f"|{'-' * (w + 2)}|{'-' * 14}|{'-' * 19}|")
-    for name, rate in rows:
-        print(f"| {name:<{w}} | {rate:>12,.0f} | {rate * dt:>17,.0f} |")
-    print(f"\nspeed-up of the numba VectorEnv over SyncVectorEnv: {vec / sync:.1f}x")
+    print(f"| {'setup':<{w}} | {'env steps/s':>12} | {'sim time / wall s':>17} | "
+          f"{'steps per CPU s':>15} |")
+    print(f"|{'-' * (w + 2)}|{'-' * 14}|{'-' * 19}|{'-' * 17}|")
+    for name, (rate, cpu) in rows:
+        print(f"| {name:<{w}} | {rate:>12,.0f} | {rate * dt:>17,.0f} | {cpu:>15,.0f} |")
+    print(f"\nspeed-up of the numba VectorEnv over SyncVectorEnv: {vec[0] / sync[0]:.1f}x "
+          f"(wall), {vec[1] / sync[1]:.1f}x (CPU)")
+    print("steps per CPU s counts the CPU time of all this process's threads: on a busy "
+          "machine it shows the cost that the wall-clock rate hides")
     if args.ppo:
         fps, share = bench_ppo(16, args.ppo_timesteps)
         print(f"SB3 PPO (MlpPolicy, 16 envs, CPU): {fps:,.0f} training steps/s, "
