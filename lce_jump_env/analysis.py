@@ -52,6 +52,8 @@ __all__ = [
     "work_from_samples",
     "work_balance",
     "cycle_work",
+    "window_work_series",
+    "orbit_window_work",
 ]
 
 #: Tolerance of the period detection on the Poincare section (absolute and relative, on y and
@@ -611,3 +613,55 @@ def cycle_work(params: BalloonParams | None, state0=None, *, t_settle: float = 3
     a = sec[-1 - reg.period]
     wb = work_balance(p, (a[0], sec[-1, 0]), state0=a[1:], t0=a[0], dt=dt, rtol=rtol, atol=atol)
     return reg, wb
+
+
+def window_work_series(params: BalloonParams | None, state0, t0: float, n_windows: int,
+                       window: float, *, dt: float = 1e-4, rtol: float = 1e-10,
+                       atol: float = 1e-10) -> list[WorkBalance]:
+    """Work balances over ``n_windows`` consecutive windows ``[t0 + k w, t0 + (k+1) w]`` of the
+    run from ``state0`` at ``t0`` (each window sampled every ``dt``; the run is carried on from
+    window to window without restarting the integrator's state)."""
+    p = as_params(params)
+    if n_windows < 1 or not window > 0:
+        raise ValueError("need n_windows >= 1 and window > 0")
+    s = as_state(state0)
+    out = []
+    t = float(t0)
+    for _ in range(int(n_windows)):
+        wb, tr = work_balance(p, (t, t + window), state0=s, t0=t, dt=dt, rtol=rtol, atol=atol,
+                              return_samples=True)
+        out.append(wb)
+        s = tr.final_state
+        t += window
+    return out
+
+
+def orbit_window_work(params: BalloonParams | None, state0, cycle_time: float, window: float,
+                      *, dt: float = 1e-4, step: float = 0.01, rtol: float = 1e-10,
+                      atol: float = 1e-10) -> dict[str, np.ndarray]:
+    """Work over every window of length ``window`` starting within one cycle of a periodic
+    orbit (``state0`` on the orbit), for start phases ``step`` apart.
+
+    Returns arrays ``start`` (time after ``state0``), ``hertz`` and ``damping`` (magnitude):
+    the range of values a window of that length can show on that orbit.
+    """
+    from .simulate import simulate
+
+    p = as_params(params)
+    if not (cycle_time > 0 and window > 0 and step >= dt > 0):
+        raise ValueError("need cycle_time > 0, window > 0 and step >= dt > 0")
+    tr = simulate(p, cycle_time + window + 2 * dt, state0=state0, dt_out=dt, rtol=rtol,
+                  atol=atol)
+    F = hertz_force(tr.y, tr.r, p.E)
+    ph_ = F * tr.ydot
+    pd = p.beta * tr.ydot * tr.ydot
+    dtt = np.diff(tr.t)
+    Wh = np.concatenate([[0.0], np.cumsum(0.5 * (ph_[1:] + ph_[:-1]) * dtt)])
+    Wd = np.concatenate([[0.0], np.cumsum(0.5 * (pd[1:] + pd[:-1]) * dtt)])
+    starts = np.arange(0.0, cycle_time, step) + tr.t[0]
+    ends = starts + window
+    # the cumulative works interpolated at the exact window ends (a window end inside a contact
+    # would otherwise carry a whole sample's worth of the large contact power)
+    return dict(start=starts - tr.t[0],
+                hertz=np.interp(ends, tr.t, Wh) - np.interp(starts, tr.t, Wh),
+                damping=np.interp(ends, tr.t, Wd) - np.interp(starts, tr.t, Wd))

@@ -14,6 +14,7 @@ Every function returns the figure and writes it to ``path`` when given (then clo
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Sequence
 
@@ -59,9 +60,24 @@ def _pyplot():
 
 
 def _finish(fig, path: str | Path | None, dpi: int = _DPI):
+    """Write ``fig`` to ``path`` (PNGs reduced to a 128-colour palette, no dithering: a third of
+    the size, and the committed figures stay small) and close it."""
     if path is not None:
         plt = _pyplot()
-        fig.savefig(path, dpi=dpi)
+        if str(path).lower().endswith(".png"):
+            try:
+                from PIL import Image
+            except ImportError:  # pragma: no cover
+                fig.savefig(path, dpi=dpi)
+            else:
+                buf = io.BytesIO()
+                fig.savefig(buf, format="png", dpi=dpi)
+                buf.seek(0)
+                with Image.open(buf) as im:
+                    im.convert("RGB").quantize(colors=128, dither=Image.Dither.NONE).save(
+                        path, optimize=True)
+        else:
+            fig.savefig(path, dpi=dpi)
         plt.close(fig)
     return fig
 
@@ -97,9 +113,10 @@ def plot_time_history(tr: "Trajectory", path: str | Path | None = None):
 
 
 def plot_example_pair(panels: Sequence[dict[str, Any]], path: str | Path | None = None, *,
-                      title: str = "", t_window: float = 150.0):
+                      title: str = "", t_window: float = 150.0, phase_window: float = 300.0):
     """The paper's six-panel figure: for each of two runs, (a) time history of y, (b) phase
-    diagram y against ydot, (c) Poincare map (y, ydot at the maxima of r).
+    diagram y against ydot over the last ``phase_window``, (c) Poincare map (y, ydot at the
+    maxima of r). The time history shows the last ``t_window``.
 
     Each panel dict has ``tr`` (a Trajectory with a time history), ``section`` (rows ``t, y,
     ydot, ...`` of the Poincare section) and ``label`` (e.g. ``"I = 0.47: P2 (2 jumps)"``).
@@ -118,7 +135,8 @@ def plot_example_pair(panels: Sequence[dict[str, Any]], path: str | Path | None 
         a.set_ylabel(r"$\bar y$")
         a.set_title(f"({letters[3 * i]}) time history, {pan['label']}", fontsize=8, loc="left")
         a = ax[i, 1]
-        a.plot(tr.y, tr.ydot, lw=0.3, color="C0", rasterized=True)
+        mp = tr.t >= tr.t[-1] - phase_window
+        a.plot(tr.y[mp], tr.ydot[mp], lw=0.3, color="C0", rasterized=True)
         a.set_xlabel(r"$\bar y$")
         a.set_ylabel(r"$\dot{\bar y}$")
         a.set_title(f"({letters[3 * i + 1]}) phase diagram", fontsize=8, loc="left")
@@ -371,16 +389,17 @@ def plot_regime_map(res: "RegimeMapResult", path: str | Path | None = None, *, t
 
 
 def plot_lyapunov_curve(values, lam, lam_err, K, path: str | Path | None = None, *,
-                        param: str = "I", title: str = ""):
+                        K_values=None, param: str = "I", title: str = ""):
     """Conditional Lyapunov exponent (with its standard error) and the 0-1 test's K against a
-    parameter."""
+    parameter (``K_values``: where K was computed, default ``values``)."""
     plt = _pyplot()
     fig, ax = plt.subplots(2, 1, figsize=(6.4, 5.0), sharex=True)
     values = np.asarray(values)
+    K_values = values if K_values is None else np.asarray(K_values)
     ax[0].errorbar(values, lam, yerr=lam_err, fmt=".", ms=3, lw=0.6, color="C0")
     ax[0].axhline(0, color="0.5", lw=0.8)
     ax[0].set_ylabel(r"conditional $\lambda_{max}$")
-    ax[1].plot(values, K, ".", ms=3, color="C3")
+    ax[1].plot(K_values, K, ".", ms=3, color="C3")
     ax[1].set_ylim(-0.2, 1.1)
     ax[1].axhline(0.5, color="0.7", lw=0.6, ls="--")
     ax[1].set_ylabel("0-1 test K")
