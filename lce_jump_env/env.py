@@ -485,7 +485,6 @@ class LCEBalloonJumpEnv(gym.Env):
         self.render_width = int(render_width)
         self.render_height = int(render_height)
         self.settings = EnvSettings.from_kwargs(**kwargs)
-        self._kwargs = dict(kwargs)
         self.observation_space, self.action_space = self.settings.single_spaces()
         self._act_shape = self.action_space.shape
         self._core = BatchCore(1, self.settings)

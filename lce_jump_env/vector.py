@@ -39,7 +39,8 @@ class _Batch:
     """What both front ends share: the core, per-env RNGs and nominal parameters, episode steps."""
 
     def __init__(self, num_envs: int, max_episode_steps: int | None,
-                 params: Any = None, parallel: bool | None = None, **kwargs: Any):
+                 params: Any = None, parallel: bool | None = None, episode_k01: bool = False,
+                 **kwargs: Any):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         if max_episode_steps is not None and (
@@ -60,6 +61,7 @@ class _Batch:
         self.core = BatchCore(n, self.settings, parallel)
         for i, p in enumerate(self.nominal):
             self.core.PB[i] = self.core.P[i] = p.as_array()
+        self.episode_k01 = bool(episode_k01)
         self.rngs: list[np.random.Generator | None] = [None] * n
         self.steps = np.zeros(n, dtype=np.int64)
         self.has_reset = np.zeros(n, dtype=bool)
@@ -136,6 +138,13 @@ class _Batch:
         else:
             truncated = stepped & ~terminated & (self.steps >= self.max_episode_steps)
         return terminated, truncated
+
+    def k01(self, idx: Iterable[int]) -> np.ndarray:
+        """The 0-1 test K of the episodes of the envs ``idx`` (NaN elsewhere)."""
+        K01 = np.full(self.num_envs, math.nan)
+        for i in idx:
+            K01[i] = episode_metrics(self.core, i)["K"]
+        return K01
 
     def frames(self, width: int, height: int) -> tuple[np.ndarray, ...]:
         from .render import draw_frame
@@ -250,6 +259,9 @@ class LCEBalloonJumpVectorEnv(VectorEnv):
     parallel : bool or None
         Spread the envs over the cores (default: when ``num_envs >= 8``). Results are the same
         either way.
+    episode_k01 : bool
+        Add ``episode_K``, the 0-1 test of the episode's apex heights, to the info of the step
+        that ends it (a few milliseconds per episode).
 
     Seeding: ``reset(seed=s)`` seeds env ``i`` with ``s + i`` (a list seeds each env), exactly as
     ``SyncVectorEnv`` seeds its single envs, so env ``i`` reproduces
@@ -364,6 +376,9 @@ class LCEBalloonJumpVectorEnv(VectorEnv):
         rewards = np.where(stepped, core.REW, 0.0)
         info = _info_arrays(core, stepped, reset, terminated)
         done = terminated | truncated
+        if b.episode_k01 and done.any():
+            info["episode_K"] = b.k01(np.flatnonzero(done))
+            info["_episode_K"] = done.copy()
         if mode == AutoresetMode.SAME_STEP and done.any():
             final_obs = np.full(self.num_envs, None, dtype=object)
             for i in np.flatnonzero(done):
@@ -427,8 +442,9 @@ def _sb3_class() -> type:
         SB3 resets an env in the step its episode ends). The step infos are empty dicts except
         at the end of an episode, where they hold ``terminal_observation``,
         ``TimeLimit.truncated``, ``is_success`` (tasks that define it), the ``episode_*``
-        metrics and the reward terms; ``info_keys="all"`` adds the full single-env info to
-        every step (slower with many envs). ``seed()`` and ``set_options()`` act at the next
+        metrics and the reward terms (and ``episode_K`` with ``episode_k01=True``);
+        ``info_keys="all"`` adds the full single-env info to every step (slower with many
+        envs). ``seed()`` and ``set_options()`` act at the next
         ``reset()``, as SB3 prescribes; env ``i`` is seeded with ``seed + i``.
         """
 
@@ -496,8 +512,11 @@ def _sb3_class() -> type:
                 infos = [{} for _ in range(self.num_envs)]
             done_idx = np.flatnonzero(dones).tolist()
             if done_idx:
+                K01 = b.k01(done_idx) if b.episode_k01 else None
                 for i in done_idx:
                     info = infos[i] if self.info_keys == "all" else core.step_info(i)
+                    if K01 is not None:
+                        info["episode_K"] = float(K01[i])
                     info["terminal_observation"] = obs[i].copy()
                     info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
                     infos[i] = info

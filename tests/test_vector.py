@@ -280,3 +280,14 @@ def test_sb3_ppo_trains_a_few_hundred_steps_on_the_adapter():
     assert model.num_timesteps >= 512
     action, _ = model.predict(venv.reset(), deterministic=True)
     assert action.shape == (4, 1)
+
+
+def test_episode_k01_adds_the_zero_one_test_to_the_final_info():
+    venv = LCEBalloonJumpVectorEnv(num_envs=2, max_episode_steps=800, episode_k01=True)
+    venv.reset(seed=0)
+    for _ in range(800):
+        _, _, _, trunc, info = venv.step(np.zeros((2, 1)))
+        if not trunc.any():
+            assert "episode_K" not in info
+    assert trunc.all() and info["_episode_K"].all()
+    assert np.all(info["episode_K"] > 0.5)  # I = 0.51: chaotic jumping, K near 1
