@@ -23,7 +23,7 @@ pjit = nb.njit(cache=False, error_model="numpy", parallel=True)
 
 @pjit
 def lyapunov_pairs(S, M, T, H, P, t_end, tau, d0, U, rtol, atol, h_max, max_steps_chunk,
-                   LOGS, DTS, N_REN, STATUS):
+                   LOGS, DTS, N_REN, STATUS, EVR, N_EVR, record_mask):
     """Two-trajectory conditional Lyapunov exponent of the height, for each row in parallel.
 
     Row ``k``: reference state ``S[k]`` with modes ``M[k]`` at time ``T[k]``, step proposal
@@ -34,13 +34,18 @@ def lyapunov_pairs(S, M, T, H, P, t_end, tau, d0, U, rtol, atol, h_max, max_step
     renormalisation are stored in ``LOGS[k], DTS[k]`` and the partner is reset to distance
     ``d0`` along the separation with the reference's beating ``(r, rdot, phi)`` and light mode.
     ``N_REN[k]`` counts the stored entries; ``STATUS[k]`` is the first non-DONE integrator
-    status (0 if none).
+    status (0 if none). The reference trajectory's events of the kinds in ``record_mask`` go to
+    ``EVR[k]`` (as many as fit), their count to ``N_EVR[k]``: the regime of the very run whose
+    exponent is measured (its chunked integration takes other steps than one long run).
     """
     n = S.shape[0]
     n_max = LOGS.shape[1]
     for k in prange(n):
         out = np.empty((0, ph.N_OUT_COLS))
         ev = np.empty((8, ph.N_EV_COLS))
+        ev_ref = np.empty((64, ph.N_EV_COLS))
+        n_rec = 0
+        m_rec = EVR.shape[1]
         sa = S[k].copy()
         ma = M[k].copy()
         sb = sa.copy()
@@ -59,10 +64,16 @@ def lyapunov_pairs(S, M, T, H, P, t_end, tau, d0, U, rtol, atol, h_max, max_step
         for c in range(n_chunks):
             t_next = min(t + tau, t_end) if c < n_chunks - 1 else t_end
             ra = ph.event_integrate(sa, ma, t, t_next, P[k], rtol, atol, ha, h_max, 0.0, 0.0, 0,
-                                    out, ev, np.inf, 0, max_steps_chunk, -1)
+                                    out, ev_ref, t, record_mask, max_steps_chunk, -1)
+            for j in range(ra[5]):
+                if n_rec < m_rec:
+                    for col in range(ph.N_EV_COLS):
+                        EVR[k, n_rec, col] = ev_ref[j, col]
+                    n_rec += 1
             rb = ph.event_integrate(sb, mb, t, t_next, P[k], rtol, atol, hb, h_max, 0.0, 0.0, 0,
                                     out, ev, np.inf, 0, max_steps_chunk, -1)
             if ra[0] != ph.DONE or rb[0] != ph.DONE:
+                N_EVR[k] = n_rec
                 STATUS[k] = ra[0] if ra[0] != ph.DONE else rb[0]
                 break
             ha = ra[6]
@@ -102,3 +113,4 @@ def lyapunov_pairs(S, M, T, H, P, t_end, tau, d0, U, rtol, atol, h_max, max_step
             else:
                 hb = rb[6]
         N_REN[k] = nr
+        N_EVR[k] = n_rec

@@ -54,6 +54,7 @@ __all__ = [
     "cycle_work",
     "window_work_series",
     "orbit_window_work",
+    "lit_equilibrium_radius",
 ]
 
 #: Tolerance of the period detection on the Poincare section (absolute and relative, on y and
@@ -299,20 +300,19 @@ def zero_one_test(seq, *, n_c: int = 100, seed: int = 0, n_cut: int | None = Non
     n = np.arange(1, n_cut + 1)
     mean2 = phi.mean() ** 2
     m_len = N - n_cut
-    ks = np.empty(cs.size)
-    for i, ci in enumerate(cs):
-        p = np.cumsum(phi * np.cos(j * ci))
-        q = np.cumsum(phi * np.sin(j * ci))
-        M = np.empty(n_cut)
-        for a, nn in enumerate(n):
-            dp = p[nn:nn + m_len] - p[:m_len]
-            dq = q[nn:nn + m_len] - q[:m_len]
-            M[a] = np.mean(dp * dp + dq * dq)
-        D = M - mean2 * (1.0 - np.cos(n * ci)) / (1.0 - np.cos(ci))
-        if np.std(D) == 0.0:
-            ks[i] = 0.0
-        else:
-            ks[i] = np.corrcoef(n, D)[0, 1]
+    # translation variables for every frequency at once: (n_c, N)
+    p = np.cumsum(phi * np.cos(np.outer(cs, j)), axis=1)
+    q = np.cumsum(phi * np.sin(np.outer(cs, j)), axis=1)
+    M = np.empty((cs.size, n_cut))
+    for a, nn in enumerate(n):
+        dp = p[:, nn:nn + m_len] - p[:, :m_len]
+        dq = q[:, nn:nn + m_len] - q[:, :m_len]
+        M[:, a] = np.mean(dp * dp + dq * dq, axis=1)
+    D = M - mean2 * (1.0 - np.cos(np.outer(cs, n))) / (1.0 - np.cos(cs))[:, None]
+    Dc = D - D.mean(axis=1, keepdims=True)
+    nc = n - n.mean()
+    den = np.sqrt(np.sum(Dc * Dc, axis=1) * np.sum(nc * nc))
+    ks = np.where(den > 0, (Dc @ nc) / np.where(den > 0, den, 1.0), 0.0)
     return float(np.median(ks))
 
 
@@ -333,10 +333,12 @@ class LyapunovResult:
     duration: float
     d0: float
     method: str
+    regime: "Regime | None" = None  # the regime of the measured run (flows only)
 
     def to_dict(self) -> dict[str, Any]:
         return dict(exponent=self.exponent, stderr=self.stderr, n_renorm=self.n_renorm,
-                    duration=self.duration, d0=self.d0, method=self.method)
+                    duration=self.duration, d0=self.d0, method=self.method,
+                    regime=None if self.regime is None else self.regime.to_dict())
 
 
 @contextlib.contextmanager
@@ -408,7 +410,9 @@ def conditional_lyapunov_batch(params_list: Sequence[BalloonParams], states0=Non
     chunks of ``tau``; at the end of each chunk the ``(y, ydot)`` separation ``d`` is measured,
     ``log(d/d0)`` accumulated and the partner reset to distance ``d0`` along the current
     separation, with its beating copied from the reference so that it sees exactly the same
-    ``r(t)``. Renormalisation is deferred while the two are in different contact modes (the
+    ``r(t)``. The reference run's own events are classified too (``LyapunovResult.regime``):
+    its chunked integration takes other steps than one long run from the same start, and in a
+    multistable system may end on another attractor. Renormalisation is deferred while the two are in different contact modes (the
     map across the non-smooth contact switch is still linear in the limit of small ``d0``, but
     a reset must not move the partner across the switch). ``d0 = 1e-7`` sits well above the
     integrator's tolerance (1e-10) and well below the attractor's size.
@@ -451,23 +455,31 @@ def conditional_lyapunov_batch(params_list: Sequence[BalloonParams], states0=Non
     N_REN = np.zeros(n, dtype=np.int64)
     ST2 = np.zeros(n, dtype=np.int64)
     budget = int(max_steps_per_unit * tau) + 10000
+    m_rec = int(1.5 * (t_end - transient)) + 64
+    EVR = np.empty((n, m_rec, ph.N_EV_COLS))
+    N_EVR = np.zeros(n, dtype=np.int64)
+    mask = (1 << ph.APEX) | (1 << ph.R_MAX) | (1 << ph.LIGHT_ON)
     with _balanced():
         lyapunov_pairs(S, M, T, H, P, float(t_end), float(tau), float(d0), U, rtol, atol, h_max,
-                       budget, LOGS, DTS, N_REN, ST2)
+                       budget, LOGS, DTS, N_REN, ST2, EVR, N_EVR, mask)
     out = []
     for k in range(n):
         lg = LOGS[k, :N_REN[k]]
         dt = DTS[k, :N_REN[k]]
         status = ST[k] if ST[k] != ph.DONE else ST2[k]
+        ev = EVR[k, :N_EVR[k]]
+        kinds = ev[:, 0]
+        reg = classify(ev[kinds == ph.R_MAX, 1:], ev[kinds == ph.APEX, 1:3],
+                       int(np.sum(kinds == ph.LIGHT_ON)), status=int(status))
         if status != ph.DONE or lg.size == 0:
             out.append(LyapunovResult(float("nan"), float("nan"), int(lg.size), float(dt.sum()),
-                                      d0, f"failed: {ph.STATUS_NAMES[status]}"))
+                                      d0, f"failed: {ph.STATUS_NAMES[status]}", reg))
             continue
         out.append(LyapunovResult(float(lg.sum() / dt.sum()), _block_stderr(lg, dt), int(lg.size),
                                   float(dt.sum()), d0,
                                   f"two-trajectory on (y, ydot) with shared beating, "
                                   f"renormalised every {tau:g} time units (DOP853 event "
-                                  f"integrator, rtol = atol = {rtol:g})"))
+                                  f"integrator, rtol = atol = {rtol:g})", reg))
     return out
 
 
@@ -665,3 +677,23 @@ def orbit_window_work(params: BalloonParams | None, state0, cycle_time: float, w
     return dict(start=starts - tr.t[0],
                 hertz=np.interp(ends, tr.t, Wh) - np.interp(starts, tr.t, Wh),
                 damping=np.interp(ends, tr.t, Wd) - np.interp(starts, tr.t, Wd))
+
+
+def lit_equilibrium_radius(params: BalloonParams | None = None) -> float:
+    """Radius at rest under steady light (phi = I/(1 + I)): the root of
+    ``n1 - P_ext r^3 - 2 V_L (r - 1 - eps_L)/(1 + eps_L) = 0`` with ``eps_L = -C0 phi``.
+
+    If it lies above ``R_p`` the coating of a balloon at rest stays open: a lit balloon at rest
+    is a second resting state besides the dark one (below ``R_p``), and the beating must be
+    started by a large enough initial swing.
+    """
+    p = as_params(params)
+    eps = -p.C0 * p.I / (1.0 + p.I)
+    f = lambda r: p.n1 - p.P_ext * r**3 - 2.0 * p.V_L * (r - 1.0 - eps) / (1.0 + eps)  # noqa: E731
+    lo, hi = 1e-12, 1.0
+    while f(hi) > 0:
+        hi *= 2.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if f(mid) > 0 else (lo, mid)
+    return 0.5 * (lo + hi)

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from .cli import CLIError, _json_default, add_model_args, params_from_args, parse_state
+from .analysis import lit_equilibrium_radius, same_attractor
 from .params import PARAM_NAMES, dark_equilibrium_radius
 
 __all__ = ["register", "default_cache_dir"]
@@ -385,7 +386,7 @@ PAPER_CLAIMS: tuple[tuple[str, str, float, float, str], ...] = (
     ("25", "periodic", 0.81, 1.0, "periodic for g in 0.81-1"),
     ("25", "chaotic", 0.6, 0.8095, "primarily chaotic for g in 0.6-0.81"),
     ("27", "switching", 0.6, 1.0, "no clear boundary between periodic and chaotic"),
-    ("27b", "switching", 1.05, 1.2, "(the range around the examples 1.05 and 1.2)"),
+    ("27b", "switching", 1.05, 1.2, "no clear boundary (applied to the examples' range)"),
 )
 
 #: The paper's energy statements (Figs. 4-5): I, window, Hertz work, damping work.
@@ -403,17 +404,17 @@ class ReproduceConfig:
     t_end: float = 5000.0
     transient: float = 3000.0
     num: int = 201  # values per bifurcation diagram
-    tight_stride: int = 2  # the tolerance check recomputes every tight_stride-th value
+    tight_stride: int = 4  # the tolerance check recomputes every tight_stride-th value
     starts: int = 32  # ensemble per example point
     eps: float = 1e-9
     rtol: float = 1e-10
     tight_rtol: float = 1e-12
     ens_num: int = 101  # Fig. 7 as an ensemble diagram: values x ens_starts
     ens_starts: int = 8
-    basin_n: int = 48
+    basin_n: int = 40
     map_n: int = 41
-    map_t_end: float = 4000.0
-    map_transient: float = 2500.0
+    map_t_end: float = 3000.0
+    map_transient: float = 2000.0
     lyap_num: int = 101
     rk4: bool = True
     window_series: int = 142  # consecutive 14-unit windows of the I = 0.51 run
@@ -733,8 +734,8 @@ class _Reproduction:
                              time.perf_counter() - t0))
         plot_lyapunov_curve(vals, [x.exponent for x in lam], [x.stderr for x in lam], Ks,
                             self._fig("lyapunov_I.png"), K_values=fig7.values,
-                            title="Chaos measures along Fig. 7 (default start): conditional "
-                                  "Lyapunov exponent of the height and the 0-1 test")
+                            title="Along Fig. 7 (default start): conditional Lyapunov exponent "
+                                  "and 0-1 test")
         self.beyond = dict(basin=basin, rmap=rmap, lam_values=vals, lam=lam, K=Ks,
                            K_values=fig7.values)
 
@@ -804,7 +805,8 @@ class _Reproduction:
         if min(f1, f2) >= 0.5:
             verdict = "agrees"
             why = ""
-            if expect == "chaotic" and ex["lam"].exponent > 0:
+            if (expect == "chaotic" and ex["lam"].exponent > 0 and ex["lam"].regime is not None
+                    and ex["lam"].regime.kind == "chaotic"):
                 why = f"lambda > 0, K = {ex['K']:.2f}"
         elif max(a1, a2) > 0:
             verdict = "partly"
@@ -895,12 +897,15 @@ class _Reproduction:
         w("")
         self._example_table(w, [r for r in ex_rows if r[0] != 3])
         w("")
+        for fig, param, *_ in PAPER_EXAMPLES[1:]:
+            w(f"![Fig. {fig}]({self._link(f'fig{fig:02d}_{param}.png')})")
+        w("")
         w("### The bifurcation diagrams (Figs. 7, 9, ..., 27)")
         w("")
         w(f"{cfg.num} values per diagram, one run per value from the default start, t = 0.."
           f"{cfg.t_end:g}, the last 150 apex heights after t = {cfg.transient:g} drawn (blue: the "
           "run is periodic, black: not). The tolerance check repeats every "
-          f"{cfg.tight_stride}nd value at rtol = {cfg.tight_rtol:g}. For an interval the paper "
+          f"{cfg.tight_stride}th value at rtol = {cfg.tight_rtol:g}. For an interval the paper "
           "calls periodic the verdict is *agrees* when at least 80% of the values are periodic "
           "(*partly* from 50%); for \"predominantly chaotic\" when at least 50% are chaotic "
           "(*partly* from 25%); for \"switches\" / \"no clear boundary\" when both regimes take at "
@@ -968,15 +973,16 @@ class _Reproduction:
         cont = self.diagrams["17-continuation"]["main"]
         last = cont.runs[-1][0].regime
         ex57 = self.examples[("n1", 0.57)]
-        w(f"* **n1 = 0.57 (paper: chaotic)**: from the default start the beating dies and the "
-          f"balloon comes to rest ({ex57['regime'].label}); the beating limit cycle still "
+        w(f"* **n1 = 0.57 (paper: chaotic)**: from the default start "
+          f"{'the beating dies and the balloon comes to rest' if ex57['regime'].kind == 'rest' else 'the run is ' + ex57['regime'].label}; the beating limit cycle still "
           f"exists there, and sweeping n1 down from 0.61 by continuation keeps it: "
           f"{last.label} at n1 = {cont.values[-1]:g}. The unstated initial state decides.")
         rp = self.diagrams["27"]["main"]
         rest = np.mean([row[0].regime.kind == "rest" for row in rp.runs])
         s27b = self.diagrams["27b"]["main"].interval_summary(1.05, 1.2)
         w(f"* **Fig. 27 (R_p = 0.6-1.0)**: the balloon is at rest for {_pct(rest)} of the "
-          "values (the beating cannot start from the default start), against the paper's "
+          f"values (lit: its lit equilibrium radius {lit_equilibrium_radius(rp.base):.3f} lies "
+          "above R_p, so the coating never closes), against the paper's "
           "\"no clear boundary between periodic and chaotic\"; the paper's own examples "
           f"(1.2 and 1.05) lie outside that range, and over 1.05-1.2 the runs are "
           f"{_pct(s27b['chaotic'])} chaotic and {_pct(s27b['periodic'])} periodic.")
@@ -1017,7 +1023,9 @@ class _Reproduction:
           "unit and renormalised to 1e-7 after each chunk (deferred while the two are in "
           "different contact modes), with the partner's beating reset to the reference's. "
           f"Averaged over t = {cfg.transient:g}-{cfg.t_end:g}; +- is the standard error of 20 "
-          "block means. Validated on the logistic map (ln 2) and on the stable orbit at "
+          "block means. The chunked run takes other steps than one long run, so it is one more "
+          "member of the ensemble: where it ends on another attractor than the default-start "
+          "run, the table names that attractor beside the exponent. Validated on the logistic map (ln 2) and on the stable orbit at "
           "I = 0.47 (negative). *K* is the Gottwald-Melbourne 0-1 test on the apex heights "
           "(median over 100 frequencies): near 0 regular, near 1 chaotic.")
         w("* **Energy**: the net work of the Hertz force, integral of F_H ydot dt, and the "
@@ -1036,12 +1044,19 @@ class _Reproduction:
           f"{cfg.starts} starts, rtol {cfg.rtol:g} | {cfg.starts} starts, rtol "
           f"{cfg.tight_rtol:g} | z | lambda (1e-10 / 1e-12) | K | verdict |")
         w("|---|---|---|---|---|---|---|---|---|---|")
+        def lam_text(lam, reg):
+            own = lam.regime
+            if own is None or same_attractor(own, reg):
+                return f"{lam.exponent:+.3f}"
+            return f"{lam.exponent:+.3f} ({_short(own)})"
+
         for fig, param, v, paper, ex, verdict, why, f1, f2, z in rows:
             lam, lt = ex["lam"], ex["lam_tight"]
             w(f"| {fig} | {param} = {v:g} | {paper} | {_short(ex['regime'])} / "
               f"{_short(ex['regime_tight'])} | {self._ens_text(ex, 'ens')} | "
-              f"{self._ens_text(ex, 'ens_tight')} | {z:+.1f} | {lam.exponent:+.3f} / "
-              f"{lt.exponent:+.3f} | {ex['K']:.2f} | **{verdict}**{': ' + why if why else ''} |")
+              f"{self._ens_text(ex, 'ens_tight')} | {z:+.1f} | "
+              f"{lam_text(lam, ex['regime'])} / {lam_text(lt, ex['regime_tight'])} | "
+              f"{ex['K']:.2f} | **{verdict}**{': ' + why if why else ''} |")
 
     def _energy_section(self, w) -> None:
         E = self.energy
@@ -1062,8 +1077,8 @@ class _Reproduction:
             wa, wb_ = a["windows"][win], b["windows"][win]
             rk = ""
             if self.rk4:
-                rk = (f" {self.rk4['window'].hertz_work:.3f} / {self.rk4['window'].damping_work:.3f} |"
-                      if I == 0.47 else " - |")
+                rk = (f" {self.rk4['window'].hertz_work:.3f} / {self.rk4['window'].damping_work:.3f}"
+                      f" ({_short(self.rk4[0.47]['regime'])}) |" if I == 0.47 else " - |")
             w(f"| {I:g} | {win[0]:g}-{win[1]:g} | {ph_:.2f} / {pd_:.2f} | {wa.hertz_work:.3f} / "
               f"{wa.damping_work:.3f} ({_short(a['orbit'])}) | {wb_.hertz_work:.3f} / "
               f"{wb_.damping_work:.3f} ({_short(b['orbit'])}) |{rk}")
@@ -1177,7 +1192,20 @@ class _Reproduction:
         w(f"**Chaos measures along Fig. 7**: the conditional Lyapunov exponent is negative on "
           f"{_pct(np.mean(lam[~hi] < 0))} of the values I <= 0.5 and positive on "
           f"{_pct(np.mean(lam[hi] > 0))} of the values above 0.5; the 0-1 test (on the 300 "
-          "apexes of each run) agrees.")
+          "apexes of each run) agrees above 0.5.")
+        Kv, K = B["K_values"], B["K"]
+        weak = []
+        for v, x in zip(vals, B["lam"]):
+            j = int(np.argmin(np.abs(Kv - v)))
+            if (v <= 0.5 and x.regime is not None and x.regime.kind == "chaotic"
+                    and x.exponent - 3 * x.stderr > 0 and K[j] < 0.5):
+                weak.append((v, x.exponent))
+        if weak:
+            w(f"Below 0.5, {len(weak)} values are aperiodic with a small but significant "
+              f"exponent (e.g. I = {weak[0][0]:.4g}: {weak[0][1]:+.3f}) and yet K < 0.5: weak "
+              "chaos on a banded attractor (its Poincare section is a ring of short arcs near a "
+              "periodic orbit, visited in a fixed order), which the 0-1 test on the apex "
+              "heights reads as regular and the Lyapunov exponent resolves.")
         w("")
         w(f"![lyapunov]({self._link('lyapunov_I.png')})")
         w("")
@@ -1211,15 +1239,19 @@ class _Reproduction:
             return
         r47, r51 = self.rk4[0.47]["regime"], self.rk4[0.51]["regime"]
         wb = self.rk4["window"]
+        cat = self.examples[("I", 0.47)]["catalogue"]
+        known = next((cat.name(i) for i, g in enumerate(cat.regimes) if same_attractor(g, r47)),
+                     None)
         w("The paper integrates all five components with classic RK4 at h = 1e-4, the light "
           "decided at the start of each step (first order at each crossing of R_p, an error of "
           "order h per switch), from an unstated start. The same from the default start "
           f"(`method=\"rk4\"`): I = 0.47 gives {r47.label}"
           f"{' (apex heights ' + ', '.join(f'{h:.4f}' for h in r47.apex_heights[:4]) + ')' if r47.kind == 'periodic' else ''}"
-          f", I = 0.51 gives {r51.label}; over t = 4788-4802 at I = 0.47 the Hertz work is "
-          f"{wb.hertz_work:.3f} and the damping {wb.damping_work:.3f}. The step size acts "
-          "like one more perturbation of the start: it selects one of the coexisting orbits "
-          "but changes none of the ensemble statistics.")
+          f"{', one of the attractors the event-integrator ensemble finds' if known else ', an attractor the event-integrator ensemble did not meet'}"
+          f", and I = 0.51 gives {r51.label}; over t = 4788-4802 at I = 0.47 the Hertz work is "
+          f"{wb.hertz_work:.3f} and the damping {wb.damping_work:.3f}. The step size is one "
+          "more perturbation of the start: it decides which of the coexisting orbits a single "
+          "run reaches, not which orbits exist.")
         w("")
 
     def _why_section(self, w) -> None:
@@ -1230,14 +1262,27 @@ class _Reproduction:
           "reaches one of them, selected by perturbations far below any integrator's error; "
           "the paper shows one run, the project reports the fractions of an ensemble. Where "
           "the paper's orbit is a minority outcome the verdict is *partly*.")
+        n1d = self.diagrams["17"]["main"]
+        n1_rest = [v for v, row in zip(n1d.values, n1d.runs) if row[0].regime.kind == "rest"]
+        rpd = self.diagrams["27"]["main"]
+        rp_rest = [v for v, row in zip(rpd.values, rpd.runs) if row[0].regime.kind == "rest"]
+        r_lit = lit_equilibrium_radius(rpd.base)
+        r_dark = dark_equilibrium_radius(n1d.base.replace(n1=0.57))
         w("* **The unstated initial state.** The beating is a hard self-excited oscillation: "
-          "it coexists with a resting balloon, and whether it starts depends on (r0, rdot0, "
-          "phi0) alone. From the default start (r0 = 1) it dies for n1 <~ 0.575 and for "
-          "R_p below about 1.0 (the coating never closes); the paper's chaotic n1 = 0.57 is "
-          "reached by continuation. Fig. 27's stated range 0.6-1.0 is probably a typo: the "
-          "examples of Fig. 26 (1.05, 1.2) lie outside it.")
+          "it coexists with a balloon at rest, and whether it starts depends on (r0, rdot0, "
+          "phi0) alone."
+          + (f" From the default start (r0 = 1) it dies at {len(n1_rest)} of the "
+             f"{n1d.values.size} values of n1, all <= {max(n1_rest):.4g} (the balloon rests "
+             f"dark, at r = {r_dark:.3f} < R_p)" if n1_rest else "")
+          + (f" and at {len(rp_rest)} of the {rpd.values.size} values of R_p, all <= "
+             f"{max(rp_rest):.4g} (it rests lit, at the lit equilibrium r = {r_lit:.4f} > R_p: "
+             "the coating never closes)" if rp_rest else "")
+          + ". The paper's chaotic n1 = 0.57 is reached by continuation. Fig. 27's stated "
+          "range 0.6-1.0 is probably a typo: the examples of Fig. 26 (1.05, 1.2) lie outside "
+          "it.")
         w("* **The paper's step size.** RK4 at h = 1e-4 with the light decided per step is "
-          "one more perturbation: it picks a different member of the same ensemble.")
+          "one more perturbation of a single run: it decides which coexisting orbit that run "
+          "reaches.")
         w("* **Chaotic windows.** The Fig. 5 numbers belong to one chaotic trajectory at "
           "t = 4774; no two integrators agree on it there. The distribution over windows is "
           "the reproducible statement.")

@@ -163,10 +163,10 @@ def test_reproduce_quick_end_to_end(tmp_path, capsys):
     assert rc == 0
     text = (tmp_path / "r.md").read_text()
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
-    assert len(links) >= 25
+    pngs = sorted(f"figs/{p.name}" for p in out.glob("*.png"))
+    assert sorted(links) == pngs and len(pngs) >= 30  # every figure written is shown
     for link in links:
-        f = tmp_path / link
-        assert f.exists() and f.stat().st_size < 150_000
+        assert (tmp_path / link).stat().st_size < 150_000
     for fig in [3] + list(range(6, 27, 2)):
         assert f"| {fig} |" in text
     for fig, *_ in ac.PAPER_CLAIMS:
