@@ -1,0 +1,317 @@
+"""Benchmark of chaos-control policies: classical controllers against trained PPO and SAC.
+
+    python -m agents.benchmark [--tasks periodic height chaotic target_height] [--seeds 20]
+        [--models agents/models] [--out docs] [--cache runs/benchmark_cache.json] [--fresh]
+
+For each task and controller, one episode on each of ``--seeds`` fixed evaluation seeds
+(``EVAL_SEED ..``); tuning (the constant sweep, the feedback gain, the OGY fit) uses other seeds
+(``TUNE_SEED ..``). Per cell: success rate (Wilson 95 % interval) and, with 95 % bootstrap
+intervals over seeds, returns until stabilised (stabilised seeds only), mean Poincare-return
+error (second half of the episode), mean apex height and control effort (mean ``a**2``).
+Writes ``<out>/benchmark.csv``, ``<out>/benchmark.md`` and ``<out>/figures/benchmark_*.png``.
+Finished cells are cached in ``--cache`` so an interrupted run resumes where it stopped.
+
+Trained policies are read from ``<models>/<algo>_<task>/`` (``model.zip``, ``vecnormalize.pkl``,
+``config.yaml``, ``meta.json``); a missing one is reported as not trained.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .controllers import (Batch, Constant, DelayedFeedback, OGYController, PolicyController,
+                          RandomController, collect_returns, fit_return_map, rollout)
+from .metrics import episode_metrics, mean_ci, wilson_ci
+from .train import task_of, task_targets
+
+EVAL_SEED = 20_000
+TUNE_SEED = 900
+N_TUNE = 16
+
+#: task -> env id the benchmark runs it on
+TASK_ENVS = {"periodic": "LCEBalloonJump-v0", "height": "LCEBalloonJumpHeight-v0",
+             "chaotic": "LCEBalloonJumpChaotic-v0", "target_height": "LCEBalloonJumpTargetHeight-v0"}
+CONTROLLERS = ("uncontrolled", "random", "best_constant", "delayed_feedback", "ogy", "ppo", "sac")
+CONST_GRID = np.round(np.linspace(-1, 1, 11), 3)
+GAIN_GRID = (-2.0, -1.0, -0.5, -0.2, 0.2, 0.5, 1.0, 2.0)
+COLUMNS = ("success", "returns_to_stabilise", "return_error", "apex_mean", "control_effort",
+           "episode_return")
+
+
+def _mean_return(env_id: str, factory, seed: int, n: int) -> float:
+    return float(np.mean([e.ret for e in rollout(env_id, Batch(factory, n), seed, n)]))
+
+
+def tune(task: str, cache: dict[str, Any], save) -> dict[str, Any]:
+    """Tune the classical controllers of ``task`` on the tuning seeds (cached)."""
+    key = f"tune/{task}"
+    if key in cache:
+        return cache[key]
+    env_id = TASK_ENVS[task]
+    period, _, _ = task_targets(task_of(env_id, {}))
+    out: dict[str, Any] = {}
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(CONST_GRID) + len(GAIN_GRID) + 3, desc=f"tuning {task}", leave=False)
+    sweep = {}
+    for a in CONST_GRID:
+        sweep[float(a)] = _mean_return(env_id, lambda a=a: Constant(float(a)), TUNE_SEED, N_TUNE)
+        bar.update()
+    out["constant_sweep"] = sweep
+    out["best_constant"] = max(sweep, key=sweep.get)
+    gains = {}
+    for g in GAIN_GRID:
+        gains[g] = _mean_return(env_id, lambda g=g: DelayedFeedback(g, period), TUNE_SEED, N_TUNE)
+        bar.update()
+    out["gain_sweep"] = gains
+    out["best_gain"] = max(gains, key=gains.get)
+    H, U = collect_returns(env_id, TUNE_SEED + 100, 32, amp=0.3)
+    bar.update()
+    fits = []
+    for m in (1, 2):
+        try:
+            mdl = fit_return_map(H, U, m=m, radius=0.6)
+        except ValueError:
+            continue
+        r = _mean_return(env_id, lambda mdl=mdl: OGYController(mdl, window=0.6), TUNE_SEED, N_TUNE)
+        fits.append((r, mdl))
+        bar.update()
+    bar.close()
+    if fits:
+        r, mdl = max(fits, key=lambda x: x[0])
+        out["ogy_model"] = {"h_star": mdl.h_star, "a": list(mdl.a), "g": mdl.g, "g_prev": mdl.g_prev,
+                            "resid": mdl.resid, "n_points": mdl.n_points, "tune_return": r}
+    cache[key] = out
+    save()
+    return out
+
+
+def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path, n: int):
+    """The batch controller ``name`` for ``task``, or ``(None, reason)``."""
+    env_id = TASK_ENVS[task]
+    period, _, _ = task_targets(task_of(env_id, {}))
+    if name == "uncontrolled":
+        return Batch(lambda: Constant(0.0), n), "a = 0"
+    if name == "random":
+        return Batch(RandomController, n), "U(-1, 1)"
+    if name == "best_constant":
+        a = tuned["best_constant"]
+        return Batch(lambda: Constant(a), n), f"a = {a:+.1f}"
+    if name == "delayed_feedback":
+        g = tuned["best_gain"]
+        return Batch(lambda: DelayedFeedback(g, period), n), f"K = {g:g}, k = {period}"
+    if name == "ogy":
+        if "ogy_model" not in tuned:
+            return None, "no return-map fit"
+        from .controllers import ReturnMap
+
+        m = tuned["ogy_model"]
+        mdl = ReturnMap(m["h_star"], tuple(m["a"]), m["g"], m["g_prev"], m["resid"], m["n_points"])
+        return Batch(lambda: OGYController(mdl, window=0.6), n), \
+            f"h* = {mdl.h_star:.3f}, m = {mdl.m}, fit RMS {mdl.resid:.2f}"
+    d = models / f"{name}_{task}"
+    if not (d / "model.zip").is_file():
+        return None, f"not trained ({d}/model.zip missing)"
+    meta = json.loads((d / "meta.json").read_text()) if (d / "meta.json").is_file() else {}
+    return PolicyController(d, name), (f"{meta.get('num_timesteps', '?')} steps, "
+                                       f"{meta.get('wall_seconds_total', float('nan')) / 60:.1f} min")
+
+
+def evaluate_cell(task: str, name: str, ctrl, n: int) -> list[dict[str, float]]:
+    env_id = TASK_ENVS[task]
+    period, tol, window = task_targets(task_of(env_id, {}))
+    t = task_of(env_id, {})
+    eps = rollout(env_id, ctrl, EVAL_SEED, n)
+    out = []
+    for e in eps:
+        m = episode_metrics(e.apex, e.actions, period=period, tol=tol, window=window,
+                            episode_return=e.ret, success=e.success if t.has_success else None)
+        if not t.has_success:
+            m["success"] = math.nan
+        m["seed"] = e.seed
+        m["sim_failed"] = float(e.sim_failed)
+        out.append(m)
+    return out
+
+
+def summarise(rows: list[dict[str, float]]) -> dict[str, tuple[float, float, float]]:
+    s: dict[str, tuple[float, float, float]] = {}
+    succ = np.array([r["success"] for r in rows], float)
+    if np.isfinite(succ).any():
+        k = int(np.nansum(succ))
+        s["success"] = wilson_ci(k, int(np.isfinite(succ).sum()))
+    else:
+        s["success"] = (math.nan, math.nan, math.nan)
+    for c in COLUMNS[1:]:
+        m, lo, hi, _ = mean_ci([r[c] for r in rows])
+        s[c] = (m, lo, hi)
+    return s
+
+
+def _fmt(v: tuple[float, float, float], pct: bool = False, nd: int = 2) -> str:
+    m, lo, hi = v
+    if not math.isfinite(m):
+        return "n/a"
+    if pct:
+        return f"{100 * m:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
+    return f"{m:.{nd}f} [{lo:.{nd}f}, {hi:.{nd}f}]"
+
+
+def plots(cells: dict[str, dict[str, Any]], tasks: list[str], out: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figs = []
+    out.mkdir(parents=True, exist_ok=True)
+    for metric, fname, label in (("success", "benchmark_success.png", "success rate"),
+                                 ("apex_mean", "benchmark_apex.png", "mean apex height"),
+                                 ("return_error", "benchmark_return_error.png",
+                                  "mean Poincare-return error")):
+        fig, axes = plt.subplots(1, len(tasks), figsize=(3.6 * len(tasks), 3.4), squeeze=False)
+        for ax, task in zip(axes[0], tasks):
+            names = [c for c in CONTROLLERS if f"{task}/{c}" in cells]
+            vals = [cells[f"{task}/{c}"]["summary"][metric] for c in names]
+            m = np.array([v[0] for v in vals])
+            err = np.array([[max(v[0] - v[1], 0), max(v[2] - v[0], 0)] for v in vals]).T
+            ax.bar(range(len(names)), np.nan_to_num(m), yerr=np.nan_to_num(err), capsize=3,
+                   color="tab:blue")
+            ax.set_xticks(range(len(names)), names, rotation=60, ha="right", fontsize=8)
+            ax.set_title(task, fontsize=10)
+            ax.set_ylabel(label, fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out / fname, dpi=90)
+        plt.close(fig)
+        figs.append(fname)
+    return figs
+
+
+def write_outputs(cells: dict[str, Any], tasks: list[str], tuned: dict[str, Any], out: Path,
+                  n: int, command: str) -> None:
+    rows = []
+    for task in tasks:
+        for c in CONTROLLERS:
+            cell = cells.get(f"{task}/{c}")
+            if cell is None:
+                continue
+            r = {"task": task, "controller": c, "n_seeds": len(cell.get("episodes", [])),
+                 "setting": cell["setting"]}
+            for k, v in (cell.get("summary") or {}).items():
+                r[k], r[k + "_lo"], r[k + "_hi"] = v
+            rows.append(r)
+    fields = ["task", "controller", "n_seeds", "setting"] + [
+        f"{k}{s}" for k in COLUMNS for s in ("", "_lo", "_hi")]
+    with open(out / "benchmark.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow(r)
+    figs = plots(cells, tasks, out / "figures")
+    lines = ["# Chaos-control benchmark", "",
+             f"Generated by `{command}` (all numbers below come from it; "
+             f"`docs/benchmark.csv` has the same table with the interval ends).", "",
+             f"Protocol: one episode (800 decisions of 0.5 time units, 400 time units) on each of "
+             f"{n} fixed evaluation seeds ({EVAL_SEED} .. {EVAL_SEED + n - 1}); tuning uses seeds "
+             f"{TUNE_SEED} .. {TUNE_SEED + N_TUNE - 1} (and {TUNE_SEED + 100} .. for the OGY fit); "
+             "RL evaluation during training used seeds 10000 ... Intervals are 95 %: Wilson for "
+             "the success rate, percentile bootstrap over seeds otherwise. `returns to stabilise` "
+             "averages over the stabilised seeds only; `return error` is the mean "
+             "|h_n - h_(n-k)| over the second half of the episode; effort is the mean a^2.", ""]
+    for task in tasks:
+        lines += [f"## {task} (`{TASK_ENVS[task]}`)", "",
+                  "| controller | setting | success | returns to stabilise | return error | "
+                  "mean apex height | control effort | episode return |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for c in CONTROLLERS:
+            cell = cells.get(f"{task}/{c}")
+            if cell is None:
+                continue
+            if cell.get("summary") is None:
+                lines.append(f"| {c} | {cell['setting']} | " + " | ".join(["-"] * 6) + " |")
+                continue
+            s = cell["summary"]
+            lines.append(f"| {c} | {cell['setting']} | {_fmt(s['success'], pct=True)} | "
+                         f"{_fmt(s['returns_to_stabilise'], nd=1)} | {_fmt(s['return_error'])} | "
+                         f"{_fmt(s['apex_mean'])} | {_fmt(s['control_effort'], nd=3)} | "
+                         f"{_fmt(s['episode_return'], nd=1)} |")
+        t = tuned.get(task, {})
+        if t:
+            sweep = ", ".join(f"{a:+.1f}: {r:.1f}" for a, r in t["constant_sweep"].items())
+            lines += ["", f"Constant sweep (action: mean tuning return): {sweep}."]
+            gs = ", ".join(f"{g:g}: {r:.1f}" for g, r in t["gain_sweep"].items())
+            lines += [f"Delayed-feedback gain sweep: {gs}."]
+            if "ogy_model" in t:
+                m = t["ogy_model"]
+                lines += [f"OGY return-map fit: h* = {m['h_star']:.3f}, a = "
+                          f"{[round(x, 3) for x in m['a']]}, g = {m['g']:.3f}, g_prev = "
+                          f"{m['g_prev']:.3f}, RMS residual {m['resid']:.3f} on {m['n_points']} points."]
+        lines.append("")
+    lines += ["## Figures", ""] + [f"![{f}](figures/{f})" for f in figs] + [""]
+    (out / "benchmark.md").write_text("\n".join(lines))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m agents.benchmark", description=__doc__.split("\n")[0])
+    ap.add_argument("--tasks", nargs="+", default=list(TASK_ENVS), choices=list(TASK_ENVS))
+    ap.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
+    ap.add_argument("--seeds", type=int, default=20, help="evaluation seeds per cell")
+    ap.add_argument("--models", default="agents/models")
+    ap.add_argument("--out", default="docs")
+    ap.add_argument("--cache", default="runs/benchmark_cache.json")
+    ap.add_argument("--fresh", action="store_true", help="ignore the cache")
+    args = ap.parse_args(argv)
+    if args.seeds < 1:
+        ap.error("--seeds must be >= 1")
+    cache_path = Path(args.cache)
+    cache: dict[str, Any] = {}
+    if cache_path.is_file() and not args.fresh:
+        cache = json.loads(cache_path.read_text())
+
+    def save() -> None:
+        cache_path.parent.mkdir(parents=True, exist_ok=True)
+        cache_path.write_text(json.dumps(cache))
+
+    from tqdm import tqdm
+
+    models, out = Path(args.models), Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cells: dict[str, Any] = {}
+    tuned: dict[str, Any] = {}
+    todo = [(t, c) for t in args.tasks for c in args.controllers]
+    t0 = time.time()
+    try:
+        for task, name in tqdm(todo, desc="benchmark"):
+            tuned[task] = tune(task, cache, save)
+            key = f"cell/{task}/{name}/{args.seeds}"
+            ctrl, setting = controller_for(name, task, tuned[task], models, args.seeds)
+            if ctrl is None:
+                cells[f"{task}/{name}"] = {"setting": setting, "summary": None}
+                continue
+            if key not in cache or (name in ("ppo", "sac") and cache[key].get("setting") != setting):
+                cache[key] = {"setting": setting, "episodes": evaluate_cell(task, name, ctrl, args.seeds)}
+                save()
+            cell = dict(cache[key])
+            cell["summary"] = summarise(cell["episodes"])
+            cells[f"{task}/{name}"] = cell
+    except KeyboardInterrupt:
+        print(f"interrupted; finished cells are cached in {cache_path}; rerun to resume",
+              file=sys.stderr)
+        return 130
+    cmd = "python -m agents.benchmark " + " ".join(argv if argv is not None else sys.argv[1:])
+    write_outputs(cells, args.tasks, tuned, out, args.seeds, cmd.strip())
+    print(f"wrote {out / 'benchmark.md'} and {out / 'benchmark.csv'} in {time.time() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
