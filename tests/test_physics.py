@@ -280,3 +280,23 @@ def test_batch_integrate_equals_serial_runs(p47):
         tr = L.simulate(L.BalloonParams(*P[k]), 40.0, state0=S0[k], events_only=True)
         np.testing.assert_array_equal(tr.final_state, S[k])
         np.testing.assert_array_equal(tr.events, EV[k, :N[k]])
+
+
+def test_micro_bounces_and_grazing_take_offs_on_a_resting_balloon():
+    # A balloon at rest in the dark (r constant) and the centre dropped from 0.3 d_s above
+    # contact: the contact oscillation leaves the substrate in ever shorter, ever shallower
+    # flights (take-offs and onsets that approach grazing), then the balloon rests.
+    p = L.BalloonParams(I=0.47)
+    r_eq = dark_equilibrium_radius(p)
+    d_s = (3 * p.g / (4 * p.E * math.sqrt(r_eq))) ** (2 / 3)
+    runs = [L.simulate(p, 60.0, state0=(r_eq + 0.3 * d_s, 0.0, r_eq, 0.0, 0.0), events_only=True,
+                       rtol=tol, atol=tol) for tol in (1e-8, 1e-10, 1e-12)]
+    counts = {tr.contact_onsets.size for tr in runs}
+    assert len(counts) == 1 and counts.pop() > 20  # the same bounces at every tolerance
+    np.testing.assert_allclose(runs[1].contact_onsets, runs[2].contact_onsets, atol=1e-7)
+    np.testing.assert_allclose(runs[1].contact_ends, runs[2].contact_ends, atol=1e-7)
+    tr = runs[1]
+    flights = tr.contact_onsets[1:] - tr.contact_ends
+    assert np.all(flights > 0) and flights[-1] < 0.2 * flights[0]
+    assert tr.final_mode[1] == 1 and tr.apex_heights.max() < r_eq + 0.3 * d_s
+    assert tr.light_on_times.size == 0
