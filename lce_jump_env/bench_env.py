@@ -26,15 +26,18 @@ import lce_jump_env  # noqa: F401  (registers the envs)
 ENV_ID = "LCEBalloonJump-v0"
 
 
+STAT: Callable[[list[float]], float] = statistics.median
+
+
 def _median_rate(run: Callable[[], int], repeats: int) -> tuple[float, float]:
-    """Median of (steps per wall second, steps per CPU second of this process)."""
+    """Median (or best, ``--stat best``) of (steps per wall second, steps per CPU second)."""
     rates, cpu_rates = [], []
     for _ in range(repeats):
         t0, c0 = time.perf_counter(), time.process_time()
         n = run()
         rates.append(n / (time.perf_counter() - t0))
         cpu_rates.append(n / max(time.process_time() - c0, 1e-9))
-    return statistics.median(rates), statistics.median(cpu_rates)
+    return STAT(rates), STAT(cpu_rates)
 
 
 def bench_single(steps: int, repeats: int, unwrapped: bool) -> tuple[float, float]:
@@ -145,9 +148,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--batch-steps", type=int, default=800,
                     help="vector steps per run (800: one full episode, its autoreset included)")
     ap.add_argument("--sync-batch-steps", type=int, default=40)
+    ap.add_argument("--stat", choices=("median", "best"), default="median",
+                    help="median of the runs, or the best run (an estimate for a quiet machine)")
     ap.add_argument("--ppo", action="store_true", help="also time SB3 PPO training on the adapter")
     ap.add_argument("--ppo-timesteps", type=int, default=100_000)
     args = ap.parse_args(argv)
+    global STAT
+    STAT = statistics.median if args.stat == "median" else max
 
     dt = gym.spec(ENV_ID).kwargs.get("control_dt", 0.5)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
@@ -175,7 +182,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"lce_jump_env {lce_jump_env.__version__}, {ENV_ID}, control_dt = {dt}, "
           f"{os.cpu_count()} cores, numba threads = {__import__('numba').get_num_threads()}, "
           f"threading layer = {__import__('numba').threading_layer()}, "
-          f"load average before = {load:.2f}")
+          f"load average before = {load:.2f}, {args.stat} of {args.repeats} runs")
     print(f"first-call JIT compile (single + batch kernels): {jit:.1f} s\n")
     w = max(len(r[0]) for r in rows)
     print(f"| {'setup':<{w}} | {'env steps/s':>12} | {'sim time / wall s':>17} | "

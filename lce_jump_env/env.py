@@ -104,6 +104,16 @@ class EnvSettings:
     task_array: np.ndarray = field(repr=False, default=None)
 
     @classmethod
+    def check_names(cls, kwargs: Mapping[str, Any], owner: str) -> None:
+        """Raise a ``TypeError`` naming any keyword that is not a setting."""
+        import inspect
+
+        valid = [n for n in inspect.signature(cls.from_kwargs).parameters]
+        bad = sorted(set(kwargs) - set(valid))
+        if bad:
+            raise TypeError(f"{owner} got unknown argument(s) {bad}; valid settings: {valid}")
+
+    @classmethod
     def from_kwargs(
         cls,
         task: str | Task = "periodic",
@@ -484,6 +494,7 @@ class LCEBalloonJumpEnv(gym.Env):
         self.render_mode = render_mode
         self.render_width = int(render_width)
         self.render_height = int(render_height)
+        EnvSettings.check_names(kwargs, type(self).__name__)
         self.settings = EnvSettings.from_kwargs(**kwargs)
         self.observation_space, self.action_space = self.settings.single_spaces()
         self._act_shape = self.action_space.shape

@@ -50,6 +50,7 @@ class _Batch:
                              f"got {max_episode_steps!r}")
         self.num_envs = n = int(num_envs)
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        EnvSettings.check_names(kwargs, "the balloon vector env")
         per_env = isinstance(params, Sequence) and not isinstance(params, (str, BalloonParams))
         self.settings = EnvSettings.from_kwargs(params=None if per_env else params, **kwargs)
         if per_env:

@@ -336,11 +336,11 @@ def test_record_video_writes_a_video(tmp_path):
     pytest.importorskip("moviepy")
     env = gym.make("LCEBalloonJump-v0", render_mode="rgb_array", max_episode_steps=30,
                    render_width=64, render_height=64)
-    env = gym.wrappers.RecordVideo(env, str(tmp_path), episode_trigger=lambda e: True)
+    env = gym.wrappers.RecordVideo(env, str(tmp_path / "videos"), episode_trigger=lambda e: True)
     env.reset(seed=0)
     done = False
     while not done:
         _, _, terminated, truncated, _ = env.step(env.action_space.sample())
         done = terminated or truncated
     env.close()
-    assert list(tmp_path.glob("*.mp4"))
+    assert list((tmp_path / "videos").glob("*.mp4"))

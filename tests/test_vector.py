@@ -199,6 +199,8 @@ def test_vector_env_rejects_bad_actions_and_kwargs():
         LCEBalloonJumpVectorEnv(num_envs=1, autoreset_mode="sometimes")
     with pytest.raises(ValueError, match="unknown control"):
         gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point", control="x")
+    with pytest.raises(TypeError, match="contol"):
+        gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point", contol="x")
 
 
 def test_vector_env_renders_one_frame_per_env():
@@ -269,6 +271,9 @@ def test_sb3_adapter_attributes_methods_and_monitor():
     assert dones.all() and all("episode" in i for i in infos)
     assert "reward_height" in infos[0] and "t" in infos[0]
     assert venv.env_method("episode_metrics")[0]["n_apexes"] == 0  # already reset
+    clone = pickle.loads(pickle.dumps(venv))
+    a = np.full((2, 1), 0.3, np.float32)
+    assert clone.step(a)[0].tobytes() == venv.step(a)[0].tobytes()
 
 
 def test_sb3_ppo_trains_a_few_hundred_steps_on_the_adapter():

@@ -1,0 +1,110 @@
+"""Classical controllers do what they claim on known cases."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.controllers import (Batch, Constant, DelayedFeedback, OGYController, RandomController,
+                                ReturnMap, fit_return_map, rollout)
+from agents.metrics import episode_metrics, mean_ci, returns_to_stabilise, wilson_ci
+
+
+def logistic_runs(controller=None, r=3.9, n=400, seed=0, amp=0.0):
+    """The logistic map x' = (r + 0.1 u) x (1 - x): chaotic at r = 3.9, fixed point 1 - 1/r."""
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(0.1, 0.9)
+    xs, us = [x], []
+    u = 0.0
+    for _ in range(n):
+        if controller is not None:
+            u = controller.act(None, {"apex_height": x})[0]
+        else:
+            u = rng.uniform(-amp, amp)
+        us.append(u)
+        x = (r + 0.1 * u) * x * (1 - x)
+        xs.append(x)
+    return np.array(xs), np.array(us)
+
+
+def test_ogy_stabilises_the_fixed_point_of_the_chaotic_logistic_map():
+    H, U = zip(*[logistic_runs(seed=s, amp=1.0) for s in range(20)])
+    model = fit_return_map(H, U, m=1, center=0.74, radius=0.02)
+    x_star = 1 - 1 / 3.9
+    assert model.h_star == pytest.approx(x_star, abs=2e-3)
+    assert model.a[0] == pytest.approx(2 - 3.9, abs=0.05)  # f'(x*) = 2 - r
+    free, _ = logistic_runs(seed=99, n=400)
+    assert np.std(free[-100:]) > 0.1  # chaotic without control
+    ctrl = OGYController(model, window=0.02, u_max=1.0)
+    xs, us = logistic_runs(ctrl, seed=99, n=1000)
+    assert np.std(xs[-100:]) < 1e-9  # period 1 ...
+    assert np.max(np.abs(xs[-100:] - x_star)) < 5e-3  # ... at the (fitted) fixed point
+    assert np.max(np.abs(us[-50:])) < 0.1  # with small perturbations once on the orbit
+    assert ctrl.n_active > 0
+
+
+def test_ogy_waits_outside_its_window():
+    model = ReturnMap(h_star=3.0, a=(-1.5,), g=0.2, g_prev=0.0, resid=0.0, n_points=10)
+    c = OGYController(model, window=0.1)
+    assert c.control([3.5], 0.0) == 0.0
+    assert c.control([3.05], 0.0) == pytest.approx(1.5 * 0.05 / 0.2)
+    assert OGYController(model, window=1.0, u_max=0.5).control([3.5], 0.0) == 0.0  # beyond band
+
+
+def test_delayed_feedback_vanishes_on_a_periodic_sequence_and_acts_off_it():
+    c = DelayedFeedback(gain=0.5, period=2)
+    acts = [c.act(None, {"apex_height": h})[0] for h in [1.7557, 3.2110] * 10]
+    assert np.all(np.array(acts) == 0.0)
+    c.reset()
+    c.act(None, {"apex_height": 3.0})
+    c.act(None, {"apex_height": 2.0})
+    a = c.act(None, {"apex_height": 4.0})[0]
+    assert a == pytest.approx(0.5 * (3.0 - 4.0))
+    assert c.act(None, {})[0] == a  # held until the next apex
+
+
+def test_delayed_feedback_leaves_the_period2_orbit_of_the_balloon_alone():
+    """At I = 0.47 the balloon settles on period-2 jumping (apexes 1.7557 / 3.2110); Pyragas
+    feedback with the period-2 delay leaves that orbit alone."""
+    kw = {"task": "periodic", "task_kwargs": {"period": 2}, "params": {"I": 0.47}, "warmup": 3000.0}
+    ref = rollout("LCEBalloonJump-v0", Batch(lambda: Constant(0.0), 2), 1001, 2, kw, max_steps=200)
+    ep = [e for e in ref if e.apex.size > 10 and
+          abs(np.sort(e.apex[-2:])[0] - 1.7557) < 0.01][0]
+    assert np.sort(ep.apex[-2:]) == pytest.approx([1.7557, 3.2110], abs=0.01)
+    fb = rollout("LCEBalloonJump-v0", Batch(lambda: DelayedFeedback(1.0, period=2), 2), 1001, 2,
+                 kw, max_steps=200)
+    fe = [e for e in fb if e.seed == ep.seed][0]
+    assert np.max(np.abs(fe.actions)) < 1e-3
+    assert fe.apex == pytest.approx(ep.apex, abs=1e-3)
+
+
+def test_constant_and_random_controllers():
+    c = Constant(0.3)
+    assert c.act(None, {})[0] == 0.3
+    with pytest.raises(ValueError, match="constant action"):
+        Constant(2.0)
+    r1, r2 = RandomController(), RandomController()
+    r1.reset(5)
+    r2.reset(5)
+    a, b = [r1.act(None, {}) for _ in range(5)], [r2.act(None, {}) for _ in range(5)]
+    assert np.array_equal(a, b) and np.all(np.abs(a) <= 1)
+    with pytest.raises(ValueError, match="gain"):
+        DelayedFeedback(float("nan"))
+
+
+def test_constant_action_moves_the_intensity():
+    eps = rollout("LCEBalloonJump-v0", Batch(lambda: Constant(-1.0), 1), 3, 1, max_steps=20)
+    assert eps[0].actions.shape == (20,) and np.all(eps[0].actions == -1.0)
+    assert eps[0].apex.size >= 2
+
+
+def test_metrics_and_intervals():
+    h = [5.0, 2.0, 4.0] + [3.0] * 40
+    m = episode_metrics(h, np.zeros(10), period=1, tol=0.05, window=10)
+    assert m["success"] == 1.0 and m["returns_to_stabilise"] == 3.0 and m["period"] == 1.0
+    assert m["apex_mean"] == pytest.approx(np.mean(h)) and m["control_effort"] == 0.0
+    assert np.isnan(returns_to_stabilise(np.array([0.0] * 5 + [1.0]), 0.05, 3))
+    p, lo, hi = wilson_ci(18, 20)
+    assert p == 0.9 and lo < 0.9 < hi <= 1.0
+    mean, lo, hi, n = mean_ci([1.0, 2.0, 3.0, float("nan")])
+    assert mean == 2.0 and n == 3 and lo <= 2.0 <= hi
