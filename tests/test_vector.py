@@ -78,18 +78,25 @@ def test_vector_env_with_one_env_equals_the_single_env_step_for_step():
         done = term or trunc
 
 
-@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
-def test_vector_env_equals_sync_vector_env_of_single_envs(mode):
+@pytest.mark.parametrize("env_id, mode", [
+    (ENV_ID, AutoresetMode.NEXT_STEP),
+    (ENV_ID, AutoresetMode.SAME_STEP),
+    ("LCEBalloonJumpCycle-v0", AutoresetMode.NEXT_STEP),
+    ("LCEBalloonJumpDual-v0", AutoresetMode.NEXT_STEP),
+    ("LCEBalloonJumpHeight-v0", AutoresetMode.SAME_STEP),
+])
+def test_vector_env_equals_sync_vector_env_of_single_envs(env_id, mode):
     n, limit, n_steps = 4, 15, 40
-    fast = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point",
+    fast = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
                         max_episode_steps=limit, autoreset_mode=mode)
-    sync = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync", max_episode_steps=limit,
+    sync = gym.make_vec(env_id, num_envs=n, vectorization_mode="sync", max_episode_steps=limit,
                         vector_kwargs={"autoreset_mode": mode})
     fo, fi = fast.reset(seed=[3, 4, 5, 6])
     so, si = sync.reset(seed=[3, 4, 5, 6])
     assert fo.tobytes() == so.tobytes()
     assert_infos_equal(fi, si)
-    for a in actions_for(n_steps, n, seed=1):
+    dim = fast.single_action_space.shape[0]
+    for a in actions_for(n_steps, n, dim=dim, seed=1):
         f = fast.step(a)
         s = sync.step(a)
         assert f[0].tobytes() == s[0].tobytes()
