@@ -19,7 +19,7 @@ from gymnasium import spaces
 
 from . import _env_kernels as K
 from . import physics as ph
-from .params import DEFAULT_STATE0, PARAM_NAMES, BalloonParams, as_params, as_state
+from .params import DEFAULT_STATE0, PARAM_NAMES, BalloonParams, as_state
 from .simulate import SimulationError
 from .tasks import Task, make_task
 

@@ -22,7 +22,6 @@ import math
 from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
-from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
