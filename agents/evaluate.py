@@ -1,0 +1,128 @@
+"""Evaluate a trained model on fixed seeds against the uncontrolled balloon.
+
+    python -m agents.evaluate MODEL_DIR [--episodes 5] [--seed 30000] [--out DIR] [--video]
+
+``MODEL_DIR`` is a run folder or an exported model folder (``model.zip``, ``vecnormalize.pkl``,
+``config.yaml``); the env id and kwargs come from its ``config.yaml``. Prints a metrics table
+(per episode and the mean, controlled and uncontrolled on the same seeds) and saves
+``<out>/evaluate_time.png`` (height and action over time), ``<out>/evaluate_poincare.png``
+(return map of the apex heights) and, with ``--video``, an mp4 of the first episode through
+Gymnasium's ``RecordVideo`` (needs moviepy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .controllers import Batch, Constant, PolicyController, rollout
+from .metrics import episode_metrics
+from .train import task_of, task_targets
+
+SHOWN = ("success", "returns_to_stabilise", "return_error", "apex_mean", "period", "zero_one_K",
+         "control_effort", "episode_return")
+
+
+def table(rows: list[tuple[str, int, dict[str, float]]]) -> str:
+    head = f"{'controller':<14}{'seed':>7}" + "".join(f"{k[:14]:>16}" for k in SHOWN)
+    lines = [head, "-" * len(head)]
+    for name, seed, m in rows:
+        lines.append(f"{name:<14}{seed:>7}" + "".join(f"{m[k]:>16.4g}" for k in SHOWN))
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__.split("\n")[0])
+    ap.add_argument("model_dir")
+    ap.add_argument("--episodes", type=int, default=5)
+    ap.add_argument("--seed", type=int, default=30_000, help="first evaluation seed")
+    ap.add_argument("--out", help="folder for the plots (default MODEL_DIR/eval_plots)")
+    ap.add_argument("--video", action="store_true", help="record the first episode (needs moviepy)")
+    args = ap.parse_args(argv)
+    d = Path(args.model_dir)
+    cfg_path = d / "config.yaml"
+    if not (d / "model.zip").is_file() or not cfg_path.is_file():
+        print(f"error: {d} must hold model.zip and config.yaml (a run or an exported model)",
+              file=sys.stderr)
+        return 2
+    if args.episodes < 1:
+        ap.error("--episodes must be >= 1")
+    cfg = yaml.safe_load(cfg_path.read_text())
+    env_id = cfg["env_id"]
+    env_kwargs = dict(cfg[env_id].get("env_kwargs") or {})
+    period, tol, window = task_targets(task_of(env_id, env_kwargs))
+    policy = PolicyController(d, cfg["algo"])
+    n = args.episodes
+    runs = {"uncontrolled": rollout(env_id, Batch(lambda: Constant(0.0), n), args.seed, n, env_kwargs),
+            cfg["algo"]: rollout(env_id, policy, args.seed, n, env_kwargs)}
+    rows = []
+    for name, eps in runs.items():
+        ms = []
+        for e in eps:
+            m = episode_metrics(e.apex, e.actions, period=period, tol=tol, window=window,
+                                episode_return=e.ret, success=e.success)
+            ms.append(m)
+            rows.append((name, e.seed, m))
+        rows.append((name, -1, {k: float(np.nanmean([m[k] for m in ms])) if np.isfinite(
+            [m[k] for m in ms]).any() else float("nan") for k in SHOWN}))
+    print(f"{env_id} {env_kwargs or ''}: {cfg['algo'].upper()} from {d} (seed -1 = mean)")
+    print(table(rows))
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(args.out or d / "eval_plots")
+    out.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    for name, eps in runs.items():
+        e = eps[0]
+        ax[0].plot(e.t, e.y, lw=0.7, label=name)
+        ax[1].plot(e.t, e.actions, lw=0.7, label=name)
+    ax[0].set_ylabel("height y")
+    ax[1].set_ylabel("action a (I = I0 + band a)")
+    ax[1].set_xlabel("time")
+    ax[0].legend(fontsize=8)
+    ax[0].set_title(f"{env_id}, seed {args.seed}")
+    fig.tight_layout()
+    fig.savefig(out / "evaluate_time.png", dpi=90)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(4.5, 4.5))
+    for name, eps in runs.items():
+        h = np.concatenate([e.apex[:-1] for e in eps])
+        h1 = np.concatenate([e.apex[1:] for e in eps])
+        ax.scatter(h, h1, s=4, label=name)
+    lim = [0, max(1.0, float(np.nanmax([e.apex.max() for eps in runs.values() for e in eps
+                                        if e.apex.size])) * 1.05)]
+    ax.plot(lim, lim, "k-", lw=0.5)
+    ax.set_xlabel("apex height h_n")
+    ax.set_ylabel("h_(n+1)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "evaluate_poincare.png", dpi=90)
+    plt.close(fig)
+    print(f"plots: {out / 'evaluate_time.png'}, {out / 'evaluate_poincare.png'}")
+    if args.video:
+        import gymnasium as gym
+        from gymnasium.wrappers import RecordVideo
+
+        env = RecordVideo(gym.make(env_id, render_mode="rgb_array", **env_kwargs), str(out / "video"),
+                          episode_trigger=lambda i: i == 0, name_prefix=cfg["algo"])
+        obs, info = env.reset(seed=args.seed)
+        done = False
+        while not done:
+            a = policy.act_batch(obs[None], [info])[0]
+            obs, _, term, trunc, info = env.step(a.astype(np.float32))
+            done = term or trunc
+        env.close()
+        print(f"video: {out / 'video'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
