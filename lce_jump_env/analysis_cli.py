@@ -426,6 +426,13 @@ QUICK = ReproduceConfig(t_end=1500.0, transient=900.0, num=21, starts=8, ens_num
                         lyap_num=11, rk4=False, window_series=8, quick=True)
 
 
+def _load() -> float:
+    try:
+        return os.getloadavg()[0]
+    except OSError:  # pragma: no cover
+        return float("nan")
+
+
 def _pct(x: float) -> str:
     return "-" if x is None or not math.isfinite(x) else f"{100 * x:.0f}%"
 
@@ -460,7 +467,7 @@ class _Reproduction:
         self.resume = resume
         self.progress = progress
         self.bench = bench
-        self.timings: list[tuple[str, float]] = []
+        self.timings: list[tuple[str, float, float, float]] = []  # name, wall, cpu, load
         self.st = SweepSettings(t_end=cfg.t_end, transient=cfg.transient, rtol=cfg.rtol,
                                 atol=cfg.rtol, keep=300)
         self.st_tight = dataclasses.replace(self.st, rtol=cfg.tight_rtol, atol=cfg.tight_rtol)
@@ -470,7 +477,7 @@ class _Reproduction:
         self.claims: list[dict[str, Any]] = []
         self.beyond: dict[str, Any] = {}
         self.rk4: dict[str, Any] = {}
-        self.standalone: list[tuple[str, float]] = []
+        self.standalone: list[tuple[str, float, float]] = []
         self.figures: list[str] = []
 
     # -- helpers ------------------------------------------------------------------------
@@ -478,9 +485,10 @@ class _Reproduction:
     def _stage(self, name: str):
         print(f"  {name} ...", flush=True)
         t0 = time.perf_counter()
+        c0 = time.process_time()
         yield
         dt = time.perf_counter() - t0
-        self.timings.append((name, dt))
+        self.timings.append((name, dt, time.process_time() - c0, _load()))
         print(f"  {name}: {dt:.1f} s", flush=True)
 
     def _fig(self, name: str) -> Path:
@@ -711,7 +719,7 @@ class _Reproduction:
                           resume=self.resume, progress=self.progress)
         if basin.interrupted:
             raise KeyboardInterrupt
-        self.timings.append(("  basin map", time.perf_counter() - t0))
+        self.timings.append(("  basin map", time.perf_counter() - t0, float("nan"), _load()))
         plot_basin(basin, self._fig("basin_I0.47.png"),
                    title=f"Basins of attraction at I = 0.47 ({cfg.basin_n} x {cfg.basin_n} starts)")
         t0 = time.perf_counter()
@@ -720,7 +728,7 @@ class _Reproduction:
                           resume=self.resume, progress=self.progress)
         if rmap.interrupted:
             raise KeyboardInterrupt
-        self.timings.append(("  regime map", time.perf_counter() - t0))
+        self.timings.append(("  regime map", time.perf_counter() - t0, float("nan"), _load()))
         plot_regime_map(rmap, self._fig("regime_map_I_C0.png"),
                         title=f"Regime map I x C0 ({cfg.map_n} x {cfg.map_n})")
         t0 = time.perf_counter()
@@ -731,7 +739,7 @@ class _Reproduction:
         Ks = np.array([zero_one_test(row[0].apex_tail) if row[0].apex_tail.size >= 50
                        else float("nan") for row in fig7.runs])
         self.timings.append(("  Lyapunov exponent and 0-1 test along Fig. 7",
-                             time.perf_counter() - t0))
+                             time.perf_counter() - t0, float("nan"), _load()))
         plot_lyapunov_curve(vals, [x.exponent for x in lam], [x.stderr for x in lam], Ks,
                             self._fig("lyapunov_I.png"), K_values=fig7.values,
                             title="Along Fig. 7 (default start): conditional Lyapunov exponent "
@@ -766,7 +774,7 @@ class _Reproduction:
                         progress=self.progress)
             self.standalone.append((f"lce-jump bifurcation --param I --start 0.45 --stop 0.55 "
                                     f"--num 201{' --starts 32' if starts > 1 else ''} --no-cache",
-                                    time.perf_counter() - t0))
+                                    time.perf_counter() - t0, _load()))
 
     # -- the report ------------------------------------------------------------------------
     def _ens_text(self, ex: dict[str, Any], key: str) -> str:
@@ -851,11 +859,7 @@ class _Reproduction:
                 ex_rows.append((fig, param, v, paper, ex, verdict, why, f1, f2, z))
         cl_rows = self.claims
         verdicts += [c["main"]["verdict"] for c in cl_rows if c["fig"] != "17 (continuation)"]
-        E = self.energy
-        w47 = E[(0.47, "main")]["windows"][(4788.0, 4802.0)]
-        e_verdict = ("agrees" if abs(w47.hertz_work - 0.53) < 0.03 and abs(w47.damping_work - 0.53) < 0.03
-                     else "partly")
-        verdicts.append(e_verdict)
+        verdicts += [s["verdict"] for s in self._energy_statements()]
         n_agree = verdicts.count("agrees")
         n_partly = verdicts.count("partly")
         n_diff = verdicts.count("differs")
@@ -962,14 +966,16 @@ class _Reproduction:
           f"start the conditional Lyapunov exponent of the height is {lam.exponent:+.3f} +- "
           f"{lam.stderr:.3f} per unit time, 0-1 test K = {ex51['K']:.2f}; at I = 0.47 the "
           f"exponent on the orbit reached is {ex47['lam'].exponent:+.3f} (stable).")
-        w(f"* **Energy (Fig. 4)**: over t = 4788-4802 at I = 0.47 the Hertz force does "
-          f"{w47.hertz_work:.3f} and the damping {w47.damping_work:.3f} (paper: 0.53 and 0.53) "
-          f"on {m47['orbit'].label}; over a whole cycle of that orbit both are "
-          f"{m47['cycle'].hertz_work if m47['cycle'] is not None else float('nan'):.4f}, equal "
-          f"to within {abs(m47['cycle'].residual) if m47['cycle'] is not None else float('nan'):.0e}. "
-          "The 14-unit window is not a whole number of cycles, so the two differ by the change "
-          "of the mechanical energy over the window. The chaotic windows of Fig. 5 can only be "
-          "compared as a distribution (below).")
+        best = self._best_orbit_047()
+        if best is not None:
+            d, row, h, dd = best
+            w(f"* **Energy (Fig. 4)**: the paper's 0.53 = 0.53 over 14 time units at I = 0.47 "
+              f"is a window of **{row['name']}** (Hertz {h:.3f}, damping {dd:.3f}); over one "
+              f"whole cycle of that orbit both are {row['cycle'].hertz_work:.4f}. A 14-unit "
+              "window is not a whole number of cycles, so its two works differ by the change of "
+              f"mechanical energy. The default start reaches {m47['orbit'].label} here, whose "
+              f"window t = 4788-4802 gives {w47.hertz_work:.3f} / {w47.damping_work:.3f}. The "
+              "chaotic windows of Fig. 5 can only be compared as a distribution.")
         cont = self.diagrams["17-continuation"]["main"]
         last = cont.runs[-1][0].regime
         ex57 = self.examples[("n1", 0.57)]
@@ -1058,10 +1064,74 @@ class _Reproduction:
               f"{lam_text(lam, ex['regime'])} / {lam_text(lt, ex['regime_tight'])} | "
               f"{ex['K']:.2f} | **{verdict}**{': ' + why if why else ''} |")
 
+    def _best_orbit_047(self):
+        """The I = 0.47 attractor whose 14-unit windows come closest to the paper's 0.53/0.53."""
+        best = None
+        for row in self.energy["orbits_047"]:
+            if "window" in row:
+                ww = row["window"]
+                d = np.maximum(np.abs(ww["hertz"] - 0.53), np.abs(ww["damping"] - 0.53))
+                i = int(np.argmin(d))
+                if best is None or d[i] < best[0]:
+                    best = (float(d[i]), row, float(ww["hertz"][i]), float(ww["damping"][i]))
+        return best
+
+    def _energy_statements(self) -> list[dict[str, str]]:
+        E = self.energy
+        out = []
+        best = self._best_orbit_047()
+        m47 = E[(0.47, "main")]
+        w47 = m47["windows"][(4788.0, 4802.0)]
+        if best is not None:
+            d, row, h, dd = best
+            out.append(dict(
+                words="Fig. 4: at I = 0.47 over a 14-unit span (t = 4788-4802) the Hertz force "
+                      "does positive work 0.53, equal to the damping's 0.53",
+                project=f"a 14-unit window of {row['name']} gives {h:.3f} / {dd:.3f}; the "
+                        f"default start reaches {_short(m47['orbit'])}, whose window "
+                        f"4788-4802 gives {w47.hertz_work:.3f} / {w47.damping_work:.3f}",
+                verdict="agrees" if d < 0.02 else ("partly" if d < 0.1 else "differs")))
+        cyc = [r["cycle"] for r in E["orbits_047"] if "cycle" in r]
+        cyc += [E[k]["cycle"] for k in E if isinstance(k, tuple) and E[k]["cycle"] is not None]
+        if cyc:
+            worst = max(abs(c.hertz_work - c.damping_work) / c.damping_work for c in cyc)
+            out.append(dict(
+                words="periodic jumping: the net work of the Hertz force balances the damping",
+                project=f"on every periodic orbit met ({len(cyc)}), over one cycle, to a "
+                        f"relative {worst:.0e}",
+                verdict="agrees" if worst < 1e-5 else "differs"))
+        s = E["series_051"]
+        hs = np.array([x.hertz_work for x in s])
+        ds = np.array([x.damping_work for x in s])
+        more = float(np.mean(hs > ds))
+        out.append(dict(
+            words="Fig. 5: chaotic jumping at I = 0.51: over some spans the Hertz work exceeds "
+                  "the damping, over others it falls short",
+            project=f"Hertz > damping in {_pct(more)} of {hs.size} consecutive 14-unit windows",
+            verdict="agrees" if 0.1 <= more <= 0.9 else "differs"))
+        sh, sd = np.std(hs), np.std(ds)
+        for (I, win, ph_, pd_) in PAPER_ENERGY[1:]:
+            dist = np.hypot((hs - ph_) / sh, (ds - pd_) / sd)
+            i = int(np.argmin(dist))
+            inside = hs.min() <= ph_ <= hs.max() and ds.min() <= pd_ <= ds.max()
+            out.append(dict(
+                words=f"Fig. 5: over t = {win[0]:g}-{win[1]:g} the Hertz work is {ph_:.2f} and "
+                      f"the damping {pd_:.2f}",
+                project=f"a single chaotic window cannot be reproduced; the nearest of the "
+                        f"{hs.size} windows: {hs[i]:.2f} / {ds[i]:.2f}"
+                        f"{'' if inside else ' (the pair lies outside the range met)'}",
+                verdict="partly" if inside else "differs"))
+        return out
+
     def _energy_section(self, w) -> None:
         E = self.energy
         cfg = self.cfg
         w("## Section 3.2: the energy balance (Figs. 4-5)")
+        w("")
+        w("| the paper says | the project finds | verdict |")
+        w("|---|---|---|")
+        for s in self._energy_statements():
+            w(f"| {s['words']} | {s['project']} | **{s['verdict']}** |")
         w("")
         w("Work per unit mass over the paper's windows, from the default start. Which orbit a "
           "start reaches is sensitive, so the orbit reached is named, and the balance is given "
@@ -1092,15 +1162,12 @@ class _Reproduction:
         w(f"| attractor | share of starts (rtol {cfg.rtol:g} / {cfg.tight_rtol:g}) | cycle | "
           "Hertz = damping per cycle | 14-unit window: Hertz | damping | distance to 0.53/0.53 |")
         w("|---|---|---|---|---|---|---|")
-        best = None
         for row in E["orbits_047"]:
             fr = f"{_pct(row['fraction'][0])} / {_pct(row['fraction'][1])}"
             if "window" in row:
                 ww = row["window"]
                 dist = float(np.min(np.maximum(np.abs(ww["hertz"] - 0.53),
                                                np.abs(ww["damping"] - 0.53))))
-                if best is None or dist < best[0]:
-                    best = (dist, row["name"])
                 w(f"| {row['name']} | {fr} | {row['cycle_time']:.3f} | "
                   f"{row['cycle'].hertz_work:.4f} = {row['cycle'].damping_work:.4f} | "
                   f"{ww['hertz'].min():.3f} to {ww['hertz'].max():.3f} | "
@@ -1113,9 +1180,11 @@ class _Reproduction:
                   f"({hs.size} windows) | {ds.min():.3f} to {ds.max():.3f} | {dist:.3f} |")
             else:
                 w(f"| {row['name']} | {fr} | - | - | - | - | - |")
+        best = self._best_orbit_047()
         if best is not None:
             w("")
-            w(f"The paper's 0.53 = 0.53 matches **{best[1]}** best (distance {best[0]:.3f}).")
+            w(f"The paper's 0.53 = 0.53 matches **{best[1]['name']}** best (distance "
+              f"{best[0]:.3f}).")
         s = E["series_051"]
         hs = np.array([x.hertz_work for x in s])
         ds = np.array([x.damping_work for x in s])
@@ -1293,13 +1362,24 @@ class _Reproduction:
         w("")
         w(f"Measured on this machine ({os.cpu_count()} cores) during this run; the event "
           "integrator costs a few microseconds per simulated time unit per trajectory per "
-          "core, and every sweep runs on both cores.")
+          "core, and every sweep runs on both cores. CPU time counts both cores; the load "
+          "average (1 min, at the end of the stage) above the 2 cores means other processes "
+          "shared the machine and the wall times are longer than on an idle one.")
         w("")
-        w("| stage | wall time |")
-        w("|---|---|")
-        for name, dt in self.timings:
-            w(f"| {name} | {dt:.1f} s |")
-        w(f"| **lce-jump reproduce, total** | **{total:.0f} s** |")
+        w("| stage | wall time | CPU time | load average |")
+        w("|---|---|---|---|")
+        rows, subs = [], []
+        for row in self.timings:  # parts of a stage are timed before the stage ends
+            if row[0].startswith("  "):
+                subs.append(row)
+            else:
+                rows += [row] + subs
+                subs = []
+        for name, dt, cpu, load in rows + subs:
+            name = "&nbsp;&nbsp;&nbsp;" + name.strip() if name.startswith("  ") else name
+            w(f"| {name} | {dt:.1f} s | {'-' if not math.isfinite(cpu) else f'{cpu:.0f} s'} | "
+              f"{load:.1f} |")
+        w(f"| **lce-jump reproduce, total** | **{total:.0f} s** | | |")
         w("")
         d7 = self.diagrams["7"]
         w(f"Fig. 7 alone ({self.cfg.num} values of I, t = {self.cfg.t_end:g}, one start each) "
@@ -1307,10 +1387,10 @@ class _Reproduction:
           f"{' (from the cache)' if d7['cached'] else ''}.")
         if self.standalone:
             w("")
-            w("| standalone command (uncached) | wall time |")
-            w("|---|---|")
-            for cmd, dt in self.standalone:
-                w(f"| `{cmd}` | {dt:.1f} s |")
+            w("| standalone command (uncached) | wall time | load average |")
+            w("|---|---|---|")
+            for cmd, dt, load in self.standalone:
+                w(f"| `{cmd}` | {dt:.1f} s | {load:.1f} |")
         w("")
 
     def _missing_section(self, w) -> None:
