@@ -127,11 +127,15 @@ def export(run: Path, dest: Path) -> Path:
     best = run / "best" / "best_model.zip"
     src_model, src_vn = (best, run / "best" / "vecnormalize.pkl") if best.is_file() \
         else (run / "model.zip", run / "vecnormalize.pkl")
-    shutil.copy(src_model, dest / "model.zip")
+    algo = yaml.safe_load((run / "config.yaml").read_text())["algo"]
+    model = algo_class(algo).load(str(src_model), device="cpu")
+    model.tensorboard_log = None  # no machine paths in a shared model file
+    model.save(str(dest / "model.zip"))
     if src_vn.is_file():
         shutil.copy(src_vn, dest / "vecnormalize.pkl")
     for name in ("config.yaml", "command.txt", "meta.json"):
         shutil.copy(run / name, dest / name)
+    (dest / "source.txt").write_text(f"{src_model.relative_to(run)} of the run\n")
     for name in ("evaluations.npz", "chaos_metrics.jsonl"):
         if (run / "eval" / name).is_file():
             shutil.copy(run / "eval" / name, dest / name)
