@@ -28,8 +28,8 @@ from numba import prange
 from . import physics as ph
 
 # Threading layer. With numba's default choice here (OpenMP, GNU libgomp) a parallel batch on
-# this 2-core machine runs 5-10x *slower* than one core: the spin-waiting OpenMP worker competes
-# with the threads that do the work. numba's own "workqueue" layer scales (2x on 2 cores). Pick
+# this 2-core machine ran 5-10x *slower* than one core while other jobs were running: the
+# spin-waiting OpenMP worker competes with the threads that do the work. numba's own "workqueue" layer scales (2x on 2 cores). Pick
 # it unless the user chose a layer (NUMBA_THREADING_LAYER); it takes effect only if no parallel
 # kernel has run yet in this process. OMP_WAIT_POLICY=passive also cures the OpenMP layer.
 if "NUMBA_THREADING_LAYER" not in os.environ and nb.config.THREADING_LAYER == "default":
