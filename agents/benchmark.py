@@ -180,7 +180,7 @@ def plots(cells: dict[str, dict[str, Any]], tasks: list[str], out: Path) -> list
                                   "mean Poincare-return error")):
         fig, axes = plt.subplots(1, len(tasks), figsize=(3.6 * len(tasks), 3.4), squeeze=False)
         for ax, task in zip(axes[0], tasks):
-            names = [c for c in CONTROLLERS if f"{task}/{c}" in cells]
+            names = [c for c in CONTROLLERS if cells.get(f"{task}/{c}", {}).get("summary")]
             vals = [cells[f"{task}/{c}"]["summary"][metric] for c in names]
             m = np.array([v[0] for v in vals])
             err = np.array([[max(v[0] - v[1], 0), max(v[2] - v[0], 0)] for v in vals]).T
@@ -196,8 +196,51 @@ def plots(cells: dict[str, dict[str, Any]], tasks: list[str], out: Path) -> list
     return figs
 
 
+def goals(cells: dict[str, Any], tasks: list[str]) -> list[str]:
+    """The issue's goals, judged from the table."""
+
+    def get(task: str, c: str, k: str) -> float:
+        cell = cells.get(f"{task}/{c}")
+        return cell["summary"][k][0] if cell and cell.get("summary") else math.nan
+
+    out = ["## Goals", ""]
+    classical = ("uncontrolled", "random", "best_constant", "delayed_feedback", "ogy")
+    if "periodic" in tasks:
+        rl = {c: get("periodic", c, "success") for c in ("ppo", "sac")}
+        best_rl = max(rl.values(), default=math.nan)
+        best_cl = max((get("periodic", c, "success") for c in classical), default=math.nan)
+        ok = best_rl >= 0.9 and best_rl > best_cl
+        out.append(f"- periodic: best RL success rate {100 * best_rl:.0f} % (PPO "
+                   f"{100 * rl['ppo']:.0f} %, SAC {100 * rl['sac']:.0f} %), best classical "
+                   f"{100 * best_cl:.0f} %. Goal (>= 90 % and better than classical): "
+                   f"**{'reached' if ok else 'not reached'}**.")
+    if "height" in tasks:
+        rl = {c: get("height", c, "apex_mean") for c in ("ppo", "sac")}
+        const = get("height", "best_constant", "apex_mean")
+        best = max(rl.values(), default=math.nan)
+        out.append(f"- height: RL mean apex height PPO {rl['ppo']:.3f}, SAC {rl['sac']:.3f}; best "
+                   f"constant intensity {const:.3f}. Goal (RL above the best constant): "
+                   f"**{'reached' if best > const else 'not reached'}**.")
+    return out + [""]
+
+
+def retrain_lines(models: Path) -> list[str]:
+    out = ["## Trained policies", "",
+           "| policy | steps | training wall time | retrain with |", "|---|---|---|---|"]
+    for d in sorted(models.glob("*_*")):
+        if not (d / "meta.json").is_file():
+            continue
+        meta = json.loads((d / "meta.json").read_text())
+        cmd = (d / "command.txt").read_text().strip().splitlines()[0] if (d / "command.txt").is_file() else "?"
+        out.append(f"| `{d.name}` | {meta.get('num_timesteps')} | "
+                   f"{meta.get('wall_seconds_total', float('nan')) / 60:.1f} min | `{cmd}` |")
+    return out + ["", "Each exports the run's best model by evaluation return (seeds 10000 ..) "
+                  "with its `VecNormalize` statistics. Wall times were measured on the project's "
+                  "2-core CPU, shared with other jobs.", ""]
+
+
 def write_outputs(cells: dict[str, Any], tasks: list[str], tuned: dict[str, Any], out: Path,
-                  n: int, command: str) -> None:
+                  n: int, command: str, models_dir: str = "agents/models") -> None:
     rows = []
     for task in tasks:
         for c in CONTROLLERS:
@@ -246,9 +289,9 @@ def write_outputs(cells: dict[str, Any], tasks: list[str], tuned: dict[str, Any]
                          f"{_fmt(s['episode_return'], nd=1)} |")
         t = tuned.get(task, {})
         if t:
-            sweep = ", ".join(f"{a:+.1f}: {r:.1f}" for a, r in t["constant_sweep"].items())
+            sweep = ", ".join(f"{float(a):+.1f}: {r:.1f}" for a, r in t["constant_sweep"].items())
             lines += ["", f"Constant sweep (action: mean tuning return): {sweep}."]
-            gs = ", ".join(f"{g:g}: {r:.1f}" for g, r in t["gain_sweep"].items())
+            gs = ", ".join(f"{float(g):g}: {r:.1f}" for g, r in t["gain_sweep"].items())
             lines += [f"Delayed-feedback gain sweep: {gs}."]
             if "ogy_model" in t:
                 m = t["ogy_model"]
@@ -256,6 +299,7 @@ def write_outputs(cells: dict[str, Any], tasks: list[str], tuned: dict[str, Any]
                           f"{[round(x, 3) for x in m['a']]}, g = {m['g']:.3f}, g_prev = "
                           f"{m['g_prev']:.3f}, RMS residual {m['resid']:.3f} on {m['n_points']} points."]
         lines.append("")
+    lines += goals(cells, tasks) + retrain_lines(Path(models_dir))
     lines += ["## Figures", ""] + [f"![{f}](figures/{f})" for f in figs] + [""]
     (out / "benchmark.md").write_text("\n".join(lines))
 
@@ -308,7 +352,7 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 130
     cmd = "python -m agents.benchmark " + " ".join(argv if argv is not None else sys.argv[1:])
-    write_outputs(cells, args.tasks, tuned, out, args.seeds, cmd.strip())
+    write_outputs(cells, args.tasks, tuned, out, args.seeds, cmd.strip(), args.models)
     print(f"wrote {out / 'benchmark.md'} and {out / 'benchmark.csv'} in {time.time() - t0:.0f} s")
     return 0
 
