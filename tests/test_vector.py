@@ -283,13 +283,24 @@ def test_sb3_adapter_attributes_methods_and_monitor():
     assert clone.step(a)[0].tobytes() == venv.step(a)[0].tobytes()
 
 
-def test_sb3_ppo_trains_a_few_hundred_steps_on_the_adapter():
+def test_sb3_ppo_trains_a_few_hundred_steps_on_the_adapter_with_monitor_normalize_and_eval(
+        tmp_path):
     sb3 = pytest.importorskip("stable_baselines3")
-    venv = make_sb3_vec_env(ENV_ID, n_envs=4, max_episode_steps=50)
+    from stable_baselines3.common.callbacks import EvalCallback
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    venv = VecNormalize(VecMonitor(make_sb3_vec_env(ENV_ID, n_envs=4, max_episode_steps=50)))
+    eval_env = VecNormalize(VecMonitor(make_sb3_vec_env(ENV_ID, n_envs=1, max_episode_steps=50)),
+                            training=False, norm_reward=False)
+    callback = EvalCallback(eval_env, eval_freq=64, n_eval_episodes=2, log_path=str(tmp_path),
+                            verbose=0)
     model = sb3.PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0,
                     device="cpu", policy_kwargs={"net_arch": [16]})
-    model.learn(512)
+    model.learn(512, callback=callback)
     assert model.num_timesteps >= 512
+    assert len(model.ep_info_buffer) >= 4  # VecMonitor saw the episodes end
+    assert len(callback.evaluations_results) == 2 and np.isfinite(callback.last_mean_reward)
+    assert len(callback.evaluations_successes) == 2  # is_success reached the callback
     action, _ = model.predict(venv.reset(), deterministic=True)
     assert action.shape == (4, 1)
 
