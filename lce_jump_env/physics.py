@@ -632,14 +632,22 @@ def _x_apex(z, F, h, x_end, g, beta, contact):
 
 @jit
 def _emit_records(ev, n_ev, t, h, x_end, z, F, p, t_a, phi_a, lit, contact, record_from,
-                  record_mask):
-    """Record apexes (exact free flight) and radius maxima within (0, x_end] of the step."""
+                  record_mask, t_fresh):
+    """Record apexes (exact free flight) and radius maxima within (0, x_end] of the step.
+
+    Those before ``t_fresh`` are the one a previous call stopped at (its residual ydot or rdot
+    may still be +0): they were recorded then, and are skipped now.
+    """
     g = p[G_]
     beta = p[BETA_]
     I = p[I_]
     R_p = p[R_P_]
     x_a = _x_apex(z, F, h, x_end, g, beta, contact) if record_mask & (1 << APEX) else -1.0
     x_r = _x_rmax(z, F, R_p, x_end) if record_mask & (1 << R_MAX) else -1.0
+    if x_a >= 0.0 and t + x_a * h < t_fresh:
+        x_a = -1.0
+    if x_r >= 0.0 and t + x_r * h < t_fresh:
+        x_r = -1.0
     for pass_ in range(2):
         # the two records in time order
         first_apex = x_a >= 0.0 and (x_r < 0.0 or x_a <= x_r)
@@ -785,7 +793,8 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
     record_mask : bit ``k`` set records events of kind ``k`` (:data:`ALL_EVENTS` for all).
     max_steps : budget of attempted steps for this call.
     stop_kind : ``R_MAX`` or ``APEX`` stops right after the first such event (status
-        ``STOPPED``); -1 runs to ``t_end``.
+        ``STOPPED``); -1 runs to ``t_end``. An event of that kind within 1e-6 of ``t0`` is the
+        one a previous call stopped at: it neither stops nor is recorded again.
 
     Returns
     -------
@@ -813,6 +822,10 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
     onset_pending = False
     aimed = False
     d_max = 0.0  # deepest indentation seen in the current contact
+    want_apex = (record_mask & (1 << APEX)) != 0
+    want_rmax = (record_mask & (1 << R_MAX)) != 0
+    # an apex or r maximum this close to the start is the one a previous call stopped at
+    t_fresh = t0 + 1e-6
     v_min = 1e-3  # boundary layers in sigma only for transversal contacts (|d'| above this)
     # the sigma layers take few steps, so they are run tighter than the rest: their errors
     # then stay below the time steps' at every tolerance
@@ -872,7 +885,9 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
         near_sw = _maybe_exits(z[2] - R_p, znew[2] - R_p, hs * z[3], hs * znew[3], not lit)
         near_ct = _maybe_exits(z[0] - z[2], znew[0] - znew[2], hs * (z[1] - z[3]),
                                hs * (znew[1] - znew[3]), contact)
-        rec = (z[3] > 0.0 and znew[3] <= 0.0) or (not contact and z[1] > 0.0 and znew[1] <= 0.0)
+        rec = ((z[3] > 0.0 and znew[3] <= 0.0 and (want_rmax or stop_kind == R_MAX))
+               or (not contact and z[1] > 0.0 and znew[1] <= 0.0
+                   and (want_apex or stop_kind == APEX)))
         outs = dt_out > 0.0 and out_t0 + out_k * dt_out <= t + hs
         x_ev = 2.0
         which = -1
@@ -895,7 +910,7 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
                 x_st = _x_apex(z, F, hs, 1.0, g, beta, contact)
             else:
                 x_st = -1.0
-            if 0.0 <= x_st < x_ev:
+            if 0.0 <= x_st < x_ev and t + x_st * hs >= t_fresh:
                 x_ev = x_st
                 which = 2
         x_end = 1.0 if which < 0 else x_ev
@@ -921,7 +936,7 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
                 out_k += 1
         if dense:
             n_ev = _emit_records(ev, n_ev, t, hs, x_end, z, F, p, t_a, phi_a, lit, contact,
-                                 record_from, record_mask)
+                                 record_from, record_mask, t_fresh)
         n_acc += 1
         aimed = False
         if onset_pending:

@@ -300,3 +300,21 @@ def test_micro_bounces_and_grazing_take_offs_on_a_resting_balloon():
     assert np.all(flights > 0) and flights[-1] < 0.2 * flights[0]
     assert tr.final_mode[1] == 1 and tr.apex_heights.max() < r_eq + 0.3 * d_s
     assert tr.light_on_times.size == 0
+
+
+def test_stop_at_each_beating_maximum_advances_one_cycle_per_call():
+    p = L.BalloonParams(I=0.51).as_array()
+    s = np.array(L.DEFAULT_STATE0)
+    m = np.zeros(2, np.int64)
+    ph.initial_mode(s, p, m)
+    ev = np.empty((64, 7))
+    t, h, stops = 0.0, 1e-3, []
+    for _ in range(20):
+        st, t, _, _, _, n_ev, h, _ = ph.event_integrate(
+            s, m, t, t + 100.0, p, 1e-10, 1e-10, h, H_MAX, 0.0, 0.0, 0, np.empty((0, 7)), ev, 0.0,
+            1 << ph.R_MAX, 1 << 40, ph.R_MAX)
+        assert st == ph.STOPPED and n_ev == 1 and abs(ev[0, 1] - t) < 1e-12  # recorded once, there
+        stops.append(t)
+    assert np.diff(stops).min() > 3.0  # never re-stops at the maximum it started from
+    one = L.simulate(L.BalloonParams(I=0.51), stops[-1] + 1.0, events_only=True)
+    np.testing.assert_allclose(one.rmax_times[:20], stops, atol=1e-8)
