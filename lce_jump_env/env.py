@@ -2,7 +2,7 @@
 
 The env is thin: :class:`EnvSettings` validates the constructor kwargs once and turns them into
 the arrays the step kernel reads, and :class:`BatchCore` holds the state of a batch of envs and
-runs the kernel (:mod:`lce_jump_env._env_kernels`). The single env is a batch of one; the vector
+runs the kernel (:mod:`lce_jump_env.physics`). The single env is a batch of one; the vector
 envs of :mod:`lce_jump_env.vector` are the same core with more rows, so one env gives identical
 results alone or in a batch.
 """
@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from . import _env_kernels as K
+from . import physics as K
 from . import physics as ph
 from .params import DEFAULT_STATE0, PARAM_NAMES, BalloonParams, as_state
 from .simulate import SimulationError

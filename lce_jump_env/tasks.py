@@ -13,7 +13,7 @@ terms, reported in ``info`` under stable keys:
     ``tau_lit`` the coating was open, ``r > R_p``).
 
 The per-return formulas are in each task's docstring. They are evaluated inside the numba step
-kernel (:mod:`lce_jump_env._env_kernels`); :func:`reference_return_reward` is the same formula in
+kernel (:mod:`lce_jump_env.physics`); :func:`reference_return_reward` is the same formula in
 plain Python, and the tests check the two agree.
 
 Every per-return value of the control tasks lies in [0, 1], so ending an episode early (which

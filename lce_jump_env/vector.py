@@ -1,6 +1,6 @@
 """Batched envs over one numba core: a Gymnasium ``VectorEnv`` and a Stable-Baselines3 ``VecEnv``.
 
-Both step every env of the batch in one call of :func:`lce_jump_env._env_kernels.batch_run`
+Both step every env of the batch in one call of :func:`lce_jump_env.physics.batch_run`
 (``prange`` over the cores), resets included, and both give the same trajectories as the single
 :class:`~lce_jump_env.env.LCEBalloonJumpEnv` seeded with ``seed + i``.
 
@@ -26,7 +26,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from . import _env_kernels as K
+from . import physics as K
 from . import physics as ph
 from .env import BatchCore, EnvSettings, episode_metrics
 from .params import BalloonParams

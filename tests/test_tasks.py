@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import lce_jump_env  # noqa: F401  (registers the envs)
-from lce_jump_env import _env_kernels as K
+from lce_jump_env import physics as K
 from lce_jump_env.analysis import detect_period
 from lce_jump_env.tasks import (
     TASKS,
