@@ -1326,11 +1326,17 @@ class _Reproduction:
     def _why_section(self, w) -> None:
         w("## Why the project differs where it does")
         w("")
-        w("* **Multistability.** At most of the paper's periodic examples several periodic "
-          "orbits and a chaotic attractor coexist (I = 0.47: see the basin map). A single run "
-          "reaches one of them, selected by perturbations far below any integrator's error; "
-          "the paper shows one run, the project reports the fractions of an ensemble. Where "
-          "the paper's orbit is a minority outcome the verdict is *partly*.")
+        multi = []
+        for _, param, vp, vc, _ in PAPER_EXAMPLES:
+            for v in (vp, vc):
+                if len(self.examples[(param, v)]["catalogue"].regimes) > 1:
+                    multi.append(f"{param} = {v:g}")
+        w(f"* **Multistability.** At {len(multi)} of the paper's {2 * len(PAPER_EXAMPLES)} "
+          f"example points ({', '.join(multi)}) the {self.cfg.starts} nearby starts reach "
+          "more than one attractor (I = 0.47: see the basin map). A single run reaches one of "
+          "them, selected by perturbations far below any integrator's error; the paper shows "
+          "one run, the project reports the fractions of an ensemble. Where the paper's orbit "
+          "is a minority outcome the verdict is *partly*.")
         n1d = self.diagrams["17"]["main"]
         n1_rest = [v for v, row in zip(n1d.values, n1d.runs) if row[0].regime.kind == "rest"]
         rpd = self.diagrams["27"]["main"]

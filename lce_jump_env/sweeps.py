@@ -62,7 +62,11 @@ class SweepSettings:
 
     ``t_end`` and ``transient`` are measured from each run's own start (with continuation, each
     parameter value runs ``t_end`` from the previous value's final state). ``keep`` is the
-    length of the section and apex tails kept per run for plotting.
+    length of the section and apex tails kept per run for plotting. With ``stop_converged`` a
+    run that has settled on a periodic orbit (its section repeating to ``converge_tol`` over
+    ``max(8 k, 32)`` points, checked every ``check_every``) stops early and its record is the
+    cycle repeated: the regime, the apex heights and the section points are those of the full
+    run to that tolerance, at a fraction of the cost.
     """
 
     t_end: float = 5000.0
@@ -74,6 +78,9 @@ class SweepSettings:
     max_period: int = MAX_PERIOD
     keep: int = 200
     max_steps_per_unit: float = 2000.0
+    stop_converged: bool = True
+    check_every: float = 500.0
+    converge_tol: float = 1e-9
 
     def __post_init__(self):
         if not (math.isfinite(self.t_end) and self.t_end > 0):
@@ -87,7 +94,9 @@ class SweepSettings:
 
     def describe(self) -> str:
         return (f"DOP853 event integrator, rtol = atol = {self.rtol:g}, t = 0..{self.t_end:g}, "
-                f"transient {self.transient:g}, period tolerance {self.tol:g}")
+                f"transient {self.transient:g}, period tolerance {self.tol:g}"
+                + (f", converged periodic runs stopped at {self.converge_tol:g}"
+                   if self.stop_converged else ""))
 
 
 @dataclass
@@ -129,7 +138,14 @@ def _summarise(ev: np.ndarray, status: int, final: np.ndarray, st: SweepSettings
 
 
 def _integrate_rows(P: np.ndarray, S0: np.ndarray, st: SweepSettings) -> list[RunSummary]:
-    """Run every row from ``t = 0`` to ``st.t_end`` in one parallel batch and summarise it."""
+    """Run every row from ``t = 0`` to ``st.t_end`` in one parallel batch and summarise it.
+
+    With ``st.stop_converged`` the rows are advanced in segments of ``st.check_every``; a row
+    whose Poincare section already repeats with some period to ``st.converge_tol`` has settled
+    on a stable periodic orbit and stops there: the rest of its record is that cycle repeated
+    (to the tolerance, what integrating on would give), and its final state is the state on
+    the orbit where it stopped.
+    """
     n = P.shape[0]
     S = np.ascontiguousarray(S0, dtype=np.float64).copy()
     P = np.ascontiguousarray(P, dtype=np.float64)
@@ -137,36 +153,99 @@ def _integrate_rows(P: np.ndarray, S0: np.ndarray, st: SweepSettings) -> list[Ru
     for k in range(n):
         ph.initial_mode(S[k], P[k], M[k])
     T = np.zeros(n)
-    T_END = np.full(n, float(st.t_end))
     H = np.full(n, 1e-3)
-    span = st.t_end - st.transient
-    m = int(1.5 * span) + 64
+    stop = st.stop_converged and st.check_every < st.t_end
+    seg = st.check_every if stop else st.t_end
+    # the convergence checks need the section before the transient too
+    REC = np.full(n, 0.0 if stop else float(st.transient))
+    m = int(1.5 * min(seg, st.t_end - (0.0 if stop else st.transient))) + 64
     EV = np.empty((n, m, ph.N_EV_COLS))
     N_EV = np.zeros(n, dtype=np.int64)
     STATUS = np.zeros(n, dtype=np.int64)
-    REC = np.full(n, float(st.transient))
     chunks: list[list[np.ndarray]] = [[] for _ in range(n)]
     max_steps = int(st.max_steps_per_unit * st.t_end) + 100000
-    active = np.ones(n, dtype=bool)
+    running = np.ones(n, dtype=bool)
     final_status = np.zeros(n, dtype=np.int64)
-    while True:
-        with _balanced():
-            ph.batch_integrate(S, M, T, T_END, H, P, st.rtol, st.atol, st.h_max, EV, N_EV,
-                               STATUS, REC, _MASK, max_steps, -1)
-        for k in np.flatnonzero(active):
-            if N_EV[k]:
-                chunks[k].append(EV[k, :N_EV[k]].copy())
-        final_status = np.where(active, STATUS, final_status)
-        active &= STATUS == ph.EV_FULL
-        if not active.any():
+    cycles: dict[int, tuple[np.ndarray, float, float]] = {}
+    t_seg = 0.0
+    while running.any():
+        t_seg = min(t_seg + seg, st.t_end)
+        T_END = np.where(running, t_seg, T)
+        busy = running.copy()
+        while True:
+            with _balanced():
+                ph.batch_integrate(S, M, T, T_END, H, P, st.rtol, st.atol, st.h_max, EV, N_EV,
+                                   STATUS, REC, _MASK, max_steps, -1)
+            for k in np.flatnonzero(busy):
+                if N_EV[k]:
+                    chunks[k].append(EV[k, :N_EV[k]].copy())
+            failed = busy & (STATUS != ph.DONE) & (STATUS != ph.EV_FULL)
+            final_status[failed] = STATUS[failed]
+            running &= ~failed
+            busy &= STATUS == ph.EV_FULL
+            if not busy.any():
+                break
+            # rows that are done return at once; only the full ones continue
+            T_END = np.where(busy, T_END, T)
+        if t_seg >= st.t_end:
             break
-        # rows that are done (or stopped) return at once; only the full ones continue
-        T_END = np.where(active, T_END, T)
+        for k in np.flatnonzero(running):
+            ev = np.concatenate(chunks[k]) if chunks[k] else np.empty((0, ph.N_EV_COLS))
+            chunks[k] = [ev]
+            cyc = _converged_cycle(ev, st)
+            if cyc is not None:
+                cycles[k] = cyc
+                running[k] = False
     out = []
     for k in range(n):
         ev = np.concatenate(chunks[k]) if chunks[k] else np.empty((0, ph.N_EV_COLS))
+        if k in cycles:
+            ev = _repeat_cycle(ev, *cycles[k], st)
+        else:
+            ev = ev[ev[:, 1] >= st.transient]
         out.append(_summarise(ev, int(final_status[k]), S[k], st))
     return out
+
+
+def _converged_cycle(ev: np.ndarray, st: SweepSettings):
+    """``(cycle events, t_a, t_b)`` if the section of ``ev`` repeats to ``st.converge_tol``
+    over the last ``max(8 k, 32)`` points with some period ``k``, else None."""
+    kind = ev[:, 0]
+    sec = ev[kind == ph.R_MAX]
+    if sec.shape[0] < 40:
+        return None
+    k = None
+    for kk in range(1, st.max_period + 1):
+        need = max(8 * kk, 32)
+        if sec.shape[0] < need + kk:
+            break
+        a = sec[-need:, 2:4]
+        b = sec[-need - kk:-kk, 2:4]
+        if np.all(np.abs(a - b) <= st.converge_tol * (1.0 + np.abs(a))):
+            k = kk
+            break
+    if k is None:
+        return None
+    t_a, t_b = sec[-1 - k, 1], sec[-1, 1]
+    cyc = ev[(ev[:, 1] > t_a) & (ev[:, 1] <= t_b)]
+    if not np.any(cyc[:, 0] == ph.LIGHT_ON):
+        return None  # the beating has died: not a cycle of the jumping
+    return cyc, float(t_a), float(t_b)
+
+
+def _repeat_cycle(ev: np.ndarray, cyc: np.ndarray, t_a: float, t_b: float,
+                  st: SweepSettings) -> np.ndarray:
+    """The record after the transient of a row stopped on a periodic orbit at ``t_b``: its own
+    events up to ``t_b``, then the cycle ``(t_a, t_b]`` repeated up to ``t_end``."""
+    period = t_b - t_a
+    real = ev[(ev[:, 1] >= st.transient) & (ev[:, 1] <= t_b)]
+    n_rep = int(math.ceil((st.t_end - t_b) / period)) + 1
+    shifts = period * np.arange(1, n_rep + 1)
+    rep = np.repeat(cyc[None], n_rep, axis=0)
+    rep[:, :, 1] += shifts[:, None]
+    rep = rep.reshape(-1, cyc.shape[1])
+    rep = rep[(rep[:, 1] <= st.t_end) & (rep[:, 1] >= st.transient)]
+    return np.concatenate([real, rep])
 
 
 def run_many(P: np.ndarray, S0: np.ndarray, settings: SweepSettings | None = None, *,

@@ -215,3 +215,13 @@ def test_orbit_window_work_spans_cycle_balance(orbit47, p47):
     # a window of exactly one cycle balances wherever it starts
     assert np.allclose(ww["hertz"], ww["damping"], rtol=1e-4)
     assert ww["start"].max() < orbit47.cycle_time
+
+
+def test_conditional_lyapunov_independent_of_d0_and_chunk():
+    P = [L.BalloonParams(I=0.51), L.BalloonParams(V_L=0.7)]
+    kw = dict(t_end=2500.0, transient=500.0)
+    a = an.conditional_lyapunov_batch(P, d0=1e-6, **kw)
+    b = an.conditional_lyapunov_batch(P, d0=1e-8, tau=3.0, **kw)
+    for x, y in zip(a, b):
+        assert abs(x.exponent - y.exponent) < 3 * (x.stderr + y.stderr) + 1e-3
+    assert a[0].regime.kind == "chaotic" and a[1].regime.kind == "periodic"

@@ -177,3 +177,24 @@ def test_energy_command_json(capsys):
     if d["orbit"]["cycle"] is not None:
         c = d["orbit"]["cycle"]
         assert c["hertz_work"] == pytest.approx(c["damping_work"], rel=1e-5)
+
+
+def test_stopping_converged_runs_changes_no_result():
+    import dataclasses
+
+    st_on = sw.SweepSettings(t_end=2500.0, transient=1500.0, keep=40)
+    st_off = dataclasses.replace(st_on, stop_converged=False)
+    P = np.array([L.BalloonParams(**kw).as_array() for kw in
+                  (dict(V_L=0.7), dict(beta=0.15), dict(P_ext=0.2), dict(n1=0.57))])
+    S = np.repeat(np.array([L.DEFAULT_STATE0]), P.shape[0], axis=0)
+    on = sw.run_many(P, S, st_on)
+    off = sw.run_many(P, S, st_off)
+    for a, b in zip(on, off):
+        assert a.regime.label == b.regime.label
+        if a.regime.kind == "periodic":
+            assert np.allclose(np.sort(a.regime.apex_heights), np.sort(b.regime.apex_heights),
+                               atol=1e-7)
+            assert np.allclose(a.apex_tail, b.apex_tail, atol=1e-7)
+            assert a.apex_tail.size == b.apex_tail.size
+            assert a.regime.cycle_time == pytest.approx(b.regime.cycle_time, rel=1e-9)
+    assert on[3].regime.kind == "rest"
