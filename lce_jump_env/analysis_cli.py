@@ -664,7 +664,7 @@ class _Reproduction:
         ens = self._sweep("I", values, starts=cfg.ens_starts)
         plot_bifurcation(ens, self._fig("fig07b_bifurcation_I_ensemble.png"), points=60,
                          title=f"Fig. 7 with {cfg.ens_starts} starts per value (perturbed by "
-                               f"{cfg.eps:g}); colour = start")
+                               f"{cfg.eps:g}); blue: periodic runs, black: aperiodic")
         self.diagrams["7-ensemble"] = dict(param="I", main=ens, figure="fig07b_bifurcation_I_ensemble.png")
         # Fig. 17 by continuation from n1 = 0.61 downwards (a knob turned slowly)
         values = np.linspace(0.61, 0.57, cfg.num)
@@ -915,17 +915,27 @@ class _Reproduction:
           "(*partly* from 25%); for \"switches\" / \"no clear boundary\" when both regimes take at "
           "least 10% of the values and the regime changes at least 3 times.")
         w("")
+        w("The column *z* compares the claim's fraction (periodic, or chaotic for a chaos "
+          "claim) between the two tolerances as for the examples; with "
+          f"1/{cfg.tight_stride} of the values at rtol {cfg.tight_rtol:g}, |z| < 2.6 means the "
+          "tighter tolerance moves nothing beyond sampling noise, even where a borderline "
+          "verdict flips.")
+        w("")
         w("| Fig. | parameter, interval | the paper says | periodic / chaotic / rest "
-          f"(rtol {cfg.rtol:g}) | regime changes | same at rtol {cfg.tight_rtol:g} | verdict |")
-        w("|---|---|---|---|---|---|---|")
+          f"(rtol {cfg.rtol:g}) | regime changes | same at rtol {cfg.tight_rtol:g} | z | "
+          "verdict |")
+        w("|---|---|---|---|---|---|---|---|")
         for c in cl_rows:
             m, t = c["main"], c["tight"]
+            key = "chaotic" if c["kind"] == "chaotic" else "periodic"
             tt = ("-" if t is None else
                   f"{_pct(t['periodic'])} / {_pct(t['chaotic'])} / {_pct(t['rest'])}, "
                   f"{t['verdict']}")
+            z = ("-" if t is None or not t["n_runs"] else
+                 f"{_z_two(m[key], m['n_runs'], t[key], t['n_runs']):+.1f}")
             w(f"| {c['fig']} | {c['param']} {c['a']:g}-{c['b']:g} | {c['words']} | "
               f"{_pct(m['periodic'])} / {_pct(m['chaotic'])} / {_pct(m['rest'])} "
-              f"({m['n_values']} values) | {m['switches']} | {tt} | **{m['verdict']}** |")
+              f"({m['n_values']} values) | {m['switches']} | {tt} | {z} | **{m['verdict']}** |")
         w("")
         for fig, param, a, b in PAPER_DIAGRAMS:
             d = self.diagrams[fig]
@@ -1282,7 +1292,8 @@ class _Reproduction:
         mixed = np.mean([len({r.regime.kind for r in row}) > 1 for row in ens.runs])
         w(f"**Fig. 7 as an ensemble** ({ens.values.size} values x {ens.starts} starts): at "
           f"{_pct(mixed)} of the values the starts disagree on the regime; the coexisting "
-          "branches (colour = start) are what a single-start diagram hides.")
+          "branches (periodic orbits drawn over the chaotic band) are what a single-start "
+          "diagram hides.")
         w("")
         w(f"![ensemble]({self._link('fig07b_bifurcation_I_ensemble.png')})")
         w("")

@@ -163,34 +163,43 @@ def plot_bifurcation(res: "BifurcationResult", path: str | Path | None = None, *
     """Bifurcation diagram: the last ``points`` apex heights (``quantity="apex"``) or section
     heights y at the maxima of r (``"section"``) of every run against the parameter.
 
-    ``colour="start"`` colours each start of an ensemble differently (coexisting branches
-    show), ``"regime"`` colours periodic runs blue and the rest black; ``"auto"`` picks
-    ``"start"`` for ensembles and ``"regime"`` otherwise.
+    ``colour="regime"`` (default) draws periodic runs in blue on top of the aperiodic ones in
+    black, so periodic branches that coexist with chaos at the same value stay visible;
+    ``colour="start"`` gives each start of an ensemble its own colour.
     """
     plt = _pyplot()
     if quantity not in ("apex", "section"):
         raise ValueError("quantity must be 'apex' or 'section'")
     if colour == "auto":
-        colour = "start" if res.starts > 1 else "regime"
+        colour = "regime"
     fig, ax = plt.subplots(figsize=(6.4, 3.8))
-    xs, ys, cs = [], [], []
     cmap = plt.get_cmap("tab10")
+    groups: dict[Any, tuple[list, list]] = {}
     for v, row in zip(res.values, res.runs):
         for j, r in enumerate(row):
             h = r.apex_tail if quantity == "apex" else r.section_tail[:, 0]
             h = h[-points:]
             if h.size == 0:
                 continue
+            if colour == "start":
+                key = j % 10
+            else:
+                key = "periodic" if r.regime.kind == "periodic" else r.regime.kind
+            xs, ys = groups.setdefault(key, ([], []))
             xs.append(np.full(h.size, v))
             ys.append(h)
-            if colour == "start":
-                c = cmap(j % 10)
-            else:
-                c = "C0" if r.regime.kind == "periodic" else _KIND_COLOURS.get(r.regime.kind, "k")
-            cs.extend([c] * h.size)
-    if xs:
-        ax.scatter(np.concatenate(xs), np.concatenate(ys), s=1.2 if res.starts == 1 else 0.6,
-                   c=cs, marker=".", linewidths=0, rasterized=True)
+    ens = res.starts > 1
+    order = sorted(groups, key=lambda k: (k == "periodic", str(k)))
+    for key in order:
+        xs, ys = groups[key]
+        if colour == "start":
+            c, s, alpha = cmap(key), 0.8, 1.0
+        elif key == "periodic":
+            c, s, alpha = "C0", 2.5 if ens else 1.5, 1.0
+        else:
+            c, s, alpha = _KIND_COLOURS.get(key, "k"), 0.3 if ens else 0.6, 0.4 if ens else 0.8
+        ax.scatter(np.concatenate(xs), np.concatenate(ys), s=s, c=[c], alpha=alpha,
+                   marker="o", linewidths=0, rasterized=True)
     # mark values where the balloon came to rest (no jumps to draw)
     rest = [v for v, row in zip(res.values, res.runs) if any(r.regime.kind == "rest" for r in row)]
     if rest:
