@@ -1,7 +1,8 @@
 """Benchmark of chaos-control policies: classical controllers against trained PPO and SAC.
 
-    python -m agents.benchmark [--tasks periodic height chaotic target_height] [--seeds 20]
+    python -m agents.benchmark [--tasks periodic period2 period2_cycle height ...] [--seeds 20]
         [--models agents/models] [--out docs] [--cache runs/benchmark_cache.json] [--fresh]
+        [--no-orbits]
 
 For each task and controller, one episode on each of ``--seeds`` fixed evaluation seeds
 (``EVAL_SEED ..``); tuning (the constant sweep, the feedback gain, the OGY fit) uses other seeds
@@ -37,44 +38,68 @@ EVAL_SEED = 20_000
 TUNE_SEED = 900
 N_TUNE = 16
 
-#: task -> env id the benchmark runs it on
+#: benchmark task -> env id it runs on (trained policies: ``<models>/<algo>_<task>/``)
 TASK_ENVS = {"periodic": "LCEBalloonJump-v0", "height": "LCEBalloonJumpHeight-v0",
-             "chaotic": "LCEBalloonJumpChaotic-v0", "target_height": "LCEBalloonJumpTargetHeight-v0"}
-CONTROLLERS = ("uncontrolled", "random", "best_constant", "delayed_feedback", "ogy", "ppo", "sac")
+             "chaotic": "LCEBalloonJumpChaotic-v0", "target_height": "LCEBalloonJumpTargetHeight-v0",
+             "period2": "LCEBalloonJumpPeriod2-v0", "period2_cycle": "LCEBalloonJumpCycle-v0",
+             "period1_cycle": "LCEBalloonJumpCycle-v0", "height_cycle": "LCEBalloonJumpCycle-v0"}
+#: env kwargs over the registration, for the tasks that need them
+TASK_KWARGS: dict[str, dict[str, Any]] = {"period2_cycle": {"task_kwargs": {"period": 2}},
+                                          "height_cycle": {"task": "height"}}
+#: the tasks run by default (the ``_cycle`` ones take one decision per beating cycle)
+DEFAULT_TASKS = ("periodic", "period1_cycle", "period2", "period2_cycle", "height", "height_cycle",
+                 "chaotic", "target_height")
+
+
+def env_of(task: str) -> tuple[str, dict[str, Any]]:
+    """``(env_id, env_kwargs)`` of a benchmark task."""
+    return TASK_ENVS[task], dict(TASK_KWARGS.get(task, {}))
+CONTROLLERS = ("uncontrolled", "random", "best_constant", "apex_constant", "delayed_feedback", "ogy",
+               "ppo", "sac")
+#: controllers run only on some tasks
+ONLY_ON = {"apex_constant": ("height", "height_cycle")}
 CONST_GRID = np.round(np.linspace(-1, 1, 11), 3)
 GAIN_GRID = (-2.0, -1.0, -0.5, -0.2, 0.2, 0.5, 1.0, 2.0)
 COLUMNS = ("success", "returns_to_stabilise", "return_error", "apex_mean", "control_effort",
            "episode_return")
 
 
-def _mean_return(env_id: str, factory, seed: int, n: int) -> float:
-    return float(np.mean([e.ret for e in rollout(env_id, Batch(factory, n), seed, n)]))
+def _mean_return(task: str, factory, seed: int, n: int, apex: dict | None = None) -> float:
+    """Mean episode return of ``factory``'s controller; ``apex[key] = mean apex height``."""
+    env_id, kw = env_of(task)
+    eps = rollout(env_id, Batch(factory, n), seed, n, kw)
+    if apex is not None:
+        apex["last"] = float(np.mean([e.apex.mean() for e in eps if e.apex.size]))
+    return float(np.mean([e.ret for e in eps]))
 
 
 def tune(task: str, cache: dict[str, Any], save) -> dict[str, Any]:
     """Tune the classical controllers of ``task`` on the tuning seeds (cached)."""
-    key = f"tune/{task}"
+    key = f"tune2/{task}"
     if key in cache:
         return cache[key]
-    env_id = TASK_ENVS[task]
-    period, _, _ = task_targets(task_of(env_id, {}))
+    env_id, kw = env_of(task)
+    period, _, _ = task_targets(task_of(env_id, kw))
     out: dict[str, Any] = {}
     from tqdm import tqdm
 
     bar = tqdm(total=len(CONST_GRID) + len(GAIN_GRID) + 3, desc=f"tuning {task}", leave=False)
-    sweep = {}
+    sweep, apex, last = {}, {}, {}
     for a in CONST_GRID:
-        sweep[float(a)] = _mean_return(env_id, lambda a=a: Constant(float(a)), TUNE_SEED, N_TUNE)
+        sweep[float(a)] = _mean_return(task, lambda a=a: Constant(float(a)), TUNE_SEED, N_TUNE, last)
+        apex[float(a)] = last["last"]
         bar.update()
     out["constant_sweep"] = sweep
+    out["constant_apex"] = apex
     out["best_constant"] = max(sweep, key=sweep.get)
+    out["apex_constant"] = max(apex, key=apex.get)
     gains = {}
     for g in GAIN_GRID:
-        gains[g] = _mean_return(env_id, lambda g=g: DelayedFeedback(g, period), TUNE_SEED, N_TUNE)
+        gains[g] = _mean_return(task, lambda g=g: DelayedFeedback(g, period), TUNE_SEED, N_TUNE)
         bar.update()
     out["gain_sweep"] = gains
     out["best_gain"] = max(gains, key=gains.get)
-    H, U = collect_returns(env_id, TUNE_SEED + 100, 32, amp=0.3)
+    H, U = collect_returns(env_id, TUNE_SEED + 100, 32, amp=0.3, env_kwargs=kw)
     bar.update()
     fits = []
     for m in (1, 2):
@@ -82,7 +107,7 @@ def tune(task: str, cache: dict[str, Any], save) -> dict[str, Any]:
             mdl = fit_return_map(H, U, m=m, radius=0.6)
         except ValueError:
             continue
-        r = _mean_return(env_id, lambda mdl=mdl: OGYController(mdl, window=0.6), TUNE_SEED, N_TUNE)
+        r = _mean_return(task, lambda mdl=mdl: OGYController(mdl, window=0.6), TUNE_SEED, N_TUNE)
         fits.append((r, mdl))
         bar.update()
     bar.close()
@@ -97,8 +122,8 @@ def tune(task: str, cache: dict[str, Any], save) -> dict[str, Any]:
 
 def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path, n: int):
     """The batch controller ``name`` for ``task``, or ``(None, reason)``."""
-    env_id = TASK_ENVS[task]
-    period, _, _ = task_targets(task_of(env_id, {}))
+    env_id, kw = env_of(task)
+    period, _, _ = task_targets(task_of(env_id, kw))
     if name == "uncontrolled":
         return Batch(lambda: Constant(0.0), n), "a = 0"
     if name == "random":
@@ -106,6 +131,9 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path, n:
     if name == "best_constant":
         a = tuned["best_constant"]
         return Batch(lambda: Constant(a), n), f"a = {a:+.1f}"
+    if name == "apex_constant":
+        a = tuned["apex_constant"]
+        return Batch(lambda: Constant(a), n), f"a = {a:+.1f} (highest tuning apex)"
     if name == "delayed_feedback":
         g = tuned["best_gain"]
         return Batch(lambda: DelayedFeedback(g, period), n), f"K = {g:g}, k = {period}"
@@ -127,10 +155,10 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path, n:
 
 
 def evaluate_cell(task: str, name: str, ctrl, n: int) -> list[dict[str, float]]:
-    env_id = TASK_ENVS[task]
-    period, tol, window = task_targets(task_of(env_id, {}))
-    t = task_of(env_id, {})
-    eps = rollout(env_id, ctrl, EVAL_SEED, n)
+    env_id, kw = env_of(task)
+    t = task_of(env_id, kw)
+    period, tol, window = task_targets(t)
+    eps = rollout(env_id, ctrl, EVAL_SEED, n, kw)
     out = []
     for e in eps:
         m = episode_metrics(e.apex, e.actions, period=period, tol=tol, window=window,
@@ -205,22 +233,37 @@ def goals(cells: dict[str, Any], tasks: list[str]) -> list[str]:
 
     out = ["## Goals", ""]
     classical = ("uncontrolled", "random", "best_constant", "delayed_feedback", "ogy")
-    if "periodic" in tasks:
-        rl = {c: get("periodic", c, "success") for c in ("ppo", "sac")}
+    for goal, group in (("periodic (k = 1)", ("periodic", "period1_cycle")),
+                        ("period 2 (k = 2)", ("period2", "period2_cycle"))):
+        group = [t for t in group if t in tasks]
+        if not group:
+            continue
+        rl = {f"{c} on {t}": get(t, c, "success") for t in group for c in ("ppo", "sac")}
+        rl = {k: v for k, v in rl.items() if math.isfinite(v)}
+        cl = {f"{c} on {t}": get(t, c, "success") for t in group for c in classical}
         best_rl = max(rl.values(), default=math.nan)
-        best_cl = max((get("periodic", c, "success") for c in classical), default=math.nan)
+        best_cl = max(cl.values(), default=math.nan)
         ok = best_rl >= 0.9 and best_rl > best_cl
-        out.append(f"- periodic: best RL success rate {100 * best_rl:.0f} % (PPO "
-                   f"{100 * rl['ppo']:.0f} %, SAC {100 * rl['sac']:.0f} %), best classical "
-                   f"{100 * best_cl:.0f} %. Goal (>= 90 % and better than classical): "
+        rl_s = ", ".join(f"{k} {100 * v:.0f} %" for k, v in rl.items()) or "no trained policy"
+        which = max(cl, key=cl.get) if cl else "-"
+        out.append(f"- {goal}: best RL success rate {100 * best_rl:.0f} % ({rl_s}); best classical "
+                   f"{100 * best_cl:.0f} % ({which}). Goal (>= 90 % and better than classical): "
                    f"**{'reached' if ok else 'not reached'}**.")
-    if "height" in tasks:
-        rl = {c: get("height", c, "apex_mean") for c in ("ppo", "sac")}
-        const = get("height", "best_constant", "apex_mean")
-        best = max(rl.values(), default=math.nan)
-        out.append(f"- height: RL mean apex height PPO {rl['ppo']:.3f}, SAC {rl['sac']:.3f}; best "
-                   f"constant intensity {const:.3f}. Goal (RL above the best constant): "
-                   f"**{'reached' if best > const else 'not reached'}**.")
+    group = [t for t in ("height", "height_cycle") if t in tasks]
+    if group:
+        rl = {f"{c} on {t}": get(t, c, "apex_mean") for t in group for c in ("ppo", "sac")}
+        rl = {k: v for k, v in rl.items() if math.isfinite(v)}
+        best_name = max(rl, key=rl.get) if rl else "-"
+        best = rl.get(best_name, math.nan)
+        by_ret = get("height", "best_constant", "apex_mean")
+        by_apex = max(get(t, "apex_constant", "apex_mean") for t in group)
+        rl_s = ", ".join(f"{k} {v:.2f}" for k, v in rl.items()) or "no trained policy"
+        out.append(f"- height: RL mean apex height {rl_s}; best constant intensity by return "
+                   f"(best_constant on height) {by_ret:.2f}, by apex height (apex_constant) "
+                   f"{by_apex:.2f}. Goal (RL above the best constant): "
+                   f"**{'reached' if best > by_ret else 'not reached'}** against the best-return "
+                   f"constant, **{'reached' if best > by_apex else 'not reached'}** against the "
+                   f"highest-apex constant.")
     return out + [""]
 
 
@@ -239,8 +282,25 @@ def retrain_lines(models: Path) -> list[str]:
                   "2-core CPU, shared with other jobs.", ""]
 
 
+#: intensities of the period-1 orbit search (the band's ends, its middle and two more)
+ORBIT_I = (0.46, 0.47, 0.49, 0.51, 0.53, 0.56)
+
+
+def orbit_lines(rows: list[str] | None) -> list[str]:
+    if not rows:
+        return []
+    return ["## Period-1 jumping orbits in the band", "",
+            "Found by `python -m agents.orbit_search --I " + " ".join(f"{I:g}" for I in ORBIT_I) +
+            "` (run by the benchmark): fixed points of the map from one maximum of r to the m-th "
+            "next at a constant intensity, whose apexes all have the same height (period-1 "
+            "jumping, |h_n - h_(n-1)| = 0), with their Floquet multipliers; for each stable one "
+            "the env (`LCEBalloonJump-v0`) is started on the orbit and the constant action of its "
+            "intensity held for one episode.", ""] + rows + [""]
+
+
 def write_outputs(cells: dict[str, Any], tasks: list[str], tuned: dict[str, Any], out: Path,
-                  n: int, command: str, models_dir: str = "agents/models") -> None:
+                  n: int, command: str, models_dir: str = "agents/models",
+                  orbits: list[str] | None = None) -> None:
     rows = []
     for task in tasks:
         for c in CONTROLLERS:
@@ -263,7 +323,8 @@ def write_outputs(cells: dict[str, Any], tasks: list[str], tuned: dict[str, Any]
     lines = ["# Chaos-control benchmark", "",
              f"Generated by `{command}` (all numbers below come from it; "
              f"`docs/benchmark.csv` has the same table with the interval ends).", "",
-             f"Protocol: one episode (800 decisions of 0.5 time units, 400 time units) on each of "
+             f"Protocol: one episode (800 decisions of 0.5 time units, 400 time units; for the "
+             f"`_cycle` tasks 120 decisions of one beating cycle each, about 406 time units) on each of "
              f"{n} fixed evaluation seeds ({EVAL_SEED} .. {EVAL_SEED + n - 1}); tuning uses seeds "
              f"{TUNE_SEED} .. {TUNE_SEED + N_TUNE - 1} (and {TUNE_SEED + 100} .. for the OGY fit); "
              "RL evaluation during training used seeds 10000 ... Intervals are 95 %: Wilson for "
@@ -271,7 +332,9 @@ def write_outputs(cells: dict[str, Any], tasks: list[str], tuned: dict[str, Any]
              "averages over the stabilised seeds only; `return error` is the mean "
              "|h_n - h_(n-k)| over the second half of the episode; effort is the mean a^2.", ""]
     for task in tasks:
-        lines += [f"## {task} (`{TASK_ENVS[task]}`)", "",
+        env_id, kw = env_of(task)
+        desc = f"`{env_id}`" + (f" with `{json.dumps(kw)}`" if kw else "")
+        lines += [f"## {task} ({desc})", "",
                   "| controller | setting | success | returns to stabilise | return error | "
                   "mean apex height | control effort | episode return |",
                   "|---|---|---|---|---|---|---|---|"]
@@ -291,6 +354,9 @@ def write_outputs(cells: dict[str, Any], tasks: list[str], tuned: dict[str, Any]
         if t:
             sweep = ", ".join(f"{float(a):+.1f}: {r:.1f}" for a, r in t["constant_sweep"].items())
             lines += ["", f"Constant sweep (action: mean tuning return): {sweep}."]
+            if "constant_apex" in t:
+                ap = ", ".join(f"{float(a):+.1f}: {h:.2f}" for a, h in t["constant_apex"].items())
+                lines += [f"Constant sweep (action: mean tuning apex height): {ap}."]
             gs = ", ".join(f"{float(g):g}: {r:.1f}" for g, r in t["gain_sweep"].items())
             lines += [f"Delayed-feedback gain sweep: {gs}."]
             if "ogy_model" in t:
@@ -299,20 +365,21 @@ def write_outputs(cells: dict[str, Any], tasks: list[str], tuned: dict[str, Any]
                           f"{[round(x, 3) for x in m['a']]}, g = {m['g']:.3f}, g_prev = "
                           f"{m['g_prev']:.3f}, RMS residual {m['resid']:.3f} on {m['n_points']} points."]
         lines.append("")
-    lines += goals(cells, tasks) + retrain_lines(Path(models_dir))
+    lines += goals(cells, tasks) + orbit_lines(orbits) + retrain_lines(Path(models_dir))
     lines += ["## Figures", ""] + [f"![{f}](figures/{f})" for f in figs] + [""]
     (out / "benchmark.md").write_text("\n".join(lines))
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.benchmark", description=__doc__.split("\n")[0])
-    ap.add_argument("--tasks", nargs="+", default=list(TASK_ENVS), choices=list(TASK_ENVS))
+    ap.add_argument("--tasks", nargs="+", default=list(DEFAULT_TASKS), choices=list(TASK_ENVS))
     ap.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
     ap.add_argument("--seeds", type=int, default=20, help="evaluation seeds per cell")
     ap.add_argument("--models", default="agents/models")
     ap.add_argument("--out", default="docs")
     ap.add_argument("--cache", default="runs/benchmark_cache.json")
     ap.add_argument("--fresh", action="store_true", help="ignore the cache")
+    ap.add_argument("--no-orbits", action="store_true", help="skip the period-1 orbit search")
     args = ap.parse_args(argv)
     if args.seeds < 1:
         ap.error("--seeds must be >= 1")
@@ -331,7 +398,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     cells: dict[str, Any] = {}
     tuned: dict[str, Any] = {}
-    todo = [(t, c) for t in args.tasks for c in args.controllers]
+    todo = [(t, c) for t in args.tasks for c in args.controllers if t in ONLY_ON.get(c, (t,))]
     t0 = time.time()
     try:
         for task, name in tqdm(todo, desc="benchmark"):
@@ -351,8 +418,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"interrupted; finished cells are cached in {cache_path}; rerun to resume",
               file=sys.stderr)
         return 130
+    orbits = None
+    if "periodic" in args.tasks and not args.no_orbits:
+        if "orbits" not in cache:
+            from .orbit_search import table
+
+            cache["orbits"] = table(ORBIT_I)
+            save()
+        orbits = cache["orbits"]
     cmd = "python -m agents.benchmark " + " ".join(argv if argv is not None else sys.argv[1:])
-    write_outputs(cells, args.tasks, tuned, out, args.seeds, cmd.strip(), args.models)
+    write_outputs(cells, args.tasks, tuned, out, args.seeds, cmd.strip(), args.models, orbits)
     print(f"wrote {out / 'benchmark.md'} and {out / 'benchmark.csv'} in {time.time() - t0:.0f} s")
     return 0
 

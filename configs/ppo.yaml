@@ -71,3 +71,39 @@ LCEBalloonJumpTargetHeight-v0:
   learning_rate: 3.0e-4
   ent_coef: 0.0
   clip_range: 0.2
+
+# period2: stabilise period-2 jumping out of chaos (I = 0.51 +- 0.05; period-2 orbits exist in
+# the band, e.g. at I = 0.47). A return comes every ~7 decisions, so a longer horizon (gamma).
+LCEBalloonJumpPeriod2-v0:
+  n_envs: 16
+  n_timesteps: 2.0e6
+  policy: MlpPolicy
+  normalize: {norm_obs: true, norm_reward: true}
+  policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}
+  env_kwargs: {}
+  n_steps: 256
+  batch_size: 1024
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: 3.0e-4
+  ent_coef: 0.0
+  clip_range: 0.2
+
+# period2_cycle: the same task (period 2) with one decision per beating cycle (a Poincare return
+# of r), 120 decisions per episode. The registered Cycle variant is k = 1; env_kwargs set k = 2.
+LCEBalloonJumpCycle-v0:
+  n_envs: 16
+  n_timesteps: 6.0e5
+  policy: MlpPolicy
+  normalize: {norm_obs: true, norm_reward: true}
+  policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}
+  env_kwargs: {task_kwargs: {period: 2}}
+  n_steps: 128
+  batch_size: 512
+  n_epochs: 10
+  gamma: 0.95
+  gae_lambda: 0.95
+  learning_rate: 3.0e-4
+  ent_coef: 0.0
+  clip_range: 0.2

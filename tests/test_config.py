@@ -81,3 +81,15 @@ def test_schedules_and_normalize_forms(tmp_path):
 
     assert kw["policy_kwargs"]["activation_fn"] is nn.Tanh
     assert TrainConfig("sac", "X-v0", normalize=False).normalize is None
+
+
+def test_every_block_of_every_shipped_config_loads():
+    from pathlib import Path
+
+    files = sorted(Path("configs").glob("*.yaml"))
+    assert {"ppo.yaml", "sac.yaml", "ppo_period1.yaml"} <= {f.name for f in files}
+    for f in files:
+        algo = "sac" if f.name.startswith("sac") else "ppo"
+        for env_id in yaml.safe_load(f.read_text()):
+            cfg = load_config(f, algo, env_id)
+            assert cfg.n_timesteps >= 1, (f, env_id)

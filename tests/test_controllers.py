@@ -108,3 +108,24 @@ def test_metrics_and_intervals():
     assert p == 0.9 and lo < 0.9 < hi <= 1.0
     mean, lo, hi, n = mean_ci([1.0, 2.0, 3.0, float("nan")])
     assert mean == 2.0 and n == 3 and lo <= 2.0 <= hi
+
+
+def test_newton_finds_the_stable_period1_orbit_and_the_env_holds_it():
+    """At I = 0.49 (action -0.4) one jump to h = 11.52 every 3 beats is a stable orbit."""
+    from agents.orbit_search import env_check, newton_orbit
+
+    o = newton_orbit(0.49, (9.5, -1.7), 3)
+    assert o is not None and o.is_period1 and o.stable
+    assert abs(o.apexes[0] - 11.5223) < 1e-3 and len(o.apexes) == 1
+    ok, err = env_check(o)
+    assert ok and err < 1e-4
+
+
+def test_benchmark_task_envs():
+    from agents.benchmark import DEFAULT_TASKS, env_of
+    from agents.train import task_of, task_targets
+
+    assert task_targets(task_of(*env_of("period2_cycle")))[0] == 2
+    assert task_targets(task_of(*env_of("period2")))[0] == 2
+    assert task_targets(task_of(*env_of("period1_cycle")))[0] == 1
+    assert set(DEFAULT_TASKS) >= {"periodic", "period2", "height"}
