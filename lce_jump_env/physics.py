@@ -169,19 +169,43 @@ def flight_apex(y, ydot, g, beta):
 # The paper's method: classic RK4 at a fixed step
 # --------------------------------------------------------------------------------------------
 @jit
-def _rk4_step(t, s, h, p, lit, k1, k2, k3, k4, tmp, out):
-    rhs5(t, s, p, lit, k1)
-    for i in range(5):
-        tmp[i] = s[i] + 0.5 * h * k1[i]
-    rhs5(t + 0.5 * h, tmp, p, lit, k2)
-    for i in range(5):
-        tmp[i] = s[i] + 0.5 * h * k2[i]
-    rhs5(t + 0.5 * h, tmp, p, lit, k3)
-    for i in range(5):
-        tmp[i] = s[i] + h * k3[i]
-    rhs5(t + h, tmp, p, lit, k4)
-    for i in range(5):
-        out[i] = s[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+def _rk4_scalar(y, ydot, r, rdot, phi, h, p, lit):
+    """One classic RK4 step (Eqs. 20-21) on all five components, light state held fixed."""
+    I = p[I_]
+    a1, b1 = accel(y, ydot, r, rdot, phi, p)
+    f1 = phi_rate(phi, lit, I)
+    y2 = y + 0.5 * h * ydot
+    v2 = ydot + 0.5 * h * a1
+    r2 = r + 0.5 * h * rdot
+    w2 = rdot + 0.5 * h * b1
+    q2 = phi + 0.5 * h * f1
+    a2, b2 = accel(y2, v2, r2, w2, q2, p)
+    f2 = phi_rate(q2, lit, I)
+    y3 = y + 0.5 * h * v2
+    v3 = ydot + 0.5 * h * a2
+    r3 = r + 0.5 * h * w2
+    w3 = rdot + 0.5 * h * b2
+    q3 = phi + 0.5 * h * f2
+    a3, b3 = accel(y3, v3, r3, w3, q3, p)
+    f3 = phi_rate(q3, lit, I)
+    y4 = y + h * v3
+    v4 = ydot + h * a3
+    r4 = r + h * w3
+    w4 = rdot + h * b3
+    q4 = phi + h * f3
+    a4, b4 = accel(y4, v4, r4, w4, q4, p)
+    f4 = phi_rate(q4, lit, I)
+    c = h / 6.0
+    return (y + c * (ydot + 2.0 * v2 + 2.0 * v3 + v4),
+            ydot + c * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+            r + c * (rdot + 2.0 * w2 + 2.0 * w3 + w4),
+            rdot + c * (b1 + 2.0 * b2 + 2.0 * b3 + b4),
+            phi + c * (f1 + 2.0 * f2 + 2.0 * f3 + f4))
+
+
+@jit
+def _rk4_step(s, h, p, lit, out):
+    out[0], out[1], out[2], out[3], out[4] = _rk4_scalar(s[0], s[1], s[2], s[3], s[4], h, p, lit)
 
 
 @jit
@@ -227,11 +251,6 @@ def rk4_integrate(s, t0, n_steps, h, p, locate_switch, stride, out, ev, record_f
     -------
     (status, steps_done, n_out, n_ev)
     """
-    k1 = np.empty(5)
-    k2 = np.empty(5)
-    k3 = np.empty(5)
-    k4 = np.empty(5)
-    tmp = np.empty(5)
     s1 = np.empty(5)
     sm = np.empty(5)
     R_p = p[R_P_]
@@ -245,7 +264,7 @@ def rk4_integrate(s, t0, n_steps, h, p, locate_switch, stride, out, ev, record_f
         if store and n_out >= n_out_max:
             return OUT_FULL, k, n_out, n_ev
         lit = s[2] > R_p
-        _rk4_step(t, s, h, p, lit, k1, k2, k3, k4, tmp, s1)
+        _rk4_step(s, h, p, lit, s1)
         crossed = (s1[2] > R_p) != lit
         if locate_switch and crossed:
             # secant on theta in (0, 1): r(t + theta h) = R_p under the old light state
@@ -258,7 +277,7 @@ def rk4_integrate(s, t0, n_steps, h, p, locate_switch, stride, out, ev, record_f
                 theta = b - fb * (b - a) / (fb - fa)
                 if not (0.0 < theta < 1.0):
                     theta = 0.5 * (a + b)
-                _rk4_step(t, s, theta * h, p, lit, k1, k2, k3, k4, tmp, sm)
+                _rk4_step(s, theta * h, p, lit, sm)
                 fm = sm[2] - R_p
                 if abs(fm) < 1e-15 or abs(b - a) < 1e-15:
                     break
@@ -266,7 +285,7 @@ def rk4_integrate(s, t0, n_steps, h, p, locate_switch, stride, out, ev, record_f
                     a, fa = theta, fm
                 else:
                     b, fb = theta, fm
-            _rk4_step(t + theta * h, sm, (1.0 - theta) * h, p, not lit, k1, k2, k3, k4, tmp, s1)
+            _rk4_step(sm, (1.0 - theta) * h, p, not lit, s1)
         if not (math.isfinite(s1[0]) and math.isfinite(s1[1]) and math.isfinite(s1[2])
                 and math.isfinite(s1[3]) and math.isfinite(s1[4])):
             return NONFINITE, k, n_out, n_ev
@@ -313,43 +332,12 @@ def rk4_integrate(s, t0, n_steps, h, p, locate_switch, stride, out, ev, record_f
 def rk4_bare(s, t0, n_steps, h, p):
     """Hand-tight scalar RK4 with no events and no output: the speed baseline of ``lce-jump bench``.
 
-    Same method and same light rule as :func:`rk4_integrate`, written on scalars.
+    The same step and light rule as :func:`rk4_integrate`, on scalars held in registers.
     """
     y, ydot, r, rdot, phi = s[0], s[1], s[2], s[3], s[4]
     R_p = p[R_P_]
-    I = p[I_]
-    for k in range(n_steps):
-        t = t0 + k * h
-        lit = r > R_p
-        a1, b1 = accel(y, ydot, r, rdot, phi, p)
-        f1 = phi_rate(phi, lit, I)
-        y2 = y + 0.5 * h * ydot
-        v2 = ydot + 0.5 * h * a1
-        r2 = r + 0.5 * h * rdot
-        w2 = rdot + 0.5 * h * b1
-        q2 = phi + 0.5 * h * f1
-        a2, b2 = accel(y2, v2, r2, w2, q2, p)
-        f2 = phi_rate(q2, lit, I)
-        y3 = y + 0.5 * h * v2
-        v3 = ydot + 0.5 * h * a2
-        r3 = r + 0.5 * h * w2
-        w3 = rdot + 0.5 * h * b2
-        q3 = phi + 0.5 * h * f2
-        a3, b3 = accel(y3, v3, r3, w3, q3, p)
-        f3 = phi_rate(q3, lit, I)
-        y4 = y + h * v3
-        v4 = ydot + h * a3
-        r4 = r + h * w3
-        w4 = rdot + h * b3
-        q4 = phi + h * f3
-        a4, b4 = accel(y4, v4, r4, w4, q4, p)
-        f4 = phi_rate(q4, lit, I)
-        c = h / 6.0
-        y = y + c * (ydot + 2.0 * v2 + 2.0 * v3 + v4)
-        ydot = ydot + c * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        r = r + c * (rdot + 2.0 * w2 + 2.0 * w3 + w4)
-        rdot = rdot + c * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-        phi = phi + c * (f1 + 2.0 * f2 + 2.0 * f3 + f4)
+    for _ in range(n_steps):
+        y, ydot, r, rdot, phi = _rk4_scalar(y, ydot, r, rdot, phi, h, p, r > R_p)
     s[0], s[1], s[2], s[3], s[4] = y, ydot, r, rdot, phi
 
 
