@@ -22,6 +22,7 @@ __all__ = [
     "DEFAULT_STATE0",
     "STATE_NAMES",
     "dark_equilibrium_radius",
+    "equilibrium_radius",
     "from_si",
 ]
 
@@ -186,21 +187,30 @@ def as_state(state0: Any | None) -> np.ndarray:
     return s
 
 
-def dark_equilibrium_radius(params: BalloonParams | None = None) -> float:
-    """Radius at rest without light (phi = 0): the root of ``n1 - P_ext r^3 - 2 V_L (r - 1) = 0``.
+def equilibrium_radius(params: BalloonParams | None = None, phi: float = 0.0) -> float:
+    """Radius of a balloon at rest with the cis fraction held at ``phi``.
 
-    Setting ``r'' = 0`` and ``phi = 0`` in Eq. 16 gives this cubic; it has exactly one positive
-    root because its left side decreases monotonically in ``r > 0``.
+    Setting ``r'' = 0`` in Eq. 16 with ``eps_L = -C0 phi`` gives
+    ``n1 - P_ext r^3 - 2 V_L (r - 1 - eps_L)/(1 + eps_L) = 0``, whose left side decreases
+    monotonically in ``r > 0``: exactly one positive root, found by bisection.
     """
     p = as_params(params)
+    if not 0.0 <= phi < 1.0:
+        raise ValueError(f"phi must be in [0, 1), got {phi!r}")
+    eps = -p.C0 * phi
+    f = lambda r: p.n1 - p.P_ext * r**3 - 2.0 * p.V_L * (r - 1.0 - eps) / (1.0 + eps)  # noqa: E731
     lo, hi = 1e-12, 1.0
-    f = lambda r: p.n1 - p.P_ext * r**3 - 2.0 * p.V_L * (r - 1.0)  # noqa: E731
     while f(hi) > 0:
         hi *= 2.0
     for _ in range(200):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if f(mid) > 0 else (lo, mid)
     return 0.5 * (lo + hi)
+
+
+def dark_equilibrium_radius(params: BalloonParams | None = None) -> float:
+    """Radius at rest without light (phi = 0): the root of ``n1 - P_ext r^3 - 2 V_L (r - 1) = 0``."""
+    return equilibrium_radius(params, 0.0)
 
 
 _R_GAS = 8.314462618  # J/(mol K)
