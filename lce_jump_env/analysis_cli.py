@@ -1396,7 +1396,14 @@ class _Reproduction:
             name = "&nbsp;&nbsp;&nbsp;" + name.strip() if name.startswith("  ") else name
             w(f"| {name} | {dt:.1f} s | {'-' if not math.isfinite(cpu) else f'{cpu:.0f} s'} | "
               f"{load:.1f} |")
-        w(f"| **lce-jump reproduce, total** | **{total:.0f} s** | | |")
+        cpu_total = sum(c for name, _, c, _ in self.timings
+                        if not name.startswith("  ") and math.isfinite(c)
+                        and not name.startswith("standalone"))
+        w(f"| **lce-jump reproduce, total** | **{total:.0f} s** | **{cpu_total:.0f} s** | |")
+        w("")
+        w(f"On an idle machine the parallel stages take about half their CPU time: the whole "
+          f"reproduction needs {cpu_total:.0f} CPU seconds, about {cpu_total / 2 / 60:.1f} "
+          "minutes of wall time on two free cores.")
         w("")
         d7 = self.diagrams["7"]
         w(f"Fig. 7 alone ({self.cfg.num} values of I, t = {self.cfg.t_end:g}, one start each) "
