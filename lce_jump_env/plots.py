@@ -219,23 +219,33 @@ def plot_bifurcation(res: "BifurcationResult", path: str | Path | None = None, *
     return _finish(fig, path)
 
 
+def _zoom_contact(ax, y, F) -> None:
+    """Limit a force-displacement panel to the contacts (the force is 0 in flight)."""
+    inside = F > 0
+    if inside.any():
+        lo, hi = y[inside].min(), y[inside].max()
+        pad = 0.15 * (hi - lo) + 1e-3
+        ax.set_xlim(lo - pad, hi + pad)
+
+
 def plot_mechanism(tr: "Trajectory", window: tuple[float, float], path: str | Path | None = None,
-                   *, title: str = "", work=None):
+                   *, title: str = "", work=None, t_shift: float = 0.0):
     """Fig. 4: (a) cis fraction and (b) radius against time over the whole trajectory, (c) Hertz
     force and (d) air resistance against the displacement y within ``window``.
 
-    ``work`` (a :class:`~.analysis.WorkBalance`) annotates panels (c) and (d).
+    ``work`` (a :class:`~.analysis.WorkBalance`) annotates panels (c) and (d); ``t_shift`` is
+    added to the times shown (to draw a stretch of an orbit in the paper's time frame).
     """
     from .analysis import hertz_force
 
     plt = _pyplot()
     p = tr.params
     fig, ax = plt.subplots(2, 2, figsize=(9, 6))
-    ax[0, 0].plot(tr.t, tr.phi, lw=0.8)
+    ax[0, 0].plot(tr.t + t_shift, tr.phi, lw=0.8)
     ax[0, 0].set_xlabel(r"$\bar t$")
     ax[0, 0].set_ylabel(r"cis fraction $\phi$")
     ax[0, 0].set_title("(a) cis number fraction", fontsize=8, loc="left")
-    ax[0, 1].plot(tr.t, tr.r, lw=0.8)
+    ax[0, 1].plot(tr.t + t_shift, tr.r, lw=0.8)
     ax[0, 1].axhline(p.R_p, color="0.6", ls="--", lw=0.8)
     ax[0, 1].set_xlabel(r"$\bar t$")
     ax[0, 1].set_ylabel(r"radius $\bar r$")
@@ -243,12 +253,13 @@ def plot_mechanism(tr: "Trajectory", window: tuple[float, float], path: str | Pa
     m = (tr.t >= window[0]) & (tr.t <= window[1])
     F = hertz_force(tr.y[m], tr.r[m], p.E)
     ax[1, 0].plot(tr.y[m], F, lw=0.8, color="C3")
+    _zoom_contact(ax[1, 0], tr.y[m], F)
     ax[1, 0].set_xlabel(r"$\bar y$")
     ax[1, 0].set_ylabel(r"Hertz force $\bar F_H$")
     ax[1, 1].plot(tr.y[m], -p.beta * tr.ydot[m], lw=0.8, color="C2")
     ax[1, 1].set_xlabel(r"$\bar y$")
     ax[1, 1].set_ylabel(r"air resistance $-\bar\beta\dot{\bar y}$")
-    w = f"t = {window[0]:g}-{window[1]:g}"
+    w = f"t = {window[0] + t_shift:g}-{window[1] + t_shift:g}"
     if work is not None:
         ax[1, 0].set_title(f"(c) {w}: net work {work.hertz_work:.3f}", fontsize=8, loc="left")
         ax[1, 1].set_title(f"(d) {w}: work -{work.damping_work:.3f}", fontsize=8, loc="left")
@@ -276,7 +287,9 @@ def plot_force_loops(items: Sequence[dict[str, Any]], path: str | Path | None = 
         tr, (a, b), wb = it["tr"], it["window"], it["work"]
         p = tr.params
         m = (tr.t >= a) & (tr.t <= b)
-        ax[0, j].plot(tr.y[m], hertz_force(tr.y[m], tr.r[m], p.E), lw=0.8, color="C3")
+        F = hertz_force(tr.y[m], tr.r[m], p.E)
+        ax[0, j].plot(tr.y[m], F, lw=0.8, color="C3")
+        _zoom_contact(ax[0, j], tr.y[m], F)
         ax[0, j].set_xlabel(r"$\bar y$")
         ax[0, j].set_ylabel(r"Hertz force $\bar F_H$")
         ax[0, j].set_title(f"({letters[2 * j]}) t = {a:g}-{b:g}: net work {wb.hertz_work:.3f}",
