@@ -206,8 +206,12 @@ def plots(cells: dict[str, dict[str, Any]], tasks: list[str], out: Path) -> list
                                  ("apex_mean", "benchmark_apex.png", "mean apex height"),
                                  ("return_error", "benchmark_return_error.png",
                                   "mean Poincare-return error")):
-        fig, axes = plt.subplots(1, len(tasks), figsize=(3.6 * len(tasks), 3.4), squeeze=False)
-        for ax, task in zip(axes[0], tasks):
+        ncol = min(len(tasks), 4)
+        nrow = -(-len(tasks) // ncol)
+        fig, axes = plt.subplots(nrow, ncol, figsize=(3.6 * ncol, 3.4 * nrow), squeeze=False)
+        for ax in axes.flat[len(tasks):]:
+            ax.set_visible(False)
+        for ax, task in zip(axes.flat, tasks):
             names = [c for c in CONTROLLERS if cells.get(f"{task}/{c}", {}).get("summary")]
             vals = [cells[f"{task}/{c}"]["summary"][metric] for c in names]
             m = np.array([v[0] for v in vals])
@@ -295,7 +299,9 @@ def orbit_lines(rows: list[str] | None) -> list[str]:
             "next at a constant intensity, whose apexes all have the same height (period-1 "
             "jumping, |h_n - h_(n-1)| = 0), with their Floquet multipliers; for each stable one "
             "the env (`LCEBalloonJump-v0`) is started on the orbit and the constant action of its "
-            "intensity held for one episode.", ""] + rows + [""]
+            "intensity held for one episode. The search (Newton from the closest returns of a long "
+            "uncontrolled run and from a grid) is not exhaustive: an orbit missing from a row may "
+            "still exist.", ""] + rows + [""]
 
 
 def write_outputs(cells: dict[str, Any], tasks: list[str], tuned: dict[str, Any], out: Path,
@@ -365,7 +371,11 @@ def write_outputs(cells: dict[str, Any], tasks: list[str], tuned: dict[str, Any]
                           f"{[round(x, 3) for x in m['a']]}, g = {m['g']:.3f}, g_prev = "
                           f"{m['g_prev']:.3f}, RMS residual {m['resid']:.3f} on {m['n_points']} points."]
         lines.append("")
-    lines += goals(cells, tasks) + orbit_lines(orbits) + retrain_lines(Path(models_dir))
+    notes = Path(__file__).with_name("benchmark_notes.md")
+    lines += goals(cells, tasks)
+    if notes.is_file():
+        lines += [notes.read_text().rstrip(), ""]
+    lines += orbit_lines(orbits) + retrain_lines(Path(models_dir))
     lines += ["## Figures", ""] + [f"![{f}](figures/{f})" for f in figs] + [""]
     (out / "benchmark.md").write_text("\n".join(lines))
 

@@ -74,6 +74,8 @@ LCEBalloonJumpTargetHeight-v0:
 
 # period2: stabilise period-2 jumping out of chaos (I = 0.51 +- 0.05; period-2 orbits exist in
 # the band, e.g. at I = 0.47). A return comes every ~7 decisions, so a longer horizon (gamma).
+# A run of this block was stopped at 0.5M steps without progress: no model is shipped; the
+# cycle variant below is the one that learns.
 LCEBalloonJumpPeriod2-v0:
   n_envs: 16
   n_timesteps: 2.0e6
@@ -92,17 +94,18 @@ LCEBalloonJumpPeriod2-v0:
 
 # period2_cycle: the same task (period 2) with one decision per beating cycle (a Poincare return
 # of r), 120 decisions per episode. The registered Cycle variant is k = 1; env_kwargs set k = 2.
+# (configs/ppo_period1.yaml holds the k = 1 block of this env id.)
 LCEBalloonJumpCycle-v0:
   n_envs: 16
-  n_timesteps: 6.0e5
+  n_timesteps: 2.0e6
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true}
   policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}
   env_kwargs: {task_kwargs: {period: 2}}
-  n_steps: 128
-  batch_size: 512
+  n_steps: 256
+  batch_size: 1024
   n_epochs: 10
-  gamma: 0.95
+  gamma: 0.98
   gae_lambda: 0.95
   learning_rate: 3.0e-4
   ent_coef: 0.0

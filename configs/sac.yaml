@@ -20,7 +20,7 @@ LCEBalloonJump-v0:
 
 LCEBalloonJumpHeight-v0:
   n_envs: 4
-  n_timesteps: 2.0e4
+  n_timesteps: 8.0e4
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: false}
   policy_kwargs: {net_arch: [128, 128]}
@@ -72,7 +72,7 @@ LCEBalloonJumpTargetHeight-v0:
 # period2_cycle: period 2 with one decision per beating cycle (see configs/ppo.yaml)
 LCEBalloonJumpCycle-v0:
   n_envs: 4
-  n_timesteps: 8.0e4
+  n_timesteps: 1.5e5
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: false}
   policy_kwargs: {net_arch: [128, 128]}

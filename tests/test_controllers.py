@@ -129,3 +129,20 @@ def test_benchmark_task_envs():
     assert task_targets(task_of(*env_of("period2")))[0] == 2
     assert task_targets(task_of(*env_of("period1_cycle")))[0] == 1
     assert set(DEFAULT_TASKS) >= {"periodic", "period2", "height"}
+
+
+def test_benchmark_smoke_writes_its_report(tmp_path):
+    """Two controllers, two seeds, one cycle task: the report, the csv and the goals line."""
+    import csv
+
+    from agents.benchmark import main
+
+    out = tmp_path / "docs"
+    assert main(["--tasks", "period2_cycle", "--controllers", "uncontrolled", "best_constant",
+                 "--seeds", "2", "--out", str(out), "--cache", str(tmp_path / "c.json"),
+                 "--no-orbits", "--models", str(tmp_path / "none")]) == 0
+    md = (out / "benchmark.md").read_text()
+    assert "## period2_cycle" in md and "period 2 (k = 2)" in md and "## Findings" in md
+    rows = list(csv.DictReader(open(out / "benchmark.csv")))
+    assert [r["controller"] for r in rows] == ["uncontrolled", "best_constant"]
+    assert all(r["n_seeds"] == "2" for r in rows)

@@ -5,7 +5,7 @@ seed: 0
 config_file: configs/sac.yaml
 LCEBalloonJumpHeight-v0:
   n_envs: 4
-  n_timesteps: 20000
+  n_timesteps: 80000
   policy: MlpPolicy
   policy_kwargs:
     net_arch:
