@@ -206,12 +206,17 @@ def plots(cells: dict[str, dict[str, Any]], tasks: list[str], out: Path) -> list
                                  ("apex_mean", "benchmark_apex.png", "mean apex height"),
                                  ("return_error", "benchmark_return_error.png",
                                   "mean Poincare-return error")):
-        ncol = min(len(tasks), 4)
-        nrow = -(-len(tasks) // ncol)
+        shown = [t for t in tasks if any(  # tasks with no success rate get no success panel
+            math.isfinite(cells[f"{t}/{c}"]["summary"][metric][0]) for c in CONTROLLERS
+            if cells.get(f"{t}/{c}", {}).get("summary"))]
+        if not shown:
+            continue
+        ncol = min(len(shown), 4)
+        nrow = -(-len(shown) // ncol)
         fig, axes = plt.subplots(nrow, ncol, figsize=(3.6 * ncol, 3.4 * nrow), squeeze=False)
-        for ax in axes.flat[len(tasks):]:
+        for ax in axes.flat[len(shown):]:
             ax.set_visible(False)
-        for ax, task in zip(axes.flat, tasks):
+        for ax, task in zip(axes.flat, shown):
             names = [c for c in CONTROLLERS if cells.get(f"{task}/{c}", {}).get("summary")]
             vals = [cells[f"{task}/{c}"]["summary"][metric] for c in names]
             m = np.array([v[0] for v in vals])
