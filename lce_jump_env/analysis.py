@@ -21,12 +21,10 @@ and needs no RL library.
 
 from __future__ import annotations
 
-import contextlib
 import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
-import numba
 import numpy as np
 
 from . import physics as ph
@@ -341,18 +339,6 @@ class LyapunovResult:
                     regime=None if self.regime is None else self.regime.to_dict())
 
 
-@contextlib.contextmanager
-def _balanced():
-    """Hand out parallel-loop iterations one at a time: rows differ in cost (a run that comes to
-    rest is cheap, a chaotic one is not) and another process may hold one of the cores."""
-    prev = numba.get_parallel_chunksize()
-    numba.set_parallel_chunksize(1)
-    try:
-        yield
-    finally:
-        numba.set_parallel_chunksize(prev)
-
-
 def _block_stderr(logs: np.ndarray, dts: np.ndarray, n_blocks: int = 20) -> float:
     if logs.size < 2 * n_blocks:
         n_blocks = max(2, logs.size // 2)
@@ -429,6 +415,10 @@ def conditional_lyapunov_batch(params_list: Sequence[BalloonParams], states0=Non
             S = np.repeat(S, n, axis=0)
     if not (t_end > transient >= 0 and tau > 0 and d0 > 0):
         raise ValueError("conditional_lyapunov: need t_end > transient >= 0, tau > 0, d0 > 0")
+    # the kernels split their rows statically between the cores: a scattered order spreads
+    # the cheap (periodic) and dear (chaotic) runs of a sweep evenly
+    perm = np.random.default_rng(n).permutation(n)
+    P, S = P[perm], S[perm]
     # settle the reference runs
     M = np.zeros((n, 2), dtype=np.int64)
     for k in range(n):
@@ -440,15 +430,14 @@ def conditional_lyapunov_batch(params_list: Sequence[BalloonParams], states0=Non
     ST = np.zeros(n, dtype=np.int64)
     REC = np.full(n, np.inf)
     if transient > 0:
-        with _balanced():
-            ph.batch_integrate(S, M, T, np.full(n, float(transient)), H, P, rtol, atol, h_max, EV,
-                               N_EV, ST, REC, 0, int(max_steps_per_unit * transient) + 10000,
-                               -1)
+        ph.batch_integrate(S, M, T, np.full(n, float(transient)), H, P, rtol, atol, h_max, EV,
+                           N_EV, ST, REC, 0, int(max_steps_per_unit * transient) + 10000, -1)
     from ._analysis_kernels import lyapunov_pairs
 
     rng = np.random.default_rng(seed)
     U = rng.standard_normal((n, 2))
     U /= np.linalg.norm(U, axis=1, keepdims=True)
+    U = U[perm]
     n_chunks = int(math.ceil((t_end - transient) / tau - 1e-9))
     LOGS = np.zeros((n, n_chunks))
     DTS = np.zeros((n, n_chunks))
@@ -459,10 +448,9 @@ def conditional_lyapunov_batch(params_list: Sequence[BalloonParams], states0=Non
     EVR = np.empty((n, m_rec, ph.N_EV_COLS))
     N_EVR = np.zeros(n, dtype=np.int64)
     mask = (1 << ph.APEX) | (1 << ph.R_MAX) | (1 << ph.LIGHT_ON)
-    with _balanced():
-        lyapunov_pairs(S, M, T, H, P, float(t_end), float(tau), float(d0), U, rtol, atol, h_max,
-                       budget, LOGS, DTS, N_REN, ST2, EVR, N_EVR, mask)
-    out = []
+    lyapunov_pairs(S, M, T, H, P, float(t_end), float(tau), float(d0), U, rtol, atol, h_max,
+                   budget, LOGS, DTS, N_REN, ST2, EVR, N_EVR, mask)
+    out = [None] * n
     for k in range(n):
         lg = LOGS[k, :N_REN[k]]
         dt = DTS[k, :N_REN[k]]
@@ -472,14 +460,15 @@ def conditional_lyapunov_batch(params_list: Sequence[BalloonParams], states0=Non
         reg = classify(ev[kinds == ph.R_MAX, 1:], ev[kinds == ph.APEX, 1:3],
                        int(np.sum(kinds == ph.LIGHT_ON)), status=int(status))
         if status != ph.DONE or lg.size == 0:
-            out.append(LyapunovResult(float("nan"), float("nan"), int(lg.size), float(dt.sum()),
-                                      d0, f"failed: {ph.STATUS_NAMES[status]}", reg))
+            out[perm[k]] = LyapunovResult(float("nan"), float("nan"), int(lg.size),
+                                          float(dt.sum()), d0,
+                                          f"failed: {ph.STATUS_NAMES[status]}", reg)
             continue
-        out.append(LyapunovResult(float(lg.sum() / dt.sum()), _block_stderr(lg, dt), int(lg.size),
-                                  float(dt.sum()), d0,
-                                  f"two-trajectory on (y, ydot) with shared beating, "
-                                  f"renormalised every {tau:g} time units (DOP853 event "
-                                  f"integrator, rtol = atol = {rtol:g})", reg))
+        out[perm[k]] = LyapunovResult(float(lg.sum() / dt.sum()), _block_stderr(lg, dt),
+                                      int(lg.size), float(dt.sum()), d0,
+                                      f"two-trajectory on (y, ydot) with shared beating, "
+                                      f"renormalised every {tau:g} time units (DOP853 event "
+                                      f"integrator, rtol = atol = {rtol:g})", reg)
     return out
 
 

@@ -24,8 +24,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from . import physics as ph
-from .analysis import (MAX_PERIOD, PERIOD_TOL, REGIME_KINDS, Regime, _balanced, classify,
-                       same_attractor)
+from .analysis import MAX_PERIOD, PERIOD_TOL, REGIME_KINDS, Regime, classify, same_attractor
 from .params import PARAM_NAMES, BalloonParams, as_params, as_state
 
 __all__ = [
@@ -170,23 +169,25 @@ def _integrate_rows(P: np.ndarray, S0: np.ndarray, st: SweepSettings) -> list[Ru
     t_seg = 0.0
     while running.any():
         t_seg = min(t_seg + seg, st.t_end)
-        T_END = np.where(running, t_seg, T)
         busy = running.copy()
-        while True:
-            with _balanced():
-                ph.batch_integrate(S, M, T, T_END, H, P, st.rtol, st.atol, st.h_max, EV, N_EV,
-                                   STATUS, REC, _MASK, max_steps, -1)
-            for k in np.flatnonzero(busy):
-                if N_EV[k]:
-                    chunks[k].append(EV[k, :N_EV[k]].copy())
-            failed = busy & (STATUS != ph.DONE) & (STATUS != ph.EV_FULL)
-            final_status[failed] = STATUS[failed]
-            running &= ~failed
-            busy &= STATUS == ph.EV_FULL
-            if not busy.any():
-                break
-            # rows that are done return at once; only the full ones continue
-            T_END = np.where(busy, T_END, T)
+        while busy.any():
+            # only the rows still integrating go to the kernel, in a scattered order: the
+            # kernel splits its rows statically between the cores, and neighbouring rows (one
+            # parameter value, or one end of a sweep) cost alike
+            idx = _spread(np.flatnonzero(busy))
+            s, mo, t, h = S[idx], M[idx], T[idx], H[idx]
+            ph.batch_integrate(s, mo, t, np.full(idx.size, t_seg), h, P[idx], st.rtol, st.atol,
+                               st.h_max, EV[:idx.size], N_EV[:idx.size], STATUS[:idx.size],
+                               REC[idx], _MASK, max_steps, -1)
+            S[idx], M[idx], T[idx], H[idx] = s, mo, t, h
+            status = STATUS[:idx.size]
+            for j, k in enumerate(idx):
+                if N_EV[j]:
+                    chunks[k].append(EV[j, :N_EV[j]].copy())
+            failed = (status != ph.DONE) & (status != ph.EV_FULL)
+            final_status[idx[failed]] = status[failed]
+            running[idx[failed]] = False
+            busy[idx[status != ph.EV_FULL]] = False
         if t_seg >= st.t_end:
             break
         for k in np.flatnonzero(running):
@@ -207,22 +208,37 @@ def _integrate_rows(P: np.ndarray, S0: np.ndarray, st: SweepSettings) -> list[Ru
     return out
 
 
+def _spread(idx: np.ndarray) -> np.ndarray:
+    """A fixed pseudo-random order of ``idx`` (deterministic: results never depend on it)."""
+    return idx[np.random.default_rng(idx.size).permutation(idx.size)]
+
+
 def _converged_cycle(ev: np.ndarray, st: SweepSettings):
     """``(cycle events, t_a, t_b)`` if the section of ``ev`` repeats to ``st.converge_tol``
     over the last ``max(8 k, 32)`` points with some period ``k``, else None."""
     kind = ev[:, 0]
     sec = ev[kind == ph.R_MAX]
-    if sec.shape[0] < 40:
+    n = sec.shape[0]
+    if n < 40:
+        return None
+    # one vectorised pre-test of every lag on the last 32 points; most rows (chaotic or still
+    # converging) fail it, and only the surviving lags get the full test below
+    lags = np.arange(1, min(st.max_period, n - 32) + 1)
+    last = sec[-32:, 2:4]
+    idx = np.arange(n - 32, n)[None, :] - lags[:, None]
+    close = np.all(np.abs(sec[idx, 2:4] - last[None]) <= st.converge_tol * (1.0 + np.abs(last)),
+                   axis=(1, 2))
+    if not close.any():
         return None
     k = None
-    for kk in range(1, st.max_period + 1):
+    for kk in lags[close]:
         need = max(8 * kk, 32)
         if sec.shape[0] < need + kk:
             break
         a = sec[-need:, 2:4]
         b = sec[-need - kk:-kk, 2:4]
         if np.all(np.abs(a - b) <= st.converge_tol * (1.0 + np.abs(a))):
-            k = kk
+            k = int(kk)
             break
     if k is None:
         return None
@@ -434,7 +450,7 @@ def bifurcation(param: str, values: Sequence[float], *, base: BalloonParams | No
                 starts: int = 1, eps: float = 1e-9, seed: int = 0, state0=None,
                 continuation: bool = False, settings: SweepSettings | None = None,
                 cache_dir: str | Path | None = None, resume: bool = False,
-                progress: bool = True, block_rows: int = 32) -> BifurcationResult:
+                progress: bool = True, block_rows: int = 64) -> BifurcationResult:
     """Sweep ``param`` over ``values``, ``starts`` runs per value.
 
     Without ``continuation`` every value starts from ``state0`` (default: the default initial
