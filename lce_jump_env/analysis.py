@@ -28,7 +28,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from . import physics as ph
-from .params import BalloonParams, as_params, as_state
+from .params import BalloonParams, as_params, as_state, equilibrium_radius
 
 __all__ = [
     "detect_period",
@@ -432,7 +432,7 @@ def conditional_lyapunov_batch(params_list: Sequence[BalloonParams], states0=Non
     if transient > 0:
         ph.batch_integrate(S, M, T, np.full(n, float(transient)), H, P, rtol, atol, h_max, EV,
                            N_EV, ST, REC, 0, int(max_steps_per_unit * transient) + 10000, -1)
-    from ._analysis_kernels import lyapunov_pairs
+    from .physics import lyapunov_pairs
 
     rng = np.random.default_rng(seed)
     U = rng.standard_normal((n, 2))
@@ -677,12 +677,4 @@ def lit_equilibrium_radius(params: BalloonParams | None = None) -> float:
     started by a large enough initial swing.
     """
     p = as_params(params)
-    eps = -p.C0 * p.I / (1.0 + p.I)
-    f = lambda r: p.n1 - p.P_ext * r**3 - 2.0 * p.V_L * (r - 1.0 - eps) / (1.0 + eps)  # noqa: E731
-    lo, hi = 1e-12, 1.0
-    while f(hi) > 0:
-        hi *= 2.0
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if f(mid) > 0 else (lo, mid)
-    return 0.5 * (lo + hi)
+    return equilibrium_radius(p, p.I / (1.0 + p.I))
