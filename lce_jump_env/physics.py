@@ -67,6 +67,10 @@ EVENT_NAMES = ("apex", "contact_on", "contact_off", "light_on", "light_off", "r_
 N_EV_COLS = 7
 N_OUT_COLS = 7  # t, y, ydot, r, rdot, phi, lit
 
+# A maximum of r counts only if rdot was above this at the step's start: at rest (the beating
+# died) rounding noise in rdot would otherwise cross zero over and over.
+_RDOT_EPS = 1e-8
+
 # Room an integrator step may need in the event buffer (record events + one mode event).
 _EV_ROOM = 4
 
@@ -307,7 +311,7 @@ def rk4_integrate(s, t0, n_steps, h, p, locate_switch, stride, out, ev, record_f
                 n_ev = _put_event(ev, n_ev, APEX, t + theta * h, yh, 0.0,
                                   s[2] + theta * (s1[2] - s[2]), s[3] + theta * (s1[3] - s[3]),
                                   s[4] + theta * (s1[4] - s[4]))
-            if s[3] > 0.0 and s1[3] <= 0.0:
+            if s[3] > _RDOT_EPS and s1[3] <= 0.0:
                 n_ev = _put_lerp_event(ev, n_ev, R_MAX, t, h, s[3] / (s[3] - s1[3]), s, s1)
             if (g0 > 0.0) != (g1 > 0.0):
                 kind = CONTACT_ON if g0 > 0.0 else CONTACT_OFF
@@ -602,7 +606,7 @@ def _maybe_exits(g0, g1, m0, m1, exit_positive):
 @jit
 def _x_rmax(z, F, R_p, x_end):
     """Fraction of the step at which rdot crosses zero downwards within (0, x_end], or -1.0."""
-    if z[3] > 0.0:
+    if z[3] > _RDOT_EPS:
         g_end = _dense(z, F, 3, x_end)
         if g_end <= 0.0:
             return _root(3, z, F, R_p, 0.0, z[3], x_end, g_end)
@@ -705,7 +709,7 @@ def _sigma_phase(z, t, sig0, sig1, t_limit, p, t_a, phi_a, lit, rtol, atol, K, F
             return _SIG_FAIL, n_out0, n_ev0, out_k0, n_steps
         t_step_end = t + znew[4]
         need_out = dt_out > 0.0 and out_t0 + out_k * dt_out <= t_step_end
-        rmax = w[3] > 0.0 and znew[3] <= 0.0
+        rmax = w[3] > _RDOT_EPS and znew[3] <= 0.0
         if rmax and forbid_rmax:
             return _SIG_FAIL, n_out0, n_ev0, out_k0, n_steps
         if need_out or rmax:
@@ -873,7 +877,7 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
         near_sw = _maybe_exits(z[2] - R_p, znew[2] - R_p, hs * z[3], hs * znew[3], not lit)
         near_ct = _maybe_exits(z[0] - z[2], znew[0] - znew[2], hs * (z[1] - z[3]),
                                hs * (znew[1] - znew[3]), contact)
-        rec = ((z[3] > 0.0 and znew[3] <= 0.0 and (want_rmax or stop_kind == R_MAX))
+        rec = ((z[3] > _RDOT_EPS and znew[3] <= 0.0 and (want_rmax or stop_kind == R_MAX))
                or (not contact and z[1] > 0.0 and znew[1] <= 0.0
                    and (want_apex or stop_kind == APEX)))
         outs = dt_out > 0.0 and out_t0 + out_k * dt_out <= t + hs

@@ -221,6 +221,7 @@ def test_resting_at_the_dark_equilibrium_stays_at_rest():
     d_s = (3 * p.g / (4 * p.E * math.sqrt(r_eq))) ** (2 / 3)  # static Hertz indentation
     tr = L.simulate(p, 300.0, state0=(r_eq - d_s, 0.0, r_eq, 0.0, 0.0), dt_out=0.5)
     assert tr.light_on_times.size == 0 and tr.apex_heights.size == 0
+    assert tr.rmax_times.size == 0  # no beating, so no beating maxima (rounding noise ignored)
     assert np.max(np.abs(tr.r - r_eq)) < 1e-9
     assert np.max(np.abs(tr.y - (r_eq - d_s))) < 1e-7  # integrator noise on a stiff, lightly damped rest
 
