@@ -420,9 +420,7 @@ def conditional_lyapunov_batch(params_list: Sequence[BalloonParams], states0=Non
     perm = np.random.default_rng(n).permutation(n)
     P, S = P[perm], S[perm]
     # settle the reference runs
-    M = np.zeros((n, 2), dtype=np.int64)
-    for k in range(n):
-        ph.initial_mode(S[k], P[k], M[k])
+    M = ph.initial_modes(S, P)
     T = np.zeros(n)
     H = np.full(n, 1e-3)
     EV = np.empty((n, 8, ph.N_EV_COLS))

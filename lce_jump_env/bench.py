@@ -137,9 +137,7 @@ def run_bench(quick: bool = False, repeats: int = 5) -> dict:
 
     def batch(serial: bool) -> None:
         S = S0.copy()
-        M = np.zeros((n_traj, 2), dtype=np.int64)
-        for k in range(n_traj):
-            ph.initial_mode(S[k], P[k], M[k])
+        M = ph.initial_modes(S, P)
         T = np.zeros(n_traj)
         H = np.full(n_traj, 1e-3)
         EV = np.empty((n_traj, 8, ph.N_EV_COLS))

@@ -1055,6 +1055,15 @@ def initial_mode(s, p, mode):
 # --------------------------------------------------------------------------------------------
 # Batches across cores
 # --------------------------------------------------------------------------------------------
+@jit
+def initial_modes(S, P):
+    """The ``(lit, contact)`` flags of every row of a batch: :func:`initial_mode` per row."""
+    M = np.zeros((S.shape[0], 2), dtype=np.int64)
+    for k in range(S.shape[0]):
+        initial_mode(S[k], P[k], M[k])
+    return M
+
+
 @pjit
 def batch_integrate(S, M, T, T_END, H, P, rtol, atol, h_max, EV, N_EV, STATUS, RECORD_FROM,
                     record_mask, max_steps, stop_kind):

@@ -148,9 +148,7 @@ def _integrate_rows(P: np.ndarray, S0: np.ndarray, st: SweepSettings) -> list[Ru
     n = P.shape[0]
     S = np.ascontiguousarray(S0, dtype=np.float64).copy()
     P = np.ascontiguousarray(P, dtype=np.float64)
-    M = np.zeros((n, 2), dtype=np.int64)
-    for k in range(n):
-        ph.initial_mode(S[k], P[k], M[k])
+    M = ph.initial_modes(S, P)
     T = np.zeros(n)
     H = np.full(n, 1e-3)
     stop = st.stop_converged and st.check_every < st.t_end

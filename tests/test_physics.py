@@ -267,9 +267,7 @@ def test_batch_integrate_equals_serial_runs(p47):
     S[:, 0] += np.linspace(0, 1e-3, n)
     P = np.tile(p47.as_array(), (n, 1))
     P[:, ph.I_] = np.linspace(0.45, 0.55, n)
-    M = np.zeros((n, 2), dtype=np.int64)
-    for k in range(n):
-        ph.initial_mode(S[k], P[k], M[k])
+    M = ph.initial_modes(S, P)
     EV = np.empty((n, 400, 7))
     N = np.zeros(n, dtype=np.int64)
     ST = np.zeros(n, dtype=np.int64)
