@@ -274,6 +274,8 @@ def rollout(env_id: str, controller: Any, seed: int, n: int, env_kwargs: dict[st
                         **(env_kwargs or {}))
     seeds = list(range(seed, seed + n))
     obs, info = venv.reset(seed=seed)
+    if hasattr(controller, "attach"):  # model-based controllers plan on the env's own core
+        controller.attach(venv)
     controller.reset(seeds)
     infos = [_row_info(info, i) for i in range(n)]
     alive = np.ones(n, bool)

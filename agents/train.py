@@ -284,7 +284,9 @@ def main(argv: list[str] | None = None) -> int:
                              "wall_seconds": round(wall, 1), "status": status,
                              "finished": time.strftime("%Y-%m-%dT%H:%M:%S")})
     meta["num_timesteps"] = int(model.num_timesteps)
-    meta["wall_seconds_total"] = round(sum(s["wall_seconds"] for s in meta["segments"]), 1)
+    # a run distilled by agents.imitate first also counts the time of its DAgger rounds
+    meta["wall_seconds_total"] = round(sum(s["wall_seconds"] for s in meta["segments"])
+                                       + meta.get("dagger", {}).get("wall_seconds", 0.0), 1)
     meta["status"] = status
     if chaos.last:
         meta["last_eval"] = chaos.last

@@ -1,0 +1,249 @@
+"""DAgger: distil the model-predictive controller into an SB3 PPO policy, then fine-tune by PPO.
+
+    python -m agents.imitate --env LCEBalloonJump-v0 [--config configs/ppo.yaml] [--rounds 4]
+        [--n-envs 16] [--seed 0] [--run-dir DIR] [--h-target 5.89]
+    python -m agents.train --resume DIR [--total-timesteps N]      # PPO fine-tuning afterwards
+
+Round 0 runs the expert (:class:`agents.mpc.MPCController`) itself; every later round runs the
+current policy and asks the expert, at every state the *policy* visits, what it would do
+(Ross, Gordon & Bagnell 2011). After each round the policy network of an SB3 ``PPO`` model (the
+architecture of the config block) is fitted to all labels so far: the action mean by mean
+squared error, the value head to the discounted normalised returns of the rollouts, so that a
+PPO run continuing from it starts with a sensible critic. The observation and return
+statistics go into a ``VecNormalize`` saved beside the model.
+
+The run folder has the layout of :mod:`agents.train` (``config.yaml``, ``command.txt``,
+``meta.json``, ``model.zip``, ``vecnormalize.pkl``), so ``agents.train --resume`` continues it
+with PPO and ``agents.evaluate`` / the benchmark load it as they load any PPO model. Each
+round's labels are saved as ``dagger/round_<r>.npz`` as soon as the round ends; rerunning the
+command skips the rounds on disk (Ctrl-C loses at most the round in progress).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+import lce_jump_env
+
+from .config import ConfigError, load_config
+from .mpc import PERIODIC_TARGET, MPCController
+from .train import git_commit, task_of, task_targets
+
+#: first seed of the DAgger rollouts (apart from training 0.., evaluation 10000.., benchmark 20000..)
+DAGGER_SEED = 30_000
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog="python -m agents.imitate", description=__doc__.split("\n")[0])
+    ap.add_argument("--env", default="LCEBalloonJump-v0", help="registered env id")
+    ap.add_argument("--config", default="configs/ppo.yaml", help="PPO config (RL Zoo layout)")
+    ap.add_argument("--rounds", type=int, default=4, help="DAgger rounds (round 0: the expert acts)")
+    ap.add_argument("--n-envs", type=int, default=16, help="episodes per round")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--run-dir", help="run folder (default runs/dagger_<env>_s<seed>)")
+    ap.add_argument("--h-target", type=float, default=PERIODIC_TARGET,
+                    help="apex height the expert targets (periodic task); 'none' is not allowed here")
+    ap.add_argument("--candidates", type=int, default=128, help="expert: CEM candidates")
+    ap.add_argument("--epochs", type=int, default=40, help="fitting epochs per round")
+    ap.add_argument("--log-std", type=float, default=-2.0,
+                    help="log standard deviation of the fitted policy (PPO's exploration)")
+    ap.add_argument("--no-progress-bar", action="store_true")
+    args = ap.parse_args(argv)
+    for name in ("rounds", "n_envs", "candidates", "epochs"):
+        if getattr(args, name) < 1:
+            ap.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
+    return args
+
+
+def expert_for(env_id: str, env_kwargs: dict[str, Any], h_target: float, candidates: int) -> MPCController:
+    """The MPC expert of ``env_id``: one plan per beating cycle (7 decisions of 0.5, or one
+    decision of the cycle variant)."""
+    import gymnasium as gym
+
+    kw = {**(gym.spec(env_id).kwargs or {}), **env_kwargs}
+    task = task_of(env_id, env_kwargs)
+    period, _, _ = task_targets(task)
+    if kw.get("decision", "fixed") == "cycle":
+        return MPCController(n_candidates=candidates, horizon=8, hold=1, tail=4, h_target=h_target,
+                             lag=period)
+    return MPCController(n_candidates=candidates, h_target=h_target, lag=period)
+
+
+def rollout_round(env_id: str, env_kwargs: dict[str, Any], expert: MPCController, policy, seed: int,
+                  n: int, progress: bool) -> dict[str, np.ndarray]:
+    """One episode per env: the policy acts (the expert if ``policy`` is None); every state
+    is labelled with the expert's action. Returns obs, labels, rewards, dones, successes."""
+    import gymnasium as gym
+    from tqdm import tqdm
+
+    steps = int(gym.spec(env_id).max_episode_steps)
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **env_kwargs)
+    obs, info = venv.reset(seed=seed)
+    expert.attach(venv)
+    expert.reset(list(range(seed, seed + n)))
+    O, A, R = [], [], []
+    succ = np.zeros(n, bool)
+    for _ in tqdm(range(steps), desc=f"rollout seeds {seed}..", disable=not progress, leave=False):
+        a_exp = np.clip(expert.act_batch(obs, []), -1, 1).reshape(n, -1)
+        a = a_exp if policy is None else policy(obs)
+        O.append(obs.copy())
+        A.append(a_exp)
+        obs, r, term, trunc, info = venv.step(np.asarray(a, np.float32).reshape(n, -1))
+        R.append(r)
+        if "is_success" in info:
+            succ = np.asarray(info["is_success"], bool)
+        if (term | trunc).any():
+            break
+    venv.close()
+    return {"obs": np.array(O), "act": np.array(A), "rew": np.array(R), "success": succ}
+
+
+def discounted(rew: np.ndarray, gamma: float) -> np.ndarray:
+    """Discounted return-to-go of (T, n) rewards, zero after the episode's end."""
+    out = np.zeros_like(rew)
+    acc = np.zeros(rew.shape[1])
+    for t in range(rew.shape[0] - 1, -1, -1):
+        acc = rew[t] + gamma * acc
+        out[t] = acc
+    return out
+
+
+def fit(model, vn, data: list[dict[str, np.ndarray]], gamma: float, epochs: int, seed: int,
+        log_std: float) -> dict[str, float]:
+    """Fit ``model.policy`` (actor mean and critic) to the labels; set ``vn``'s statistics."""
+    import torch as th
+
+    obs = np.concatenate([d["obs"].reshape(-1, d["obs"].shape[-1]) for d in data])
+    act = np.concatenate([d["act"].reshape(-1, d["act"].shape[-1]) for d in data])
+    vn.obs_rms.mean = obs.mean(0)
+    vn.obs_rms.var = obs.var(0) + 1e-8
+    vn.obs_rms.count = float(len(obs))
+    # VecNormalize scales rewards by the std of the running discounted return
+    rets = [discounted(d["rew"], gamma) for d in data]
+    flat_ret = np.concatenate([r.ravel() for r in rets])
+    vn.ret_rms.mean, vn.ret_rms.var, vn.ret_rms.count = 0.0, float(flat_ret.var() + 1e-8), float(flat_ret.size)
+    scale = np.sqrt(vn.ret_rms.var + vn.epsilon)
+    val = np.concatenate([r.ravel() for r in rets]) / scale
+    x = th.as_tensor(vn.normalize_obs(obs), dtype=th.float32)
+    y = th.as_tensor(act, dtype=th.float32)
+    v = th.as_tensor(val, dtype=th.float32)
+    pol = model.policy
+    opt = th.optim.Adam(pol.parameters(), lr=1e-3)
+    gen = th.Generator().manual_seed(seed)
+    bs = 256
+    for ep in range(epochs):
+        perm = th.randperm(len(x), generator=gen)
+        for i in range(0, len(x), bs):
+            j = perm[i:i + bs]
+            feat = pol.extract_features(x[j])
+            lat_pi, lat_vf = pol.mlp_extractor(feat)
+            mean = th.clamp(pol.action_net(lat_pi), -1.5, 1.5)
+            loss_pi = ((mean - y[j]) ** 2).mean()
+            loss_v = ((pol.value_net(lat_vf).squeeze(-1) - v[j]) ** 2).mean()
+            opt.zero_grad()
+            (loss_pi + 0.5 * loss_v).backward()
+            opt.step()
+    with th.no_grad():
+        pol.log_std.fill_(log_std)
+        feat = pol.extract_features(x)
+        lat_pi, lat_vf = pol.mlp_extractor(feat)
+        mse = float(((th.clamp(pol.action_net(lat_pi), -1, 1) - y) ** 2).mean())
+        vmse = float(((pol.value_net(lat_vf).squeeze(-1) - v) ** 2).mean())
+    return {"samples": int(len(x)), "action_mse": mse, "value_mse": vmse,
+            "label_var": float(y.var())}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        cfg = load_config(args.config, "ppo", args.env)
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    import torch as th
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from lce_jump_env.vector import make_sb3_vec_env
+
+    th.set_num_threads(1)
+    th.manual_seed(args.seed)
+    run = Path(args.run_dir or Path("runs") / f"dagger_{args.env}_s{args.seed}")
+    (run / "dagger").mkdir(parents=True, exist_ok=True)
+    cmd = "python -m agents.imitate " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
+    with open(run / "command.txt", "a") as f:
+        f.write(cmd + "\n")
+    task = task_of(cfg.env_id, cfg.env_kwargs)
+    rec = {"algo": "ppo", "env_id": cfg.env_id, "task": task.name, "seed": args.seed,
+           "config_file": args.config}
+    (run / "config.yaml").write_text(yaml.safe_dump({**rec, **cfg.to_block()}, sort_keys=False))
+
+    venv = make_sb3_vec_env(cfg.env_id, n_envs=cfg.n_envs, **cfg.env_kwargs)
+    norm = dict(cfg.normalize or {"norm_obs": True, "norm_reward": True})
+    gamma = float(cfg.algo_kwargs.get("gamma", 0.99))
+    norm.setdefault("gamma", gamma)
+    vn = VecNormalize(venv, **norm)
+    model = PPO(cfg.policy, vn, seed=args.seed, device="cpu", **cfg.model_kwargs())
+    expert = expert_for(cfg.env_id, cfg.env_kwargs, args.h_target, args.candidates)
+
+    def policy(obs: np.ndarray) -> np.ndarray:
+        a, _ = model.predict(vn.normalize_obs(obs), deterministic=True)
+        return np.asarray(a)
+
+    meta: dict[str, Any] = {"package_version": lce_jump_env.__version__, "git_commit": git_commit(),
+                            "python": platform.python_version(), "algo": "ppo", "env_id": cfg.env_id,
+                            "task": task.name, "seed": args.seed, "segments": [],
+                            "dagger": {"rounds": [], "expert": repr(expert.cfg)}}
+    data: list[dict[str, np.ndarray]] = []
+    t_all = time.time()
+    status = "completed"
+    try:
+        for r in range(args.rounds):
+            path = run / "dagger" / f"round_{r}.npz"
+            t0 = time.time()
+            if path.is_file():
+                d = dict(np.load(path))
+                src = "loaded"
+            else:
+                seed = DAGGER_SEED + 1000 * args.seed + r * args.n_envs
+                d = rollout_round(cfg.env_id, cfg.env_kwargs, expert, None if r == 0 else policy,
+                                  seed, args.n_envs, not args.no_progress_bar)
+                np.savez_compressed(path, **d)
+                src = "collected"
+            data.append(d)
+            stats = fit(model, vn, data, gamma, args.epochs, args.seed + r, args.log_std)
+            stats.update({"round": r, "actor": "expert" if r == 0 else "policy", "source": src,
+                          "success_rate_of_actor": float(d["success"].mean()),
+                          "wall_seconds": round(time.time() - t0, 1)})
+            meta["dagger"]["rounds"].append(stats)
+            print(f"round {r} ({stats['actor']}, {src}): success {stats['success_rate_of_actor']:.0%} "
+                  f"of {d['success'].size}, {stats['samples']} labels, action mse "
+                  f"{stats['action_mse']:.4f} (label var {stats['label_var']:.3f}), "
+                  f"{stats['wall_seconds']:.0f} s", flush=True)
+            model.save(str(run / "model.zip"))
+            vn.save(str(run / "vecnormalize.pkl"))
+    except KeyboardInterrupt:
+        status = "interrupted"
+        print(f"\ninterrupted; the finished rounds are saved. Rerun the same command to continue.")
+    wall = time.time() - t_all
+    meta["dagger"]["wall_seconds"] = round(wall, 1)
+    meta["num_timesteps"] = 0
+    meta["status"] = status
+    (run / "meta.json").write_text(json.dumps(meta, indent=2))
+    print(f"{status}: DAgger in {wall:.0f} s; model in {run}. Fine-tune with PPO:\n"
+          f"  python -m agents.train --resume {run} --total-timesteps N")
+    return 130 if status == "interrupted" else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

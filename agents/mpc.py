@@ -1,0 +1,204 @@
+"""Model-predictive targeting: a classical controller that plans on copies of the env itself.
+
+``MPCController`` is the benchmark's model-based reference. Before each of its decisions it
+copies the exact state of every env of the batch (state, modes, step proposal, apex history,
+counters) into ``n_candidates`` rows of a private :class:`lce_jump_env.env.BatchCore`, runs the
+cross-entropy method (CEM) over piecewise-constant action sequences (``horizon`` blocks of
+``hold`` decisions each, then ``tail`` decisions holding the last block) on those copies, and
+applies the first block of the best sequence found. The model is exact: it is the env's own
+numba kernel, so the controller says how far *perfect* knowledge of the dynamics gets within
+the action band. It is a planner, not a feedback law: about
+``iters * n_candidates * (horizon * hold + tail)`` simulated decisions per applied block.
+
+The score of a candidate is its summed env reward (the task as the agent sees it) plus, for
+targeting, two terms on the apex heights ``h`` it produced:
+``w_target * sum exp(-|h - h_target| / sigma_target)`` pulls the jumping toward a chosen
+periodic orbit (for ``periodic`` with k = 1: the least unstable period-1 jumping orbit,
+``h = 5.89``, one jump per two beats, Floquet multiplier about -2; see
+``python -m agents.orbit_search``), and ``w_pair * sum exp(-|h_n - h_(n-k)| / sigma_pair)``
+rewards returns that already repeat within about the success tolerance. This is the
+"targeting" of Shinbrot, Ott, Grebogi & Yorke (1990) done by search instead of by hand: use
+the chaos to reach the neighbourhood of an unstable orbit, then keep the jumping on it.
+
+Random numbers come from the controller's own generator, seeded per episode in ``reset``:
+the same seeds give the same episodes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from lce_jump_env import physics as K
+from lce_jump_env.env import _HIST, BatchCore
+
+__all__ = ["MPCConfig", "MPCController", "PERIODIC_TARGET"]
+
+#: Apex height of the least unstable period-1 jumping orbit in the band of ``LCEBalloonJump-v0``
+#: (one jump per two beats; |Floquet multiplier| 1.6 at I = 0.46 to 2.5 at I = 0.56).
+PERIODIC_TARGET = 5.89
+
+# every array of the core that defines an env's future (not the outputs OBS, REW, ...)
+_STATE_ARRAYS = ("S", "M", "T", "H", "P", "PB", "W", "HIST", "CNT", "ACC")
+
+
+@dataclass(frozen=True)
+class MPCConfig:
+    """Settings of :class:`MPCController` (see the module docstring)."""
+
+    n_candidates: int = 128
+    horizon: int = 8
+    hold: int = 7
+    tail: int = 28
+    iters: int = 3
+    elite_frac: float = 0.1
+    init_std: float = 0.5
+    min_std: float = 0.05
+    h_target: float | None = None
+    sigma_target: float = 0.5
+    w_target: float = 1.0
+    w_pair: float = 1.0
+    sigma_pair: float = 0.05
+    lag: int = 1
+    w_env: float = 1.0
+    n_score_apexes: int = 12
+
+    def __post_init__(self) -> None:
+        for name in ("n_candidates", "horizon", "hold", "iters", "lag", "n_score_apexes"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, np.integer)) or v < 1:
+                raise ValueError(f"MPCConfig.{name} must be a positive integer, got {v!r}")
+        if not isinstance(self.tail, (int, np.integer)) or self.tail < 0:
+            raise ValueError(f"MPCConfig.tail must be a non-negative integer, got {self.tail!r}")
+        if not 0 < self.elite_frac <= 1:
+            raise ValueError(f"MPCConfig.elite_frac must lie in (0, 1], got {self.elite_frac!r}")
+        for name in ("init_std", "min_std", "sigma_target", "sigma_pair"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"MPCConfig.{name} must be a positive number, got {v!r}")
+        if self.n_score_apexes > _HIST:
+            raise ValueError(f"MPCConfig.n_score_apexes must be <= {_HIST}, got {self.n_score_apexes}")
+
+    @property
+    def length(self) -> int:
+        """Decisions simulated per candidate."""
+        return self.horizon * self.hold + self.tail
+
+
+class MPCController:
+    """CEM model-predictive control on copies of a vector env's core (batch controller).
+
+    Use with :func:`agents.controllers.rollout`, which calls :meth:`attach` with the vector
+    env before the first decision. ``act_batch`` ignores the observations: the plan is made on
+    the env's exact state.
+    """
+
+    def __init__(self, config: MPCConfig | None = None, **kw: Any):
+        self.cfg = config if config is not None else MPCConfig(**kw)
+        if config is not None and kw:
+            raise TypeError("pass either config= or keyword settings, not both")
+        self.core: BatchCore | None = None
+        self.sim: BatchCore | None = None
+        self.n_planned = 0
+
+    # ----------------------------------------------------------------- batch protocol
+    def attach(self, venv: Any) -> None:
+        """Plan for the envs of ``venv`` (an ``LCEBalloonJumpVectorEnv``)."""
+        core = getattr(getattr(venv, "unwrapped", venv), "core", None)
+        if not isinstance(core, BatchCore):
+            raise TypeError("MPCController needs an LCEBalloonJumpVectorEnv (gym.make_vec(..., "
+                            "vectorization_mode='vector_entry_point')) to plan on")
+        if core.settings.act_dim != 1:
+            raise ValueError("MPCController plans one action dimension; this env has "
+                             f"{core.settings.act_dim}")
+        self.core = core
+        n, c = core.n, self.cfg.n_candidates
+        self.sim = BatchCore(n * c, core.settings, parallel=True)
+
+    def reset(self, seeds: Sequence[int]) -> None:
+        self.rngs = [np.random.default_rng([int(s), 7]) for s in seeds]
+        self.plan = np.zeros((len(seeds), self.cfg.horizon))
+        self.k_in_block = np.zeros(len(seeds), dtype=np.int64)
+
+    def act_batch(self, obs: np.ndarray, infos: list[dict[str, Any]]) -> np.ndarray:
+        if self.core is None:
+            raise RuntimeError("MPCController.attach(venv) must be called before act_batch")
+        n = self.core.n
+        due = self.k_in_block % self.cfg.hold == 0
+        if due.any():
+            self._replan(np.flatnonzero(due))
+        a = self.plan[:, 0].copy()
+        self.k_in_block += 1
+        return a[:, None]
+
+    # ----------------------------------------------------------------- planning
+    def _replan(self, rows: np.ndarray) -> None:
+        cfg, core, sim = self.cfg, self.core, self.sim
+        c, B = cfg.n_candidates, cfg.horizon
+        n_el = max(2, int(round(cfg.elite_frac * c)))
+        mu = np.concatenate([self.plan[rows, 1:], self.plan[rows, -1:]], axis=1)
+        sd = np.full_like(mu, cfg.init_std)
+        best = mu.copy()
+        for _ in range(cfg.iters):
+            acts = np.empty((rows.size, c, B))
+            for j, i in enumerate(rows):
+                noise = self.rngs[i].standard_normal((c, B))
+                acts[j] = np.clip(mu[j] + sd[j] * noise, -1.0, 1.0)
+                acts[j, 0] = mu[j]  # the shifted previous plan always competes
+            score = self._rollout(rows, acts.reshape(-1, B)).reshape(rows.size, c)
+            order = np.argsort(-score, axis=1)
+            for j in range(rows.size):
+                el = acts[j, order[j, :n_el]]
+                mu[j], sd[j] = el.mean(0), el.std(0) + cfg.min_std
+                best[j] = acts[j, order[j, 0]]
+        self.plan[rows] = best.astype(np.float32)
+        self.k_in_block[rows] = 0
+        self.n_planned += rows.size
+
+    def _rollout(self, rows: np.ndarray, acts: np.ndarray) -> np.ndarray:
+        cfg, core, sim = self.cfg, self.core, self.sim
+        c = cfg.n_candidates
+        m = rows.size * c
+        # the env receives float32 actions (the action space's dtype): plan with the same values
+        acts = acts.astype(np.float32).astype(np.float64)
+        src = np.repeat(rows, c)
+        for name in _STATE_ARRAYS:
+            getattr(sim, name)[:m] = getattr(core, name)[src]
+        sim.JOB[:] = K.SKIP
+        sim.JOB[:m] = K.STEP
+        n0 = sim.CNT[:m, K.K_NHIST].copy()
+        score = np.zeros(m)
+        alive = np.ones(m, bool)
+        for k in range(cfg.length):
+            sim.A[:m, 0] = acts[:, min(k // cfg.hold, cfg.horizon - 1)]
+            sim.run()
+            ok = sim.DIAG[:m, K.D_STATUS] == K.OK
+            score += np.where(alive & ok, sim.REW[:m], 0.0)
+            alive &= ok
+            sim.JOB[:m] = np.where(alive, K.STEP, K.SKIP)
+        score *= cfg.w_env
+        score += self._apex_score(sim, m, n0)
+        score[~alive] = -np.inf  # a numerical failure is never the plan
+        return score
+
+    def _apex_score(self, sim: BatchCore, m: int, n0: np.ndarray) -> np.ndarray:
+        cfg = self.cfg
+        if cfg.h_target is None and cfg.w_pair == 0:
+            return np.zeros(m)
+        q = cfg.n_score_apexes
+        nh = sim.CNT[:m, K.K_NHIST]
+        idx = (nh[:, None] - q + np.arange(q)[None, :]) % _HIST
+        h = np.take_along_axis(sim.HIST[:m], idx, axis=1)
+        new = np.arange(q)[None, :] >= q - np.minimum(nh - n0, q)[:, None]
+        have = nh[:, None] - q + np.arange(q)[None, :] >= 0
+        out = np.zeros(m)
+        if cfg.h_target is not None:
+            out += cfg.w_target * (np.exp(-np.abs(h - cfg.h_target) / cfg.sigma_target) * new).sum(1)
+        if cfg.w_pair:
+            L = cfg.lag
+            d = np.abs(h[:, L:] - h[:, :-L])
+            pair = new[:, L:] & have[:, :-L]
+            out += cfg.w_pair * (np.exp(-d / cfg.sigma_pair) * pair).sum(1)
+        return out

@@ -1,0 +1,121 @@
+"""The model-predictive controller plans on exact copies of the env and stabilises period-1
+jumping out of chaos; DAgger distils it into a PPO model that ``agents.train`` continues."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import lce_jump_env  # noqa: F401  (registers the envs)
+from agents.controllers import Batch, Constant, rollout
+from agents.mpc import _STATE_ARRAYS, PERIODIC_TARGET, MPCConfig, MPCController
+from lce_jump_env import physics as K
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_config_rejects_bad_settings_by_name():
+    with pytest.raises(ValueError, match="horizon"):
+        MPCConfig(horizon=0)
+    with pytest.raises(ValueError, match="elite_frac"):
+        MPCConfig(elite_frac=1.5)
+    with pytest.raises(ValueError, match="sigma_pair"):
+        MPCConfig(sigma_pair=float("nan"))
+    with pytest.raises(TypeError, match="either config"):
+        MPCController(MPCConfig(), horizon=3)
+    assert MPCConfig(horizon=2, hold=3, tail=4).length == 10
+
+
+def test_needs_the_numba_vector_env():
+    c = MPCController(n_candidates=4)
+    with pytest.raises(TypeError, match="vector_entry_point"):
+        c.attach(gym.make("LCEBalloonJump-v0"))
+    with pytest.raises(RuntimeError, match="attach"):
+        MPCController().act_batch(np.zeros((1, 10)), [])
+
+
+def test_copies_are_exact_and_leave_the_env_alone():
+    venv = gym.make_vec("LCEBalloonJump-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    venv.reset(seed=5)
+    for _ in range(30):
+        venv.step(np.zeros((2, 1), np.float32))
+    c = MPCController(n_candidates=3, horizon=2, hold=2, tail=1, iters=1)
+    c.attach(venv)
+    c.reset([5, 6])
+    before = {name: getattr(venv.core, name).copy() for name in _STATE_ARRAYS}
+    c.act_batch(None, [])
+    for name in _STATE_ARRAYS:  # planning touched only the private copies
+        np.testing.assert_array_equal(getattr(venv.core, name), before[name])
+    # a copy driven by the same actions as the env follows it bit for bit
+    acts = np.array([[0.7], [-0.4]])
+    c._rollout(np.array([0, 1]), np.repeat(acts, 3, axis=0).repeat(2, axis=1))
+    for _ in range(c.cfg.length):
+        venv.step(acts.astype(np.float32))
+    np.testing.assert_array_equal(c.sim.S[[0, 3]], venv.core.S)
+    np.testing.assert_array_equal(c.sim.HIST[[0, 3]], venv.core.HIST)
+    venv.close()
+
+
+def test_stabilises_period1_jumping_out_of_chaos():
+    """The claim of docs/benchmark.md in small: uncontrolled, I = 0.51 jumps chaotically; the
+    MPC (even with 16 candidates) brings it onto a period-1 orbit within one episode."""
+    free = rollout("LCEBalloonJump-v0", Batch(lambda: Constant(0.0), 4), 20_000, 4)
+    assert not any(e.success for e in free)
+    assert all(np.std(e.apex[-10:]) > 0.1 for e in free)
+    c = MPCController(n_candidates=16, h_target=PERIODIC_TARGET)
+    eps = rollout("LCEBalloonJump-v0", c, 20_000, 4)
+    assert sum(bool(e.success) for e in eps) >= 3
+    for e in eps:
+        if e.success:
+            assert np.max(np.abs(np.diff(e.apex[-10:]))) < 0.05
+    assert c.n_planned >= 4 * 800 // 7
+
+
+def run(args, check=True):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    p = subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True,
+                       timeout=600, env=env)
+    if check and p.returncode != 0:
+        raise AssertionError(f"{args} failed ({p.returncode}):\n{p.stdout}\n{p.stderr}")
+    return p
+
+
+def test_dagger_writes_a_ppo_run_that_resumes(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    d = tmp_path / "dagger"
+    args = ["-m", "agents.imitate", "--rounds", "2", "--n-envs", "1", "--candidates", "4",
+            "--epochs", "1", "--run-dir", str(d), "--no-progress-bar"]
+    out = run(args).stdout
+    assert "round 0 (expert, collected)" in out and "round 1 (policy, collected)" in out
+    for name in ("model.zip", "vecnormalize.pkl", "config.yaml", "meta.json",
+                 "dagger/round_0.npz", "dagger/round_1.npz"):
+        assert (d / name).is_file(), name
+    rnd = np.load(d / "dagger" / "round_1.npz")
+    assert rnd["obs"].shape == (800, 1, 10) and rnd["act"].shape == (800, 1, 1)
+    assert np.all(np.abs(rnd["act"]) <= 1)
+    meta = json.loads((d / "meta.json").read_text())
+    assert [r["round"] for r in meta["dagger"]["rounds"]] == [0, 1]
+    # rerunning skips the rounds on disk
+    assert "round 0 (expert, loaded)" in run(args).stdout
+    # PPO continues the distilled model
+    run(["-m", "agents.train", "--resume", str(d), "--total-timesteps", "256", "--eval-freq", "256",
+         "--eval-episodes", "1", "--n-eval-envs", "1", "--checkpoint-freq", "256",
+         "--no-progress-bar"])
+    meta = json.loads((d / "meta.json").read_text())
+    assert meta["num_timesteps"] >= 256
+    assert meta["wall_seconds_total"] >= meta["dagger"]["wall_seconds"]
+
+
+def test_dagger_bad_config_is_a_clear_error(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("LCEBalloonJump-v0:\n  n_envs: 2\n  learning_rat: 0.1\n")
+    p = run(["-m", "agents.imitate", "--config", str(bad), "--run-dir", str(tmp_path / "x")],
+            check=False)
+    assert p.returncode == 2 and "learning_rat" in p.stderr
