@@ -31,7 +31,9 @@ import numpy as np
 
 from .controllers import (Batch, Constant, DelayedFeedback, OGYController, PolicyController,
                           RandomController, collect_returns, fit_return_map, rollout)
+from .imitate import expert_for
 from .metrics import episode_metrics, mean_ci, wilson_ci
+from .mpc import PERIODIC_TARGET
 from .train import task_of, task_targets
 
 EVAL_SEED = 20_000
@@ -55,9 +57,13 @@ def env_of(task: str) -> tuple[str, dict[str, Any]]:
     """``(env_id, env_kwargs)`` of a benchmark task."""
     return TASK_ENVS[task], dict(TASK_KWARGS.get(task, {}))
 CONTROLLERS = ("uncontrolled", "random", "best_constant", "apex_constant", "delayed_feedback", "ogy",
-               "ppo", "sac")
+               "mpc", "ppo", "sac")
+#: the model-based MPC per task: (apex height it targets, weight of repeating returns, candidates)
+MPC_TASKS: dict[str, tuple[float | None, float, int]] = {
+    "periodic": (PERIODIC_TARGET, 1.0, 128), "period1_cycle": (PERIODIC_TARGET, 1.0, 128),
+    "height": (None, 0.0, 64), "height_cycle": (None, 0.0, 64)}
 #: controllers run only on some tasks
-ONLY_ON = {"apex_constant": ("height", "height_cycle")}
+ONLY_ON = {"apex_constant": ("height", "height_cycle"), "mpc": tuple(MPC_TASKS)}
 CONST_GRID = np.round(np.linspace(-1, 1, 11), 3)
 GAIN_GRID = (-2.0, -1.0, -0.5, -0.2, 0.2, 0.5, 1.0, 2.0)
 COLUMNS = ("success", "returns_to_stabilise", "return_error", "apex_mean", "control_effort",
@@ -146,6 +152,12 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path, n:
         mdl = ReturnMap(m["h_star"], tuple(m["a"]), m["g"], m["g_prev"], m["resid"], m["n_points"])
         return Batch(lambda: OGYController(mdl, window=0.6), n), \
             f"h* = {mdl.h_star:.3f}, m = {mdl.m}, fit RMS {mdl.resid:.2f}"
+    if name == "mpc":
+        h, w_pair, cand = MPC_TASKS[task]
+        c = expert_for(env_id, kw, h, cand, w_pair=w_pair)
+        target = f", target h = {h:g}" if h is not None else ""
+        return c, (f"CEM, {cand} candidates x {c.cfg.iters} iterations, {c.cfg.horizon} cycles "
+                   f"ahead{target}")
     d = models / f"{name}_{task}"
     if not (d / "model.zip").is_file():
         return None, f"not trained ({d}/model.zip missing)"

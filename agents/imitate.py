@@ -6,7 +6,10 @@
 
 Round 0 runs the expert (:class:`agents.mpc.MPCController`) itself; every later round runs the
 current policy and asks the expert, at every state the *policy* visits, what it would do
-(Ross, Gordon & Bagnell 2011). After each round the policy network of an SB3 ``PPO`` model (the
+(Ross, Gordon & Bagnell 2011). The expert plans from the state alone (no warm start, the same
+candidate noise at every plan) and pays ``--w-prior * (a - policy(s))**2`` for departing from
+the policy's action, so where many actions are equally good it keeps the policy's (guided
+policy search): without that, the labels of a flat score are noise. After each round the policy network of an SB3 ``PPO`` model (the
 architecture of the config block) is fitted to all labels so far: the action mean by mean
 squared error, the value head to the discounted normalised returns of the rollouts, so that a
 PPO run continuing from it starts with a sensible critic. The observation and return
@@ -51,32 +54,50 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--n-envs", type=int, default=16, help="episodes per round")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--run-dir", help="run folder (default runs/dagger_<env>_s<seed>)")
-    ap.add_argument("--h-target", type=float, default=PERIODIC_TARGET,
-                    help="apex height the expert targets (periodic task); 'none' is not allowed here")
+    ap.add_argument("--h-target", type=_height_or_none, default=PERIODIC_TARGET,
+                    help=f"apex height the expert targets, or 'none' (default {PERIODIC_TARGET}: "
+                         "the least unstable period-1 orbit)")
+    ap.add_argument("--w-pair", type=float, default=1.0,
+                    help="expert: weight of repeating returns (0 for the height task)")
     ap.add_argument("--candidates", type=int, default=128, help="expert: CEM candidates")
+    ap.add_argument("--horizon", type=int, default=8, help="expert: planned beating cycles")
+    ap.add_argument("--w-prior", type=float, default=2.0,
+                    help="expert: cost of departing from the policy's action (guided search; 0: "
+                         "plain DAgger)")
     ap.add_argument("--epochs", type=int, default=40, help="fitting epochs per round")
     ap.add_argument("--log-std", type=float, default=-2.0,
                     help="log standard deviation of the fitted policy (PPO's exploration)")
     ap.add_argument("--no-progress-bar", action="store_true")
     args = ap.parse_args(argv)
-    for name in ("rounds", "n_envs", "candidates", "epochs"):
+    for name in ("rounds", "n_envs", "candidates", "epochs", "horizon"):
         if getattr(args, name) < 1:
             ap.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
     return args
 
 
-def expert_for(env_id: str, env_kwargs: dict[str, Any], h_target: float, candidates: int) -> MPCController:
+def _height_or_none(s: str) -> float | None:
+    if s.lower() == "none":
+        return None
+    try:
+        return float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a height or 'none', got {s!r}") from None
+
+
+def expert_for(env_id: str, env_kwargs: dict[str, Any], h_target: float | None, candidates: int,
+               horizon: int = 8, w_pair: float = 1.0, **extra: Any) -> MPCController:
     """The MPC expert of ``env_id``: one plan per beating cycle (7 decisions of 0.5, or one
-    decision of the cycle variant)."""
+    decision of the cycle variant), ``horizon`` cycles ahead."""
     import gymnasium as gym
 
     kw = {**(gym.spec(env_id).kwargs or {}), **env_kwargs}
     task = task_of(env_id, env_kwargs)
     period, _, _ = task_targets(task)
+    common = dict(n_candidates=candidates, horizon=horizon, h_target=h_target, lag=period,
+                  w_pair=w_pair, **extra)
     if kw.get("decision", "fixed") == "cycle":
-        return MPCController(n_candidates=candidates, horizon=8, hold=1, tail=4, h_target=h_target,
-                             lag=period)
-    return MPCController(n_candidates=candidates, h_target=h_target, lag=period)
+        return MPCController(hold=1, tail=4, **common)
+    return MPCController(**common)
 
 
 def rollout_round(env_id: str, env_kwargs: dict[str, Any], expert: MPCController, policy, seed: int,
@@ -94,8 +115,10 @@ def rollout_round(env_id: str, env_kwargs: dict[str, Any], expert: MPCController
     O, A, R = [], [], []
     succ = np.zeros(n, bool)
     for _ in tqdm(range(steps), desc=f"rollout seeds {seed}..", disable=not progress, leave=False):
-        a_exp = np.clip(expert.act_batch(obs, []), -1, 1).reshape(n, -1)
-        a = a_exp if policy is None else policy(obs)
+        a_pol = None if policy is None else np.asarray(policy(obs), float).reshape(n, -1)
+        prior = None if a_pol is None else np.clip(a_pol[:, 0], -1, 1)
+        a_exp = np.clip(expert.act_batch(obs, [], prior=prior), -1, 1).reshape(n, -1)
+        a = a_exp if a_pol is None else a_pol
         O.append(obs.copy())
         A.append(a_exp)
         obs, r, term, trunc, info = venv.step(np.asarray(a, np.float32).reshape(n, -1))
@@ -194,7 +217,8 @@ def main(argv: list[str] | None = None) -> int:
     norm.setdefault("gamma", gamma)
     vn = VecNormalize(venv, **norm)
     model = PPO(cfg.policy, vn, seed=args.seed, device="cpu", **cfg.model_kwargs())
-    expert = expert_for(cfg.env_id, cfg.env_kwargs, args.h_target, args.candidates)
+    expert = expert_for(cfg.env_id, cfg.env_kwargs, args.h_target, args.candidates, args.horizon,
+                        args.w_pair, w_prior=args.w_prior, warm_start=False, common_noise=True)
 
     def policy(obs: np.ndarray) -> np.ndarray:
         a, _ = model.predict(vn.normalize_obs(obs), deterministic=True)

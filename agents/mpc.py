@@ -63,7 +63,11 @@ class MPCConfig:
     sigma_pair: float = 0.05
     lag: int = 1
     w_env: float = 1.0
+    w_effort: float = 0.0
     n_score_apexes: int = 12
+    warm_start: bool = True
+    common_noise: bool = False
+    w_prior: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("n_candidates", "horizon", "hold", "iters", "lag", "n_score_apexes"):
@@ -122,32 +126,45 @@ class MPCController:
         self.plan = np.zeros((len(seeds), self.cfg.horizon))
         self.k_in_block = np.zeros(len(seeds), dtype=np.int64)
 
-    def act_batch(self, obs: np.ndarray, infos: list[dict[str, Any]]) -> np.ndarray:
+    def act_batch(self, obs: np.ndarray, infos: list[dict[str, Any]],
+                  prior: np.ndarray | None = None) -> np.ndarray:
+        """The actions of the current plans, replanning where a block ends. ``prior`` (one
+        action per env, e.g. a learner's) starts the search of the first block there, and with
+        ``w_prior > 0`` every candidate pays ``w_prior * (a_0 - prior)**2``: where the score is
+        flat the plan keeps the prior (guided policy search; see :mod:`agents.imitate`)."""
         if self.core is None:
             raise RuntimeError("MPCController.attach(venv) must be called before act_batch")
-        n = self.core.n
         due = self.k_in_block % self.cfg.hold == 0
         if due.any():
-            self._replan(np.flatnonzero(due))
+            pr = None if prior is None else np.asarray(prior, float).reshape(-1)
+            self._replan(np.flatnonzero(due), pr)
         a = self.plan[:, 0].copy()
         self.k_in_block += 1
         return a[:, None]
 
     # ----------------------------------------------------------------- planning
-    def _replan(self, rows: np.ndarray) -> None:
+    def _replan(self, rows: np.ndarray, prior: np.ndarray | None = None) -> None:
         cfg, core, sim = self.cfg, self.core, self.sim
         c, B = cfg.n_candidates, cfg.horizon
         n_el = max(2, int(round(cfg.elite_frac * c)))
-        mu = np.concatenate([self.plan[rows, 1:], self.plan[rows, -1:]], axis=1)
+        if cfg.warm_start:  # the previous plan, shifted by one block
+            mu = np.concatenate([self.plan[rows, 1:], self.plan[rows, -1:]], axis=1)
+        else:  # every plan starts from the nominal control: a function of the state alone
+            mu = np.zeros((rows.size, B))
+        if prior is not None:
+            mu[:, 0] = prior[rows]
         sd = np.full_like(mu, cfg.init_std)
         best = mu.copy()
-        for _ in range(cfg.iters):
+        for it in range(cfg.iters):
             acts = np.empty((rows.size, c, B))
             for j, i in enumerate(rows):
-                noise = self.rngs[i].standard_normal((c, B))
+                noise = (np.random.default_rng([it, 11]) if cfg.common_noise
+                         else self.rngs[i]).standard_normal((c, B))
                 acts[j] = np.clip(mu[j] + sd[j] * noise, -1.0, 1.0)
                 acts[j, 0] = mu[j]  # the shifted previous plan always competes
             score = self._rollout(rows, acts.reshape(-1, B)).reshape(rows.size, c)
+            if prior is not None and cfg.w_prior:
+                score -= cfg.w_prior * (acts[:, :, 0] - prior[rows, None]) ** 2
             order = np.argsort(-score, axis=1)
             for j in range(rows.size):
                 el = acts[j, order[j, :n_el]]
@@ -180,6 +197,8 @@ class MPCController:
             sim.JOB[:m] = np.where(alive, K.STEP, K.SKIP)
         score *= cfg.w_env
         score += self._apex_score(sim, m, n0)
+        if cfg.w_effort:  # minimal intervention: the same score with less control wins
+            score -= cfg.w_effort * np.mean(acts ** 2, axis=1)
         score[~alive] = -np.inf  # a numerical failure is never the plan
         return score
 

@@ -154,6 +154,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--n-envs", type=int, help="override n_envs")
     ap.add_argument("--run-dir", help="run folder (default runs/<algo>_<env>_<task>_s<seed>_<time>)")
     ap.add_argument("--resume", metavar="RUN_DIR", help="continue the run in this folder")
+    ap.add_argument("--curriculum", metavar="POOL",
+                    help="start-state pool (python -m agents.curriculum): reverse curriculum")
+    ap.add_argument("--curriculum-depth", type=int, default=60,
+                    help="curriculum: largest number of beats before capture a start may lie")
+    ap.add_argument("--curriculum-default", type=float, default=0.2,
+                    help="curriculum: fraction of episodes from the task's own start")
     ap.add_argument("--eval-freq", type=int, default=20_000, help="env steps between evaluations")
     ap.add_argument("--eval-episodes", type=int, default=8)
     ap.add_argument("--n-eval-envs", type=int, default=4)
@@ -202,6 +208,14 @@ def resolve(args: argparse.Namespace) -> tuple[TrainConfig, Path, dict[str, Any]
         raise ConfigError(f"run folder {str(run)!r} already holds a model; use --resume {run}")
     rec = {"algo": cfg.algo, "env_id": cfg.env_id, "task": task.name, "seed": args.seed,
            "config_file": config}
+    if args.curriculum:
+        if not Path(args.curriculum).is_file():
+            raise ConfigError(f"--curriculum: no start-state pool {args.curriculum!r}; make one with "
+                              f"python -m agents.curriculum --out {args.curriculum}")
+        if args.curriculum_depth < 0 or not 0 <= args.curriculum_default <= 1:
+            raise ConfigError("--curriculum-depth must be >= 0 and --curriculum-default in [0, 1]")
+        rec["curriculum"] = {"pool": str(args.curriculum), "max_depth": args.curriculum_depth,
+                             "p_default": args.curriculum_default}
     return cfg, run, rec
 
 
@@ -237,6 +251,18 @@ def main(argv: list[str] | None = None) -> int:
                  "algo": cfg.algo, "env_id": cfg.env_id, "task": rec["task"], "seed": seed})
 
     venv, eval_env, recorder = make_envs(cfg, seed, args.n_eval_envs, run)
+    extra_callbacks = []
+    if rec.get("curriculum"):
+        from lce_jump_env.vector import _sb3_class
+
+        from .callbacks import find_wrapper
+        from .curriculum import StartSampler, make_callback
+
+        cur = rec["curriculum"]
+        sampler = StartSampler.load(cur["pool"], max_depth=int(cur["max_depth"]),
+                                    p_default=float(cur["p_default"]), seed=seed)
+        find_wrapper(venv, _sb3_class()).reset_options_fn = sampler
+        extra_callbacks.append(make_callback(sampler, cfg.n_timesteps))
     if resuming:
         if not (run / "model.zip").is_file():
             print(f"error: --resume: no model.zip in {run}", file=sys.stderr)
@@ -266,7 +292,7 @@ def main(argv: list[str] | None = None) -> int:
         CheckpointCallback(save_freq=max(args.checkpoint_freq // n, 1),
                            save_path=str(run / "checkpoints"), name_prefix="model",
                            save_vecnormalize=cfg.normalize is not None),
-    ]
+    ] + extra_callbacks
     print(f"run folder: {run}\n{cfg.algo.upper()} on {cfg.env_id} (task {rec['task']}, period {period}, "
           f"tol {tol}), {n} envs, steps {start_steps} -> {cfg.n_timesteps}, seed {seed}")
     t0 = time.time()

@@ -1128,7 +1128,8 @@ I_CONTROL, I_DECISION, I_MAX_STEPS, I_N_OBS_APEX, I_PERIOD_MAX = range(5)
 N_ICFG = 5
 
 # task vector (see tasks.py)
-TASK_ID, T_LAG, T_SIGMA, T_TOL, T_W_MAIN, T_W_CTRL, T_W_LIGHT, T_TARGET, T_WINDOW = range(9)
+(TASK_ID, T_LAG, T_SIGMA, T_TOL, T_W_MAIN, T_W_CTRL, T_W_LIGHT, T_TARGET, T_WINDOW, T_W_TARGET,
+ T_SIGMA_TARGET) = range(11)
 TASK_HEIGHT, TASK_PERIODIC, TASK_CHAOTIC, TASK_TARGET = range(4)
 
 # integer per-env counters CNT[k]
@@ -1219,10 +1220,13 @@ def _return_reward(task, hist, n):
         return w * hn, math.nan, False
     if tid == TASK_PERIODIC:
         k = int(task[T_LAG])
+        shaping = 0.0
+        if task[T_W_TARGET] != 0.0:
+            shaping = task[T_W_TARGET] * math.exp(-abs(hn - task[T_TARGET]) / task[T_SIGMA_TARGET])
         if n <= k or k >= L:
-            return 0.0, math.nan, False
+            return shaping, math.nan, False
         e = abs(hn - hist[(n - 1 - k) % L])
-        return w * math.exp(-e / task[T_SIGMA]), e, e < task[T_TOL]
+        return w * math.exp(-e / task[T_SIGMA]) + shaping, e, e < task[T_TOL]
     if tid == TASK_CHAOTIC:
         if n < 2:
             return 0.0, math.nan, False

@@ -45,8 +45,9 @@ __all__ = [
 ]
 
 # Layout of the float64 task vector the kernel reads (Task.as_array()).
-TASK_ID, T_LAG, T_SIGMA, T_TOL, T_W_MAIN, T_W_CTRL, T_W_LIGHT, T_TARGET, T_WINDOW = range(9)
-N_TASK = 9
+(TASK_ID, T_LAG, T_SIGMA, T_TOL, T_W_MAIN, T_W_CTRL, T_W_LIGHT, T_TARGET, T_WINDOW, T_W_TARGET,
+ T_SIGMA_TARGET) = range(11)
+N_TASK = 11
 
 
 def _finite(cls: str, name: str, v: Any, *, lo: float | None = None, lo_strict: bool = False,
@@ -92,7 +93,7 @@ class Task:
         for f in fields(self):
             integer = f.name in ("period", "window", "lags")
             lo = 1.0 if integer else (0.0 if f.name != "target" else None)
-            strict = f.name in ("sigma", "tol")
+            strict = f.name in ("sigma", "tol", "sigma_target")
             object.__setattr__(self, f.name, (int if integer else float)(
                 _finite(type(self).__name__, f.name, getattr(self, f.name), lo=lo,
                         lo_strict=strict, integer=integer)))
@@ -115,7 +116,8 @@ class Task:
         a[T_W_CTRL] = self.w_ctrl
         a[T_W_LIGHT] = self.w_light
         for name, idx in (("sigma", T_SIGMA), ("tol", T_TOL), ("w_main", T_W_MAIN),
-                          ("target", T_TARGET), ("window", T_WINDOW)):
+                          ("target", T_TARGET), ("window", T_WINDOW), ("w_target", T_W_TARGET),
+                          ("sigma_target", T_SIGMA_TARGET)):
             if hasattr(self, name):
                 a[idx] = getattr(self, name)
         return a
@@ -158,10 +160,15 @@ class PeriodicTask(Task):
 
         e_n = |h_n - h_(n-k)|                     the Poincare-return error
         reward_periodic += w_main * exp(-e_n / sigma)
+                         + w_target * exp(-|h_n - target| / sigma_target)
 
     and the control term ``-w_ctrl * mean(a**2) * dt``. ``is_success`` holds when each of the
     last ``window`` returns of the episode has ``e_n < tol``. The default regime (``I = 0.51``)
     is chaotic: apex heights wander over about 1-9 and ``e_n`` is of order 1.
+
+    The target term (off by default, ``w_target = 0``) is training-time shaping toward a chosen
+    orbit, e.g. ``target = 5.89``, the least unstable period-1 orbit of the default band
+    (``agents/mpc.py``); it does not change ``is_success``.
     """
 
     name: ClassVar[str] = "periodic"
@@ -173,6 +180,9 @@ class PeriodicTask(Task):
     tol: float = 0.05
     window: int = 10
     w_main: float = 1.0
+    target: float = 0.0
+    w_target: float = 0.0
+    sigma_target: float = 0.5
 
     @property
     def lag(self) -> int:
@@ -277,10 +287,11 @@ def reference_return_reward(task: Task, history: np.ndarray) -> tuple[float, flo
         return task.w_main * hn, math.nan, False
     if isinstance(task, PeriodicTask):
         k = task.period
+        shaping = task.w_target * math.exp(-abs(hn - task.target) / task.sigma_target)
         if n <= k:
-            return 0.0, math.nan, False
+            return shaping, math.nan, False
         e = abs(hn - float(h[-1 - k]))
-        return task.w_main * math.exp(-e / task.sigma), e, e < task.tol
+        return task.w_main * math.exp(-e / task.sigma) + shaping, e, e < task.tol
     if isinstance(task, ChaoticTask):
         if n < 2:
             return 0.0, math.nan, False

@@ -19,7 +19,7 @@ Both step every env of the batch in one call of :func:`lce_jump_env.physics.batc
 from __future__ import annotations
 
 import math
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 from gymnasium.utils import seeding
@@ -466,6 +466,13 @@ def _sb3_class() -> type:
             obs_space, act_space = self._b.settings.single_spaces()
             super().__init__(self._b.num_envs, obs_space, act_space)
             self._actions: np.ndarray | None = None
+            #: optional ``f(i) -> options or None``: the reset options of env ``i`` at every
+            #: reset and autoreset (start-state curricula); ``set_options`` wins where given
+            self.reset_options_fn: Callable[[int], Mapping[str, Any] | None] | None = None
+
+        def _start_options(self, idx: Sequence[int], given: Sequence[Any]) -> list[Any]:
+            fn = self.reset_options_fn
+            return [g or (fn(i) if fn is not None else None) for i, g in zip(idx, given)]
 
         @property
         def settings(self) -> EnvSettings:
@@ -480,7 +487,7 @@ def _sb3_class() -> type:
             n = self.num_envs
             b.seed_envs(self._seeds)
             b.core.JOB[:] = K.SKIP
-            b.stage_resets(range(n), [o or None for o in self._options])
+            b.stage_resets(range(n), self._start_options(range(n), [o or None for o in self._options]))
             b.run(list(range(n)))
             self.reset_infos = [b.core.reset_info(i) for i in range(n)]
             self._reset_seeds()
@@ -521,7 +528,7 @@ def _sb3_class() -> type:
                     info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
                     infos[i] = info
                 core.JOB[:] = K.SKIP
-                b.stage_resets(done_idx, [None] * len(done_idx))
+                b.stage_resets(done_idx, self._start_options(done_idx, [None] * len(done_idx)))
                 b.run(done_idx)
                 obs[done_idx] = core.OBS[done_idx]
                 for i in done_idx:

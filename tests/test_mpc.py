@@ -119,3 +119,63 @@ def test_dagger_bad_config_is_a_clear_error(tmp_path):
     p = run(["-m", "agents.imitate", "--config", str(bad), "--run-dir", str(tmp_path / "x")],
             check=False)
     assert p.returncode == 2 and "learning_rat" in p.stderr
+
+
+def test_start_sampler_grows_its_depth_and_keeps_default_starts():
+    from agents.curriculum import StartSampler
+
+    states = np.arange(40, dtype=float).reshape(8, 5)
+    beats = np.array([-1, 0, 0, 3, 7, 12, 30, -1])
+    s = StartSampler(states, beats, max_depth=20, ramp=0.5, p_default=0.25, seed=0)
+    assert s.depth == 0
+    draws = [s(0) for _ in range(400)]
+    starts = [d for d in draws if d is not None]
+    assert 0.15 < 1 - len(starts) / 400 < 0.35  # default starts at about p_default
+    assert all(d["warmup"] == 0.0 for d in starts)
+    assert {tuple(d["state"]) for d in starts} == {tuple(states[1]), tuple(states[2])}
+    s.progress = 0.25
+    assert s.depth == 10
+    got = {tuple(d["state"]) for d in (s(0) for _ in range(400)) if d is not None}
+    assert got == {tuple(states[k]) for k in (1, 2, 3, 4)}  # beats <= 10, never uncaptured
+    s.progress = 1.0
+    assert s.depth == 20
+    with pytest.raises(ValueError, match="no captured"):
+        StartSampler(states, np.full(8, -1))
+    with pytest.raises(FileNotFoundError, match="agents.curriculum"):
+        StartSampler.load("no/such/pool.npz")
+
+
+def test_pool_marks_the_beats_before_capture():
+    from agents.curriculum import collect_pool
+
+    pool = collect_pool("LCEBalloonJumpCycle-v0", 2, seed=20_001, candidates=16, progress=False)
+    b = pool["beats_to_capture"].reshape(120, 2)
+    assert pool["states"].shape == (240, 5)
+    for i in range(2):
+        if pool["captured"][i]:  # counts down to 0 and stays there
+            first = int(np.argmax(b[:, i] == 0))
+            assert b[0, i] == first and np.all(b[first:, i] == 0)
+            assert np.all(np.diff(b[:first + 1, i]) == -1)
+        else:
+            assert np.all(b[:, i] == -1)
+
+
+def test_training_with_a_curriculum_starts_from_the_pool(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    pool = tmp_path / "pool.npz"
+    venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=1, vectorization_mode="vector_entry_point")
+    venv.reset(seed=3)
+    np.savez(pool, states=venv.core.S.copy(), beats_to_capture=np.array([0]))
+    venv.close()
+    d = tmp_path / "run"
+    run(["-m", "agents.train", "--algo", "ppo", "--env", "LCEBalloonJumpCycle-v0", "--config",
+         "configs/ppo_period1_curriculum.yaml", "--curriculum", str(pool), "--total-timesteps",
+         "256", "--n-envs", "2", "--eval-freq", "256", "--eval-episodes", "1", "--n-eval-envs", "1",
+         "--checkpoint-freq", "256", "--run-dir", str(d), "--no-progress-bar"])
+    import yaml
+
+    assert yaml.safe_load((d / "config.yaml").read_text())["curriculum"] == {
+        "pool": str(pool), "max_depth": 60, "p_default": 0.2}
+    p = run(["-m", "agents.train", "--algo", "ppo", "--curriculum", str(tmp_path / "missing.npz"),
+             "--run-dir", str(tmp_path / "x")], check=False)
+    assert p.returncode == 2 and "agents.curriculum" in p.stderr

@@ -59,6 +59,11 @@ def test_reference_formulas_on_hand_made_returns():
     assert e == 0.0 and r == 1.0 and ok
     r, e, ok = reference_return_reward(PeriodicTask(period=3), [2.0, 2.0])
     assert r == 0.0 and math.isnan(e) and not ok  # not enough history
+    shaped = PeriodicTask(period=2, sigma=0.5, tol=0.6, target=3.0, w_target=2.0, sigma_target=1.0)
+    r, e, ok = reference_return_reward(shaped, h)  # the shaping term adds, the error is unchanged
+    assert r == pytest.approx(math.exp(-1.0) + 2.0 * math.exp(-0.5)) and e == pytest.approx(0.5) and ok
+    r, e, ok = reference_return_reward(shaped, [3.5])
+    assert r == pytest.approx(2.0 * math.exp(-0.5)) and math.isnan(e) and not ok
     r, d, ok = reference_return_reward(ChaoticTask(lags=3, sigma=1.0), h)
     assert d == pytest.approx(0.5) and r == pytest.approx(0.5) and ok
     r, d, ok = reference_return_reward(ChaoticTask(lags=3), [2.0, 3.0, 2.0])
@@ -77,6 +82,7 @@ def _ring(seq: np.ndarray, L: int = 96) -> np.ndarray:
 
 
 @pytest.mark.parametrize("task", [HeightTask(), PeriodicTask(), PeriodicTask(period=3, sigma=0.1),
+                                  PeriodicTask(target=5.89, w_target=0.5, sigma_target=0.3),
                                   ChaoticTask(), ChaoticTask(lags=2), TargetHeightTask(target=2.5)])
 def test_kernel_return_reward_matches_the_reference(task):
     rng = np.random.default_rng(1)
