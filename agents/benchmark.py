@@ -57,13 +57,14 @@ def env_of(task: str) -> tuple[str, dict[str, Any]]:
     """``(env_id, env_kwargs)`` of a benchmark task."""
     return TASK_ENVS[task], dict(TASK_KWARGS.get(task, {}))
 CONTROLLERS = ("uncontrolled", "random", "best_constant", "apex_constant", "delayed_feedback", "ogy",
-               "mpc", "ppo", "sac")
+               "ogy_section", "mpc", "ppo", "sac")
 #: the model-based MPC per task: (apex height it targets, weight of repeating returns, candidates)
 MPC_TASKS: dict[str, tuple[float | None, float, int]] = {
     "periodic": (PERIODIC_TARGET, 1.0, 128), "period1_cycle": (PERIODIC_TARGET, 1.0, 128),
     "height": (None, 0.0, 64), "height_cycle": (None, 0.0, 64)}
 #: controllers run only on some tasks
-ONLY_ON = {"apex_constant": ("height", "height_cycle"), "mpc": tuple(MPC_TASKS)}
+ONLY_ON = {"apex_constant": ("height", "height_cycle"), "mpc": tuple(MPC_TASKS),
+           "ogy_section": ("period1_cycle",)}
 CONST_GRID = np.round(np.linspace(-1, 1, 11), 3)
 GAIN_GRID = (-2.0, -1.0, -0.5, -0.2, 0.2, 0.5, 1.0, 2.0)
 COLUMNS = ("success", "returns_to_stabilise", "return_error", "apex_mean", "control_effort",
@@ -152,6 +153,13 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path, n:
         mdl = ReturnMap(m["h_star"], tuple(m["a"]), m["g"], m["g_prev"], m["resid"], m["n_points"])
         return Batch(lambda: OGYController(mdl, window=0.6), n), \
             f"h* = {mdl.h_star:.3f}, m = {mdl.m}, fit RMS {mdl.resid:.2f}"
+    if name == "ogy_section":
+        from .controllers import SectionOGY, section_model
+
+        mdl = section_model(env_id)
+        return Batch(lambda: SectionOGY(mdl, window=1.0), n), \
+            (f"LQR on (y, ydot, r, phi) at r max, h* = 2.505, |u| <= 1, "
+             f"K = [{', '.join(f'{k:.0f}' for k in mdl.K)}]")
     if name == "mpc":
         h, w_pair, cand = MPC_TASKS[task]
         c = expert_for(env_id, kw, h, cand, w_pair=w_pair)
@@ -253,7 +261,7 @@ def goals(cells: dict[str, Any], tasks: list[str]) -> list[str]:
         return cell["summary"][k][0] if cell and cell.get("summary") else math.nan
 
     out = ["## Goals", ""]
-    classical = ("uncontrolled", "random", "best_constant", "delayed_feedback", "ogy")
+    classical = ("uncontrolled", "random", "best_constant", "delayed_feedback", "ogy", "ogy_section")
     for goal, group in (("periodic (k = 1)", ("periodic", "period1_cycle")),
                         ("period 2 (k = 2)", ("period2", "period2_cycle"))):
         group = [t for t in group if t in tasks]
@@ -435,7 +443,7 @@ def main(argv: list[str] | None = None) -> int:
             if ctrl is None:
                 cells[f"{task}/{name}"] = {"setting": setting, "summary": None}
                 continue
-            if key not in cache or (name in ("ppo", "sac") and cache[key].get("setting") != setting):
+            if key not in cache or (name in ("mpc", "ppo", "sac") and cache[key].get("setting") != setting):
                 cache[key] = {"setting": setting, "episodes": evaluate_cell(task, name, ctrl, args.seeds)}
                 save()
             cell = dict(cache[key])

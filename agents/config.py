@@ -33,7 +33,8 @@ __all__ = ["ALGOS", "ConfigError", "TrainConfig", "load_config", "algo_class", "
 
 ALGOS = ("ppo", "sac")
 #: keys of an RL Zoo block that are not algorithm keywords
-ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "policy_kwargs", "env_kwargs")
+ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "policy_kwargs", "env_kwargs",
+            "vec_env_wrapper")
 POLICY_KWARGS = ("net_arch", "activation_fn", "log_std_init", "ortho_init", "use_sde",
                  "squash_output", "share_features_extractor", "n_critics", "full_std",
                  "use_expln", "clip_mean", "optimizer_kwargs", "normalize_images")
@@ -114,6 +115,7 @@ class TrainConfig:
     normalize: dict[str, Any] | None = None
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
     env_kwargs: dict[str, Any] = field(default_factory=dict)
+    vec_env_wrapper: list[Any] | None = None
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -130,6 +132,13 @@ class TrainConfig:
             if not isinstance(v, Mapping):
                 raise ConfigError(f"{w}: {name} must be a mapping, got {v!r}")
             setattr(self, name, _coerce(f"{w}: {name}", dict(v)))
+        if self.vec_env_wrapper is not None:
+            from .features import parse_wrappers
+
+            try:
+                parse_wrappers(self.vec_env_wrapper)
+            except (ValueError, TypeError) as e:
+                raise ConfigError(f"{w}: {e}") from None
         bad = sorted(set(self.policy_kwargs) - set(POLICY_KWARGS))
         if bad:
             raise ConfigError(f"{w}: unknown policy_kwargs {bad}; valid: {list(POLICY_KWARGS)}")
@@ -181,7 +190,9 @@ class TrainConfig:
     def to_block(self) -> dict[str, Any]:
         """The RL Zoo block (``{env_id: {...}}``) this config reads back from."""
         d = asdict(self)
-        block = {k: d[k] for k in ZOO_KEYS if k != "normalize"}
+        block = {k: d[k] for k in ZOO_KEYS if k not in ("normalize", "vec_env_wrapper")}
+        if self.vec_env_wrapper is not None:
+            block["vec_env_wrapper"] = self.vec_env_wrapper
         block["normalize"] = False if self.normalize is None else dict(self.normalize)
         block.update(d["algo_kwargs"])
         return {self.env_id: block}

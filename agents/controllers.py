@@ -197,11 +197,16 @@ class PolicyController:
         import stable_baselines3 as sb3
         import yaml
 
+        cfg = path.parent / "config.yaml"
+        rec = yaml.safe_load(cfg.read_text()) if cfg.is_file() else {}
         if algo is None:
-            cfg = path.parent / "config.yaml"
-            if not cfg.is_file():
+            if not rec:
                 raise FileNotFoundError(f"{path}: pass algo= (no config.yaml beside the model)")
-            algo = yaml.safe_load(cfg.read_text())["algo"]
+            algo = rec["algo"]
+        from .features import wrapper_transform
+
+        block = rec.get(rec.get("env_id"), {}) if rec else {}
+        self.transform = wrapper_transform(block.get("vec_env_wrapper"))
         self.model = getattr(sb3, algo.upper()).load(str(path), device="cpu")
         vn = path.parent / "vecnormalize.pkl"
         self.norm = None
@@ -211,6 +216,8 @@ class PolicyController:
             self.norm.training = False
 
     def act_batch(self, obs: np.ndarray, infos: list[dict[str, Any]]) -> np.ndarray:
+        if self.transform is not None:  # the run's vec_env_wrapper, as in training
+            obs = self.transform(obs)
         o = self.norm.normalize_obs(obs) if self.norm is not None else obs
         a, _ = self.model.predict(o, deterministic=True)
         return np.asarray(a, dtype=np.float64)
@@ -343,3 +350,100 @@ def collect_returns(env_id: str, seed: int, n: int, amp: float = 0.3,
         seqs_h.append(e.apex[ok])
         seqs_u.append(e.actions[idx[ok]])
     return seqs_h, seqs_u
+
+
+# ----------------------------------------------------------------------------------------------
+# OGY on the full section map
+# ----------------------------------------------------------------------------------------------
+_SEC = [0, 1, 2, 4]  # y, ydot, r, phi in the observation (rdot = 0 at a maximum of r)
+
+
+@dataclass
+class SectionModel:
+    """Fixed point ``x*`` of the section map ``x' = F(x, u)`` at ``u = 0`` (``x = (y, ydot, r,
+    phi)`` at a maximum of ``r``), its Jacobians ``A``, ``B`` and the LQR gain ``K``."""
+
+    x_star: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    K: np.ndarray
+    residual: float
+
+
+def section_model(env_id: str = "LCEBalloonJumpCycle-v0", x0=None, q: float = 1.0,
+                  r: float = 1e-4, eps: float = 1e-6) -> SectionModel:
+    """Newton on the exact section map of a one-decision-per-cycle env (copies of its core,
+    finite differences), then the discrete LQR gain for ``Q = q I``, ``R = r``."""
+    import gymnasium as gym
+
+    from lce_jump_env.env import BatchCore
+
+    from .features import ORBIT_STATE
+    from .mpc import _STATE_ARRAYS
+
+    x = np.asarray(ORBIT_STATE if x0 is None else x0, float).copy()
+    venv = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point")
+    from lce_jump_env import physics as ph
+
+    if venv.core.settings.icfg[ph.I_DECISION] != ph.DEC_CYCLE:
+        raise ValueError(f"{env_id}: the section model needs decision='cycle' (one decision per "
+                         f"maximum of r)")
+    venv.reset(seed=0, options={"state": [x[0], x[1], x[2], 0.0, x[3]], "warmup": 0.0})
+    src = venv.core
+    sim = BatchCore(6, src.settings, parallel=False)
+
+    def F(X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        m = len(X)
+        for name in _STATE_ARRAYS:
+            getattr(sim, name)[:m] = getattr(src, name)[0]
+        for j in range(m):
+            sim.S[j, _SEC] = X[j]
+            sim.S[j, 3] = 0.0
+        sim.JOB[:] = ph.SKIP
+        sim.JOB[:m] = ph.STEP
+        sim.A[:m, 0] = U.astype(np.float32)
+        sim.run()
+        return sim.S[:m][:, _SEC].copy()
+
+    res = np.inf
+    for _ in range(20):
+        X = np.vstack([x] + [x + eps * np.eye(4)[i] for i in range(4)])
+        FX = F(X, np.zeros(5))
+        A = ((FX[1:] - FX[0]) / eps).T
+        res = float(np.abs(FX[0] - x).max())
+        if res < 1e-11:
+            break
+        x = x - np.linalg.solve(A - np.eye(4), FX[0] - x)
+    FU = F(np.vstack([x, x]), np.array([0.0, 1e-3]))
+    B = ((FU[1] - FU[0]) / 1e-3)[:, None]
+    Q, R = q * np.eye(4), np.array([[r]])
+    P = Q.copy()
+    for _ in range(2000):
+        Kg = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+        P = Q + A.T @ P @ (A - B @ Kg)
+    venv.close()
+    return SectionModel(x_star=x, A=A, B=B, K=Kg.ravel(), residual=res)
+
+
+class SectionOGY:
+    """OGY on the full section map: ``u = -K (x - x*)`` at every maximum of ``r`` while
+    ``|u| <= window``, else the nominal light (wait for the chaos to come close). For the
+    one-decision-per-cycle variant only (its observations are the section states)."""
+
+    def __init__(self, model: SectionModel, window: float = 1.0):
+        self.model, self.window = model, float(window)
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        self.n_active = 0
+
+    def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        from lce_jump_env.env import OBS_CENTER, OBS_SCALE
+
+        o = np.asarray(obs, float)
+        x = o[_SEC] * OBS_SCALE[_SEC] + OBS_CENTER[_SEC]
+        u = -float(self.model.K @ (x - self.model.x_star))
+        if abs(u) > self.window:
+            return np.array([0.0])
+        self.n_active += 1
+        return np.array([max(-1.0, min(1.0, u))])

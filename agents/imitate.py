@@ -67,6 +67,15 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--epochs", type=int, default=40, help="fitting epochs per round")
     ap.add_argument("--log-std", type=float, default=-2.0,
                     help="log standard deviation of the fitted policy (PPO's exploration)")
+    ap.add_argument("--expert", choices=["mpc", "section_ogy"], default="mpc",
+                    help="the teacher: the CEM planner, or OGY on the full section map (cycle "
+                         "variant; clean labels near the h = 2.505 orbit)")
+    ap.add_argument("--curriculum", metavar="POOL",
+                    help="start the rollouts on this start-state pool (agents.curriculum); kept in "
+                         "the run so that agents.train --resume continues with the curriculum")
+    ap.add_argument("--curriculum-depth", type=int, default=60)
+    ap.add_argument("--curriculum-default", type=float, default=0.2,
+                    help="for the PPO run that resumes this one")
     ap.add_argument("--no-progress-bar", action="store_true")
     args = ap.parse_args(argv)
     for name in ("rounds", "n_envs", "candidates", "epochs", "horizon"):
@@ -100,26 +109,53 @@ def expert_for(env_id: str, env_kwargs: dict[str, Any], h_target: float | None, 
     return MPCController(**common)
 
 
-def rollout_round(env_id: str, env_kwargs: dict[str, Any], expert: MPCController, policy, seed: int,
-                  n: int, progress: bool) -> dict[str, np.ndarray]:
+class SectionExpert:
+    """The full-section-map OGY (:class:`agents.controllers.SectionOGY`) as a batch expert:
+    clean, deterministic labels near the orbit (and the nominal light elsewhere)."""
+
+    def __init__(self, env_id: str):
+        from .controllers import SectionOGY, section_model
+
+        self.ctrl = SectionOGY(section_model(env_id), window=1.0)
+        self.cfg = f"SectionOGY(K={self.ctrl.model.K.round(2).tolist()}, window=1)"
+
+    def attach(self, venv: Any) -> None:
+        pass
+
+    def reset(self, seeds: Any) -> None:
+        pass
+
+    def act_batch(self, obs: np.ndarray, infos: Any, prior: Any = None) -> np.ndarray:
+        return np.stack([self.ctrl.act(o, {}) for o in obs])
+
+
+def rollout_round(env_id: str, env_kwargs: dict[str, Any], expert: Any, policy, seed: int,
+                  n: int, progress: bool, transform=None, starts=None) -> dict[str, np.ndarray]:
     """One episode per env: the policy acts (the expert if ``policy`` is None); every state
-    is labelled with the expert's action. Returns obs, labels, rewards, dones, successes."""
+    is labelled with the expert's action. ``transform`` maps raw observations to the policy's
+    (a config's ``vec_env_wrapper``); ``starts`` (a :class:`agents.curriculum.StartSampler`)
+    draws the start states. Returns obs (transformed), labels, rewards, successes."""
     import gymnasium as gym
     from tqdm import tqdm
 
     steps = int(gym.spec(env_id).max_episode_steps)
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **env_kwargs)
-    obs, info = venv.reset(seed=seed)
+    opts = None
+    if starts is not None:
+        starts.p_default = 0.0
+        opts = {"state": np.array([starts(i)["state"] for i in range(n)]), "warmup": 0.0}
+    obs, info = venv.reset(seed=seed, options=opts)
+    tf = transform or (lambda o: o)
     expert.attach(venv)
     expert.reset(list(range(seed, seed + n)))
     O, A, R = [], [], []
     succ = np.zeros(n, bool)
     for _ in tqdm(range(steps), desc=f"rollout seeds {seed}..", disable=not progress, leave=False):
-        a_pol = None if policy is None else np.asarray(policy(obs), float).reshape(n, -1)
+        a_pol = None if policy is None else np.asarray(policy(tf(obs)), float).reshape(n, -1)
         prior = None if a_pol is None else np.clip(a_pol[:, 0], -1, 1)
         a_exp = np.clip(expert.act_batch(obs, [], prior=prior), -1, 1).reshape(n, -1)
         a = a_exp if a_pol is None else a_pol
-        O.append(obs.copy())
+        O.append(tf(obs).copy())
         A.append(a_exp)
         obs, r, term, trunc, info = venv.step(np.asarray(a, np.float32).reshape(n, -1))
         R.append(r)
@@ -148,9 +184,10 @@ def fit(model, vn, data: list[dict[str, np.ndarray]], gamma: float, epochs: int,
 
     obs = np.concatenate([d["obs"].reshape(-1, d["obs"].shape[-1]) for d in data])
     act = np.concatenate([d["act"].reshape(-1, d["act"].shape[-1]) for d in data])
-    vn.obs_rms.mean = obs.mean(0)
-    vn.obs_rms.var = obs.var(0) + 1e-8
-    vn.obs_rms.count = float(len(obs))
+    if vn.norm_obs:
+        vn.obs_rms.mean = obs.mean(0)
+        vn.obs_rms.var = obs.var(0) + 1e-8
+        vn.obs_rms.count = float(len(obs))
     # VecNormalize scales rewards by the std of the running discounted return
     rets = [discounted(d["rew"], gamma) for d in data]
     flat_ret = np.concatenate([r.ravel() for r in rets])
@@ -209,16 +246,36 @@ def main(argv: list[str] | None = None) -> int:
     task = task_of(cfg.env_id, cfg.env_kwargs)
     rec = {"algo": "ppo", "env_id": cfg.env_id, "task": task.name, "seed": args.seed,
            "config_file": args.config}
+    starts = None
+    if args.curriculum:
+        from .curriculum import StartSampler
+
+        try:
+            starts = StartSampler.load(args.curriculum, max_depth=args.curriculum_depth,
+                                       p_default=0.0, seed=args.seed, progress=1.0)
+        except (FileNotFoundError, ValueError) as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        rec["curriculum"] = {"pool": str(args.curriculum), "max_depth": args.curriculum_depth,
+                             "p_default": args.curriculum_default}
     (run / "config.yaml").write_text(yaml.safe_dump({**rec, **cfg.to_block()}, sort_keys=False))
 
-    venv = make_sb3_vec_env(cfg.env_id, n_envs=cfg.n_envs, **cfg.env_kwargs)
+    from .features import wrap_vec_env, wrapper_transform
+
+    venv = wrap_vec_env(make_sb3_vec_env(cfg.env_id, n_envs=cfg.n_envs, **cfg.env_kwargs),
+                        cfg.vec_env_wrapper)
+    transform = wrapper_transform(cfg.vec_env_wrapper)
     norm = dict(cfg.normalize or {"norm_obs": True, "norm_reward": True})
     gamma = float(cfg.algo_kwargs.get("gamma", 0.99))
     norm.setdefault("gamma", gamma)
     vn = VecNormalize(venv, **norm)
     model = PPO(cfg.policy, vn, seed=args.seed, device="cpu", **cfg.model_kwargs())
-    expert = expert_for(cfg.env_id, cfg.env_kwargs, args.h_target, args.candidates, args.horizon,
-                        args.w_pair, w_prior=args.w_prior, warm_start=False, common_noise=True)
+    if args.expert == "section_ogy":
+        expert = SectionExpert(cfg.env_id)
+    else:
+        expert = expert_for(cfg.env_id, cfg.env_kwargs, args.h_target, args.candidates,
+                            args.horizon, args.w_pair, w_prior=args.w_prior, warm_start=False,
+                            common_noise=True)
 
     def policy(obs: np.ndarray) -> np.ndarray:
         a, _ = model.predict(vn.normalize_obs(obs), deterministic=True)
@@ -227,7 +284,7 @@ def main(argv: list[str] | None = None) -> int:
     meta: dict[str, Any] = {"package_version": lce_jump_env.__version__, "git_commit": git_commit(),
                             "python": platform.python_version(), "algo": "ppo", "env_id": cfg.env_id,
                             "task": task.name, "seed": args.seed, "segments": [],
-                            "dagger": {"rounds": [], "expert": repr(expert.cfg)}}
+                            "dagger": {"rounds": [], "expert": str(expert.cfg)}}
     data: list[dict[str, np.ndarray]] = []
     t_all = time.time()
     status = "completed"
@@ -241,7 +298,7 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 seed = DAGGER_SEED + 1000 * args.seed + r * args.n_envs
                 d = rollout_round(cfg.env_id, cfg.env_kwargs, expert, None if r == 0 else policy,
-                                  seed, args.n_envs, not args.no_progress_bar)
+                                  seed, args.n_envs, not args.no_progress_bar, transform, starts)
                 np.savez_compressed(path, **d)
                 src = "collected"
             data.append(d)

@@ -13,9 +13,8 @@ the action band. It is a planner, not a feedback law: about
 The score of a candidate is its summed env reward (the task as the agent sees it) plus, for
 targeting, two terms on the apex heights ``h`` it produced:
 ``w_target * sum exp(-|h - h_target| / sigma_target)`` pulls the jumping toward a chosen
-periodic orbit (for ``periodic`` with k = 1: the least unstable period-1 jumping orbit,
-``h = 5.89``, one jump per two beats, Floquet multiplier about -2; see
-``python -m agents.orbit_search``), and ``w_pair * sum exp(-|h_n - h_(n-k)| / sigma_pair)``
+periodic orbit (for ``periodic`` with k = 1: :data:`PERIODIC_TARGET`, the period-1 orbit of
+one jump per beat, ``h = 2.505``; see ``python -m agents.orbit_search``), and ``w_pair * sum exp(-|h_n - h_(n-k)| / sigma_pair)``
 rewards returns that already repeat within about the success tolerance. This is the
 "targeting" of Shinbrot, Ott, Grebogi & Yorke (1990) done by search instead of by hand: use
 the chaos to reach the neighbourhood of an unstable orbit, then keep the jumping on it.
@@ -36,9 +35,12 @@ from lce_jump_env.env import _HIST, BatchCore
 
 __all__ = ["MPCConfig", "MPCController", "PERIODIC_TARGET"]
 
-#: Apex height of the least unstable period-1 jumping orbit in the band of ``LCEBalloonJump-v0``
-#: (one jump per two beats; |Floquet multiplier| 1.6 at I = 0.46 to 2.5 at I = 0.56).
-PERIODIC_TARGET = 5.89
+#: Apex height of the period-1 jumping orbit the MPC targets by default in ``LCEBalloonJump-v0``:
+#: one jump per beat, h = 2.505 at I = 0.51 (2.49 at I = 0.46 to 2.52 at I = 0.56), Floquet
+#: multiplier 2.3 (``python -m agents.orbit_search``). Tried on 8 seeds of the cycle variant
+#: (20004 ..) with 64 candidates: 8 of 8 stabilised, against 4 of 8 targeting the two-beat orbit
+#: h = 5.89 (|multiplier| 2.1), where the others fell into a trap of small hops (h ~ 1.5).
+PERIODIC_TARGET = 2.505
 
 # every array of the core that defines an env's future (not the outputs OBS, REW, ...)
 _STATE_ARRAYS = ("S", "M", "T", "H", "P", "PB", "W", "HIST", "CNT", "ACC")
@@ -68,6 +70,7 @@ class MPCConfig:
     warm_start: bool = True
     common_noise: bool = False
     w_prior: float = 0.0
+    gate_pair: bool = False
 
     def __post_init__(self) -> None:
         for name in ("n_candidates", "horizon", "hold", "iters", "lag", "n_score_apexes"):
@@ -219,5 +222,8 @@ class MPCController:
             L = cfg.lag
             d = np.abs(h[:, L:] - h[:, :-L])
             pair = new[:, L:] & have[:, :-L]
-            out += cfg.w_pair * (np.exp(-d / cfg.sigma_pair) * pair).sum(1)
+            g = np.exp(-d / cfg.sigma_pair) * pair
+            if cfg.gate_pair and cfg.h_target is not None:  # repeats count near the target only
+                g *= np.exp(-np.abs(h[:, L:] - cfg.h_target) / cfg.sigma_target)
+            out += cfg.w_pair * g.sum(1)
         return out

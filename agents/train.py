@@ -85,10 +85,14 @@ def make_envs(cfg: TrainConfig, seed: int, n_eval_envs: int, run: Path):
 
     task = task_of(cfg.env_id, cfg.env_kwargs)
     keys = ("episode_mean_apex_height", "episode_period") + (("is_success",) if task.has_success else ())
+    from .features import wrap_vec_env
+
     venv = make_sb3_vec_env(cfg.env_id, n_envs=cfg.n_envs, **cfg.env_kwargs)
     venv.seed(seed)
-    venv = VecMonitor(venv, str(run / "monitor.csv"), info_keywords=keys)
-    eval_venv = make_sb3_vec_env(cfg.env_id, n_envs=n_eval_envs, info_keys="all", **cfg.env_kwargs)
+    venv = VecMonitor(wrap_vec_env(venv, cfg.vec_env_wrapper), str(run / "monitor.csv"),
+                      info_keywords=keys)
+    eval_venv = wrap_vec_env(make_sb3_vec_env(cfg.env_id, n_envs=n_eval_envs, info_keys="all",
+                                              **cfg.env_kwargs), cfg.vec_env_wrapper)
     period, tol, window = task_targets(task)
     recorder = ChaosRecorder(VecMonitor(eval_venv), seed=EVAL_SEED, period=period, tol=tol,
                              window=window)

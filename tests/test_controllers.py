@@ -146,3 +146,30 @@ def test_benchmark_smoke_writes_its_report(tmp_path):
     rows = list(csv.DictReader(open(out / "benchmark.csv")))
     assert [r["controller"] for r in rows] == ["uncontrolled", "best_constant"]
     assert all(r["n_seeds"] == "2" for r in rows)
+
+
+def test_section_ogy_holds_the_period1_orbit_it_is_built_on():
+    """The full-section-map OGY (LQR on (y, ydot, r, phi) at the maxima of r) holds the
+    h = 2.505 orbit from its fixed point, and the fixed point is one of the exact map."""
+    import gymnasium as gym
+
+    from agents.controllers import SectionOGY, section_model
+
+    m = section_model()
+    assert m.residual < 1e-10
+    lam = np.linalg.eigvals(m.A)
+    assert np.max(np.abs(lam)) == pytest.approx(2.3416, abs=1e-3)  # unstable at a = 0
+    assert np.max(np.abs(np.linalg.eigvals(m.A - m.B @ m.K[None, :]))) < 1
+    x = m.x_star
+    venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=1, vectorization_mode="vector_entry_point")
+    for ctrl, held in ((SectionOGY(m, window=1.0), True), (Constant(0.0), False)):
+        obs, _ = venv.reset(seed=0, options={"state": [x[0], x[1], x[2], 0.0, x[3]], "warmup": 0.0})
+        h = []
+        for _ in range(40):
+            obs, _, _, _, info = venv.step(np.asarray(ctrl.act(obs[0], {}), np.float32)[None])
+            if info.get("_apex_height", [False])[0]:
+                h.append(info["apex_height"][0])
+        assert bool(info["is_success"][0]) is held
+        if held:
+            assert np.max(np.abs(np.array(h[-10:]) - 2.505)) < 0.01
+    venv.close()

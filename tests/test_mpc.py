@@ -179,3 +179,54 @@ def test_training_with_a_curriculum_starts_from_the_pool(tmp_path):
     p = run(["-m", "agents.train", "--algo", "ppo", "--curriculum", str(tmp_path / "missing.npz"),
              "--run-dir", str(tmp_path / "x")], check=False)
     assert p.returncode == 2 and "agents.curriculum" in p.stderr
+
+
+def test_orbit_features_are_the_scaled_clipped_deviation():
+    from agents.features import ORBIT_STATE, OrbitFeatures, parse_wrappers, wrapper_transform
+    from lce_jump_env.env import OBS_CENTER, OBS_SCALE
+
+    f = OrbitFeatures(scale=0.01, clip=5.0)
+    x = np.array(ORBIT_STATE) + np.array([0.01, -0.02, 0.0, 1.0])
+    state = np.array([x[0], x[1], x[2], 0.0, x[3], 1.0])
+    obs = np.r_[(state - OBS_CENTER[:6]) / OBS_SCALE[:6], np.zeros(4)].astype(np.float32)
+    out = f(obs[None])[0]
+    assert out.shape == (14,) and np.array_equal(out[:10], obs)
+    np.testing.assert_allclose(out[10:], [1.0, -2.0, 0.0, 5.0], atol=2e-3)  # phi clipped
+    with pytest.raises(ValueError, match="scale"):
+        OrbitFeatures(scale=0.0)
+    with pytest.raises(ValueError, match="not known"):
+        parse_wrappers(["agents.features.Nope"])
+    with pytest.raises(ValueError, match="center"):
+        parse_wrappers([{"agents.features.OrbitFeaturesVecEnv": {"center": [1, 2]}}])
+    tf = wrapper_transform([{"agents.features.OrbitFeaturesVecEnv": {"scale": 0.01, "clip": 5.0}}])
+    np.testing.assert_array_equal(tf(obs[None]), f(obs[None]))
+
+
+def test_config_rejects_a_bad_vec_env_wrapper(tmp_path):
+    from agents.config import ConfigError, load_config
+
+    bad = tmp_path / "c.yaml"
+    bad.write_text("LCEBalloonJumpCycle-v0:\n  vec_env_wrapper: [foo.Bar]\n")
+    with pytest.raises(ConfigError, match="foo.Bar"):
+        load_config(bad, "ppo", "LCEBalloonJumpCycle-v0")
+    cfg = load_config("configs/ppo_period1_curriculum.yaml", "ppo", "LCEBalloonJumpCycle-v0")
+    assert cfg.to_block()["LCEBalloonJumpCycle-v0"]["vec_env_wrapper"] == cfg.vec_env_wrapper
+
+
+def test_section_ogy_dagger_labels_are_the_controllers_actions(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from agents.controllers import SectionOGY, section_model
+    from agents.curriculum import StartSampler
+    from agents.imitate import SectionExpert, rollout_round
+
+    venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=1, vectorization_mode="vector_entry_point")
+    x = section_model().x_star
+    pool = tmp_path / "pool.npz"
+    np.savez(pool, states=np.array([[x[0], x[1], x[2], 0.0, x[3]]]), beats_to_capture=np.array([0]))
+    d = rollout_round("LCEBalloonJumpCycle-v0", {}, SectionExpert("LCEBalloonJumpCycle-v0"), None,
+                      0, 2, False, starts=StartSampler.load(pool))
+    ref = SectionOGY(section_model())
+    acts = np.array([ref.act(o, {})[0] for o in d["obs"].reshape(-1, 10)])
+    np.testing.assert_allclose(d["act"].reshape(-1), acts)
+    assert d["success"].all()  # started on the orbit, the section OGY holds it
+    venv.close()

@@ -1,0 +1,150 @@
+"""Observation features for stabilising one orbit: the deviation from its section state, magnified.
+
+An unstable period-1 orbit is held by feedback on deviations of a few thousandths (the action
+band can correct at most about 0.005 along the unstable direction of the h = 2.505 orbit).
+In the env's observation, normalised for the whole chaotic attractor, such deviations are
+1e-3 of an observation unit, so a policy network would need weights in the hundreds before it
+could feed them back, far beyond what PPO's small steps reach. ``OrbitFeatures`` appends
+``clip((x - x*) / scale)`` for ``x = (y, ydot, r, phi)``, the deviation of the state at the
+maximum of ``r`` from the orbit's fixed point of the section map, so that the feedback needs
+weights of order one (what OGY's linearisation does by hand). The beating coordinates matter:
+the section map of the orbit has eigenvalues -2.34 (unstable), -0.36, 0.78 (the beating, slow)
+and 0.01, and a feedback on ``(y, ydot)`` alone holds nothing. It is meant for the
+one-decision-per-cycle variant, whose observations are taken at the maxima of ``r``.
+
+In a training config (RL Zoo layout)::
+
+    vec_env_wrapper:
+      - agents.features.OrbitFeaturesVecEnv: {scale: 0.005}
+
+``agents.train`` wraps the training and evaluation envs; ``PolicyController`` (the benchmark,
+``agents.evaluate``) applies the same transform from the run's ``config.yaml``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from lce_jump_env.env import OBS_CENTER, OBS_SCALE
+
+__all__ = ["OrbitFeatures", "OrbitFeaturesVecEnv", "WRAPPERS", "wrapper_transform"]
+
+#: the h = 2.505 period-1 orbit at I = 0.51 (one jump per beat): (y, ydot, r, phi) at the
+#: maximum of r, the fixed point of the env's section map at a = 0 (Newton on exact copies of
+#: the env's core, finite-difference Jacobian; residual 4e-14)
+ORBIT_STATE = (1.4134855461311024, 1.3583321852160082, 1.405539986274484, 0.2304215431741128)
+_IDX = [0, 1, 2, 4]  # y, ydot, r, phi in the observation (rdot = 0 at the section)
+
+
+class OrbitFeatures:
+    """``obs -> [obs, clip((x - x*) / scale, -clip, clip)]`` with ``x = (y, ydot, r, phi)``."""
+
+    n_extra = 4
+
+    def __init__(self, center: tuple[float, ...] | list[float] = ORBIT_STATE, scale: float = 0.005,
+                 clip: float = 10.0):
+        c = np.asarray(center, dtype=float)
+        if c.shape != (4,) or not np.all(np.isfinite(c)):
+            raise ValueError(f"OrbitFeatures: center must be 4 finite numbers (y, ydot, r, phi), "
+                             f"got {center!r}")
+        for name, v in (("scale", scale), ("clip", clip)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
+                raise ValueError(f"OrbitFeatures: {name} must be a positive number, got {v!r}")
+        self.center, self.scale, self.clip = c, float(scale), float(clip)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float32)
+        x = obs[..., _IDX] * OBS_SCALE[_IDX] + OBS_CENTER[_IDX]
+        f = np.clip((x - self.center) / self.scale, -self.clip, self.clip)
+        return np.concatenate([obs, f.astype(np.float32)], axis=-1)
+
+
+def _vec_wrapper_class() -> type:
+    from gymnasium import spaces
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class OrbitFeaturesVecEnv(VecEnvWrapper):
+        """SB3 ``VecEnvWrapper`` applying :class:`OrbitFeatures` (also to
+        ``terminal_observation``)."""
+
+        def __init__(self, venv: Any, **kw: Any):
+            self.transform = OrbitFeatures(**kw)
+            lo, hi = venv.observation_space.low, venv.observation_space.high
+            c = self.transform.clip
+            k = self.transform.n_extra
+            space = spaces.Box(np.r_[lo, [-c] * k].astype(np.float32),
+                               np.r_[hi, [c] * k].astype(np.float32), dtype=np.float32)
+            super().__init__(venv, observation_space=space)
+
+        def reset(self) -> np.ndarray:
+            return self.transform(self.venv.reset())
+
+        def step_wait(self):
+            obs, rew, done, infos = self.venv.step_wait()
+            for info in infos:
+                if "terminal_observation" in info:
+                    info["terminal_observation"] = self.transform(info["terminal_observation"])
+            return self.transform(obs), rew, done, infos
+
+    return OrbitFeaturesVecEnv
+
+
+def __getattr__(name: str) -> Any:  # the SB3 class is built on first use (optional dependency)
+    if name == "OrbitFeaturesVecEnv":
+        return _vec_wrapper_class()
+    raise AttributeError(name)
+
+
+#: the wrappers a config's ``vec_env_wrapper`` may name -> (transform class)
+WRAPPERS = {"agents.features.OrbitFeaturesVecEnv": OrbitFeatures}
+
+
+def wrapper_transform(spec: list[Any] | None):
+    """The composed observation transform of a config's ``vec_env_wrapper`` list (or None)."""
+    if not spec:
+        return None
+    fns = []
+    for name, kw in parse_wrappers(spec):
+        fns.append(WRAPPERS[name](**kw))
+
+    def apply(obs: np.ndarray) -> np.ndarray:
+        for f in fns:
+            obs = f(obs)
+        return obs
+
+    return apply
+
+
+def parse_wrappers(spec: Any) -> list[tuple[str, dict[str, Any]]]:
+    """``[(name, kwargs), ...]`` from the RL Zoo list form; a clear error for anything else."""
+    if isinstance(spec, (str, dict)):
+        spec = [spec]
+    if not isinstance(spec, list):
+        raise ValueError(f"vec_env_wrapper must be a list of wrapper names or {{name: kwargs}}, "
+                         f"got {spec!r}")
+    out = []
+    for item in spec:
+        if isinstance(item, str):
+            name, kw = item, {}
+        elif isinstance(item, dict) and len(item) == 1:
+            (name, kw), = item.items()
+            kw = dict(kw or {})
+        else:
+            raise ValueError(f"vec_env_wrapper entry {item!r}: expected a name or {{name: kwargs}}")
+        if name not in WRAPPERS:
+            raise ValueError(f"vec_env_wrapper {name!r} is not known; available: {sorted(WRAPPERS)}")
+        WRAPPERS[name](**kw)  # validates the kwargs now, not at the first reset
+        out.append((name, kw))
+    return out
+
+
+def wrap_vec_env(venv: Any, spec: Any) -> Any:
+    """``venv`` wrapped by each wrapper of ``spec`` in order."""
+    for name, kw in parse_wrappers(spec or []):
+        mod, cls = name.rsplit(".", 1)
+        import importlib
+
+        venv = getattr(importlib.import_module(mod), cls)(venv, **kw)
+    return venv
