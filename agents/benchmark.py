@@ -275,9 +275,13 @@ def goals(cells: dict[str, Any], tasks: list[str]) -> list[str]:
         ok = best_rl >= 0.9 and best_rl > best_cl
         rl_s = ", ".join(f"{k} {100 * v:.0f} %" for k, v in rl.items()) or "no trained policy"
         which = max(cl, key=cl.get) if cl else "-"
+        mpc = {t: get(t, "mpc", "success") for t in group}
+        mpc_s = ", ".join(f"{t} {100 * v:.0f} %" for t, v in mpc.items() if math.isfinite(v))
         out.append(f"- {goal}: best RL success rate {100 * best_rl:.0f} % ({rl_s}); best classical "
                    f"{100 * best_cl:.0f} % ({which}). Goal (>= 90 % and better than classical): "
-                   f"**{'reached' if ok else 'not reached'}**.")
+                   f"**{'reached' if ok else 'not reached'}**."
+                   + (f" The model-based planner (mpc, not counted as classical): {mpc_s}."
+                      if mpc_s else ""))
     group = [t for t in ("height", "height_cycle") if t in tasks]
     if group:
         rl = {f"{c} on {t}": get(t, c, "apex_mean") for t in group for c in ("ppo", "sac")}
@@ -292,7 +296,9 @@ def goals(cells: dict[str, Any], tasks: list[str]) -> list[str]:
                    f"{by_apex:.2f}. Goal (RL above the best constant): "
                    f"**{'reached' if best > by_ret else 'not reached'}** against the best-return "
                    f"constant, **{'reached' if best > by_apex else 'not reached'}** against the "
-                   f"highest-apex constant.")
+                   f"highest-apex constant."
+                   + "".join(f" The planner (mpc) on {t}: {get(t, 'mpc', 'apex_mean'):.2f}."
+                             for t in group if math.isfinite(get(t, "mpc", "apex_mean"))))
     return out + [""]
 
 
