@@ -18,7 +18,9 @@ In a training config (RL Zoo layout)::
       - agents.features.OrbitFeaturesVecEnv: {scale: 0.005}
 
 ``agents.train`` wraps the training and evaluation envs; ``PolicyController`` (the benchmark,
-``agents.evaluate``) applies the same transform from the run's ``config.yaml``.
+``agents.evaluate``) applies the same transform from the run's ``config.yaml``. The wrapper's
+``w_distance`` (default 0) adds ``w_distance * exp(-|z| / 2)`` to the training reward, ``z``
+the scaled deviation: a shaping toward the orbit's section state, not part of the task.
 """
 
 from __future__ import annotations
@@ -69,8 +71,11 @@ def _vec_wrapper_class() -> type:
         """SB3 ``VecEnvWrapper`` applying :class:`OrbitFeatures` (also to
         ``terminal_observation``)."""
 
-        def __init__(self, venv: Any, **kw: Any):
+        def __init__(self, venv: Any, w_distance: float = 0.0, **kw: Any):
             self.transform = OrbitFeatures(**kw)
+            if not (np.isfinite(w_distance) and w_distance >= 0):
+                raise ValueError(f"OrbitFeaturesVecEnv: w_distance must be >= 0, got {w_distance!r}")
+            self.w_distance = float(w_distance)
             lo, hi = venv.observation_space.low, venv.observation_space.high
             c = self.transform.clip
             k = self.transform.n_extra
@@ -86,7 +91,12 @@ def _vec_wrapper_class() -> type:
             for info in infos:
                 if "terminal_observation" in info:
                     info["terminal_observation"] = self.transform(info["terminal_observation"])
-            return self.transform(obs), rew, done, infos
+            out = self.transform(obs)
+            if self.w_distance:  # training-time shaping: closeness to the orbit's section state
+                z = out[:, -self.transform.n_extra:]
+                rew = rew + np.float32(self.w_distance) * np.exp(-np.linalg.norm(z, axis=1) / 2.0
+                                                                 ).astype(np.float32)
+            return out, rew, done, infos
 
     return OrbitFeaturesVecEnv
 
@@ -107,7 +117,7 @@ def wrapper_transform(spec: list[Any] | None):
         return None
     fns = []
     for name, kw in parse_wrappers(spec):
-        fns.append(WRAPPERS[name](**kw))
+        fns.append(WRAPPERS[name](**{k: v for k, v in kw.items() if k != "w_distance"}))
 
     def apply(obs: np.ndarray) -> np.ndarray:
         for f in fns:
@@ -135,7 +145,7 @@ def parse_wrappers(spec: Any) -> list[tuple[str, dict[str, Any]]]:
             raise ValueError(f"vec_env_wrapper entry {item!r}: expected a name or {{name: kwargs}}")
         if name not in WRAPPERS:
             raise ValueError(f"vec_env_wrapper {name!r} is not known; available: {sorted(WRAPPERS)}")
-        WRAPPERS[name](**kw)  # validates the kwargs now, not at the first reset
+        WRAPPERS[name](**{k: v for k, v in kw.items() if k != "w_distance"})  # validate now
         out.append((name, kw))
     return out
 

@@ -230,3 +230,25 @@ def test_section_ogy_dagger_labels_are_the_controllers_actions(tmp_path):
     np.testing.assert_allclose(d["act"].reshape(-1), acts)
     assert d["success"].all()  # started on the orbit, the section OGY holds it
     venv.close()
+
+
+def test_distance_shaping_adds_to_the_reward_only_in_training():
+    pytest.importorskip("stable_baselines3")
+    from agents.features import OrbitFeaturesVecEnv, parse_wrappers
+    from lce_jump_env.vector import make_sb3_vec_env
+
+    plain = OrbitFeaturesVecEnv(make_sb3_vec_env("LCEBalloonJumpCycle-v0", n_envs=2))
+    shaped = OrbitFeaturesVecEnv(make_sb3_vec_env("LCEBalloonJumpCycle-v0", n_envs=2), w_distance=2.0)
+    for v in (plain, shaped):
+        v.seed(4)
+    o1, o2 = plain.reset(), shaped.reset()
+    np.testing.assert_array_equal(o1, o2)
+    a = np.zeros((2, 1), np.float32)
+    o1, r1, _, _ = plain.step(a)
+    o2, r2, _, _ = shaped.step(a)
+    z = o2[:, -4:]
+    np.testing.assert_allclose(r2 - r1, 2.0 * np.exp(-np.linalg.norm(z, axis=1) / 2.0), rtol=1e-5)
+    assert o1.shape == (2, 14)
+    with pytest.raises(ValueError, match="w_distance"):
+        OrbitFeaturesVecEnv(make_sb3_vec_env("LCEBalloonJumpCycle-v0", n_envs=1), w_distance=-1.0)
+    assert parse_wrappers([{"agents.features.OrbitFeaturesVecEnv": {"w_distance": 1.0}}])
