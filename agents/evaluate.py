@@ -1,6 +1,10 @@
 """Evaluate a trained model on fixed seeds against the uncontrolled balloon.
 
     python -m agents.evaluate MODEL_DIR [--episodes 5] [--seed 30000] [--out DIR] [--video]
+    python -m agents.evaluate mpc [--env LCEBalloonJump-v0] [--candidates 128] [--episodes 5]
+
+``mpc`` instead of a folder evaluates the model-predictive planner (:mod:`agents.mpc`; for the
+periodic task it targets the h = 2.505 period-1 orbit) on ``--env``.
 
 ``MODEL_DIR`` is a run folder or an exported model folder (``model.zip``, ``vecnormalize.pkl``,
 ``config.yaml``); the env id and kwargs come from its ``config.yaml``. Prints a metrics table
@@ -15,6 +19,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -37,12 +42,18 @@ def table(rows: list[tuple[str, int, dict[str, float]]]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__.split("\n")[0])
-    ap.add_argument("model_dir")
+    ap.add_argument("model_dir", help="a run or exported model folder, or 'mpc' for the planner")
+    ap.add_argument("--env", default="LCEBalloonJump-v0", help="env id (with 'mpc' only)")
+    ap.add_argument("--candidates", type=int, default=128, help="planner candidates (with 'mpc')")
     ap.add_argument("--episodes", type=int, default=5)
     ap.add_argument("--seed", type=int, default=30_000, help="first evaluation seed")
     ap.add_argument("--out", help="folder for the plots (default MODEL_DIR/eval_plots)")
     ap.add_argument("--video", action="store_true", help="record the first episode (needs moviepy)")
     args = ap.parse_args(argv)
+    if args.episodes < 1:
+        ap.error("--episodes must be >= 1")
+    if args.model_dir == "mpc":
+        return evaluate_mpc(args)
     d = Path(args.model_dir)
     cfg_path = d / "config.yaml"
     if not (d / "model.zip").is_file() or not cfg_path.is_file():
@@ -59,6 +70,60 @@ def main(argv: list[str] | None = None) -> int:
     n = args.episodes
     runs = {"uncontrolled": rollout(env_id, Batch(lambda: Constant(0.0), n), args.seed, n, env_kwargs),
             cfg["algo"]: rollout(env_id, policy, args.seed, n, env_kwargs)}
+    report(runs, env_id, env_kwargs, f"{cfg['algo'].upper()} from {d}", args.seed,
+           Path(args.out or d / "eval_plots"))
+    if args.video:
+        import gymnasium as gym
+        from gymnasium.wrappers import RecordVideo
+
+        out = Path(args.out or d / "eval_plots")
+        env = RecordVideo(gym.make(env_id, render_mode="rgb_array", **env_kwargs), str(out / "video"),
+                          episode_trigger=lambda i: i == 0, name_prefix=cfg["algo"])
+        obs, info = env.reset(seed=args.seed)
+        done = False
+        while not done:
+            a = policy.act_batch(obs[None], [info])[0]
+            obs, _, term, trunc, info = env.step(a.astype(np.float32))
+            done = term or trunc
+        env.close()
+        print(f"video: {out / 'video'}")
+    return 0
+
+
+def evaluate_mpc(args: argparse.Namespace) -> int:
+    import gymnasium as gym
+
+    from .imitate import expert_for
+    from .mpc import PERIODIC_TARGET
+
+    try:
+        gym.spec(args.env)
+    except gym.error.Error as e:
+        print(f"error: unknown env id {args.env!r}: {e}", file=sys.stderr)
+        return 2
+    if args.video:
+        print("error: --video needs a policy of one env; the planner acts on a vector env",
+              file=sys.stderr)
+        return 2
+    if args.candidates < 1:
+        print("error: --candidates must be >= 1", file=sys.stderr)
+        return 2
+    task = task_of(args.env, {})
+    periodic = task.name == "periodic" and getattr(task, "period", 1) == 1
+    ctrl = expert_for(args.env, {}, PERIODIC_TARGET if periodic else None, args.candidates,
+                      w_pair=1.0 if task.name == "periodic" else 0.0)
+    n = args.episodes
+    runs = {"uncontrolled": rollout(args.env, Batch(lambda: Constant(0.0), n), args.seed, n),
+            "mpc": rollout(args.env, ctrl, args.seed, n)}
+    report(runs, args.env, {}, f"MPC ({args.candidates} candidates)", args.seed,
+           Path(args.out or "eval_plots"))
+    return 0
+
+
+def report(runs: dict[str, Any], env_id: str, env_kwargs: dict[str, Any], what: str, seed: int,
+           out: Path) -> None:
+    """Print the metrics table of ``runs`` and save the time-history and return-map plots."""
+    period, tol, window = task_targets(task_of(env_id, env_kwargs))
     rows = []
     for name, eps in runs.items():
         ms = []
@@ -69,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
             rows.append((name, e.seed, m))
         rows.append((name, -1, {k: float(np.nanmean([m[k] for m in ms])) if np.isfinite(
             [m[k] for m in ms]).any() else float("nan") for k in SHOWN}))
-    print(f"{env_id} {env_kwargs or ''}: {cfg['algo'].upper()} from {d} (seed -1 = mean)")
+    print(f"{env_id} {env_kwargs or ''}: {what} (seed -1 = mean)")
     print(table(rows))
 
     import matplotlib
@@ -77,7 +142,6 @@ def main(argv: list[str] | None = None) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    out = Path(args.out or d / "eval_plots")
     out.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
     for name, eps in runs.items():
@@ -88,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     ax[1].set_ylabel("action a (I = I0 + band a)")
     ax[1].set_xlabel("time")
     ax[0].legend(fontsize=8)
-    ax[0].set_title(f"{env_id}, seed {args.seed}")
+    ax[0].set_title(f"{env_id}, seed {seed}")
     fig.tight_layout()
     fig.savefig(out / "evaluate_time.png", dpi=90)
     plt.close(fig)
@@ -107,21 +171,6 @@ def main(argv: list[str] | None = None) -> int:
     fig.savefig(out / "evaluate_poincare.png", dpi=90)
     plt.close(fig)
     print(f"plots: {out / 'evaluate_time.png'}, {out / 'evaluate_poincare.png'}")
-    if args.video:
-        import gymnasium as gym
-        from gymnasium.wrappers import RecordVideo
-
-        env = RecordVideo(gym.make(env_id, render_mode="rgb_array", **env_kwargs), str(out / "video"),
-                          episode_trigger=lambda i: i == 0, name_prefix=cfg["algo"])
-        obs, info = env.reset(seed=args.seed)
-        done = False
-        while not done:
-            a = policy.act_batch(obs[None], [info])[0]
-            obs, _, term, trunc, info = env.step(a.astype(np.float32))
-            done = term or trunc
-        env.close()
-        print(f"video: {out / 'video'}")
-    return 0
 
 
 if __name__ == "__main__":

@@ -252,3 +252,13 @@ def test_distance_shaping_adds_to_the_reward_only_in_training():
     with pytest.raises(ValueError, match="w_distance"):
         OrbitFeaturesVecEnv(make_sb3_vec_env("LCEBalloonJumpCycle-v0", n_envs=1), w_distance=-1.0)
     assert parse_wrappers([{"agents.features.OrbitFeaturesVecEnv": {"w_distance": 1.0}}])
+
+
+def test_evaluate_runs_the_planner(tmp_path):
+    pytest.importorskip("matplotlib")
+    p = run(["-m", "agents.evaluate", "mpc", "--env", "LCEBalloonJumpCycle-v0", "--candidates", "8",
+             "--episodes", "1", "--seed", "20004", "--out", str(tmp_path)])
+    assert "MPC (8 candidates)" in p.stdout and "uncontrolled" in p.stdout
+    assert (tmp_path / "evaluate_time.png").is_file() and (tmp_path / "evaluate_poincare.png").is_file()
+    bad = run(["-m", "agents.evaluate", "mpc", "--env", "NoSuchEnv-v0"], check=False)
+    assert bad.returncode == 2 and "NoSuchEnv-v0" in bad.stderr
