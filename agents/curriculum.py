@@ -88,6 +88,7 @@ class StartSampler:
         self.states, self.beats = self.states[ok], self.beats[ok]
         order = np.argsort(self.beats, kind="stable")
         self.states, self.beats = self.states[order], self.beats[order]
+        self.levels = np.unique(self.beats)
         self.rng = np.random.default_rng(self.seed)
 
     @classmethod
@@ -104,10 +105,16 @@ class StartSampler:
         return int(round(self.max_depth * min(1.0, self.progress / self.ramp)))
 
     def __call__(self, i: int) -> dict[str, Any] | None:
+        """Options of the next start of env ``i``: first a number of beats before capture,
+        uniform over the levels present up to ``depth`` (most pool states lie on the orbit
+        after capture: drawing states uniformly would rarely start before it), then a state
+        of that level."""
         if self.rng.random() < self.p_default:
             return None
-        hi = np.searchsorted(self.beats, self.depth, side="right")
-        k = int(self.rng.integers(hi))
+        levels = self.levels[self.levels <= self.depth]
+        b = levels[int(self.rng.integers(levels.size))]
+        lo, hi = np.searchsorted(self.beats, [b, b + 1])
+        k = int(self.rng.integers(lo, hi))
         return {"state": self.states[k].tolist(), "warmup": 0.0}
 
 

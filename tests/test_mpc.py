@@ -135,8 +135,12 @@ def test_start_sampler_grows_its_depth_and_keeps_default_starts():
     assert {tuple(d["state"]) for d in starts} == {tuple(states[1]), tuple(states[2])}
     s.progress = 0.25
     assert s.depth == 10
-    got = {tuple(d["state"]) for d in (s(0) for _ in range(400)) if d is not None}
-    assert got == {tuple(states[k]) for k in (1, 2, 3, 4)}  # beats <= 10, never uncaptured
+    draws = [d for d in (s(0) for _ in range(800)) if d is not None]
+    got = [tuple(d["state"]) for d in draws]
+    assert set(got) == {tuple(states[k]) for k in (1, 2, 3, 4)}  # beats <= 10, never uncaptured
+    # the levels 0, 3, 7 are drawn alike (the two states of level 0 share its third)
+    frac0 = sum(g in (tuple(states[1]), tuple(states[2])) for g in got) / len(got)
+    assert 0.25 < frac0 < 0.42
     s.progress = 1.0
     assert s.depth == 20
     with pytest.raises(ValueError, match="no captured"):
