@@ -12,6 +12,13 @@ error (second half of the episode), mean apex height and control effort (mean ``
 Writes ``<out>/benchmark.csv``, ``<out>/benchmark.md`` and ``<out>/figures/benchmark_*.png``.
 Finished cells are cached in ``--cache`` so an interrupted run resumes where it stopped.
 
+Controllers: ``uncontrolled``, ``random``, ``best_constant`` (the sweep's best return),
+``apex_constant`` (height tasks: the sweep's highest apex), ``delayed_feedback`` (Pyragas),
+``ogy`` (the apex-height return map), ``ogy_section`` (cycle variant: LQR on the full section
+map of the h = 2.505 orbit), ``mpc`` (the model-based planner of :mod:`agents.mpc`, a
+reference for what the band allows, not counted as classical in the goals; 5 min of CPU per
+cell), ``ppo`` and ``sac``.
+
 Trained policies are read from ``<models>/<algo>_<task>/`` (``model.zip``, ``vecnormalize.pkl``,
 ``config.yaml``, ``meta.json``); a missing one is reported as not trained.
 """
