@@ -68,7 +68,9 @@ CONTROLLERS = ("uncontrolled", "random", "best_constant", "apex_constant", "dela
 #: the model-based MPC per task: (apex height it targets, weight of repeating returns, candidates)
 MPC_TASKS: dict[str, tuple[float | None, float, int]] = {
     "periodic": (PERIODIC_TARGET, 1.0, 128), "period1_cycle": (PERIODIC_TARGET, 1.0, 128),
-    "height": (None, 0.0, 64), "height_cycle": (None, 0.0, 64)}
+    "height": (None, 0.0, 64), "height_cycle": (None, 0.0, 64),
+    "period2": (None, 1.0, 64), "period2_cycle": (None, 1.0, 64),
+    "target_height": (None, 0.0, 64), "chaotic": (None, 0.0, 64)}
 #: controllers run only on some tasks
 ONLY_ON = {"apex_constant": ("height", "height_cycle"), "mpc": tuple(MPC_TASKS),
            "ogy_section": ("period1_cycle",)}
