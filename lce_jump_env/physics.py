@@ -1216,8 +1216,8 @@ def _return_reward(task, hist, n):
     hn = hist[(n - 1) % L]
     tid = int(task[TASK_ID])
     w = task[T_W_MAIN]
-    if tid == TASK_HEIGHT:
-        return w * hn, math.nan, False
+    if tid == TASK_HEIGHT:  # T_TARGET holds the height task's offset
+        return w * (hn - task[T_TARGET]), math.nan, False
     if tid == TASK_PERIODIC:
         k = int(task[T_LAG])
         shaping = 0.0

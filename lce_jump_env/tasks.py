@@ -92,7 +92,7 @@ class Task:
     def __post_init__(self) -> None:
         for f in fields(self):
             integer = f.name in ("period", "window", "lags")
-            lo = 1.0 if integer else (0.0 if f.name != "target" else None)
+            lo = 1.0 if integer else (0.0 if f.name not in ("target", "offset") else None)
             strict = f.name in ("sigma", "tol", "sigma_target")
             object.__setattr__(self, f.name, (int if integer else float)(
                 _finite(type(self).__name__, f.name, getattr(self, f.name), lo=lo,
@@ -116,7 +116,7 @@ class Task:
         a[T_W_CTRL] = self.w_ctrl
         a[T_W_LIGHT] = self.w_light
         for name, idx in (("sigma", T_SIGMA), ("tol", T_TOL), ("w_main", T_W_MAIN),
-                          ("target", T_TARGET), ("window", T_WINDOW), ("w_target", T_W_TARGET),
+                          ("target", T_TARGET), ("offset", T_TARGET), ("window", T_WINDOW), ("w_target", T_W_TARGET),
                           ("sigma_target", T_SIGMA_TARGET)):
             if hasattr(self, name):
                 a[idx] = getattr(self, name)
@@ -133,13 +133,16 @@ class HeightTask(Task):
 
     Per step::
 
-        reward_height = w_main * sum_n h_n
+        reward_height = w_main * sum_n (h_n - offset)
         reward_light  = -w_light * I * tau_lit
         reward_ctrl   = -w_ctrl * mean(a**2) * dt
 
     with ``h_n`` the apex heights (centre height at the top of each jump, in units of the
     stress-free radius) reached in the step. A brighter light makes higher jumps but costs more;
-    the light term makes the trade-off. No ``is_success``.
+    the light term makes the trade-off. No ``is_success``. With ``offset = 0`` (the default)
+    the episode's reward counts the sum of the heights, which more frequent low jumps can buy
+    as well as high ones; an ``offset`` near the typical height makes it a measure of the mean
+    apex height instead (each jump pays what it exceeds the offset by).
     """
 
     name: ClassVar[str] = "height"
@@ -150,6 +153,7 @@ class HeightTask(Task):
     w_main: float = 1.0
     w_ctrl: float = 0.0
     w_light: float = 1.0
+    offset: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -284,7 +288,7 @@ def reference_return_reward(task: Task, history: np.ndarray) -> tuple[float, flo
     hn = float(h[-1])
     n = h.size
     if isinstance(task, HeightTask):
-        return task.w_main * hn, math.nan, False
+        return task.w_main * (hn - task.offset), math.nan, False
     if isinstance(task, PeriodicTask):
         k = task.period
         shaping = task.w_target * math.exp(-abs(hn - task.target) / task.sigma_target)

@@ -72,6 +72,8 @@ def test_reference_formulas_on_hand_made_returns():
     assert e == pytest.approx(0.5) and r == pytest.approx(math.exp(-0.5))
     r, e, ok = reference_return_reward(HeightTask(w_main=2.0), h)
     assert r == 7.0 and not ok
+    r, e, ok = reference_return_reward(HeightTask(w_main=2.0, offset=4.0), h)
+    assert r == -1.0 and not ok
 
 
 def _ring(seq: np.ndarray, L: int = 96) -> np.ndarray:
@@ -81,7 +83,8 @@ def _ring(seq: np.ndarray, L: int = 96) -> np.ndarray:
     return hist
 
 
-@pytest.mark.parametrize("task", [HeightTask(), PeriodicTask(), PeriodicTask(period=3, sigma=0.1),
+@pytest.mark.parametrize("task", [HeightTask(), HeightTask(offset=4.5, w_light=0.0),
+                                  PeriodicTask(), PeriodicTask(period=3, sigma=0.1),
                                   PeriodicTask(target=5.89, w_target=0.5, sigma_target=0.3),
                                   ChaoticTask(), ChaoticTask(lags=2), TargetHeightTask(target=2.5)])
 def test_kernel_return_reward_matches_the_reference(task):
