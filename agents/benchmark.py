@@ -300,12 +300,24 @@ def goals(cells: dict[str, Any], tasks: list[str]) -> list[str]:
         by_ret = get("height", "best_constant", "apex_mean")
         by_apex = max(get(t, "apex_constant", "apex_mean") for t in group)
         rl_s = ", ".join(f"{k} {v:.2f}" for k, v in rl.items()) or "no trained policy"
+        def ci(task: str, c: str) -> tuple[float, float, float]:
+            cell = cells.get(f"{task}/{c}")
+            return cell["summary"]["apex_mean"] if cell and cell.get("summary") else (math.nan,) * 3
+
+        apex_task = max(group, key=lambda t: get(t, "apex_constant", "apex_mean"))
+        sep = ""
+        if rl:
+            b_lo = ci(best_name.split(" on ")[1], best_name.split(" on ")[0])[1]
+            c_hi = ci(apex_task, "apex_constant")[2]
+            sep = (f" The 95 % intervals of {best_name} and the highest-apex constant "
+                   + ("do not overlap." if b_lo > c_hi else "overlap: the lead is within the "
+                      "seeds' scatter."))
         out.append(f"- height: RL mean apex height {rl_s}; best constant intensity by return "
                    f"(best_constant on height) {by_ret:.2f}, by apex height (apex_constant) "
-                   f"{by_apex:.2f}. Goal (RL above the best constant): "
+                   f"{by_apex:.2f}. Goal (RL above the best constant, point estimates): "
                    f"**{'reached' if best > by_ret else 'not reached'}** against the best-return "
                    f"constant, **{'reached' if best > by_apex else 'not reached'}** against the "
-                   f"highest-apex constant."
+                   f"highest-apex constant.{sep}"
                    + "".join(f" The planner (mpc) on {t}: {get(t, 'mpc', 'apex_mean'):.2f}."
                              for t in group if math.isfinite(get(t, "mpc", "apex_mean"))))
     return out + [""]

@@ -2,10 +2,10 @@ algo: ppo
 env_id: LCEBalloonJumpCycle-v0
 task: height
 seed: 0
-config_file: configs/ppo_height_cycle.yaml
+config_file: configs/ppo_height_offset.yaml
 LCEBalloonJumpCycle-v0:
   n_envs: 16
-  n_timesteps: 1000000
+  n_timesteps: 2500000
   policy: MlpPolicy
   policy_kwargs:
     net_arch:
@@ -14,6 +14,9 @@ LCEBalloonJumpCycle-v0:
     log_std_init: -0.5
   env_kwargs:
     task: height
+    task_kwargs:
+      w_light: 0.0
+      offset: 5.0
   normalize:
     norm_obs: true
     norm_reward: true
