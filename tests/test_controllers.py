@@ -173,3 +173,21 @@ def test_section_ogy_holds_the_period1_orbit_it_is_built_on():
         if held:
             assert np.max(np.abs(np.array(h[-10:]) - 2.505)) < 0.01
     venv.close()
+
+
+def test_the_height_sum_hardly_separates_the_constants_the_mean_apex_does():
+    """Why configs/ppo_height_offset.yaml trains on a mean-apex objective: a = +1 jumps about one
+    unit higher than a = 0, but the sum of the heights (the registered reward without the light
+    cost) rises by less than 10 %; with offset 5 the episode rewards differ in sign."""
+    kw = {"task": "height", "task_kwargs": {"w_light": 0.0}}
+    kw5 = {"task": "height", "task_kwargs": {"w_light": 0.0, "offset": 5.0}}
+    out = {}
+    for a in (0.0, 1.0):
+        eps = rollout("LCEBalloonJumpCycle-v0", Batch(lambda a=a: Constant(a), 16), 900, 16, kw)
+        eps5 = rollout("LCEBalloonJumpCycle-v0", Batch(lambda a=a: Constant(a), 16), 900, 16, kw5)
+        out[a] = (np.mean([e.ret for e in eps]), np.mean([e.apex.mean() for e in eps]),
+                  np.mean([e.ret for e in eps5]))
+    (s0, h0, o0), (s1, h1, o1) = out[0.0], out[1.0]
+    assert h1 - h0 > 0.8
+    assert 1.0 < s1 / s0 < 1.1
+    assert o0 < 0 and o1 - o0 > 0.5 * abs(o0)
