@@ -178,7 +178,7 @@ def test_section_ogy_holds_the_period1_orbit_it_is_built_on():
 def test_the_height_sum_hardly_separates_the_constants_the_mean_apex_does():
     """Why configs/ppo_height_offset.yaml trains on a mean-apex objective: a = +1 jumps about one
     unit higher than a = 0, but the sum of the heights (the registered reward without the light
-    cost) rises by less than 10 %; with offset 5 the episode rewards differ in sign."""
+    cost) rises by less than 10 %; with offset 5 the episode rewards differ by a factor of five."""
     kw = {"task": "height", "task_kwargs": {"w_light": 0.0}}
     kw5 = {"task": "height", "task_kwargs": {"w_light": 0.0, "offset": 5.0}}
     out = {}
