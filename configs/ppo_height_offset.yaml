@@ -20,3 +20,21 @@ LCEBalloonJumpCycle-v0:
   learning_rate: 3.0e-4
   ent_coef: 0.0
   clip_range: 0.2
+
+# the same objective at 800 decisions of 0.5 time units
+#   python -m agents.train --algo ppo --env LCEBalloonJumpHeight-v0 --config configs/ppo_height_offset.yaml
+LCEBalloonJumpHeight-v0:
+  n_envs: 16
+  n_timesteps: 1.5e6
+  policy: MlpPolicy
+  normalize: {norm_obs: true, norm_reward: true}
+  policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}
+  env_kwargs: {task_kwargs: {w_light: 0.0, offset: 5.0}}
+  n_steps: 256
+  batch_size: 1024
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: 3.0e-4
+  ent_coef: 0.0
+  clip_range: 0.2
