@@ -28,6 +28,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from .features import SECTION_IDX as _SEC  # y, ydot, r, phi in the observation
+
 __all__ = ["Constant", "RandomController", "DelayedFeedback", "ReturnMap", "fit_return_map",
            "OGYController", "PolicyController", "Batch", "rollout", "Episode", "collect_returns"]
 
@@ -355,7 +357,6 @@ def collect_returns(env_id: str, seed: int, n: int, amp: float = 0.3,
 # ----------------------------------------------------------------------------------------------
 # OGY on the full section map
 # ----------------------------------------------------------------------------------------------
-_SEC = [0, 1, 2, 4]  # y, ydot, r, phi in the observation (rdot = 0 at a maximum of r)
 
 
 @dataclass

@@ -45,6 +45,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("model_dir", help="a run or exported model folder, or 'mpc' for the planner")
     ap.add_argument("--env", default="LCEBalloonJump-v0", help="env id (with 'mpc' only)")
     ap.add_argument("--candidates", type=int, default=128, help="planner candidates (with 'mpc')")
+    ap.add_argument("--h-target", type=float, default=None,
+                    help="apex height the planner targets (with 'mpc'; default 2.505 for the "
+                         "period-1 task, none otherwise)")
     ap.add_argument("--episodes", type=int, default=5)
     ap.add_argument("--seed", type=int, default=30_000, help="first evaluation seed")
     ap.add_argument("--out", help="folder for the plots (default MODEL_DIR/eval_plots)")
@@ -110,7 +113,8 @@ def evaluate_mpc(args: argparse.Namespace) -> int:
         return 2
     task = task_of(args.env, {})
     periodic = task.name == "periodic" and getattr(task, "period", 1) == 1
-    ctrl = expert_for(args.env, {}, PERIODIC_TARGET if periodic else None, args.candidates,
+    h = args.h_target if args.h_target is not None else (PERIODIC_TARGET if periodic else None)
+    ctrl = expert_for(args.env, {}, h, args.candidates,
                       w_pair=1.0 if task.name == "periodic" else 0.0)
     n = args.episodes
     runs = {"uncontrolled": rollout(args.env, Batch(lambda: Constant(0.0), n), args.seed, n),

@@ -37,7 +37,7 @@ __all__ = ["OrbitFeatures", "OrbitFeaturesVecEnv", "WRAPPERS", "wrapper_transfor
 #: maximum of r, the fixed point of the env's section map at a = 0 (Newton on exact copies of
 #: the env's core, finite-difference Jacobian; residual 4e-14)
 ORBIT_STATE = (1.4134855461311024, 1.3583321852160082, 1.405539986274484, 0.2304215431741128)
-_IDX = [0, 1, 2, 4]  # y, ydot, r, phi in the observation (rdot = 0 at the section)
+SECTION_IDX = [0, 1, 2, 4]  # y, ydot, r, phi in the observation (rdot = 0 at the section)
 
 
 class OrbitFeatures:
@@ -58,7 +58,7 @@ class OrbitFeatures:
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
-        x = obs[..., _IDX] * OBS_SCALE[_IDX] + OBS_CENTER[_IDX]
+        x = obs[..., SECTION_IDX] * OBS_SCALE[SECTION_IDX] + OBS_CENTER[SECTION_IDX]
         f = np.clip((x - self.center) / self.scale, -self.clip, self.clip)
         return np.concatenate([obs, f.astype(np.float32)], axis=-1)
 

@@ -37,9 +37,10 @@ __all__ = ["MPCConfig", "MPCController", "PERIODIC_TARGET"]
 
 #: Apex height of the period-1 jumping orbit the MPC targets by default in ``LCEBalloonJump-v0``:
 #: one jump per beat, h = 2.505 at I = 0.51 (2.49 at I = 0.46 to 2.52 at I = 0.56), Floquet
-#: multiplier 2.3 (``python -m agents.orbit_search``). Tried on 8 seeds of the cycle variant
-#: (20004 ..) with 64 candidates: 8 of 8 stabilised, against 4 of 8 targeting the two-beat orbit
-#: h = 5.89 (|multiplier| 2.1), where the others fell into a trap of small hops (h ~ 1.5).
+#: multiplier 2.3 (``python -m agents.orbit_search``). On 8 seeds of the cycle variant
+#: (``python -m agents.evaluate mpc --env LCEBalloonJumpCycle-v0 --candidates 64 --episodes 8
+#: --seed 20004 [--h-target 5.89]``): 8 of 8 stabilised, against 4 of 8 targeting the two-beat
+#: orbit h = 5.89 (|multiplier| 2.1), where the others fell into a trap of small hops (h ~ 1.5).
 PERIODIC_TARGET = 2.505
 
 # every array of the core that defines an env's future (not the outputs OBS, REW, ...)
