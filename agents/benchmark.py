@@ -17,7 +17,8 @@ Controllers: ``uncontrolled``, ``random``, ``best_constant`` (the sweep's best r
 ``ogy`` (the apex-height return map), ``ogy_section`` (cycle variant: LQR on the full section
 map of the h = 2.505 orbit), ``mpc`` (the model-based planner of :mod:`agents.mpc`, a
 reference for what the band allows, not counted as classical in the goals; 5 min of CPU per
-cell), ``ppo`` and ``sac``.
+cell), ``fvi`` (cycle variant, period 1: model-based RL, a value from fitted value iteration used
+by one-step lookahead on the simulator, :mod:`agents.fvi`), ``ppo`` and ``sac``.
 
 Trained policies are read from ``<models>/<algo>_<task>/`` (``model.zip``, ``vecnormalize.pkl``,
 ``config.yaml``, ``meta.json``); a missing one is reported as not trained.
@@ -64,7 +65,9 @@ def env_of(task: str) -> tuple[str, dict[str, Any]]:
     """``(env_id, env_kwargs)`` of a benchmark task."""
     return TASK_ENVS[task], dict(TASK_KWARGS.get(task, {}))
 CONTROLLERS = ("uncontrolled", "random", "best_constant", "apex_constant", "delayed_feedback", "ogy",
-               "ogy_section", "mpc", "ppo", "sac")
+               "ogy_section", "mpc", "fvi", "ppo", "sac")
+#: the learned controllers the goals count as RL: model-free (SB3) and model-based (agents.fvi)
+RL_CONTROLLERS = ("ppo", "sac", "fvi")
 #: the model-based MPC per task: (apex height it targets, weight of repeating returns, candidates)
 MPC_TASKS: dict[str, tuple[float | None, float, int]] = {
     "periodic": (PERIODIC_TARGET, 1.0, 128), "period1_cycle": (PERIODIC_TARGET, 1.0, 128),
@@ -73,7 +76,7 @@ MPC_TASKS: dict[str, tuple[float | None, float, int]] = {
     "target_height": (None, 0.0, 64), "chaotic": (None, 0.0, 64)}
 #: controllers run only on some tasks
 ONLY_ON = {"apex_constant": ("height", "height_cycle"), "mpc": tuple(MPC_TASKS),
-           "ogy_section": ("period1_cycle",)}
+           "ogy_section": ("period1_cycle",), "fvi": ("period1_cycle",)}
 CONST_GRID = np.round(np.linspace(-1, 1, 11), 3)
 GAIN_GRID = (-2.0, -1.0, -0.5, -0.2, 0.2, 0.5, 1.0, 2.0)
 COLUMNS = ("success", "returns_to_stabilise", "return_error", "apex_mean", "control_effort",
@@ -175,6 +178,19 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path, n:
         target = f", target h = {h:g}" if h is not None else ""
         return c, (f"CEM, {cand} candidates x {c.cfg.iters} iterations, {c.cfg.horizon} cycles "
                    f"ahead{target}")
+    if name == "fvi":
+        from .fvi import FVIController
+
+        d = models / f"fvi_{task}"
+        if not (d / "model.json").is_file():
+            return None, f"not trained ({d}/model.json missing)"
+        meta = json.loads((d / "meta.json").read_text()) if (d / "meta.json").is_file() else {}
+        ctrl = FVIController.load(d)
+        best = max(meta.get("rounds", [{}]), key=lambda r: r.get("eval_success", -1))
+        return ctrl, (f"one-step lookahead ({len(ctrl.cands)} actions x 1 beat on the simulator) "
+                      f"on a value from fitted value iteration, round {best.get('round', '?')} of "
+                      f"{len(meta.get('rounds', []))}, "
+                      f"{meta.get('wall_seconds_total', float('nan')) / 60:.1f} min")
     d = models / f"{name}_{task}"
     if not (d / "model.zip").is_file():
         return None, f"not trained ({d}/model.zip missing)"
@@ -276,7 +292,7 @@ def goals(cells: dict[str, Any], tasks: list[str]) -> list[str]:
         group = [t for t in group if t in tasks]
         if not group:
             continue
-        rl = {f"{c} on {t}": get(t, c, "success") for t in group for c in ("ppo", "sac")}
+        rl = {f"{c} on {t}": get(t, c, "success") for t in group for c in RL_CONTROLLERS}
         rl = {k: v for k, v in rl.items() if math.isfinite(v)}
         cl = {f"{c} on {t}": get(t, c, "success") for t in group for c in classical}
         best_rl = max(rl.values(), default=math.nan)
@@ -286,6 +302,10 @@ def goals(cells: dict[str, Any], tasks: list[str]) -> list[str]:
         which = max(cl, key=cl.get) if cl else "-"
         mpc = {t: get(t, "mpc", "success") for t in group}
         mpc_s = ", ".join(f"{t} {100 * v:.0f} %" for t, v in mpc.items() if math.isfinite(v))
+        best_name = max(rl, key=rl.get) if rl else ""
+        if best_name.startswith("fvi"):
+            rl_s += ("; fvi is model-based RL: its learned value is used through a one-step "
+                     "lookahead on the simulator, where ppo and sac act from the observation alone")
         out.append(f"- {goal}: best RL success rate {100 * best_rl:.0f} % ({rl_s}); best classical "
                    f"{100 * best_cl:.0f} % ({which}). Goal (>= 90 % and better than classical): "
                    f"**{'reached' if ok else 'not reached'}**."
@@ -331,10 +351,18 @@ def retrain_lines(models: Path) -> list[str]:
             continue
         meta = json.loads((d / "meta.json").read_text())
         cmd = (d / "command.txt").read_text().strip().splitlines()[0] if (d / "command.txt").is_file() else "?"
+        if meta.get("algo") == "fvi":  # rounds of fitted value iteration, not SB3 steps
+            rounds = meta.get("rounds", [])
+            cmd = meta.get("commands", ["?"])[0]
+            out.append(f"| `{d.name}` | {len(rounds)} rounds, {rounds[-1]['states'] if rounds else 0} "
+                       f"states | {meta.get('wall_seconds_total', float('nan')) / 60:.1f} min | "
+                       f"`{cmd}` |")
+            continue
         out.append(f"| `{d.name}` | {meta.get('num_timesteps')} | "
                    f"{meta.get('wall_seconds_total', float('nan')) / 60:.1f} min | `{cmd}` |")
-    return out + ["", "Each exports the run's best model by evaluation return (seeds 10000 ..) "
-                  "with its `VecNormalize` statistics. Wall times were measured on the project's "
+    return out + ["", "Each SB3 policy is the run's best model by evaluation return (seeds 10000 "
+                  "..) with its `VecNormalize` statistics; `fvi_*` is the round with the best "
+                  "evaluation success rate on the same seeds. Wall times were measured on the project's "
                   "2-core CPU, shared with other jobs.", ""]
 
 
@@ -470,7 +498,8 @@ def main(argv: list[str] | None = None) -> int:
             if ctrl is None:
                 cells[f"{task}/{name}"] = {"setting": setting, "summary": None}
                 continue
-            if key not in cache or (name in ("mpc", "ppo", "sac") and cache[key].get("setting") != setting):
+            if key not in cache or (name in ("mpc", "fvi", "ppo", "sac")
+                                    and cache[key].get("setting") != setting):
                 cache[key] = {"setting": setting, "episodes": evaluate_cell(task, name, ctrl, args.seeds)}
                 save()
             cell = dict(cache[key])

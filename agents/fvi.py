@@ -48,7 +48,7 @@ import lce_jump_env
 
 from .controllers import _SEC, rollout, section_model
 
-__all__ = ["FVIConfig", "FVIController", "train", "hold_window", "lqr_cost"]
+__all__ = ["FVIConfig", "FVIController", "train", "export", "hold_window", "lqr_cost"]
 
 
 @dataclass(frozen=True)
@@ -445,6 +445,22 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
     return meta
 
 
+def export(run: str | Path, dest: str | Path) -> Path:
+    """Copy a run's ``model.json``, ``best_value.pt``, ``meta.json`` and ``config.json`` to
+    ``dest`` (the transitions in ``data.npz`` stay behind)."""
+    import shutil
+
+    run, dest = Path(run), Path(dest)
+    need = ("model.json", "best_value.pt", "meta.json", "config.json")
+    missing = [f for f in need if not (run / f).is_file()]
+    if missing:
+        raise FileNotFoundError(f"{run} lacks {missing}: not a finished agents.fvi run")
+    dest.mkdir(parents=True, exist_ok=True)
+    for f in need:
+        shutil.copy2(run / f, dest / f)
+    return dest
+
+
 def hold_window(env_id: str = "LCEBalloonJumpCycle-v0", scales: Sequence[float] = (1e-3, 3e-3, 1e-2),
                 n: int = 32, seed: int = 5) -> dict[float, dict[str, float]]:
     """Success rates of one-step lookahead on the reward alone (``V = 0``) and of the section
@@ -509,7 +525,17 @@ def main(argv: list[str] | None = None) -> int:
                     help="other FVIConfig settings, e.g. --set gamma=0.9 n_near=4000")
     ap.add_argument("--hold-window", action="store_true",
                     help="only measure how far from the orbit lookahead and LQR still hold it")
+    ap.add_argument("--export", metavar="DIR",
+                    help="copy the run's best round (what the controller needs, a few hundred kB) "
+                         "to DIR, e.g. agents/models/fvi_period1_cycle, and exit")
     args = ap.parse_args(argv)
+    if args.export:
+        try:
+            export(args.out, args.export)
+        except FileNotFoundError as e:
+            ap.error(str(e))
+        print(f"exported {args.out} to {args.export}")
+        return 0
     if args.hold_window:
         res = hold_window(args.env)
         print("| start deviation | one-step lookahead (V = 0) | section LQR |\n|---|---|---|")

@@ -1,0 +1,90 @@
+"""Fitted value iteration (agents.fvi): settings, a tiny run that resumes, the lookahead's hold
+of the orbit, and the shipped value's claim on benchmark seeds."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+
+from agents import fvi  # noqa: E402
+from agents.controllers import rollout  # noqa: E402
+
+MODEL = Path(__file__).resolve().parents[1] / "agents" / "models" / "fvi_period1_cycle"
+TINY = dict(n_random_envs=4, n_near=40, iters_first=2, iters=1, epochs=1, eval_episodes=2,
+            n_policy_envs=2, hidden=16)
+
+
+@pytest.mark.parametrize("kw, word", [({"gamma": 1.0}, "gamma"), ({"n_candidates": 1}, "n_candidates"),
+                                      ({"explore_eps": 2.0}, "explore_eps"), ({"rounds": 0}, "rounds"),
+                                      ({"lr": float("nan")}, "lr")])
+def test_config_rejects_bad_values(kw, word):
+    with pytest.raises(ValueError, match=word):
+        fvi.FVIConfig(**kw)
+
+
+def test_config_rejects_unknown_keys():
+    with pytest.raises(ValueError, match="unknown FVIConfig keys .*bogus"):
+        fvi.FVIConfig.from_dict({"bogus": 1})
+
+
+def test_tiny_run_writes_its_folder_and_resumes(tmp_path):
+    out = tmp_path / "run"
+    m1 = fvi.train(fvi.FVIConfig(rounds=1, **TINY), out, progress=False)
+    assert [r["round"] for r in m1["rounds"]] == [0]
+    for f in ("config.json", "meta.json", "model.json", "value.pt", "best_value.pt", "data.npz"):
+        assert (out / f).is_file(), f
+    n0 = m1["rounds"][0]["states"]
+    assert n0 == 4 * gym.spec("LCEBalloonJumpCycle-v0").max_episode_steps + 40
+    m2 = fvi.train(fvi.FVIConfig(rounds=2, **TINY), out, progress=False)
+    assert [r["round"] for r in m2["rounds"]] == [0, 1]
+    assert m2["rounds"][1]["states"] > n0  # the policy's own states were added
+    assert m2["wall_seconds_total"] >= m1["wall_seconds_total"]
+    assert len(m2["commands"]) == 2
+    with pytest.raises(ValueError, match="other settings"):
+        fvi.train(fvi.FVIConfig(rounds=2, **{**TINY, "gamma": 0.9}), out, progress=False)
+    dest = fvi.export(out, tmp_path / "exported")
+    ctrl = fvi.FVIController.load(dest)
+    assert ctrl.cands.size == 21 and ctrl.gamma == 0.95
+    assert not (dest / "data.npz").exists()
+
+
+def test_load_and_attach_errors(tmp_path):
+    with pytest.raises(FileNotFoundError, match="model.json"):
+        fvi.FVIController.load(tmp_path)
+    with pytest.raises(FileNotFoundError, match="not a finished"):
+        fvi.export(tmp_path, tmp_path / "x")
+    ctrl = fvi.FVIController(None, {"x_star": [0] * 4, "P": np.eye(4).tolist(), "rho": 1.0,
+                                    "gamma": 0.9, "n_candidates": 5})
+    venv = gym.make_vec("LCEBalloonJump-v0", num_envs=1, vectorization_mode="vector_entry_point")
+    with pytest.raises(ValueError, match="decision='cycle'"):
+        ctrl.attach(venv)
+    venv.close()
+    with pytest.raises(RuntimeError, match="attach"):
+        fvi.FVIController(None, {"x_star": [0] * 4, "P": np.eye(4).tolist(), "rho": 1.0,
+                                 "gamma": 0.9, "n_candidates": 5}).act_batch(None)
+
+
+def test_lookahead_on_the_reward_holds_the_orbit_nearby_and_not_far():
+    res = fvi.hold_window(scales=(1e-4, 3e-2), n=6)
+    assert res[1e-4]["lookahead"] == 1.0 and res[1e-4]["lqr"] == 1.0
+    assert res[3e-2]["lookahead"] < 0.5  # far from the orbit the reward alone is no guide
+
+
+@pytest.mark.skipif(not (MODEL / "model.json").is_file(), reason="no shipped fvi model")
+def test_shipped_value_stabilises_period_one_from_chaos():
+    """The benchmark's claim (docs/benchmark.md, period1_cycle/fvi) on its first 4 seeds."""
+    meta = json.loads((MODEL / "meta.json").read_text())
+    assert meta["wall_seconds_total"] < 30 * 60
+    eps = rollout("LCEBalloonJumpCycle-v0", fvi.FVIController.load(MODEL), 20_000, 4)
+    assert sum(bool(e.success) for e in eps) >= 3
+    assert all(e.actions.std() > 0 for e in eps)  # it controls: the light is not held
+    from agents.controllers import Batch, Constant
+
+    free = rollout("LCEBalloonJumpCycle-v0", Batch(lambda: Constant(0.0), 4), 20_000, 4)
+    assert not any(e.success for e in free)  # the same seeds left alone stay chaotic
