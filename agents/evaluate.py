@@ -1,6 +1,7 @@
 """Evaluate a trained model on fixed seeds against the uncontrolled balloon.
 
     python -m agents.evaluate MODEL_DIR [--episodes 5] [--seed 30000] [--out DIR] [--video]
+        (MODEL_DIR: an SB3 run or exported model, or an agents.fvi run or model folder)
     python -m agents.evaluate mpc [--env LCEBalloonJump-v0] [--candidates 128] [--episodes 5]
 
 ``mpc`` instead of a folder evaluates the model-predictive planner (:mod:`agents.mpc`; for the
@@ -42,7 +43,8 @@ def table(rows: list[tuple[str, int, dict[str, float]]]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__.split("\n")[0])
-    ap.add_argument("model_dir", help="a run or exported model folder, or 'mpc' for the planner")
+    ap.add_argument("model_dir", help="a run or exported model folder (SB3, or agents.fvi), or "
+                                      "'mpc' for the planner")
     ap.add_argument("--env", default="LCEBalloonJump-v0", help="env id (with 'mpc' only)")
     ap.add_argument("--candidates", type=int, default=128, help="planner candidates (with 'mpc')")
     ap.add_argument("--h-target", type=float, default=None,
@@ -58,10 +60,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.model_dir == "mpc":
         return evaluate_mpc(args)
     d = Path(args.model_dir)
+    if (d / "model.json").is_file():  # an agents.fvi run or model folder
+        return evaluate_fvi(args, d)
     cfg_path = d / "config.yaml"
     if not (d / "model.zip").is_file() or not cfg_path.is_file():
-        print(f"error: {d} must hold model.zip and config.yaml (a run or an exported model)",
-              file=sys.stderr)
+        print(f"error: {d} must hold model.zip and config.yaml (a run or an exported model), "
+              "model.json (an agents.fvi value), or be 'mpc'", file=sys.stderr)
         return 2
     if args.episodes < 1:
         ap.error("--episodes must be >= 1")
@@ -121,6 +125,24 @@ def evaluate_mpc(args: argparse.Namespace) -> int:
             "mpc": rollout(args.env, ctrl, args.seed, n)}
     report(runs, args.env, {}, f"MPC ({args.candidates} candidates)", args.seed,
            Path(args.out or "eval_plots"))
+    return 0
+
+
+def evaluate_fvi(args: argparse.Namespace, d: Path) -> int:
+    import json
+
+    from .fvi import FVIController
+
+    if args.video:
+        print("error: --video needs a policy of one env; fvi plans on a vector env",
+              file=sys.stderr)
+        return 2
+    env_id = json.loads((d / "model.json").read_text()).get("env_id", "LCEBalloonJumpCycle-v0")
+    n = args.episodes
+    runs = {"uncontrolled": rollout(env_id, Batch(lambda: Constant(0.0), n), args.seed, n),
+            "fvi": rollout(env_id, FVIController.load(d), args.seed, n)}
+    report(runs, env_id, {}, f"fitted value iteration + one-step lookahead from {d}", args.seed,
+           Path(args.out or d / "eval_plots"))
     return 0
 
 

@@ -67,9 +67,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--epochs", type=int, default=40, help="fitting epochs per round")
     ap.add_argument("--log-std", type=float, default=-2.0,
                     help="log standard deviation of the fitted policy (PPO's exploration)")
-    ap.add_argument("--expert", choices=["mpc", "section_ogy"], default="mpc",
-                    help="the teacher: the CEM planner, or OGY on the full section map (cycle "
-                         "variant; clean labels near the h = 2.505 orbit)")
+    ap.add_argument("--expert", choices=["mpc", "section_ogy", "fvi"], default="mpc",
+                    help="the teacher: the CEM planner, OGY on the full section map (cycle "
+                         "variant; clean labels near the h = 2.505 orbit), or the one-step "
+                         "lookahead of an agents.fvi value (cycle variant; see --fvi-model)")
+    ap.add_argument("--fvi-model", default="agents/models/fvi_period1_cycle",
+                    help="with --expert fvi: the agents.fvi run or model folder")
     ap.add_argument("--curriculum", metavar="POOL",
                     help="start the rollouts on this start-state pool (agents.curriculum); kept in "
                          "the run so that agents.train --resume continues with the curriculum")
@@ -107,6 +110,26 @@ def expert_for(env_id: str, env_kwargs: dict[str, Any], h_target: float | None, 
     if kw.get("decision", "fixed") == "cycle":
         return MPCController(hold=1, tail=4, **common)
     return MPCController(**common)
+
+
+class FVIExpert:
+    """The one-step lookahead of an :mod:`agents.fvi` value as a batch expert: deterministic
+    labels from the chaos to the orbit (cycle variant)."""
+
+    def __init__(self, folder: str | Path):
+        from .fvi import FVIController
+
+        self.ctrl = FVIController.load(folder)
+        self.cfg = f"FVIController({Path(folder).name}, {self.ctrl.cands.size} actions)"
+
+    def attach(self, venv: Any) -> None:
+        self.ctrl.attach(venv)
+
+    def reset(self, seeds: Any) -> None:
+        pass
+
+    def act_batch(self, obs: np.ndarray, infos: Any, prior: Any = None) -> np.ndarray:
+        return self.ctrl.act_batch(obs)
 
 
 class SectionExpert:
@@ -272,6 +295,12 @@ def main(argv: list[str] | None = None) -> int:
     model = PPO(cfg.policy, vn, seed=args.seed, device="cpu", **cfg.model_kwargs())
     if args.expert == "section_ogy":
         expert = SectionExpert(cfg.env_id)
+    elif args.expert == "fvi":
+        try:
+            expert = FVIExpert(args.fvi_model)
+        except FileNotFoundError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
     else:
         expert = expert_for(cfg.env_id, cfg.env_kwargs, args.h_target, args.candidates,
                             args.horizon, args.w_pair, w_prior=args.w_prior, warm_start=False,

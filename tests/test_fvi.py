@@ -88,3 +88,31 @@ def test_shipped_value_stabilises_period_one_from_chaos():
 
     free = rollout("LCEBalloonJumpCycle-v0", Batch(lambda: Constant(0.0), 4), 20_000, 4)
     assert not any(e.success for e in free)  # the same seeds left alone stay chaotic
+
+
+@pytest.mark.skipif(not (MODEL / "model.json").is_file(), reason="no shipped fvi model")
+def test_evaluate_runs_on_the_fvi_folder(tmp_path, capsys):
+    from agents.evaluate import main
+
+    assert main([str(MODEL), "--episodes", "1", "--seed", "20000", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "fvi" in out and "uncontrolled" in out
+    assert (tmp_path / "evaluate_time.png").is_file() and (tmp_path / "evaluate_poincare.png").is_file()
+    assert main([str(MODEL), "--video"]) == 2
+
+
+@pytest.mark.skipif(not (MODEL / "model.json").is_file(), reason="no shipped fvi model")
+def test_dagger_takes_fvi_as_its_expert(tmp_path, capsys):
+    from agents.imitate import main
+
+    run = tmp_path / "dagger"
+    cfg = str(Path(__file__).resolve().parents[1] / "configs" / "ppo_period1_curriculum.yaml")
+    common = ["--env", "LCEBalloonJumpCycle-v0", "--config", cfg, "--expert", "fvi", "--rounds",
+              "1", "--n-envs", "2", "--epochs", "1", "--no-progress-bar"]
+    assert main(common + ["--fvi-model", str(tmp_path / "none"), "--run-dir", str(run)]) == 2
+    assert "model.json" in capsys.readouterr().err
+    assert main(common + ["--fvi-model", str(MODEL), "--run-dir", str(run)]) == 0
+    d = np.load(run / "dagger" / "round_0.npz")
+    assert d["act"].shape == (120, 2, 1) and np.abs(d["act"]).max() <= 1
+    meta = json.loads((run / "meta.json").read_text())
+    assert "FVIController" in meta["dagger"]["expert"]
