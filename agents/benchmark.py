@@ -353,7 +353,7 @@ def retrain_lines(models: Path) -> list[str]:
         cmd = (d / "command.txt").read_text().strip().splitlines()[0] if (d / "command.txt").is_file() else "?"
         if meta.get("algo") == "fvi":  # rounds of fitted value iteration, not SB3 steps
             rounds = meta.get("rounds", [])
-            cmd = meta.get("commands", ["?"])[0]
+            cmd = "` then `".join(meta.get("commands", ["?"]))  # a run continued by a rerun
             out.append(f"| `{d.name}` | {len(rounds)} rounds, {rounds[-1]['states'] if rounds else 0} "
                        f"states | {meta.get('wall_seconds_total', float('nan')) / 60:.1f} min | "
                        f"`{cmd}` |")

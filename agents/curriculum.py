@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from .mpc import PERIODIC_TARGET, MPCController
+from .mpc import PERIODIC_TARGET
 
 #: first seed of the pool's MPC episodes (training 0.., evaluation 10000.., benchmark 20000..)
 POOL_SEED = 40_000

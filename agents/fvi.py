@@ -465,7 +465,6 @@ def hold_window(env_id: str = "LCEBalloonJumpCycle-v0", scales: Sequence[float] 
                 n: int = 32, seed: int = 5) -> dict[float, dict[str, float]]:
     """Success rates of one-step lookahead on the reward alone (``V = 0``) and of the section
     LQR, started at the orbit perturbed by ``scale * (1, 1, 0.3, 0.15) * N(0, 1)``."""
-    import gymnasium as gym
     import torch
 
     from .controllers import Batch, SectionOGY

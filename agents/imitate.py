@@ -344,7 +344,7 @@ def main(argv: list[str] | None = None) -> int:
             vn.save(str(run / "vecnormalize.pkl"))
     except KeyboardInterrupt:
         status = "interrupted"
-        print(f"\ninterrupted; the finished rounds are saved. Rerun the same command to continue.")
+        print("\ninterrupted; the finished rounds are saved. Rerun the same command to continue.")
     wall = time.time() - t_all
     meta["dagger"]["wall_seconds"] = round(wall, 1)
     meta["num_timesteps"] = 0

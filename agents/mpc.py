@@ -148,7 +148,7 @@ class MPCController:
 
     # ----------------------------------------------------------------- planning
     def _replan(self, rows: np.ndarray, prior: np.ndarray | None = None) -> None:
-        cfg, core, sim = self.cfg, self.core, self.sim
+        cfg = self.cfg
         c, B = cfg.n_candidates, cfg.horizon
         n_el = max(2, int(round(cfg.elite_frac * c)))
         if cfg.warm_start:  # the previous plan, shifted by one block
