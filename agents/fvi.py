@@ -514,6 +514,33 @@ def _rollout_from(env_id: str, ctrl: Any, states: np.ndarray, seed: int) -> floa
     return float(succ.mean())
 
 
+def speed(model_dir: str | Path = "agents/models/fvi_period1_cycle", episodes: int = 4,
+          repeats: int = 3, seed: int = 20_000) -> list[tuple[str, float, int]]:
+    """Median wall time of ``episodes`` batched episodes of the cycle variant under ``fvi`` and
+    under the planner of :mod:`agents.mpc` (its benchmark setting), after one warm-up each
+    (fvi: the median of ``repeats`` runs; mpc, about 30 s a run: one run):
+    ``[(name, seconds, simulated beats per decision)]``."""
+    from .imitate import expert_for
+    from .mpc import PERIODIC_TARGET
+
+    env_id = "LCEBalloonJumpCycle-v0"
+    makers = {"fvi": lambda: FVIController.load(model_dir),
+              "mpc": lambda: expert_for(env_id, {}, PERIODIC_TARGET, 128, w_pair=1.0)}
+    out = []
+    for name, make in makers.items():
+        rollout(env_id, make(), seed, 1)  # compile and load
+        ts = []
+        for _ in range(repeats if name == "fvi" else 1):
+            ctrl = make()
+            t = time.perf_counter()
+            rollout(env_id, ctrl, seed, episodes)
+            ts.append(time.perf_counter() - t)
+        beats = (ctrl.cands.size if name == "fvi"
+                 else ctrl.cfg.n_candidates * ctrl.cfg.iters * ctrl.cfg.length)
+        out.append((name, float(np.median(ts)), int(beats)))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.fvi", description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="runs/fvi_period1_cycle", help="run folder")
@@ -527,7 +554,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--export", metavar="DIR",
                     help="copy the run's best round (what the controller needs, a few hundred kB) "
                          "to DIR, e.g. agents/models/fvi_period1_cycle, and exit")
+    ap.add_argument("--speed", metavar="MODEL_DIR", nargs="?", const="agents/models/fvi_period1_cycle",
+                    help="only time 4 episodes under the fvi value of MODEL_DIR against the planner")
     args = ap.parse_args(argv)
+    if args.speed:
+        rows = speed(args.speed)
+        base = dict((n, t) for n, t, _ in rows)["mpc"]
+        print("| controller | 4 episodes, s (fvi: median of 3; mpc: 1 run) | simulated beats per "
+              "decision | x faster than mpc |")
+        print("|---|---|---|---|")
+        for n, t, b in rows:
+            print(f"| {n} | {t:.2f} | {b} | {base / t:.0f} |")
+        return 0
     if args.export:
         try:
             export(args.out, args.export)

@@ -116,3 +116,16 @@ def test_dagger_takes_fvi_as_its_expert(tmp_path, capsys):
     assert d["act"].shape == (120, 2, 1) and np.abs(d["act"]).max() <= 1
     meta = json.loads((run / "meta.json").read_text())
     assert "FVIController" in meta["dagger"]["expert"]
+
+
+@pytest.mark.skipif(not (MODEL / "model.json").is_file(), reason="no shipped fvi model")
+def test_speed_table_counts_the_simulated_beats(monkeypatch):
+    from agents import mpc
+
+    # a tiny planner keeps the test short; the beat count follows its settings
+    monkeypatch.setattr("agents.imitate.expert_for",
+                        lambda *a, **k: mpc.MPCController(n_candidates=2, horizon=1, hold=1, tail=0,
+                                                          iters=1))
+    rows = {n: (t, b) for n, t, b in fvi.speed(MODEL, episodes=1, repeats=1)}
+    assert rows["fvi"][1] == 21 and rows["mpc"][1] == 2
+    assert rows["fvi"][0] > 0 and rows["mpc"][0] > 0
