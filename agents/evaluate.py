@@ -138,9 +138,14 @@ def evaluate_fvi(args: argparse.Namespace, d: Path) -> int:
               file=sys.stderr)
         return 2
     env_id = json.loads((d / "model.json").read_text()).get("env_id", "LCEBalloonJumpCycle-v0")
+    try:
+        ctrl = FVIController.load(d)
+    except FileNotFoundError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     n = args.episodes
     runs = {"uncontrolled": rollout(env_id, Batch(lambda: Constant(0.0), n), args.seed, n),
-            "fvi": rollout(env_id, FVIController.load(d), args.seed, n)}
+            "fvi": rollout(env_id, ctrl, args.seed, n)}
     report(runs, env_id, {}, f"fitted value iteration + one-step lookahead from {d}", args.seed,
            Path(args.out or d / "eval_plots"))
     return 0

@@ -75,6 +75,12 @@ class FVIConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.env_id, str):
+            raise TypeError(f"FVIConfig.env_id must be an env id string, got {self.env_id!r}")
+        for name in ("gamma", "lr", "explore_eps", "p_zero"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+                raise TypeError(f"FVIConfig.{name} must be a number, got {v!r}")
         for name in ("n_candidates", "rounds", "iters_first", "iters", "epochs", "batch_size",
                      "hidden", "n_random_envs", "n_policy_envs", "eval_episodes"):
             v = getattr(self, name)
@@ -85,6 +91,10 @@ class FVIConfig:
         if isinstance(self.n_near, bool) or not isinstance(self.n_near, (int, np.integer)) \
                 or self.n_near < 0:
             raise ValueError(f"FVIConfig.n_near must be a non-negative integer, got {self.n_near!r}")
+        for name in ("seed", "eval_seed"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+                raise ValueError(f"FVIConfig.{name} must be a non-negative integer, got {v!r}")
         if not 0 < self.gamma < 1:
             raise ValueError(f"FVIConfig.gamma must lie in (0, 1), got {self.gamma!r}")
         if not (np.isfinite(self.lr) and self.lr > 0):
@@ -558,7 +568,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="only time 4 episodes under the fvi value of MODEL_DIR against the planner")
     args = ap.parse_args(argv)
     if args.speed:
-        rows = speed(args.speed)
+        try:
+            rows = speed(args.speed)
+        except FileNotFoundError as e:
+            ap.error(str(e))
         base = dict((n, t) for n, t, _ in rows)["mpc"]
         print("| controller | 4 episodes, s (fvi: median of 3; mpc: 1 run) | simulated beats per "
               "decision | x faster than mpc |")

@@ -28,6 +28,13 @@ def test_config_rejects_bad_values(kw, word):
         fvi.FVIConfig(**kw)
 
 
+def test_config_rejects_non_numbers():
+    with pytest.raises(TypeError, match="gamma must be a number"):
+        fvi.FVIConfig(gamma="abc")
+    with pytest.raises(ValueError, match="seed|eval_seed|rounds"):
+        fvi.FVIConfig(rounds=2.5)
+
+
 def test_config_rejects_unknown_keys():
     with pytest.raises(ValueError, match="unknown FVIConfig keys .*bogus"):
         fvi.FVIConfig.from_dict({"bogus": 1})
