@@ -377,6 +377,8 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
                 {k: v for k, v in asdict(cfg).items() if k != "rounds"}:
             raise ValueError(f"{out} holds a run with other settings ({cpath}); use another "
                              "--out or the same settings")
+    if mpath.is_file() and cfg.rounds <= len(json.loads(mpath.read_text())["rounds"]):
+        return json.loads(mpath.read_text())  # nothing to add: leave the run as it is
     cpath.write_text(json.dumps(asdict(cfg), indent=2))
     venv = gym.make_vec(cfg.env_id, num_envs=1, vectorization_mode="vector_entry_point")
     _check_cycle_env(_core(venv), cfg.env_id)
@@ -554,9 +556,9 @@ def speed(model_dir: str | Path = "agents/models/fvi_period1_cycle", episodes: i
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.fvi", description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="runs/fvi_period1_cycle", help="run folder")
-    ap.add_argument("--env", default="LCEBalloonJumpCycle-v0")
+    ap.add_argument("--env", default=None, help="env id (default LCEBalloonJumpCycle-v0, or the run's)")
     ap.add_argument("--rounds", type=int, default=FVIConfig.rounds)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=None, help="training seed (default 0, or the run's)")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="other FVIConfig settings, e.g. --set gamma=0.9 n_near=4000")
     ap.add_argument("--hold-window", action="store_true",
@@ -600,11 +602,12 @@ def main(argv: list[str] | None = None) -> int:
         kw[k] = json.loads(v) if v.strip()[:1] in "-0123456789.tf[" else v
     stored = Path(args.out) / "config.json"
     try:
-        if stored.is_file() and not kw:  # a rerun continues with the run's own settings
-            cfg = FVIConfig.from_dict({**json.loads(stored.read_text()), "rounds": args.rounds})
+        given = {k: v for k, v in (("env_id", args.env), ("seed", args.seed)) if v is not None}
+        if stored.is_file():  # a rerun continues with the run's own settings
+            cfg = FVIConfig.from_dict({**json.loads(stored.read_text()), **given, **kw,
+                                       "rounds": args.rounds})
         else:
-            cfg = FVIConfig.from_dict({"env_id": args.env, "rounds": args.rounds,
-                                       "seed": args.seed, **kw})
+            cfg = FVIConfig.from_dict({**given, **kw, "rounds": args.rounds})
     except (TypeError, ValueError) as e:
         ap.error(str(e))
     import torch

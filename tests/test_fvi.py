@@ -53,8 +53,13 @@ def test_tiny_run_writes_its_folder_and_resumes(tmp_path):
     assert m2["rounds"][1]["states"] > n0  # the policy's own states were added
     assert m2["wall_seconds_total"] >= m1["wall_seconds_total"]
     assert len(m2["commands"]) == 2
+    m3 = fvi.train(fvi.FVIConfig(rounds=1, **TINY), out, progress=False)  # nothing to add
+    assert m3 == m2 and json.loads((out / "config.json").read_text())["rounds"] == 2
     with pytest.raises(ValueError, match="other settings"):
         fvi.train(fvi.FVIConfig(rounds=2, **{**TINY, "gamma": 0.9}), out, progress=False)
+    with pytest.raises(SystemExit) as e:  # the CLI refuses to continue with another seed
+        fvi.main(["--out", str(out), "--rounds", "3", "--seed", "5"])
+    assert e.value.code == 2
     dest = fvi.export(out, tmp_path / "exported")
     ctrl = fvi.FVIController.load(dest)
     assert ctrl.cands.size == 21 and ctrl.gamma == 0.95
