@@ -155,7 +155,7 @@ def _core(venv: Any):
 
     core = getattr(getattr(venv, "unwrapped", venv), "core", None)
     if not isinstance(core, BatchCore):
-        raise TypeError("needs an LCEBalloonJumpVectorEnv (gym.make_vec(..., "
+        raise TypeError("needs an LCEBalloonJump env (gym.make) or its vector env (gym.make_vec(..., "
                         "vectorization_mode='vector_entry_point'))")
     return core
 
@@ -271,20 +271,28 @@ class FVIController:
         self.core = _core(venv)
         _check_cycle_env(self.core, self.model.get("env_id", "env"))
         self.beat = OneBeat(self.core.settings, self.cands, rows=self.core.n)
+        self.phi_hat = None if self.core.settings.observe_phi else np.full(self.core.n, 0.15)
 
     def reset(self, seeds: Sequence[int]) -> None:
-        pass
+        if getattr(self, "phi_hat", None) is not None:
+            self.phi_hat[:] = 0.15
 
     def act_batch(self, obs: np.ndarray, infos: Any = None) -> np.ndarray:
         if self.core is None:
             raise RuntimeError("FVIController.attach(venv) must be called before act_batch")
-        Xn, ok = self.beat(_snapshot(self.core))
+        # the sensed state (noise, nominal model); without phi, the model's own prediction
+        Xn, ok = self.beat(self.core.snapshot(sensed=True, phi=self.phi_hat))
         Q = self.rew(Xn) + self.gamma * _predict(self.net, self.rew, Xn)
         Q[~ok] = -np.inf
-        a = self.cands[np.argmax(Q, axis=1)].astype(float)
+        best = np.argmax(Q, axis=1)
+        a = self.cands[best].astype(float)
         if self.explore_eps:
             r = self.rng.random(a.size) < self.explore_eps
             a[r] = self.rng.uniform(-1, 1, int(r.sum()))
+        if self.phi_hat is not None:  # phi at the next section, as the model predicts it
+            k = np.abs(self.cands[None, :] - a[:, None]).argmin(1)
+            nxt = Xn[np.arange(a.size), k, 3]
+            self.phi_hat = np.where(ok[np.arange(a.size), k] & np.isfinite(nxt), nxt, 0.15)
         return a[:, None]
 
 

@@ -31,9 +31,9 @@ from typing import Any, Sequence
 import numpy as np
 
 from lce_jump_env import physics as K
-from lce_jump_env.env import _HIST, BatchCore
+from lce_jump_env.env import _HIST, STATE_ARRAYS, BatchCore
 
-__all__ = ["MPCConfig", "MPCController", "PERIODIC_TARGET"]
+__all__ = ["MPCConfig", "MPCController", "PhiObserver", "PERIODIC_TARGET"]
 
 #: Apex height of the period-1 jumping orbit the MPC targets by default in ``LCEBalloonJump-v0``:
 #: one jump per beat, h = 2.505 at I = 0.51 (2.49 at I = 0.46 to 2.52 at I = 0.56), Floquet
@@ -44,7 +44,7 @@ __all__ = ["MPCConfig", "MPCController", "PERIODIC_TARGET"]
 PERIODIC_TARGET = 2.505
 
 # every array of the core that defines an env's future (not the outputs OBS, REW, ...)
-_STATE_ARRAYS = ("S", "M", "T", "H", "P", "PB", "W", "HIST", "CNT", "ACC")
+_STATE_ARRAYS = STATE_ARRAYS
 
 
 @dataclass(frozen=True)
@@ -95,6 +95,36 @@ class MPCConfig:
         return self.horizon * self.hold + self.tail
 
 
+class PhiObserver:
+    """A planner's estimate of the cis fraction ``phi`` when the env does not observe it
+    (``observe_phi=False``): the nominal model's prediction. After each decision the sensed
+    state, with the current estimate of ``phi``, is stepped on a private core under the
+    action just taken, and the ``phi`` it ends with is the next estimate. ``phi`` relaxes
+    (its equation is linear and contracting), and the rest of the state is re-read from the
+    sensor every decision, so the estimate's error dies out within a few time units of a
+    wrong start (:data:`PHI0`, the centre of the observation's scaling)."""
+
+    PHI0 = 0.15
+
+    def __init__(self, core: BatchCore):
+        self.core = core
+        self.sim = BatchCore(core.n, core.settings, parallel=False)
+        self.reset()
+
+    def reset(self) -> None:
+        self.phi = np.full(self.core.n, self.PHI0)
+
+    def predict(self, actions: np.ndarray) -> None:
+        """Advance the estimate over the decision that ``actions`` (n, d) start now."""
+        sim = self.sim
+        sim.restore(self.core.snapshot(sensed=True, phi=self.phi), slice(None))
+        sim.JOB[:] = K.STEP
+        sim.A[:] = np.asarray(actions, np.float32).reshape(sim.A.shape)
+        sim.run()
+        ok = (sim.DIAG[:, K.D_STATUS] == K.OK) & np.isfinite(sim.S[:, 4])
+        self.phi = np.where(ok, sim.S[:, 4], self.PHI0)
+
+
 class MPCController:
     """CEM model-predictive control on copies of a vector env's core (batch controller).
 
@@ -116,16 +146,19 @@ class MPCController:
         """Plan for the envs of ``venv`` (an ``LCEBalloonJumpVectorEnv``)."""
         core = getattr(getattr(venv, "unwrapped", venv), "core", None)
         if not isinstance(core, BatchCore):
-            raise TypeError("MPCController needs an LCEBalloonJumpVectorEnv (gym.make_vec(..., "
-                            "vectorization_mode='vector_entry_point')) to plan on")
+            raise TypeError("MPCController needs an LCEBalloonJump env (gym.make) or its vector env "
+                            "(gym.make_vec(..., vectorization_mode='vector_entry_point')) to plan on")
         if core.settings.act_dim != 1:
             raise ValueError("MPCController plans one action dimension; this env has "
                              f"{core.settings.act_dim}")
         self.core = core
         n, c = core.n, self.cfg.n_candidates
         self.sim = BatchCore(n * c, core.settings, parallel=True)
+        self.phi_obs = None if core.settings.observe_phi else PhiObserver(core)
 
     def reset(self, seeds: Sequence[int]) -> None:
+        if self.phi_obs is not None:
+            self.phi_obs.reset()
         self.rngs = [np.random.default_rng([int(s), 7]) for s in seeds]
         self.plan = np.zeros((len(seeds), self.cfg.horizon))
         self.k_in_block = np.zeros(len(seeds), dtype=np.int64)
@@ -144,7 +177,12 @@ class MPCController:
             self._replan(np.flatnonzero(due), pr)
         a = self.plan[:, 0].copy()
         self.k_in_block += 1
+        if self.phi_obs is not None:
+            self.phi_obs.predict(a[:, None])
         return a[:, None]
+
+    def _phi_estimate(self, rows: np.ndarray) -> np.ndarray | None:
+        return None if self.phi_obs is None else self.phi_obs.phi[rows]
 
     # ----------------------------------------------------------------- planning
     def _replan(self, rows: np.ndarray, prior: np.ndarray | None = None) -> None:
@@ -184,9 +222,8 @@ class MPCController:
         m = rows.size * c
         # the env receives float32 actions (the action space's dtype): plan with the same values
         acts = acts.astype(np.float32).astype(np.float64)
-        src = np.repeat(rows, c)
-        for name in _STATE_ARRAYS:
-            getattr(sim, name)[:m] = getattr(core, name)[src]
+        snap = core.snapshot(rows, sensed=True, phi=self._phi_estimate(rows))
+        sim.restore(snap, slice(0, m), np.repeat(np.arange(rows.size), c))
         sim.JOB[:] = K.SKIP
         sim.JOB[:m] = K.STEP
         n0 = sim.CNT[:m, K.K_NHIST].copy()

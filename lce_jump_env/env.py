@@ -23,7 +23,7 @@ from .params import DEFAULT_STATE0, PARAM_NAMES, BalloonParams, as_state
 from .simulate import SimulationError
 from .tasks import Task, make_task
 
-__all__ = ["LCEBalloonJumpEnv", "EnvSettings", "BatchCore", "CONTROLS", "DECISIONS"]
+__all__ = ["LCEBalloonJumpEnv", "EnvSettings", "BatchCore", "CONTROLS", "DECISIONS", "STATE_ARRAYS"]
 
 CONTROLS = {"intensity": K.CTRL_INTENSITY, "painting_radius": K.CTRL_RADIUS, "both": K.CTRL_BOTH}
 DECISIONS = {"fixed": K.DEC_FIXED, "cycle": K.DEC_CYCLE}
@@ -99,6 +99,9 @@ class EnvSettings:
     max_cycle_time: float
     rtol: float
     atol: float
+    obs_noise: float = 0.0
+    observe_phi: bool = True
+    param_jitter: float = 0.0
     cfg: np.ndarray = field(repr=False, default=None)
     icfg: np.ndarray = field(repr=False, default=None)
     task_array: np.ndarray = field(repr=False, default=None)
@@ -131,6 +134,9 @@ class EnvSettings:
         max_cycle_time: float = 20.0,
         rtol: float = ENV_RTOL,
         atol: float = ENV_ATOL,
+        obs_noise: float = 0.0,
+        observe_phi: bool = True,
+        param_jitter: float = 0.0,
     ) -> "EnvSettings":
         t = make_task(task, task_kwargs)
         if control not in CONTROLS:
@@ -163,6 +169,15 @@ class EnvSettings:
         if isinstance(n_obs_apexes, bool) or not isinstance(n_obs_apexes, (int, np.integer)) \
                 or not 1 <= n_obs_apexes <= _HIST:
             raise ValueError(f"n_obs_apexes must be an integer in [1, {_HIST}], got {n_obs_apexes!r}")
+        if not isinstance(observe_phi, (bool, np.bool_)):
+            raise TypeError(f"observe_phi must be True or False, got {observe_phi!r}")
+        jit = _pos("param_jitter", param_jitter, strict=False)
+        if jit >= 0.5:
+            raise ValueError(f"param_jitter is a relative half-width (0.02 = +-2 % of every "
+                             f"parameter); it must be < 0.5, got {param_jitter!r}")
+        if jit > 0:  # both ends of the jitter must be physical for every parameter
+            BalloonParams(*(p.as_array() * (1 - jit)).tolist())
+            BalloonParams(*(p.as_array() * (1 + jit)).tolist())
         if t.lag >= _HIST:
             raise ValueError(f"the task looks back {t.lag} returns; at most {_HIST - 1} are kept")
         s = cls(
@@ -171,7 +186,9 @@ class EnvSettings:
             intensity_band=ib, radius_band=rb, init_noise=_pos("init_noise", init_noise, strict=False),
             warmup=_pos("warmup", t.default_warmup if warmup is None else warmup, strict=False),
             n_obs_apexes=int(n_obs_apexes), max_cycle_time=_pos("max_cycle_time", max_cycle_time),
-            rtol=_pos("rtol", rtol), atol=_pos("atol", atol))
+            rtol=_pos("rtol", rtol), atol=_pos("atol", atol),
+            obs_noise=_pos("obs_noise", obs_noise, strict=False), observe_phi=bool(observe_phi),
+            param_jitter=jit)
         s.cfg = np.zeros(K.N_CFG)
         s.cfg[K.C_DT] = s.control_dt
         s.cfg[K.C_MAX_CYCLE] = s.max_cycle_time
@@ -218,7 +235,9 @@ class EnvSettings:
         ``params`` (default the settings' nominal set) is randomised over ``param_ranges``
         (names in sorted order, one uniform draw each), then ``options["params"]`` set fields
         exactly. The state is :data:`DEFAULT_STATE0` with ``(y, ydot, r, rdot)`` perturbed by
-        ``init_noise * U(-1, 1)``, or exactly ``options["state"]``.
+        ``init_noise * U(-1, 1)``, or exactly ``options["state"]``. With ``param_jitter``, every
+        parameter is then multiplied by ``1 + param_jitter * U(-1, 1)`` (the plant differs from
+        the nominal model that controllers know).
         """
         opts = dict(options or {})
         unknown = sorted(set(opts) - {"state", "params", "warmup"})
@@ -237,6 +256,9 @@ class EnvSettings:
             else:
                 raise TypeError(f"options['params'] must be a mapping or BalloonParams, got {over!r}")
         noise = rng.uniform(-1.0, 1.0, 4)
+        if self.param_jitter > 0:  # the plant differs from the nominal model (mismatch)
+            pa = p.as_array() * (1.0 + self.param_jitter * rng.uniform(-1.0, 1.0, len(PARAM_NAMES)))
+            p = BalloonParams(*pa.tolist())
         if opts.get("state") is not None:
             s = as_state(opts["state"])
         else:
@@ -245,6 +267,22 @@ class EnvSettings:
         w = self.warmup if opts.get("warmup") is None else _pos("options['warmup']", opts["warmup"],
                                                                  strict=False)
         return s, p.as_array(), w
+
+    @property
+    def disturbed(self) -> bool:
+        """Whether the observation is disturbed (sensor noise or an unobserved ``phi``)."""
+        return self.obs_noise > 0 or not self.observe_phi
+
+    def sensor_rng(self, rng: np.random.Generator) -> np.random.Generator | None:
+        """The generator of an episode's sensor noise, drawn from the env's ``rng`` after
+        :meth:`draw_start` (``None`` without noise, so noise-free episodes draw nothing)."""
+        if self.obs_noise <= 0:
+            return None
+        return np.random.default_rng(int(rng.integers(2**63)))
+
+
+#: every array of :class:`BatchCore` that defines an env's future (not the outputs OBS, REW, ...)
+STATE_ARRAYS = ("S", "M", "T", "H", "P", "PB", "W", "HIST", "CNT", "ACC")
 
 
 class BatchCore:
@@ -278,6 +316,10 @@ class BatchCore:
         self.REW = np.zeros(n)
         self.TERMS = np.zeros((n, K.N_TERMS))
         self.DIAG = np.zeros((n, K.N_DIAG))
+        # sensor: the noise on the observed state (physical units) and its generators
+        self.NOISE = np.zeros((n, 5))
+        self.sensor_rngs: list[np.random.Generator | None] = [None] * n
+        self._noisy = np.zeros(n, dtype=bool)
         self._args = (self.JOB, self.A, self.S, self.M, self.T, self.H, self.P, self.PB, self.W,
                       self.HIST, self.CNT, self.ACC, self.EV, self.OBS, self.REW, self.TERMS,
                       self.DIAG, settings.cfg, settings.icfg, settings.task_array,
@@ -286,12 +328,73 @@ class BatchCore:
     def run(self) -> None:
         """Run the job in ``JOB`` (skip, step with ``A``, reset) of every env in one call."""
         (K.batch_run if self.parallel else K.serial_run)(*self._args)
+        if self.settings.disturbed:
+            self._sense()
 
-    def set_start(self, k: int, state: np.ndarray, params: np.ndarray, warmup: float) -> None:
+    def _sense(self) -> None:
+        """Disturb the observations of the envs just run: Gaussian noise of ``obs_noise``
+        observation scales on ``(y, ydot, r, rdot, phi)``, and ``phi`` read as 0 (its scaled
+        centre) when not observed. ``NOISE`` keeps the noise in physical units, so that a
+        planner reading the state sees what the sensor saw (:meth:`sensor_state`)."""
+        st = self.settings
+        ran = self.JOB != K.SKIP
+        for k in np.flatnonzero(ran & self._noisy):
+            z = self.sensor_rngs[k].standard_normal(5) * st.obs_noise
+            self.NOISE[k] = z * OBS_SCALE[:5]
+            o = self.OBS[k, :5].astype(np.float64) + z
+            self.OBS[k, :5] = np.clip(o, -OBS_CLIP, OBS_CLIP)
+        if not st.observe_phi:
+            self.OBS[ran, 4] = 0.0
+
+    def sensor_state(self, rows: Sequence[int] | np.ndarray | None = None) -> np.ndarray:
+        """The state ``(y, ydot, r, rdot, phi)`` as the sensor reads it (float64): the true
+        state plus the observation noise of the last step, ``phi`` NaN when not observed.
+        Equal to ``S`` on an undisturbed env."""
+        idx = slice(None) if rows is None else np.asarray(rows)
+        x = self.S[idx] + self.NOISE[idx]
+        if not self.settings.observe_phi:
+            x = x.copy()
+            x[..., 4] = np.nan
+        return x
+
+    def snapshot(self, rows: Sequence[int] | np.ndarray | None = None, *, sensed: bool = False,
+                 phi: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Copies of the arrays that define the future of ``rows`` (all by default), the state
+        a planner copies into its own core (:meth:`restore`).
+
+        ``sensed=True`` gives a planner's view instead of the truth: the state as the sensor
+        reads it (:meth:`sensor_state`, ``phi`` replaced by the caller's estimate ``phi`` when
+        it is not observed) and, with ``param_jitter``, the nominal parameters in place of the
+        plant's. On an undisturbed env both views are equal.
+        """
+        idx = np.arange(self.n) if rows is None else np.asarray(rows)
+        snap = {k: getattr(self, k)[idx].copy() for k in STATE_ARRAYS}
+        if sensed:
+            snap["S"] = self.sensor_state(idx)
+            if phi is not None:
+                snap["S"][:, 4] = phi
+            if self.settings.param_jitter > 0:
+                nom = self.settings.params.as_array()
+                snap["P"][:] = nom
+                snap["PB"][:] = nom
+        return snap
+
+    def restore(self, snap: Mapping[str, np.ndarray], rows: Sequence[int] | np.ndarray | slice,
+                src: Sequence[int] | np.ndarray | slice | None = None) -> None:
+        """Write rows ``src`` (all) of a :meth:`snapshot` into ``rows`` of this core."""
+        s = slice(None) if src is None else src
+        for k in STATE_ARRAYS:
+            getattr(self, k)[rows] = snap[k][s]
+
+    def set_start(self, k: int, state: np.ndarray, params: np.ndarray, warmup: float,
+                  sensor_rng: np.random.Generator | None = None) -> None:
         """Stage env ``k`` for a reset (then set ``JOB[k] = RESET`` and :meth:`run`)."""
         self.S[k] = state
         self.PB[k] = params
         self.W[k] = warmup
+        self.sensor_rngs[k] = sensor_rng
+        self._noisy[k] = sensor_rng is not None
+        self.NOISE[k] = 0.0
 
     def reset_failed(self, idx: Sequence[int] | np.ndarray) -> None:
         """Raise a clear error if the warm-up of a freshly reset env failed."""
@@ -476,6 +579,13 @@ class LCEBalloonJumpEnv(gym.Env):
       task's nominal set; ``param_ranges``: ``{name: (low, high)}`` for domain randomisation.
     - ``init_noise`` (0.01), ``warmup`` (task default), ``n_obs_apexes``.
     - ``rtol``, ``atol`` (1e-8): integrator tolerances.
+    - Robustness (all off by default): ``obs_noise`` (0) adds Gaussian noise of that many
+      observation scales to ``(y, ydot, r, rdot, phi)`` of every observation (1e-3: a thousandth
+      of the scale ``s`` of the table above); ``observe_phi`` (True): when False, ``phi`` reads
+      0 (a real balloon shows its height and radius, not its chemistry); ``param_jitter`` (0):
+      at every reset each parameter of the plant is drawn within ``+- param_jitter`` (relative)
+      of its nominal value, while controllers keep the nominal model. The noise has its own
+      generator, drawn from ``np_random`` at reset, so episodes stay reproducible by seed.
     - ``render_mode``: ``"rgb_array"`` (``"human"`` through ``HumanRendering``, applied by
       ``gymnasium.make``); ``render_width``, ``render_height`` (256).
 
@@ -508,7 +618,7 @@ class LCEBalloonJumpEnv(gym.Env):
         super().reset(seed=seed)
         core = self._core
         s, pa, w = self.settings.draw_start(self.np_random, options, self._nominal)
-        core.set_start(0, s, pa, w)
+        core.set_start(0, s, pa, w, self.settings.sensor_rng(self.np_random))
         core.JOB[0] = K.RESET
         core.run()
         core.reset_failed([0])
@@ -571,6 +681,11 @@ class LCEBalloonJumpEnv(gym.Env):
     def state(self) -> np.ndarray:
         """A copy of the physical state ``(y, ydot, r, rdot, phi)``."""
         return self._core.state(0)
+
+    @property
+    def core(self) -> BatchCore:
+        """The env's batch core (one row): what planners copy to simulate candidates."""
+        return self._core
 
     @property
     def sim_time(self) -> float:

@@ -107,7 +107,7 @@ class _Batch:
             if self.rngs[i] is None:
                 self.rngs[i] = seeding.np_random(None)[0]
             s, pa, w = self.settings.draw_start(self.rngs[i], opt, self.nominal[i])
-            core.set_start(i, s, pa, w)
+            core.set_start(i, s, pa, w, self.settings.sensor_rng(self.rngs[i]))
             core.JOB[i] = K.RESET
             self.steps[i] = 0
             self.has_reset[i] = True

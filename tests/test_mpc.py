@@ -36,7 +36,9 @@ def test_config_rejects_bad_settings_by_name():
 def test_needs_the_numba_vector_env():
     c = MPCController(n_candidates=4)
     with pytest.raises(TypeError, match="vector_entry_point"):
-        c.attach(gym.make("LCEBalloonJump-v0"))
+        c.attach(gym.make_vec("LCEBalloonJump-v0", num_envs=2, vectorization_mode="sync"))
+    c.attach(gym.make("LCEBalloonJump-v0"))  # a single env plans on its one-row core
+    assert c.sim.n == 4
     with pytest.raises(RuntimeError, match="attach"):
         MPCController().act_batch(np.zeros((1, 10)), [])
 
