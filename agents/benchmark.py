@@ -1,527 +1,776 @@
-"""Benchmark of chaos-control policies: classical controllers against trained PPO and SAC.
+"""Benchmark of chaos-control policies: paired tests on many seeds, robustness, two leagues.
 
-    python -m agents.benchmark [--tasks periodic period2 period2_cycle height ...] [--seeds 20]
+    python -m agents.benchmark [--tasks ...] [--seeds 200] [--planner-seeds 20]
+        [--conditions nominal noise_1e-4 noise_1e-3 no_phi mismatch] [--controllers ...]
         [--models agents/models] [--out docs] [--cache runs/benchmark_cache.json] [--fresh]
-        [--no-orbits]
 
-For each task and controller, one episode on each of ``--seeds`` fixed evaluation seeds
-(``EVAL_SEED ..``); tuning (the constant sweep, the feedback gain, the OGY fit) uses other seeds
-(``TUNE_SEED ..``). Per cell: success rate (Wilson 95 % interval) and, with 95 % bootstrap
-intervals over seeds, returns until stabilised (stabilised seeds only), mean Poincare-return
-error (second half of the episode), mean apex height and control effort (mean ``a**2``).
-Writes ``<out>/benchmark.csv``, ``<out>/benchmark.md`` and ``<out>/figures/benchmark_*.png``.
-Finished cells are cached in ``--cache`` so an interrupted run resumes where it stopped.
+Every controller runs one episode on each evaluation seed (``EVAL_SEED ..``; the sampling
+planner ``mpc`` on the first ``--planner-seeds`` of them), through :mod:`agents.episodes`: all
+seeds of a cell at once on the vector env, with outcomes that equal one ``gymnasium.make`` env
+per seed, seed by seed. Each episode goes on for 240 beats past its time limit, to ask whether
+the orbit holds. The same seeds run under each robustness condition (an env option):
+observation noise of 1e-4 and 1e-3 observation scales, the cis fraction ``phi`` not observed,
+and a plant whose parameters lie within +-2 % of the nominal model that controllers know.
 
-Controllers: ``uncontrolled``, ``random``, ``best_constant`` (the sweep's best return),
-``apex_constant`` (height tasks: the sweep's highest apex), ``delayed_feedback`` (Pyragas),
-``ogy`` (the apex-height return map), ``ogy_section`` (cycle variant: LQR on the full section
-map of the h = 2.505 orbit), ``mpc`` (the model-based planner of :mod:`agents.mpc`, a
-reference for what the band allows, not counted as classical in the goals; 5 min of CPU per
-cell), ``fvi`` (cycle variant, period 1: model-based RL, a value from fitted value iteration used
-by one-step lookahead on the simulator, :mod:`agents.fvi`), ``ppo`` and ``sac``.
+Two leagues, side by side: **policies** act from the observation (the classical controllers,
+SB3 PPO/SAC, any model folder ``<models>/<name>_<task>``), **planners** read or simulate the
+simulator (``fvi``, ``mpc``: upper bounds). A controller beats the best constant only where a
+paired test over the same seeds says so at 95 %: McNemar on success, a paired bootstrap of the
+mean otherwise (apex height on the height tasks, the return on ``chaotic``).
 
-Trained policies are read from ``<models>/<algo>_<task>/`` (``model.zip``, ``vecnormalize.pkl``,
-``config.yaml``, ``meta.json``); a missing one is reported as not trained.
+Tuning (the constant sweep, the feedback gain, the OGY fit) uses other seeds (``TUNE_SEED ..``).
+Finished cells are cached in ``--cache`` (keyed by the controller's files, so a retrained model
+is re-evaluated); an interrupted run resumes where it stopped, a corrupt cache is set aside
+with a warning. Writes ``<out>/benchmark.md``, ``<out>/benchmark.csv`` (one row per cell and
+condition) and ``<out>/figures/benchmark_*.png``.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
-from .controllers import (Batch, Constant, DelayedFeedback, OGYController, PolicyController,
-                          RandomController, collect_returns, fit_return_map, rollout)
-from .imitate import expert_for
-from .metrics import episode_metrics, mean_ci, wilson_ci
-from .mpc import PERIODIC_TARGET
-from .train import task_of, task_targets
+from .controllers import (Constant, DelayedFeedback, OGYController, RandomController, ReturnMap,
+                          collect_returns, fit_return_map)
+from .episodes import hold_steps_for, run_episodes
+from .metrics import mean_ci
+from .policies import ControllerPolicy, PlannerPolicy, Policy, load_policy
+from .stats import mcnemar, paired_bootstrap, wilson_ci
 
 EVAL_SEED = 20_000
 TUNE_SEED = 900
-N_TUNE = 16
+N_TUNE = 32
+CACHE_VERSION = 3
 
-#: benchmark task -> env id it runs on (trained policies: ``<models>/<algo>_<task>/``)
-TASK_ENVS = {"periodic": "LCEBalloonJump-v0", "height": "LCEBalloonJumpHeight-v0",
-             "chaotic": "LCEBalloonJumpChaotic-v0", "target_height": "LCEBalloonJumpTargetHeight-v0",
-             "period2": "LCEBalloonJumpPeriod2-v0", "period2_cycle": "LCEBalloonJumpCycle-v0",
-             "period1_cycle": "LCEBalloonJumpCycle-v0", "height_cycle": "LCEBalloonJumpCycle-v0"}
-#: env kwargs over the registration, for the tasks that need them
-TASK_KWARGS: dict[str, dict[str, Any]] = {"period2_cycle": {"task_kwargs": {"period": 2}},
-                                          "height_cycle": {"task": "height"}}
-#: the tasks run by default (the ``_cycle`` ones take one decision per beating cycle)
-DEFAULT_TASKS = ("periodic", "period1_cycle", "period2", "period2_cycle", "height", "height_cycle",
-                 "chaotic", "target_height")
+#: benchmark task -> (env id, env kwargs over its registration)
+TASKS: dict[str, tuple[str, dict[str, Any]]] = {
+    "periodic": ("LCEBalloonJump-v0", {}),
+    "period1_cycle": ("LCEBalloonJumpCycle-v0", {}),
+    "coating": ("LCEBalloonJumpCoating-v0", {}),
+    "dual": ("LCEBalloonJumpDual-v0", {}),
+    "period2": ("LCEBalloonJumpPeriod2-v0", {}),
+    "period2_cycle": ("LCEBalloonJumpCycle-v0", {"task_kwargs": {"period": 2}}),
+    "height": ("LCEBalloonJumpHeight-v0", {}),
+    "height_cycle": ("LCEBalloonJumpCycle-v0", {"task": "height"}),
+    "chaotic": ("LCEBalloonJumpChaotic-v0", {}),
+    "target_height": ("LCEBalloonJumpTargetHeight-v0", {}),
+}
+TASK_ENVS = {t: e for t, (e, _) in TASKS.items()}
+DEFAULT_TASKS = tuple(TASKS)
+#: robustness conditions: env options over the task's env
+CONDITIONS: dict[str, dict[str, Any]] = {
+    "nominal": {}, "noise_1e-4": {"obs_noise": 1e-4}, "noise_1e-3": {"obs_noise": 1e-3},
+    "no_phi": {"observe_phi": False}, "mismatch": {"param_jitter": 0.02}}
+CONDITION_LABELS = {"nominal": "nominal", "noise_1e-4": "noise 1e-4", "noise_1e-3": "noise 1e-3",
+                    "no_phi": "phi unobserved", "mismatch": "+-2 % plant"}
+CLASSICAL = ("uncontrolled", "random", "best_constant", "apex_constant", "delayed_feedback", "ogy",
+             "ogy_section")
+PLANNERS = ("fvi", "mpc")
+CONTROLLERS = CLASSICAL + ("ppo", "sac") + PLANNERS
+#: the sampling planner per task: (apex height it targets, weight of repeating returns, candidates)
+MPC_TASKS: dict[str, tuple[float | None, float, int]] = {
+    "periodic": (2.505, 1.0, 128), "period1_cycle": (2.505, 1.0, 128),
+    "period2_cycle": (None, 1.0, 64), "height_cycle": (None, 0.0, 64)}
+ONLY_ON = {"apex_constant": ("height", "height_cycle"), "ogy_section": ("period1_cycle",)}
+ONE_D = ("delayed_feedback", "ogy", "ogy_section", "mpc")  # controllers of one action
+CONST_GRID = np.round(np.linspace(-1, 1, 11), 3)
+DUAL_GRID = [(a, b) for a in (-1.0, -0.5, 0.0, 0.5, 1.0) for b in (-1.0, -0.5, 0.0, 0.5, 1.0)]
+GAIN_GRID = (-2.0, -1.0, -0.5, -0.2, 0.2, 0.5, 1.0, 2.0)
 
 
 def env_of(task: str) -> tuple[str, dict[str, Any]]:
     """``(env_id, env_kwargs)`` of a benchmark task."""
-    return TASK_ENVS[task], dict(TASK_KWARGS.get(task, {}))
-CONTROLLERS = ("uncontrolled", "random", "best_constant", "apex_constant", "delayed_feedback", "ogy",
-               "ogy_section", "mpc", "fvi", "ppo", "sac")
-#: the learned controllers the goals count as RL: model-free (SB3) and model-based (agents.fvi)
-RL_CONTROLLERS = ("ppo", "sac", "fvi")
-#: the model-based MPC per task: (apex height it targets, weight of repeating returns, candidates)
-MPC_TASKS: dict[str, tuple[float | None, float, int]] = {
-    "periodic": (PERIODIC_TARGET, 1.0, 128), "period1_cycle": (PERIODIC_TARGET, 1.0, 128),
-    "height": (None, 0.0, 64), "height_cycle": (None, 0.0, 64),
-    "period2": (None, 1.0, 64), "period2_cycle": (None, 1.0, 64),
-    "target_height": (None, 0.0, 64), "chaotic": (None, 0.0, 64)}
-#: controllers run only on some tasks
-ONLY_ON = {"apex_constant": ("height", "height_cycle"), "mpc": tuple(MPC_TASKS),
-           "ogy_section": ("period1_cycle",), "fvi": ("period1_cycle",)}
-CONST_GRID = np.round(np.linspace(-1, 1, 11), 3)
-GAIN_GRID = (-2.0, -1.0, -0.5, -0.2, 0.2, 0.5, 1.0, 2.0)
-COLUMNS = ("success", "returns_to_stabilise", "return_error", "apex_mean", "control_effort",
-           "episode_return")
+    env_id, kw = TASKS[task]
+    return env_id, json.loads(json.dumps(kw))
 
 
-def _mean_return(task: str, factory, seed: int, n: int, apex: dict | None = None) -> float:
-    """Mean episode return of ``factory``'s controller; ``apex[key] = mean apex height``."""
+def task_spec(task: str) -> dict[str, Any]:
+    """The task's kind, period, tolerance and primary metric."""
+    import gymnasium as gym
+
+    from lce_jump_env.tasks import make_task
+
     env_id, kw = env_of(task)
-    eps = rollout(env_id, Batch(factory, n), seed, n, kw)
-    if apex is not None:
-        apex["last"] = float(np.mean([e.apex.mean() for e in eps if e.apex.size]))
-    return float(np.mean([e.ret for e in eps]))
+    full = {**(gym.spec(env_id).kwargs or {}), **kw}
+    t = make_task(full.get("task", "periodic"), full.get("task_kwargs"))
+    metric = {"height": "apex_mean", "chaotic": "episode_return"}.get(t.name, "success")
+    return {"kind": t.name, "period": int(getattr(t, "period", 1)), "metric": metric,
+            "act_dim": 2 if full.get("control") == "both" else 1,
+            "cycle": full.get("decision", "fixed") == "cycle"}
 
 
-def tune(task: str, cache: dict[str, Any], save) -> dict[str, Any]:
+# ----------------------------------------------------------------------------------------------
+# tuning the classical controllers
+# ----------------------------------------------------------------------------------------------
+def _score(outs: list, metric: str) -> tuple[float, float]:
+    """``(primary metric, mean return)`` of tuning episodes: the best is the largest pair
+    (on the success tasks, the most successes and, among equals, the best return)."""
+    ret = float(np.mean([o.episode_return for o in outs]))
+    if metric == "success":
+        return float(np.mean([bool(o.success) for o in outs])), ret
+    return float(np.nanmean([getattr(o, metric) for o in outs])), ret
+
+
+def _best(sweep: dict[str, list[float]]) -> str:
+    return max(sweep, key=lambda k: tuple(sweep[k]))
+
+
+def tune(task: str, cache: dict[str, Any], save: Callable[[], None]) -> dict[str, Any]:
     """Tune the classical controllers of ``task`` on the tuning seeds (cached)."""
-    key = f"tune2/{task}"
+    key = f"tune{CACHE_VERSION}/{task}"
     if key in cache:
         return cache[key]
-    env_id, kw = env_of(task)
-    period, _, _ = task_targets(task_of(env_id, kw))
-    out: dict[str, Any] = {}
     from tqdm import tqdm
 
-    bar = tqdm(total=len(CONST_GRID) + len(GAIN_GRID) + 3, desc=f"tuning {task}", leave=False)
-    sweep, apex, last = {}, {}, {}
-    for a in CONST_GRID:
-        sweep[float(a)] = _mean_return(task, lambda a=a: Constant(float(a)), TUNE_SEED, N_TUNE, last)
-        apex[float(a)] = last["last"]
+    env_id, kw = env_of(task)
+    spec = task_spec(task)
+    seeds = range(TUNE_SEED, TUNE_SEED + N_TUNE)
+    grid = DUAL_GRID if spec["act_dim"] == 2 else [float(a) for a in CONST_GRID]
+    out: dict[str, Any] = {}
+    bar = tqdm(total=len(grid) + len(GAIN_GRID) + 3, desc=f"tuning {task}", leave=False)
+    sweep, apex = {}, {}
+    for a in grid:
+        av = np.atleast_1d(np.asarray(a, float))
+        pol = ControllerPolicy("c", env_id, kw, lambda av=av: _ConstVec(av))
+        outs = run_episodes(pol, seeds)
+        label = json.dumps([float(x) for x in av])
+        sweep[label] = list(_score(outs, spec["metric"]))
+        apex[label] = float(np.nanmean([o.apex_mean for o in outs]))
         bar.update()
-    out["constant_sweep"] = sweep
-    out["constant_apex"] = apex
-    out["best_constant"] = max(sweep, key=sweep.get)
-    out["apex_constant"] = max(apex, key=apex.get)
-    gains = {}
-    for g in GAIN_GRID:
-        gains[g] = _mean_return(task, lambda g=g: DelayedFeedback(g, period), TUNE_SEED, N_TUNE)
+    out["constant_sweep"], out["constant_apex"] = sweep, apex
+    out["best_constant"] = json.loads(_best(sweep))
+    out["apex_constant"] = json.loads(max(apex, key=apex.get))
+    if spec["act_dim"] == 1:
+        gains = {}
+        for g in GAIN_GRID:
+            pol = ControllerPolicy("df", env_id, kw, lambda g=g: DelayedFeedback(g, spec["period"]))
+            gains[str(g)] = list(_score(run_episodes(pol, seeds), spec["metric"]))
+            bar.update()
+        out["gain_sweep"] = gains
+        out["best_gain"] = float(_best(gains))
+        H, U = collect_returns(env_id, TUNE_SEED + 100, 32, amp=0.3, env_kwargs=kw)
         bar.update()
-    out["gain_sweep"] = gains
-    out["best_gain"] = max(gains, key=gains.get)
-    H, U = collect_returns(env_id, TUNE_SEED + 100, 32, amp=0.3, env_kwargs=kw)
-    bar.update()
-    fits = []
-    for m in (1, 2):
-        try:
-            mdl = fit_return_map(H, U, m=m, radius=0.6)
-        except ValueError:
-            continue
-        r = _mean_return(task, lambda mdl=mdl: OGYController(mdl, window=0.6), TUNE_SEED, N_TUNE)
-        fits.append((r, mdl))
-        bar.update()
+        fits = []
+        for m in (1, 2):
+            try:
+                mdl = fit_return_map(H, U, m=m, radius=0.6)
+            except ValueError:
+                continue
+            pol = ControllerPolicy("ogy", env_id, kw, lambda mdl=mdl: OGYController(mdl, window=0.6))
+            fits.append((list(_score(run_episodes(pol, seeds), spec["metric"])), mdl))
+            bar.update()
+        if fits:
+            r, mdl = max(fits, key=lambda x: tuple(x[0]))
+            out["ogy_model"] = {"h_star": mdl.h_star, "a": list(mdl.a), "g": mdl.g,
+                                "g_prev": mdl.g_prev, "resid": mdl.resid,
+                                "n_points": mdl.n_points, "tune_score": r}
     bar.close()
-    if fits:
-        r, mdl = max(fits, key=lambda x: x[0])
-        out["ogy_model"] = {"h_star": mdl.h_star, "a": list(mdl.a), "g": mdl.g, "g_prev": mdl.g_prev,
-                            "resid": mdl.resid, "n_points": mdl.n_points, "tune_return": r}
     cache[key] = out
     save()
     return out
 
 
-def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path, n: int):
-    """The batch controller ``name`` for ``task``, or ``(None, reason)``."""
+class _ConstVec(Constant):
+    """A constant action of any dimension."""
+
+    def __init__(self, a: np.ndarray):
+        a = np.asarray(a, float)
+        if not np.all(np.isfinite(a)) or np.any(np.abs(a) > 1):
+            raise ValueError(f"a constant action must lie in [-1, 1], got {a.tolist()}")
+        self.a = a.copy()
+
+
+class _ConstBatch:
+    """Constant actions for a batch without per-row Python calls."""
+
+    needs_info = False
+
+    def __init__(self, a: np.ndarray, n: int):
+        self.a = np.tile(np.asarray(a, float), (n, 1))
+
+    def reset(self, seeds: Any) -> None:
+        pass
+
+    def act_batch(self, obs: Any, infos: Any) -> np.ndarray:
+        return self.a.copy()
+
+
+class ConstantPolicy(Policy):
+    """Hold the action ``a`` (a policy: acts from nothing)."""
+
+    def __init__(self, name: str, env_id: str, env_kwargs: dict[str, Any], a: Any,
+                 description: str):
+        self.name, self.env_id, self.env_kwargs = name, env_id, dict(env_kwargs)
+        self.a, self.description = np.atleast_1d(np.asarray(a, float)), description
+
+    def batch(self, n: int) -> _ConstBatch:
+        return _ConstBatch(self.a, n)
+
+
+def _fmt_a(a: Any) -> str:
+    v = np.atleast_1d(np.asarray(a, float))
+    return "a = " + (f"{v[0]:+.1f}" if v.size == 1 else "(" + ", ".join(f"{x:+.1f}" for x in v) + ")")
+
+
+# ----------------------------------------------------------------------------------------------
+# the controllers of a task
+# ----------------------------------------------------------------------------------------------
+def _files_hash(paths: list[Path]) -> str:
+    h = hashlib.sha1()
+    for p in sorted(paths):
+        if p.is_file():
+            h.update(p.name.encode())
+            h.update(p.read_bytes())
+    return h.hexdigest()[:12]
+
+
+def model_folders(models: Path, task: str) -> dict[str, Path]:
+    """``name -> folder`` of the trained controllers ``<models>/<name>_<task>``."""
+    out = {}
+    if not models.is_dir():
+        return out
+    for d in sorted(models.iterdir()):
+        if not d.is_dir() or not d.name.endswith("_" + task):
+            continue
+        name = d.name[: -len(task) - 1]
+        if "_" in name and name.split("_", 1)[1] + "_" + task in TASKS:  # a longer task name
+            continue
+        if name and ((d / "model.zip").is_file() or (d / "model.json").is_file()):
+            out[name] = d
+    return out
+
+
+def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path
+                   ) -> tuple[Policy | None, str, str]:
+    """``(policy or None, setting or reason, fingerprint)`` of controller ``name`` on ``task``."""
     env_id, kw = env_of(task)
-    period, _, _ = task_targets(task_of(env_id, kw))
+    spec = task_spec(task)
+    d1 = spec["act_dim"]
+    if name in ONLY_ON and task not in ONLY_ON[name]:
+        return None, f"only on {', '.join(ONLY_ON[name])}", ""
+    if name in ONE_D and d1 != 1:
+        return None, "one action dimension only", ""
     if name == "uncontrolled":
-        return Batch(lambda: Constant(0.0), n), "a = 0"
+        return ConstantPolicy(name, env_id, kw, np.zeros(d1), "a = 0"), "a = 0", "c0"
     if name == "random":
-        return Batch(RandomController, n), "U(-1, 1)"
-    if name == "best_constant":
-        a = tuned["best_constant"]
-        return Batch(lambda: Constant(a), n), f"a = {a:+.1f}"
-    if name == "apex_constant":
-        a = tuned["apex_constant"]
-        return Batch(lambda: Constant(a), n), f"a = {a:+.1f} (highest tuning apex)"
+        return ControllerPolicy(name, env_id, kw, lambda: RandomController(d1)), "U(-1, 1)", "r"
+    if name in ("best_constant", "apex_constant"):
+        a = tuned[name]
+        how = "the most tuning successes" if spec["metric"] == "success" else \
+            {"apex_mean": "the highest tuning apex", "episode_return": "the best tuning return"}[
+                spec["metric"]]
+        if name == "apex_constant":
+            how = "the highest tuning apex"
+        s = f"{_fmt_a(a)} ({how})"
+        return ConstantPolicy(name, env_id, kw, a, s), s, json.dumps(a)
     if name == "delayed_feedback":
-        g = tuned["best_gain"]
-        return Batch(lambda: DelayedFeedback(g, period), n), f"K = {g:g}, k = {period}"
+        g, k = tuned["best_gain"], spec["period"]
+        return (ControllerPolicy(name, env_id, kw, lambda: DelayedFeedback(g, k)),
+                f"K = {g:g}, k = {k}", f"{g}/{k}")
     if name == "ogy":
         if "ogy_model" not in tuned:
-            return None, "no return-map fit"
-        from .controllers import ReturnMap
-
+            return None, "no return-map fit", ""
         m = tuned["ogy_model"]
         mdl = ReturnMap(m["h_star"], tuple(m["a"]), m["g"], m["g_prev"], m["resid"], m["n_points"])
-        return Batch(lambda: OGYController(mdl, window=0.6), n), \
-            f"h* = {mdl.h_star:.3f}, m = {mdl.m}, fit RMS {mdl.resid:.2f}"
+        return (ControllerPolicy(name, env_id, kw, lambda: OGYController(mdl, window=0.6)),
+                f"h* = {mdl.h_star:.3f}, m = {mdl.m}, fit RMS {mdl.resid:.2f}", json.dumps(m))
     if name == "ogy_section":
         from .controllers import SectionOGY, section_model
 
         mdl = section_model(env_id)
-        return Batch(lambda: SectionOGY(mdl, window=1.0), n), \
-            (f"LQR on (y, ydot, r, phi) at r max, h* = 2.505, |u| <= 1, "
+        s = (f"LQR on (y, ydot, r, phi) at r max, h* = 2.505, |u| <= 1, "
              f"K = [{', '.join(f'{k:.0f}' for k in mdl.K)}]")
+        return ControllerPolicy(name, env_id, kw, lambda: SectionOGY(mdl, window=1.0)), s, s
     if name == "mpc":
+        if task not in MPC_TASKS:
+            return None, f"only on {', '.join(MPC_TASKS)}", ""
+        from .imitate import expert_for
+
         h, w_pair, cand = MPC_TASKS[task]
-        c = expert_for(env_id, kw, h, cand, w_pair=w_pair)
+        probe = expert_for(env_id, kw, h, cand, w_pair=w_pair)
         target = f", target h = {h:g}" if h is not None else ""
-        return c, (f"CEM, {cand} candidates x {c.cfg.iters} iterations, {c.cfg.horizon} cycles "
-                   f"ahead{target}")
-    if name == "fvi":
-        from .fvi import FVIController
-
-        d = models / f"fvi_{task}"
-        if not (d / "model.json").is_file():
-            return None, f"not trained ({d}/model.json missing)"
-        meta = json.loads((d / "meta.json").read_text()) if (d / "meta.json").is_file() else {}
-        ctrl = FVIController.load(d)
-        best = max(meta.get("rounds", [{}]), key=lambda r: r.get("eval_success", -1))
-        return ctrl, (f"one-step lookahead ({len(ctrl.cands)} actions x 1 beat on the simulator) "
-                      f"on a value from fitted value iteration, round {best.get('round', '?')} of "
-                      f"{len(meta.get('rounds', []))}, "
-                      f"{meta.get('wall_seconds_total', float('nan')) / 60:.1f} min")
-    d = models / f"{name}_{task}"
-    if not (d / "model.zip").is_file():
-        return None, f"not trained ({d}/model.zip missing)"
-    meta = json.loads((d / "meta.json").read_text()) if (d / "meta.json").is_file() else {}
-    return PolicyController(d, name), (f"{meta.get('num_timesteps', '?')} steps, "
-                                       f"{meta.get('wall_seconds_total', float('nan')) / 60:.1f} min")
+        s = (f"CEM, {cand} candidates x {probe.cfg.iters} iterations, {probe.cfg.horizon} cycles "
+             f"ahead{target}")
+        return (PlannerPolicy("mpc", env_id, kw,
+                              lambda n: expert_for(env_id, kw, h, cand, w_pair=w_pair), s), s, s)
+    folders = model_folders(models, task)
+    if name not in folders:
+        return None, f"not trained ({models}/{name}_{task} missing)", ""
+    d = folders[name]
+    try:
+        pol = load_policy(d)
+    except (OSError, ValueError) as e:
+        return None, f"cannot load {d}: {e}", ""
+    if pol.env_id != env_id or _canon(pol.env_kwargs) != _canon(kw):
+        return None, (f"{d} was trained on {pol.env_id} {pol.env_kwargs}, not this task's "
+                      f"{env_id} {kw}"), ""
+    return pol, pol.description, _files_hash(list(d.iterdir()))
 
 
-def evaluate_cell(task: str, name: str, ctrl, n: int) -> list[dict[str, float]]:
-    env_id, kw = env_of(task)
-    t = task_of(env_id, kw)
-    period, tol, window = task_targets(t)
-    eps = rollout(env_id, ctrl, EVAL_SEED, n, kw)
-    out = []
-    for e in eps:
-        m = episode_metrics(e.apex, e.actions, period=period, tol=tol, window=window,
-                            episode_return=e.ret, success=e.success if t.has_success else None)
-        if not t.has_success:
-            m["success"] = math.nan
-        m["seed"] = e.seed
-        m["sim_failed"] = float(e.sim_failed)
-        out.append(m)
+def _canon(kw: dict[str, Any]) -> dict[str, Any]:
+    """Env kwargs without training-only reward settings (the evaluation uses the task's)."""
+    out = json.loads(json.dumps(kw))
+    tk = dict(out.get("task_kwargs") or {})
+    for k in ("w_light", "offset", "w_target", "target", "sigma_target", "w_ctrl"):
+        tk.pop(k, None)
+    if tk:
+        out["task_kwargs"] = tk
+    else:
+        out.pop("task_kwargs", None)
     return out
 
 
-def summarise(rows: list[dict[str, float]]) -> dict[str, tuple[float, float, float]]:
-    s: dict[str, tuple[float, float, float]] = {}
-    succ = np.array([r["success"] for r in rows], float)
-    if np.isfinite(succ).any():
-        k = int(np.nansum(succ))
-        s["success"] = wilson_ci(k, int(np.isfinite(succ).sum()))
-    else:
-        s["success"] = (math.nan, math.nan, math.nan)
-    for c in COLUMNS[1:]:
-        m, lo, hi, _ = mean_ci([r[c] for r in rows])
-        s[c] = (m, lo, hi)
+# ----------------------------------------------------------------------------------------------
+# cells
+# ----------------------------------------------------------------------------------------------
+OUTCOME_KEYS = ("seed", "episode_return", "success", "on_target", "holds", "apex_mean",
+                "n_apexes", "control_effort", "stabilised_at", "sim_failed", "actions_hash")
+
+
+def _valid_cell(cell: Any, seeds: list[int]) -> bool:
+    try:
+        eps = cell["episodes"]
+        return (isinstance(cell["setting"], str) and [e["seed"] for e in eps] == seeds
+                and all(set(OUTCOME_KEYS) <= set(e) for e in eps))
+    except (KeyError, TypeError):
+        return False
+
+
+def load_cache(path: Path, fresh: bool) -> dict[str, Any]:
+    """The cache at ``path``: ``{}`` when fresh, missing, or unreadable (set aside)."""
+    if fresh or not path.is_file():
+        return {}
+    try:
+        cache = json.loads(path.read_text())
+        if not isinstance(cache, dict) or cache.get("version") != CACHE_VERSION:
+            raise ValueError(f"version {cache.get('version') if isinstance(cache, dict) else '?'}"
+                             f", expected {CACHE_VERSION}")
+        return cache
+    except (ValueError, OSError) as e:
+        bad = path.with_suffix(path.suffix + ".corrupt")
+        os.replace(path, bad)
+        print(f"benchmark: the cache {path} is unusable ({e}); moved it to {bad} and starting "
+              f"afresh", file=sys.stderr)
+        return {}
+
+
+def _none_nan(v: Any) -> Any:
+    return None if isinstance(v, float) and not math.isfinite(v) else v
+
+
+def run_cell(pol: Policy, task: str, cond: str, seeds: list[int]) -> dict[str, Any]:
+    env_id, kw = env_of(task)
+    spec = task_spec(task)
+    hold = hold_steps_for(env_id, kw) if spec["metric"] == "success" else 0
+    t0 = time.perf_counter()
+    # the task's own env (a policy trained with shaping terms is judged on the task's reward)
+    outs = run_episodes(pol, seeds, base_kwargs={**kw, **CONDITIONS[cond]}, hold_steps=hold)
+    wall = time.perf_counter() - t0
+    return {"episodes": [{k: _none_nan(v) for k, v in o.as_dict().items()} for o in outs],
+            "wall_s": wall, "hold_steps": hold}
+
+
+def _vals(cell: dict[str, Any], key: str) -> np.ndarray:
+    return np.array([np.nan if e[key] is None else float(e[key]) for e in cell["episodes"]])
+
+
+def summary(cell: dict[str, Any]) -> dict[str, Any]:
+    """Rates with Wilson intervals, means with bootstrap intervals."""
+    eps = cell["episodes"]
+    n = len(eps)
+    s: dict[str, Any] = {"n": n}
+    if eps and eps[0]["success"] is not None:
+        k = sum(bool(e["success"]) for e in eps)
+        s["success"] = wilson_ci(k, n)
+        s["on_target"] = mean_ci(_vals(cell, "on_target"))[:3]
+        if eps[0]["holds"] is not None:
+            s["holds"] = wilson_ci(sum(bool(e["holds"]) for e in eps), n)
+    for key in ("apex_mean", "episode_return", "control_effort", "stabilised_at"):
+        s[key] = mean_ci(_vals(cell, key))[:3]
     return s
 
 
-def _fmt(v: tuple[float, float, float], pct: bool = False, nd: int = 2) -> str:
-    m, lo, hi = v
-    if not math.isfinite(m):
-        return "n/a"
-    if pct:
-        return f"{100 * m:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
-    return f"{m:.{nd}f} [{lo:.{nd}f}, {hi:.{nd}f}]"
+def compare(a: dict[str, Any], b: dict[str, Any], metric: str) -> dict[str, Any]:
+    """Paired comparison of cell ``a`` against ``b`` on their common seeds."""
+    sa = {e["seed"]: e for e in a["episodes"]}
+    common = [e["seed"] for e in b["episodes"] if e["seed"] in sa]
+    ea = [sa[s] for s in common]
+    eb = [e for e in b["episodes"] if e["seed"] in sa]
+    if metric == "success":
+        m = mcnemar([bool(e["success"]) for e in ea], [bool(e["success"]) for e in eb])
+        verdict = "better" if m.a_better else "worse" if m.b_better else "no difference"
+        return {"test": "mcnemar", "a_only": m.a_only, "b_only": m.b_only, "p": m.p,
+                "verdict": verdict, "n": len(common)}
+    x = [np.nan if e[metric] is None else e[metric] for e in ea]
+    y = [np.nan if e[metric] is None else e[metric] for e in eb]
+    d = paired_bootstrap(x, y)
+    verdict = "better" if d.a_better else "worse" if d.b_better else "no difference"
+    base = float(np.nanmean(y)) if len(y) else math.nan
+    return {"test": "paired bootstrap", "mean": d.mean, "low": d.low, "high": d.high, "p": d.p,
+            "verdict": verdict, "n": d.n, "rel": d.mean / base if base else math.nan}
 
 
-def plots(cells: dict[str, dict[str, Any]], tasks: list[str], out: Path) -> list[str]:
-    import matplotlib
+# ----------------------------------------------------------------------------------------------
+# report
+# ----------------------------------------------------------------------------------------------
+def _pct(v: tuple[float, float, float]) -> str:
+    return "-" if not math.isfinite(v[0]) else f"{100 * v[0]:.0f} % [{100 * v[1]:.0f}, {100 * v[2]:.0f}]"
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    figs = []
+def _num(v: tuple[float, float, float], nd: int = 2) -> str:
+    return "-" if not math.isfinite(v[0]) else f"{v[0]:.{nd}f} [{v[1]:.{nd}f}, {v[2]:.{nd}f}]"
+
+
+def _cmp_text(c: dict[str, Any] | None) -> str:
+    if c is None:
+        return "-"
+    if c["test"] == "mcnemar":
+        return f"{c['verdict']} ({c['a_only']}:{c['b_only']}, p = {c['p']:.2g})"
+    return (f"{c['verdict']} ({c['mean']:+.2f} [{c['low']:+.2f}, {c['high']:+.2f}], "
+            f"p = {c['p']:.2g})")
+
+
+def _primary(s: dict[str, Any], metric: str) -> str:
+    if metric == "success":
+        return _pct(s["success"]) if "success" in s else "-"
+    return _num(s[metric], 2 if metric == "apex_mean" else 1)
+
+
+def write_outputs(res: dict[str, Any], out: Path, command: str, n_seeds: int, n_planner: int,
+                  conditions: list[str], wall: float) -> None:
     out.mkdir(parents=True, exist_ok=True)
-    for metric, fname, label in (("success", "benchmark_success.png", "success rate"),
-                                 ("apex_mean", "benchmark_apex.png", "mean apex height"),
-                                 ("return_error", "benchmark_return_error.png",
-                                  "mean Poincare-return error")):
-        shown = [t for t in tasks if any(  # tasks with no success rate get no success panel
-            math.isfinite(cells[f"{t}/{c}"]["summary"][metric][0]) for c in CONTROLLERS
-            if cells.get(f"{t}/{c}", {}).get("summary"))]
-        if not shown:
-            continue
-        ncol = min(len(shown), 4)
-        nrow = -(-len(shown) // ncol)
-        fig, axes = plt.subplots(nrow, ncol, figsize=(3.6 * ncol, 3.4 * nrow), squeeze=False)
-        for ax in axes.flat[len(shown):]:
-            ax.set_visible(False)
-        for ax, task in zip(axes.flat, shown):
-            names = [c for c in CONTROLLERS if cells.get(f"{task}/{c}", {}).get("summary")]
-            vals = [cells[f"{task}/{c}"]["summary"][metric] for c in names]
-            m = np.array([v[0] for v in vals])
-            err = np.array([[max(v[0] - v[1], 0), max(v[2] - v[0], 0)] for v in vals]).T
-            ax.bar(range(len(names)), np.nan_to_num(m), yerr=np.nan_to_num(err), capsize=3,
-                   color="tab:blue")
-            ax.set_xticks(range(len(names)), names, rotation=60, ha="right", fontsize=8)
-            ax.set_title(task, fontsize=10)
-            ax.set_ylabel(label, fontsize=8)
-        fig.tight_layout()
-        fig.savefig(out / fname, dpi=90)
-        plt.close(fig)
-        figs.append(fname)
-    return figs
-
-
-def goals(cells: dict[str, Any], tasks: list[str]) -> list[str]:
-    """The issue's goals, judged from the table."""
-
-    def get(task: str, c: str, k: str) -> float:
-        cell = cells.get(f"{task}/{c}")
-        return cell["summary"][k][0] if cell and cell.get("summary") else math.nan
-
-    out = ["## Goals", ""]
-    classical = ("uncontrolled", "random", "best_constant", "delayed_feedback", "ogy", "ogy_section")
-    for goal, group in (("periodic (k = 1)", ("periodic", "period1_cycle")),
-                        ("period 2 (k = 2)", ("period2", "period2_cycle"))):
-        group = [t for t in group if t in tasks]
-        if not group:
-            continue
-        rl = {f"{c} on {t}": get(t, c, "success") for t in group for c in RL_CONTROLLERS}
-        rl = {k: v for k, v in rl.items() if math.isfinite(v)}
-        cl = {f"{c} on {t}": get(t, c, "success") for t in group for c in classical}
-        best_rl = max(rl.values(), default=math.nan)
-        best_cl = max(cl.values(), default=math.nan)
-        ok = best_rl >= 0.9 and best_rl > best_cl
-        rl_s = ", ".join(f"{k} {100 * v:.0f} %" for k, v in rl.items()) or "no trained policy"
-        which = max(cl, key=cl.get) if cl else "-"
-        mpc = {t: get(t, "mpc", "success") for t in group}
-        mpc_s = ", ".join(f"{t} {100 * v:.0f} %" for t, v in mpc.items() if math.isfinite(v))
-        best_name = max(rl, key=rl.get) if rl else ""
-        if best_name.startswith("fvi"):
-            rl_s += ("; fvi is model-based RL: its learned value is used through a one-step "
-                     "lookahead on the simulator, where ppo and sac act from the observation alone")
-        out.append(f"- {goal}: best RL success rate {100 * best_rl:.0f} % ({rl_s}); best classical "
-                   f"{100 * best_cl:.0f} % ({which}). Goal (>= 90 % and better than classical): "
-                   f"**{'reached' if ok else 'not reached'}**."
-                   + (f" The model-based planner (mpc, not counted as classical): {mpc_s}."
-                      if mpc_s else ""))
-    group = [t for t in ("height", "height_cycle") if t in tasks]
-    if group:
-        rl = {f"{c} on {t}": get(t, c, "apex_mean") for t in group for c in ("ppo", "sac")}
-        rl = {k: v for k, v in rl.items() if math.isfinite(v)}
-        best_name = max(rl, key=rl.get) if rl else "-"
-        best = rl.get(best_name, math.nan)
-        by_ret = get("height", "best_constant", "apex_mean")
-        by_apex = max(get(t, "apex_constant", "apex_mean") for t in group)
-        rl_s = ", ".join(f"{k} {v:.2f}" for k, v in rl.items()) or "no trained policy"
-        def ci(task: str, c: str) -> tuple[float, float, float]:
-            cell = cells.get(f"{task}/{c}")
-            return cell["summary"]["apex_mean"] if cell and cell.get("summary") else (math.nan,) * 3
-
-        apex_task = max(group, key=lambda t: get(t, "apex_constant", "apex_mean"))
-        sep = ""
-        if rl:
-            b_lo = ci(best_name.split(" on ")[1], best_name.split(" on ")[0])[1]
-            c_hi = ci(apex_task, "apex_constant")[2]
-            sep = (f" The 95 % intervals of {best_name} and the highest-apex constant "
-                   + ("do not overlap." if b_lo > c_hi else "overlap: the lead is within the "
-                      "seeds' scatter."))
-        out.append(f"- height: RL mean apex height {rl_s}; best constant intensity by return "
-                   f"(best_constant on height) {by_ret:.2f}, by apex height (apex_constant) "
-                   f"{by_apex:.2f}. Goal (RL above the best constant, point estimates): "
-                   f"**{'reached' if best > by_ret else 'not reached'}** against the best-return "
-                   f"constant, **{'reached' if best > by_apex else 'not reached'}** against the "
-                   f"highest-apex constant.{sep}"
-                   + "".join(f" The planner (mpc) on {t}: {get(t, 'mpc', 'apex_mean'):.2f}."
-                             for t in group if math.isfinite(get(t, "mpc", "apex_mean"))))
-    return out + [""]
-
-
-def retrain_lines(models: Path) -> list[str]:
-    out = ["## Trained policies", "",
-           "| policy | steps | training wall time | retrain with |", "|---|---|---|---|"]
-    for d in sorted(models.glob("*_*")):
-        if not (d / "meta.json").is_file():
-            continue
-        meta = json.loads((d / "meta.json").read_text())
-        cmd = (d / "command.txt").read_text().strip().splitlines()[0] if (d / "command.txt").is_file() else "?"
-        if meta.get("algo") == "fvi":  # rounds of fitted value iteration, not SB3 steps
-            rounds = meta.get("rounds", [])
-            cmd = "` then `".join(meta.get("commands", ["?"]))  # a run continued by a rerun
-            out.append(f"| `{d.name}` | {len(rounds)} rounds, {rounds[-1]['states'] if rounds else 0} "
-                       f"states | {meta.get('wall_seconds_total', float('nan')) / 60:.1f} min | "
-                       f"`{cmd}` |")
-            continue
-        out.append(f"| `{d.name}` | {meta.get('num_timesteps')} | "
-                   f"{meta.get('wall_seconds_total', float('nan')) / 60:.1f} min | `{cmd}` |")
-    return out + ["", "Each SB3 policy is the run's best model by evaluation return (seeds 10000 "
-                  "..) with its `VecNormalize` statistics; `fvi_*` is the round with the best "
-                  "evaluation success rate on the same seeds. Wall times were measured on the project's "
-                  "2-core CPU, shared with other jobs.", ""]
-
-
-#: intensities of the period-1 orbit search (the band's ends, its middle and two more)
-ORBIT_I = (0.46, 0.47, 0.49, 0.51, 0.53, 0.56)
-
-
-def orbit_lines(rows: list[str] | None) -> list[str]:
-    if not rows:
-        return []
-    return ["## Period-1 jumping orbits in the band", "",
-            "Found by `python -m agents.orbit_search --I " + " ".join(f"{I:g}" for I in ORBIT_I) +
-            "` (run by the benchmark): fixed points of the map from one maximum of r to the m-th "
-            "next at a constant intensity, whose apexes all have the same height (period-1 "
-            "jumping, |h_n - h_(n-1)| = 0), with their Floquet multipliers; for each stable one "
-            "the env (`LCEBalloonJump-v0`) is started on the orbit and the constant action of its "
-            "intensity held for one episode. The search (Newton from the closest returns of a long "
-            "uncontrolled run and from a grid) is not exhaustive: an orbit missing from a row may "
-            "still exist.", ""] + rows + [""]
-
-
-def write_outputs(cells: dict[str, Any], tasks: list[str], tuned: dict[str, Any], out: Path,
-                  n: int, command: str, models_dir: str = "agents/models",
-                  orbits: list[str] | None = None) -> None:
     rows = []
-    for task in tasks:
-        for c in CONTROLLERS:
-            cell = cells.get(f"{task}/{c}")
-            if cell is None:
-                continue
-            r = {"task": task, "controller": c, "n_seeds": len(cell.get("episodes", [])),
-                 "setting": cell["setting"]}
-            for k, v in (cell.get("summary") or {}).items():
-                r[k], r[k + "_lo"], r[k + "_hi"] = v
-            rows.append(r)
-    fields = ["task", "controller", "n_seeds", "setting"] + [
-        f"{k}{s}" for k in COLUMNS for s in ("", "_lo", "_hi")]
+    for task, tr in res["tasks"].items():
+        for name, cr in tr["controllers"].items():
+            for cond, cell in cr.get("cells", {}).items():
+                s = summary(cell)
+                r = {"task": task, "controller": name, "league": cr["league"], "condition": cond,
+                     "n_seeds": s["n"], "setting": cr["setting"], "wall_s": round(cell["wall_s"], 2)}
+                for k in ("success", "on_target", "holds", "apex_mean", "episode_return",
+                          "control_effort", "stabilised_at"):
+                    if k in s:
+                        r[k], r[k + "_lo"], r[k + "_hi"] = (round(float(x), 5) for x in s[k])
+                c = cr.get("vs_best_constant", {}).get(cond)
+                if c:
+                    r["vs_best_constant"] = c["verdict"]
+                    r["vs_p"] = round(c["p"], 5)
+                rows.append(r)
+    fields = ["task", "controller", "league", "condition", "n_seeds", "setting", "wall_s"]
+    for k in ("success", "on_target", "holds", "apex_mean", "episode_return", "control_effort",
+              "stabilised_at"):
+        fields += [k, k + "_lo", k + "_hi"]
+    fields += ["vs_best_constant", "vs_p"]
     with open(out / "benchmark.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
         w.writeheader()
-        for r in rows:
-            w.writerow(r)
-    figs = plots(cells, tasks, out / "figures")
-    lines = ["# Chaos-control benchmark", "",
-             f"Generated by `{command}` (all numbers below come from it; "
-             f"`docs/benchmark.csv` has the same table with the interval ends).", "",
-             f"Protocol: one episode (800 decisions of 0.5 time units, 400 time units; for the "
-             f"`_cycle` tasks 120 decisions of one beating cycle each, about 406 time units) on each of "
-             f"{n} fixed evaluation seeds ({EVAL_SEED} .. {EVAL_SEED + n - 1}); tuning uses seeds "
-             f"{TUNE_SEED} .. {TUNE_SEED + N_TUNE - 1} (and {TUNE_SEED + 100} .. for the OGY fit); "
-             "RL evaluation during training used seeds 10000 ... Intervals are 95 %: Wilson for "
-             "the success rate, percentile bootstrap over seeds otherwise. `returns to stabilise` "
-             "averages over the stabilised seeds only; `return error` is the mean "
-             "|h_n - h_(n-k)| over the second half of the episode; effort is the mean a^2.", ""]
-    for task in tasks:
+        w.writerows(rows)
+    figs = plots(res, out / "figures")
+    L = ["# Chaos-control benchmark", "",
+         f"Generated by `{command}` in {wall / 60:.1f} min (cells from the cache count the time "
+         f"they took when run; `docs/benchmark.csv` has every cell and condition with the "
+         f"interval ends).", "",
+         "**Protocol.** One episode per evaluation seed and controller: "
+         f"{n_seeds} seeds ({EVAL_SEED} .. {EVAL_SEED + n_seeds - 1}) for every controller except "
+         f"the sampling planner `mpc` ({n_planner} seeds, the first of the same list, and its "
+         "comparisons are on those). Episodes run batched on the vector env; a test "
+         "(`tests/test_benchmark.py`) checks that the outcome of every kind of controller equals "
+         "one `gymnasium.make` env per seed, seed by seed. Columns: *success*, the task's "
+         "`is_success` at the episode's last step (Wilson 95 % interval); *on target*, the "
+         "fraction of the second half's decisions with `is_success`; *holds*, success and "
+         "`is_success` at every decision of 240 beats after the time limit; mean apex height, "
+         "return and effort (mean a^2) with bootstrap 95 % intervals. *vs best constant*: a "
+         "paired test on the same seeds, McNemar (pairs where only this controller succeeded : "
+         "only the constant did, exact p) on success, a paired bootstrap (mean difference, 95 % "
+         "interval, p) of the apex height (height tasks) or the return (chaotic); a controller "
+         "is *better* only at p < 0.05. Robustness columns: the primary metric on the same "
+         "seeds with observation noise of 1e-4 and 1e-3 observation scales (`obs_noise`), the "
+         "cis fraction not observed (`observe_phi=False`) and a plant drawn within +-2 % of "
+         "the nominal parameters (`param_jitter=0.02`). Planners plan on the nominal model from "
+         "the sensed state; without phi they predict it with their model. Tuning of the "
+         f"classical controllers uses seeds {TUNE_SEED} .. {TUNE_SEED + N_TUNE - 1}.", ""]
+    L += goals(res)
+    for task, tr in res["tasks"].items():
         env_id, kw = env_of(task)
+        spec = task_spec(task)
+        metric = spec["metric"]
         desc = f"`{env_id}`" + (f" with `{json.dumps(kw)}`" if kw else "")
-        lines += [f"## {task} ({desc})", "",
-                  "| controller | setting | success | returns to stabilise | return error | "
-                  "mean apex height | control effort | episode return |",
-                  "|---|---|---|---|---|---|---|---|"]
-        for c in CONTROLLERS:
-            cell = cells.get(f"{task}/{c}")
-            if cell is None:
+        L += [f"## {task} ({desc})", ""]
+        label = {"success": "success", "apex_mean": "mean apex", "episode_return": "return"}[metric]
+        rob = [c for c in conditions if c != "nominal"]
+        for league, title in (("policy", "Policies (act from observations)"),
+                              ("planner", "Planners (read or simulate the simulator; upper bounds)")):
+            names = [n for n, cr in tr["controllers"].items() if cr["league"] == league]
+            if not names:
                 continue
-            if cell.get("summary") is None:
-                lines.append(f"| {c} | {cell['setting']} | " + " | ".join(["-"] * 6) + " |")
-                continue
-            s = cell["summary"]
-            lines.append(f"| {c} | {cell['setting']} | {_fmt(s['success'], pct=True)} | "
-                         f"{_fmt(s['returns_to_stabilise'], nd=1)} | {_fmt(s['return_error'])} | "
-                         f"{_fmt(s['apex_mean'])} | {_fmt(s['control_effort'], nd=3)} | "
-                         f"{_fmt(s['episode_return'], nd=1)} |")
-        t = tuned.get(task, {})
+            L += [f"**{title}**", "",
+                  "| controller | setting | seeds | success | on target | holds 240 beats | mean apex "
+                  "| return | effort | vs best constant | "
+                  + " | ".join(f"{label}: {CONDITION_LABELS[c]}" for c in rob) + " |",
+                  "|" + "---|" * (10 + len(rob))]
+            for name in names:
+                cr = tr["controllers"][name]
+                cell = cr.get("cells", {}).get("nominal")
+                if cell is None:
+                    L.append(f"| {name} | {cr['setting']} | - |" + " - |" * (7 + len(rob)))
+                    continue
+                s = summary(cell)
+                robs = []
+                for c in rob:
+                    rc = cr.get("cells", {}).get(c)
+                    robs.append(_primary(summary(rc), metric) if rc else "-")
+                L.append(
+                    f"| {name} | {cr['setting']} | {s['n']} | "
+                    f"{_pct(s['success']) if 'success' in s else 'n/a'} | "
+                    f"{_num(s['on_target']) if 'on_target' in s else 'n/a'} | "
+                    f"{_pct(s['holds']) if 'holds' in s else 'n/a'} | {_num(s['apex_mean'])} | "
+                    f"{_num(s['episode_return'], 1)} | {_num(s['control_effort'], 3)} | "
+                    f"{_cmp_text(cr.get('vs_best_constant', {}).get('nominal'))} | "
+                    + " | ".join(robs) + " |")
+            L.append("")
+        t = tr.get("tuned", {})
         if t:
-            sweep = ", ".join(f"{float(a):+.1f}: {r:.1f}" for a, r in t["constant_sweep"].items())
-            lines += ["", f"Constant sweep (action: mean tuning return): {sweep}."]
-            if "constant_apex" in t:
-                ap = ", ".join(f"{float(a):+.1f}: {h:.2f}" for a, h in t["constant_apex"].items())
-                lines += [f"Constant sweep (action: mean tuning apex height): {ap}."]
-            gs = ", ".join(f"{float(g):g}: {r:.1f}" for g, r in t["gain_sweep"].items())
-            lines += [f"Delayed-feedback gain sweep: {gs}."]
+            what = label if metric != "success" else "success rate"
+            sw = ", ".join(f"{_fmt_a(json.loads(a))[4:]}: {v[0]:.3g} / {v[1]:.1f}"
+                           for a, v in t["constant_sweep"].items())
+            L += [f"Constant sweep on the tuning seeds ({what} / mean return): {sw}."]
+            if "gain_sweep" in t:
+                L += [f"Delayed-feedback gain sweep ({what} / mean return): " + ", ".join(
+                    f"{float(g):g}: {v[0]:.3g} / {v[1]:.1f}" for g, v in t["gain_sweep"].items()) + "."]
             if "ogy_model" in t:
                 m = t["ogy_model"]
-                lines += [f"OGY return-map fit: h* = {m['h_star']:.3f}, a = "
-                          f"{[round(x, 3) for x in m['a']]}, g = {m['g']:.3f}, g_prev = "
-                          f"{m['g_prev']:.3f}, RMS residual {m['resid']:.3f} on {m['n_points']} points."]
-        lines.append("")
+                L += [f"OGY return-map fit: h* = {m['h_star']:.3f}, a = {[round(x, 3) for x in m['a']]}, "
+                      f"g = {m['g']:.3f}, RMS residual {m['resid']:.3f} on {m['n_points']} points."]
+            L.append("")
+    L += timing_lines(res, n_seeds)
     notes = Path(__file__).with_name("benchmark_notes.md")
-    lines += goals(cells, tasks)
     if notes.is_file():
-        lines += [notes.read_text().rstrip(), ""]
-    lines += orbit_lines(orbits) + retrain_lines(Path(models_dir))
-    lines += ["## Figures", ""] + [f"![{f}](figures/{f})" for f in figs] + [""]
-    (out / "benchmark.md").write_text("\n".join(lines))
+        L += [notes.read_text().rstrip(), ""]
+    L += ["## Figures", ""] + [f"![{f}](figures/{f})" for f in figs] + [""]
+    (out / "benchmark.md").write_text("\n".join(L))
 
 
+def timing_lines(res: dict[str, Any], n_seeds: int) -> list[str]:
+    per: dict[str, list[float]] = {}
+    for tr in res["tasks"].values():
+        for name, cr in tr["controllers"].items():
+            for cell in cr.get("cells", {}).values():
+                k = len(cell["episodes"])
+                if k:
+                    per.setdefault(name, []).append(cell["wall_s"] / k)
+    if not per:
+        return []
+    L = ["## Cost", "", "Wall seconds per episode (with the 240-beat extension on the periodic "
+         "tasks), median over the cells of each controller; a cell's time grows linearly with "
+         "its seeds (all seeds of a cell run at once, so its fixed cost is shared).", "",
+         "| controller | s per episode | cells |", "|---|---|---|"]
+    for name, v in sorted(per.items(), key=lambda x: np.median(x[1])):
+        L.append(f"| {name} | {np.median(v):.4f} | {len(v)} |")
+    return L + [""]
+
+
+GOALS = (("period 1 from the chaos", ("periodic", "period1_cycle", "coating", "dual")),
+         ("period 2", ("period2", "period2_cycle")),
+         ("height", ("height", "height_cycle")),
+         ("chaotic", ("chaotic",)))
+
+
+def goals(res: dict[str, Any]) -> list[str]:
+    """The issue's goals for policies, read off the cells (best policy per goal)."""
+    L = ["## Goals for policies (no simulator at run time)", ""]
+    for goal, tasks in GOALS:
+        best = None
+        for task in tasks:
+            tr = res["tasks"].get(task)
+            if tr is None:
+                continue
+            metric = task_spec(task)["metric"]
+            for name, cr in tr["controllers"].items():
+                if cr["league"] != "policy" or name in ("best_constant", "apex_constant") or \
+                        "nominal" not in cr.get("cells", {}):
+                    continue
+                s = summary(cr["cells"]["nominal"])
+                v = s["success"][0] if metric == "success" else s[metric][0]
+                c = cr.get("vs_best_constant", {}).get("nominal")
+                if best is None or v > best[0]:
+                    best = (v, task, name, s, c, cr)
+        if best is None:
+            L.append(f"- **{goal}**: no policy evaluated.")
+            continue
+        v, task, name, s, c, cr = best
+        metric = task_spec(task)["metric"]
+        if goal == "period 1 from the chaos":
+            n4 = cr["cells"].get("noise_1e-4")
+            r4 = summary(n4)["success"][0] if n4 else math.nan
+            ok = v >= 0.9 and r4 >= 0.8
+            txt = (f"best policy `{name}` on `{task}`: {_pct(s['success'])}, under noise 1e-4 "
+                   f"{'-' if not math.isfinite(r4) else f'{100 * r4:.0f} %'} (goal: 90 % and 80 %)")
+        elif goal == "period 2":
+            ok = v >= 0.9 and bool(c) and c["verdict"] == "better"
+            txt = (f"best policy `{name}` on `{task}`: {_pct(s['success'])}, vs best constant "
+                   f"{_cmp_text(c)} (goal: 90 %, significantly better)")
+        elif goal == "height":
+            ok = bool(c) and c["verdict"] == "better" and c["low"] > 0 and c.get("rel", 0) >= 0.10
+            txt = (f"best policy `{name}` on `{task}`: mean apex {_num(s['apex_mean'])}, vs best "
+                   f"constant {_cmp_text(c)}, {100 * (c or {}).get('rel', math.nan):+.1f} % "
+                   f"(goal: significantly better by at least 10 %)")
+        else:
+            ok = bool(c) and c["verdict"] == "better"
+            txt = (f"best policy `{name}` on `{task}`: return {_num(s['episode_return'], 1)}, vs "
+                   f"best constant {_cmp_text(c)} (goal: significantly better)")
+        L.append(f"- **{goal}**: {'reached' if ok else 'not reached'}; {txt}.")
+    return L + [""]
+
+
+def plots(res: dict[str, Any], out: Path) -> list[str]:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return []
+    out.mkdir(parents=True, exist_ok=True)
+    tasks = list(res["tasks"])
+    fig, axes = plt.subplots(len(tasks), 1, figsize=(9, 2.3 * len(tasks)), squeeze=False)
+    for ax, task in zip(axes[:, 0], tasks):
+        metric = task_spec(task)["metric"]
+        names, vals, lo, hi, col = [], [], [], [], []
+        for name, cr in res["tasks"][task]["controllers"].items():
+            cell = cr.get("cells", {}).get("nominal")
+            if cell is None:
+                continue
+            s = summary(cell)
+            v = s["success"] if metric == "success" else s[metric]
+            names.append(name)
+            vals.append(v[0])
+            lo.append(v[0] - v[1])
+            hi.append(v[2] - v[0])
+            col.append("tab:blue" if cr["league"] == "policy" else "tab:orange")
+        x = np.arange(len(names))
+        ax.bar(x, vals, yerr=[lo, hi], color=col, capsize=3)
+        ax.set_xticks(x, names, rotation=20, fontsize=8)
+        ax.set_ylabel({"success": "success", "apex_mean": "mean apex", "episode_return": "return"}[metric])
+        ax.set_title(f"{task} (blue: policies, orange: planners; 95 % intervals)", fontsize=9)
+    fig.tight_layout()
+    name = "benchmark_overview.png"
+    fig.savefig(out / name, dpi=90)
+    plt.close(fig)
+    return [name]
+
+
+# ----------------------------------------------------------------------------------------------
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.benchmark", description=__doc__.split("\n")[0])
-    ap.add_argument("--tasks", nargs="+", default=list(DEFAULT_TASKS), choices=list(TASK_ENVS))
-    ap.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
-    ap.add_argument("--seeds", type=int, default=20, help="evaluation seeds per cell")
+    ap.add_argument("--tasks", nargs="+", default=list(DEFAULT_TASKS), choices=list(TASKS))
+    ap.add_argument("--controllers", nargs="+", default=None,
+                    help=f"controller names (default: {', '.join(CONTROLLERS)} and every trained "
+                         f"model folder <models>/<name>_<task>)")
+    ap.add_argument("--seeds", type=int, default=200, help="evaluation seeds per cell")
+    ap.add_argument("--planner-seeds", type=int, default=20,
+                    help="seeds for the sampling planner mpc (the first of the same list)")
+    ap.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS))
     ap.add_argument("--models", default="agents/models")
     ap.add_argument("--out", default="docs")
     ap.add_argument("--cache", default="runs/benchmark_cache.json")
     ap.add_argument("--fresh", action="store_true", help="ignore the cache")
-    ap.add_argument("--no-orbits", action="store_true", help="skip the period-1 orbit search")
     args = ap.parse_args(argv)
-    if args.seeds < 1:
-        ap.error("--seeds must be >= 1")
-    cache_path = Path(args.cache)
-    cache: dict[str, Any] = {}
-    if cache_path.is_file() and not args.fresh:
-        cache = json.loads(cache_path.read_text())
-
-    def save() -> None:
-        cache_path.parent.mkdir(parents=True, exist_ok=True)
-        cache_path.write_text(json.dumps(cache))
-
+    if args.seeds < 1 or args.planner_seeds < 1:
+        ap.error("--seeds and --planner-seeds must be at least 1")
+    if "nominal" not in args.conditions:
+        args.conditions = ["nominal"] + args.conditions
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".benchmark_write_test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        ap.error(f"--out {out}: cannot write there ({e})")
+    import lce_jump_env  # noqa: F401 - registers the env ids
     from tqdm import tqdm
 
-    models, out = Path(args.models), Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    cells: dict[str, Any] = {}
-    tuned: dict[str, Any] = {}
-    todo = [(t, c) for t in args.tasks for c in args.controllers if t in ONLY_ON.get(c, (t,))]
-    t0 = time.time()
+    models = Path(args.models)
+    cache_p = Path(args.cache)
+    cache_p.parent.mkdir(parents=True, exist_ok=True)
+    cache = load_cache(cache_p, args.fresh)
+    cache["version"] = CACHE_VERSION
+
+    def save() -> None:
+        tmp = cache_p.with_suffix(".tmp")
+        tmp.write_text(json.dumps(cache))
+        os.replace(tmp, cache_p)
+
+    seeds = list(range(EVAL_SEED, EVAL_SEED + args.seeds))
+    pseeds = seeds[:args.planner_seeds]
+    t_start = time.perf_counter()
+    res: dict[str, Any] = {"tasks": {}}
+    bar = tqdm(desc="benchmark cells", unit="cell")
     try:
-        for task, name in tqdm(todo, desc="benchmark"):
-            tuned[task] = tune(task, cache, save)
-            key = f"cell/{task}/{name}/{args.seeds}"
-            ctrl, setting = controller_for(name, task, tuned[task], models, args.seeds)
-            if ctrl is None:
-                cells[f"{task}/{name}"] = {"setting": setting, "summary": None}
-                continue
-            if key not in cache or (name in ("mpc", "fvi", "ppo", "sac")
-                                    and cache[key].get("setting") != setting):
-                cache[key] = {"setting": setting, "episodes": evaluate_cell(task, name, ctrl, args.seeds)}
-                save()
-            cell = dict(cache[key])
-            cell["summary"] = summarise(cell["episodes"])
-            cells[f"{task}/{name}"] = cell
+        for task in args.tasks:
+            tuned = tune(task, cache, save)
+            names = list(args.controllers or CONTROLLERS)
+            if args.controllers is None:
+                names += [n for n in model_folders(models, task) if n not in names]
+            tr = {"tuned": tuned, "controllers": {}}
+            res["tasks"][task] = tr
+            for name in names:
+                pol, setting, fp = controller_for(name, task, tuned, models)
+                league = "planner" if (pol is not None and pol.needs_simulator) or name in PLANNERS \
+                    else "policy"
+                cr = {"setting": setting, "league": league, "cells": {}}
+                tr["controllers"][name] = cr
+                if pol is None:
+                    continue
+                sd = pseeds if name == "mpc" else seeds
+                for cond in args.conditions:
+                    key = f"{task}/{name}/{cond}/{fp}"
+                    cell = cache.get(key)
+                    if cell is not None and not _valid_cell(cell, sd):
+                        print(f"benchmark: cached cell {key} does not match these seeds or is "
+                              f"malformed; recomputing", file=sys.stderr)
+                        cell = None
+                    if cell is None:
+                        bar.set_description(f"{task}/{name}/{cond}")
+                        cell = run_cell(pol, task, cond, sd)
+                        cell["setting"] = setting
+                        cache[key] = cell
+                        save()
+                    bar.update()
+                    cr["cells"][cond] = cell
+            # paired comparisons against the best constant (its cells cover every seed)
+            base = tr["controllers"].get("best_constant", {}).get("cells", {})
+            metric = task_spec(task)["metric"]
+            for name, cr in tr["controllers"].items():
+                if name == "best_constant":
+                    continue
+                cr["vs_best_constant"] = {c: compare(cell, base[c], metric)
+                                          for c, cell in cr["cells"].items() if c in base}
     except KeyboardInterrupt:
-        print(f"interrupted; finished cells are cached in {cache_path}; rerun to resume",
+        save()
+        print("\nbenchmark: interrupted; finished cells are in the cache, rerun to resume",
               file=sys.stderr)
         return 130
-    orbits = None
-    if "periodic" in args.tasks and not args.no_orbits:
-        if "orbits" not in cache:
-            from .orbit_search import table
-
-            cache["orbits"] = table(ORBIT_I)
-            save()
-        orbits = cache["orbits"]
-    cmd = "python -m agents.benchmark " + " ".join(argv if argv is not None else sys.argv[1:])
-    write_outputs(cells, args.tasks, tuned, out, args.seeds, cmd.strip(), args.models, orbits)
-    print(f"wrote {out / 'benchmark.md'} and {out / 'benchmark.csv'} in {time.time() - t0:.0f} s")
+    bar.close()
+    wall = time.perf_counter() - t_start
+    cmd = "python -m agents.benchmark" + ("" if argv is None and len(sys.argv) <= 1 else " " + " ".join(
+        sys.argv[1:] if argv is None else argv))
+    write_outputs(res, out, cmd, args.seeds, args.planner_seeds, args.conditions, wall)
+    print(f"benchmark: wrote {out / 'benchmark.md'} and {out / 'benchmark.csv'} "
+          f"({wall:.0f} s)")
+    for line in goals(res)[2:-1]:
+        print(line)
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

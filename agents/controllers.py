@@ -258,7 +258,7 @@ class Episode:
     sim_failed: bool
 
 
-def _row_info(info: dict[str, Any], i: int) -> dict[str, Any]:
+def row_info(info: dict[str, Any], i: int) -> dict[str, Any]:
     out = {}
     for k, v in info.items():
         if k.startswith("_"):
@@ -286,7 +286,7 @@ def rollout(env_id: str, controller: Any, seed: int, n: int, env_kwargs: dict[st
     if hasattr(controller, "attach"):  # model-based controllers plan on the env's own core
         controller.attach(venv)
     controller.reset(seeds)
-    infos = [_row_info(info, i) for i in range(n)]
+    infos = [row_info(info, i) for i in range(n)]
     alive = np.ones(n, bool)
     H: list[list[float]] = [[] for _ in range(n)]
     HT: list[list[float]] = [[] for _ in range(n)]
@@ -297,7 +297,7 @@ def rollout(env_id: str, controller: Any, seed: int, n: int, env_kwargs: dict[st
     for _ in range(steps):
         a = np.clip(controller.act_batch(obs, infos), -1, 1).reshape(n, -1)
         obs, r, term, trunc, info = venv.step(a.astype(np.float32))
-        infos = [_row_info(info, i) for i in range(n)]
+        infos = [row_info(info, i) for i in range(n)]
         ret += np.where(alive, r, 0.0)
         A.append(a[:, 0].copy())
         T.append([inf.get("t", np.nan) for inf in infos])

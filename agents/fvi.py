@@ -247,6 +247,17 @@ class FVIController:
         self.explore_eps = float(explore_eps)
         self.rng = np.random.default_rng([seed, 17])
         self.core = self.beat = None
+        self._layers = None
+
+    def value(self, X: np.ndarray) -> np.ndarray:
+        """The learned value of section states ``X`` (..., 4), row by row in float64
+        (:func:`agents.policies.mlp_forward`): a decision does not depend on the batch."""
+        from .policies import mlp_forward, torch_layers
+
+        if self._layers is None:
+            self._layers = torch_layers(self.net)
+        F = self.rew.features(X.reshape(-1, 4))
+        return mlp_forward(F, self._layers).reshape(X.shape[:-1])
 
     @classmethod
     def load(cls, folder: str | Path, best: bool = True) -> "FVIController":
@@ -282,7 +293,7 @@ class FVIController:
             raise RuntimeError("FVIController.attach(venv) must be called before act_batch")
         # the sensed state (noise, nominal model); without phi, the model's own prediction
         Xn, ok = self.beat(self.core.snapshot(sensed=True, phi=self.phi_hat))
-        Q = self.rew(Xn) + self.gamma * _predict(self.net, self.rew, Xn)
+        Q = self.rew(Xn) + self.gamma * self.value(Xn)
         Q[~ok] = -np.inf
         best = np.argmax(Q, axis=1)
         a = self.cands[best].astype(float)
@@ -510,7 +521,7 @@ def hold_window(env_id: str = "LCEBalloonJumpCycle-v0", scales: Sequence[float] 
 def _rollout_from(env_id: str, ctrl: Any, states: np.ndarray, seed: int) -> float:
     import gymnasium as gym
 
-    from .controllers import _row_info
+    from .controllers import row_info
 
     n = len(states)
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
@@ -518,12 +529,12 @@ def _rollout_from(env_id: str, ctrl: Any, states: np.ndarray, seed: int) -> floa
     if hasattr(ctrl, "attach"):
         ctrl.attach(venv)
     ctrl.reset(list(range(n)))
-    infos = [_row_info(info, i) for i in range(n)]
+    infos = [row_info(info, i) for i in range(n)]
     succ, alive = np.zeros(n, bool), np.ones(n, bool)
     for _ in range(int(gym.spec(env_id).max_episode_steps)):
         a = np.clip(ctrl.act_batch(obs, infos), -1, 1).reshape(n, -1)
         obs, r, term, trunc, info = venv.step(a.astype(np.float32))
-        infos = [_row_info(info, i) for i in range(n)]
+        infos = [row_info(info, i) for i in range(n)]
         for i in np.flatnonzero(alive):
             if "is_success" in infos[i]:
                 succ[i] = bool(infos[i]["is_success"])

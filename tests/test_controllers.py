@@ -131,23 +131,6 @@ def test_benchmark_task_envs():
     assert set(DEFAULT_TASKS) >= {"periodic", "period2", "height"}
 
 
-def test_benchmark_smoke_writes_its_report(tmp_path):
-    """Two controllers, two seeds, one cycle task: the report, the csv and the goals line."""
-    import csv
-
-    from agents.benchmark import main
-
-    out = tmp_path / "docs"
-    assert main(["--tasks", "period2_cycle", "--controllers", "uncontrolled", "best_constant",
-                 "--seeds", "2", "--out", str(out), "--cache", str(tmp_path / "c.json"),
-                 "--no-orbits", "--models", str(tmp_path / "none")]) == 0
-    md = (out / "benchmark.md").read_text()
-    assert "## period2_cycle" in md and "period 2 (k = 2)" in md and "## Findings" in md
-    rows = list(csv.DictReader(open(out / "benchmark.csv")))
-    assert [r["controller"] for r in rows] == ["uncontrolled", "best_constant"]
-    assert all(r["n_seeds"] == "2" for r in rows)
-
-
 def test_section_ogy_holds_the_period1_orbit_it_is_built_on():
     """The full-section-map OGY (LQR on (y, ydot, r, phi) at the maxima of r) holds the
     h = 2.505 orbit from its fixed point, and the fixed point is one of the exact map."""

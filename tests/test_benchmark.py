@@ -1,0 +1,266 @@
+"""The benchmark's measuring: batch-invariant outcomes, the loader, paired statistics, the env's
+robustness options, and the benchmark command itself."""
+
+import json
+import math
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import lce_jump_env  # noqa: F401
+from agents.controllers import DelayedFeedback
+from agents.episodes import hold_steps_for, run_episodes, run_single
+from agents.policies import ControllerPolicy, ObsNormalizer, SB3Policy, load_policy, mlp_forward
+from agents.stats import mcnemar, paired_bootstrap, wilson_ci
+
+MODELS = Path(__file__).resolve().parent.parent / "agents" / "models"
+
+
+def _same(a, b):
+    """Outcome dicts equal field by field (NaN equals NaN)."""
+    da, db = a.as_dict(), b.as_dict()
+    for k in da:
+        x, y = da[k], db[k]
+        if isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y):
+            continue
+        if x != y:
+            return False
+    return True
+
+
+# ---------------------------------------------------------------------------- batch invariance
+def test_sb3_policy_batched_equals_one_env_per_seed():
+    """The seeds of the issue where a torch batch pass flipped outcomes: batched and one
+    gym.make env per seed agree seed by seed, including 240 beats past the limit."""
+    pol = load_policy(MODELS / "ppo_period2_cycle")
+    seeds = list(range(20000, 20006))
+    hold = hold_steps_for(pol.env_id, pol.env_kwargs)
+    batched = run_episodes(pol, seeds, hold_steps=hold)
+    single = run_single(pol, seeds, hold_steps=hold)
+    chunked = run_episodes(pol, seeds, hold_steps=hold, chunk=4)
+    assert all(_same(a, b) for a, b in zip(batched, single))
+    assert all(_same(a, b) for a, b in zip(batched, chunked))
+    assert len({o.actions_hash for o in batched}) == len(seeds)  # six different episodes
+    assert any(o.success for o in batched) and not all(o.success for o in batched)
+
+
+def test_classical_and_planner_batched_equal_single():
+    q = ControllerPolicy("df", "LCEBalloonJump-v0", {}, lambda: DelayedFeedback(-0.2, 1))
+    a, b = run_episodes(q, [5, 6, 7], steps=120, hold_steps=30), run_single(q, [5, 6, 7], steps=120,
+                                                                            hold_steps=30)
+    assert all(_same(x, y) for x, y in zip(a, b))
+    fvi = load_policy(MODELS / "fvi_period1_cycle")
+    a = run_episodes(fvi, [20000, 20001, 20002], steps=30)
+    b = run_single(fvi, [20000, 20001, 20002], steps=30)
+    assert all(_same(x, y) for x, y in zip(a, b))
+
+
+def test_mlp_forward_rows_do_not_depend_on_the_batch():
+    rng = np.random.default_rng(0)
+    layers = [(rng.standard_normal((64, 7)), rng.standard_normal(64), 1),
+              (rng.standard_normal((64, 64)), rng.standard_normal(64), 3),
+              (rng.standard_normal((2, 64)), rng.standard_normal(2), 0)]
+    X = rng.standard_normal((301, 7))
+    full = mlp_forward(X, layers)
+    assert np.array_equal(np.vstack([mlp_forward(X[i:i + 1], layers) for i in range(40)]), full[:40])
+    assert np.array_equal(mlp_forward(X[:77], layers), full[:77])
+    ref = np.tanh(X @ layers[0][0].T + layers[0][1])
+    ref = ref @ layers[1][0].T + layers[1][1]
+    ref = ref / (1 + np.exp(-ref))
+    ref = ref @ layers[2][0].T + layers[2][1]
+    np.testing.assert_allclose(full, ref, rtol=1e-10, atol=1e-10)
+    with pytest.raises(ValueError, match="inputs"):
+        mlp_forward(X[:, :3], layers)
+
+
+# ---------------------------------------------------------------------------- the loader
+@pytest.mark.parametrize("folder", sorted(p.name for p in MODELS.iterdir() if p.is_dir()))
+def test_every_shipped_model_loads_and_acts(folder):
+    pol = load_policy(MODELS / folder)
+    env = gym.make(pol.env_id, **pol.env_kwargs)
+    obs, info = env.reset(seed=3)
+    pol.reset(seed=3, env=env.unwrapped)
+    for _ in range(3):
+        a = pol.act(obs, info)
+        assert env.action_space.contains(a.astype(np.float32))
+        obs, r, term, trunc, info = env.step(a)
+    assert pol.needs_simulator == folder.startswith("fvi")
+
+
+def test_sb3_policy_matches_sb3_predict():
+    from stable_baselines3 import PPO
+
+    d = MODELS / "ppo_period1_cycle"
+    pol = load_policy(d)
+    model = PPO.load(d / "model.zip", device="cpu")
+    norm = ObsNormalizer.load(d / "vecnormalize.npz")
+    env = gym.make(pol.env_id)
+    obs, _ = env.reset(seed=1)
+    O = []
+    for _ in range(30):
+        O.append(obs)
+        obs, *_ = env.step(env.action_space.sample())
+    O = np.array(O)
+    ref, _ = model.predict(norm(O).astype(np.float32), deterministic=True)
+    np.testing.assert_allclose(pol.forward(O), ref, atol=1e-5)
+
+
+def test_loader_errors(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no model folder"):
+        load_policy(tmp_path / "nothing")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(FileNotFoundError, match="neither model.zip"):
+        load_policy(tmp_path / "empty")
+    bad = tmp_path / "ppo_bad"
+    bad.mkdir()
+    (bad / "model.zip").write_bytes(b"not a zip")
+    (bad / "config.yaml").write_text((MODELS / "ppo_periodic" / "config.yaml").read_text())
+    with pytest.raises(ValueError, match="not a readable SB3 model"):
+        load_policy(bad)
+    # a pickle is refused unless trusted
+    import shutil
+
+    d = tmp_path / "ppo_pickle"
+    shutil.copytree(MODELS / "ppo_periodic", d)
+    (d / "vecnormalize.npz").unlink()
+    with pytest.raises(PermissionError, match="pickle"):
+        load_policy(d)
+    assert isinstance(load_policy(d, trust_pickle=True), SB3Policy)
+    fvi = load_policy(MODELS / "fvi_period1_cycle")
+    with pytest.raises(ValueError, match="planner"):
+        fvi.reset(seed=0)
+
+
+# ---------------------------------------------------------------------------- statistics
+def test_mcnemar_exact():
+    m = mcnemar([True] * 18 + [False] * 5, [False] * 23)
+    assert (m.a_only, m.b_only) == (18, 0) and m.p == pytest.approx(2 * 0.5 ** 18) and m.a_better
+    m = mcnemar([True, False, True, False], [False, True, True, False])
+    assert (m.a_only, m.b_only, m.p) == (1, 1, 1.0) and not m.a_better and not m.b_better
+    # concordant pairs carry no information: 3 : 0 is not significant (p = 0.25)
+    m = mcnemar([True] * 103, [True] * 100 + [False] * 3)
+    assert m.p == pytest.approx(0.25) and not m.a_better
+    with pytest.raises(ValueError, match="equal lengths"):
+        mcnemar([True], [True, False])
+
+
+def test_paired_bootstrap_sees_a_paired_shift_an_unpaired_view_misses():
+    rng = np.random.default_rng(1)
+    base = rng.normal(5.0, 2.0, 200)  # large spread between seeds
+    a = base + 0.1 + rng.normal(0, 0.05, 200)  # small, consistent gain
+    d = paired_bootstrap(a, base)
+    assert d.a_better and d.low > 0.08 and d.high < 0.12 and d.p < 0.01
+    d0 = paired_bootstrap(base + rng.normal(0, 0.05, 200), base)
+    assert not d0.a_better and not d0.b_better
+    k, lo, hi = wilson_ci(90, 200)
+    assert lo < 0.45 < hi and hi - lo < 0.15
+
+
+# ---------------------------------------------------------------------------- env options
+def test_obs_noise_disturbs_the_sensor_not_the_plant():
+    clean = gym.make("LCEBalloonJumpCycle-v0")
+    noisy = gym.make("LCEBalloonJumpCycle-v0", obs_noise=1e-3)
+    o0, _ = clean.reset(seed=4)
+    o1, _ = noisy.reset(seed=4)
+    d = []
+    for k in range(60):
+        a = np.array([0.3 * np.sin(k)], np.float32)
+        o0, *_ = clean.step(a)
+        o1, *_ = noisy.step(a)
+        d.append(o1[:5] - o0[:5])
+        np.testing.assert_array_equal(clean.unwrapped.state, noisy.unwrapped.state)
+    d = np.array(d)
+    assert 0.7e-3 < d.std() < 1.3e-3 and abs(d.mean()) < 3e-4
+    np.testing.assert_array_equal(o0[5:], o1[5:])  # lit flag and apex heights untouched
+    # the planner's view: the true state plus the same noise, in physical units
+    core = noisy.unwrapped.core
+    from lce_jump_env.env import OBS_SCALE
+
+    np.testing.assert_allclose((core.sensor_state()[0] - core.S[0]) / OBS_SCALE[:5],
+                               d[-1], atol=1e-6)
+    # reproducible by seed, and vector == single
+    v = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                     obs_noise=1e-3)
+    ov, _ = v.reset(seed=[4, 5])
+    o1, _ = noisy.reset(seed=4)
+    np.testing.assert_array_equal(ov[0], o1)
+
+
+def test_unobserved_phi_reads_zero_and_changes_nothing_else():
+    a, b = gym.make("LCEBalloonJump-v0"), gym.make("LCEBalloonJump-v0", observe_phi=False)
+    oa, _ = a.reset(seed=2)
+    ob, _ = b.reset(seed=2)
+    for _ in range(20):
+        assert ob[4] == 0.0 and oa[4] != 0.0
+        np.testing.assert_array_equal(np.delete(oa, 4), np.delete(ob, 4))
+        oa, *_ = a.step(np.array([0.5], np.float32))
+        ob, *_ = b.step(np.array([0.5], np.float32))
+    assert np.isnan(b.unwrapped.core.sensor_state()[0, 4])
+
+
+def test_param_jitter_draws_the_plant_within_its_band():
+    e = gym.make("LCEBalloonJump-v0", param_jitter=0.02)
+    nom = np.array(lce_jump_env.BalloonParams(I=0.51).as_array())
+    got = []
+    for s in range(6):
+        e.reset(seed=s)
+        p = np.array(e.unwrapped.params.as_array())
+        assert np.all(np.abs(p / nom - 1) <= 0.02 + 1e-12)
+        got.append(p)
+    assert np.unique(np.array(got)[:, -1]).size == 6
+    e.reset(seed=3)
+    np.testing.assert_array_equal(e.unwrapped.params.as_array(), got[3])
+    # the nominal model stays what controllers know
+    assert e.unwrapped.settings.params.I == 0.51
+    snap = e.unwrapped.core.snapshot(sensed=True)
+    np.testing.assert_array_equal(snap["PB"][0], nom)
+
+
+@pytest.mark.parametrize("kw, match", [({"obs_noise": -1e-3}, "obs_noise"),
+                                       ({"obs_noise": float("nan")}, "obs_noise"),
+                                       ({"param_jitter": 0.7}, "param_jitter"),
+                                       ({"observe_phi": "no"}, "observe_phi")])
+def test_robustness_options_refuse_bad_values(kw, match):
+    with pytest.raises((ValueError, TypeError), match=match):
+        gym.make("LCEBalloonJump-v0", **kw)
+
+
+def test_planner_plans_from_the_sensed_state():
+    """With noise, fvi's snapshot is the sensed state; without it the truth (equal arrays)."""
+    e = gym.make("LCEBalloonJumpCycle-v0", obs_noise=1e-3)
+    e.reset(seed=0)
+    c = e.unwrapped.core
+    assert not np.array_equal(c.snapshot(sensed=True)["S"], c.snapshot()["S"])
+    e = gym.make("LCEBalloonJumpCycle-v0")
+    e.reset(seed=0)
+    c = e.unwrapped.core
+    assert np.array_equal(c.snapshot(sensed=True)["S"], c.snapshot()["S"])
+
+
+# ---------------------------------------------------------------------------- the command
+def test_benchmark_command_writes_both_leagues_and_resumes(tmp_path, capsys):
+    import csv
+
+    from agents.benchmark import main
+
+    out, cache = tmp_path / "docs", tmp_path / "c.json"
+    argv = ["--tasks", "period1_cycle", "--controllers", "uncontrolled", "best_constant", "fvi",
+            "--seeds", "3", "--conditions", "nominal", "noise_1e-3", "--out", str(out),
+            "--cache", str(cache)]
+    assert main(argv) == 0
+    md = (out / "benchmark.md").read_text()
+    assert "**Policies (act from observations)**" in md and "**Planners" in md
+    assert "holds 240 beats" in md and "success: noise 1e-3" in md and "McNemar" in md
+    rows = list(csv.DictReader(open(out / "benchmark.csv")))
+    assert {(r["controller"], r["condition"]) for r in rows} == {
+        (c, k) for c in ("uncontrolled", "best_constant", "fvi") for k in ("nominal", "noise_1e-3")}
+    assert {r["league"] for r in rows if r["controller"] == "fvi"} == {"planner"}
+    before = json.loads(cache.read_text())
+    assert main(argv) == 0  # everything from the cache
+    assert json.loads(cache.read_text()) == before
+    cache.write_text("{ truncated")
+    assert main(argv[:-2] + ["--cache", str(cache), "--controllers", "uncontrolled"]) == 0
+    assert "unusable" in capsys.readouterr().err
+    assert (tmp_path / "c.json.corrupt").is_file()
