@@ -78,9 +78,10 @@ CLASSICAL = ("uncontrolled", "random", "best_constant", "apex_constant", "delaye
 PLANNERS = ("fvi", "mpc")
 CONTROLLERS = CLASSICAL + ("ppo", "sac") + PLANNERS
 #: the sampling planner per task: (apex height it targets, weight of repeating returns, candidates)
+#: (on the cycle variants only: about 27 s of CPU per episode with the 240-beat extension)
 MPC_TASKS: dict[str, tuple[float | None, float, int]] = {
-    "periodic": (2.505, 1.0, 128), "period1_cycle": (2.505, 1.0, 128),
-    "period2_cycle": (None, 1.0, 64), "height_cycle": (None, 0.0, 64)}
+    "period1_cycle": (2.505, 1.0, 128), "period2_cycle": (None, 1.0, 64),
+    "height_cycle": (None, 0.0, 64)}
 ONLY_ON = {"apex_constant": ("height", "height_cycle"), "ogy_section": ("period1_cycle",)}
 ONE_D = ("delayed_feedback", "ogy", "ogy_section", "mpc")  # controllers of one action
 CONST_GRID = np.round(np.linspace(-1, 1, 11), 3)
@@ -676,7 +677,7 @@ def main(argv: list[str] | None = None) -> int:
                     help=f"controller names (default: {', '.join(CONTROLLERS)} and every trained "
                          f"model folder <models>/<name>_<task>)")
     ap.add_argument("--seeds", type=int, default=200, help="evaluation seeds per cell")
-    ap.add_argument("--planner-seeds", type=int, default=20,
+    ap.add_argument("--planner-seeds", type=int, default=10,
                     help="seeds for the sampling planner mpc (the first of the same list)")
     ap.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS))
     ap.add_argument("--models", default="agents/models")
@@ -733,7 +734,7 @@ def main(argv: list[str] | None = None) -> int:
                     continue
                 sd = pseeds if name == "mpc" else seeds
                 for cond in args.conditions:
-                    key = f"{task}/{name}/{cond}/{fp}"
+                    key = f"v{CACHE_VERSION}/{task}/{name}/{cond}/{fp}"
                     cell = cache.get(key)
                     if cell is not None and not _valid_cell(cell, sd):
                         print(f"benchmark: cached cell {key} does not match these seeds or is "

@@ -7,8 +7,9 @@
 ``mpc`` instead of a folder evaluates the model-predictive planner (:mod:`agents.mpc`; for the
 periodic task it targets the h = 2.505 period-1 orbit) on ``--env``.
 
-``MODEL_DIR`` is a run folder or an exported model folder (``model.zip``, ``vecnormalize.pkl``,
-``config.yaml``); the env id and kwargs come from its ``config.yaml``. Prints a metrics table
+``MODEL_DIR`` is any folder :func:`agents.load_policy` reads (an SB3 run or exported model:
+``model.zip``, ``vecnormalize.npz``, ``config.yaml``; or an ``agents.fvi`` folder); the env id
+and kwargs come from it. Plots go to ``runs/eval/<name>`` unless ``--out`` says otherwise. Prints a metrics table
 (per episode and the mean, controlled and uncontrolled on the same seeds) and saves
 ``<out>/evaluate_time.png`` (height and action over time), ``<out>/evaluate_poincare.png``
 (return map of the apex heights) and, with ``--video``, an mp4 of the first episode through
@@ -25,7 +26,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .controllers import Batch, Constant, PolicyController, rollout
+from .controllers import Batch, Constant, rollout
 from .metrics import episode_metrics
 from .train import task_of, task_targets
 
@@ -33,11 +34,12 @@ SHOWN = ("success", "returns_to_stabilise", "return_error", "apex_mean", "period
          "control_effort", "episode_return")
 
 
-def table(rows: list[tuple[str, int, dict[str, float]]]) -> str:
-    head = f"{'controller':<14}{'seed':>7}" + "".join(f"{k[:14]:>16}" for k in SHOWN)
+def table(rows: list[tuple[str, int | str, dict[str, float]]]) -> str:
+    w = max(16, max(len(k) for k in SHOWN) + 2)
+    head = f"{'controller':<14}{'seed':>7}" + "".join(f"{k:>{w}}" for k in SHOWN)
     lines = [head, "-" * len(head)]
     for name, seed, m in rows:
-        lines.append(f"{name:<14}{seed:>7}" + "".join(f"{m[k]:>16.4g}" for k in SHOWN))
+        lines.append(f"{name:<14}{seed!s:>7}" + "".join(f"{m[k]:>{w}.4g}" for k in SHOWN))
     return "\n".join(lines)
 
 
@@ -52,7 +54,9 @@ def main(argv: list[str] | None = None) -> int:
                          "period-1 task, none otherwise)")
     ap.add_argument("--episodes", type=int, default=5)
     ap.add_argument("--seed", type=int, default=30_000, help="first evaluation seed")
-    ap.add_argument("--out", help="folder for the plots (default MODEL_DIR/eval_plots)")
+    ap.add_argument("--out", help="folder for the plots (default runs/eval/<model folder name>)")
+    ap.add_argument("--trust-pickle", action="store_true",
+                    help="read a vecnormalize.pkl (a pickle runs code: only for your own files)")
     ap.add_argument("--video", action="store_true", help="record the first episode (needs moviepy)")
     args = ap.parse_args(argv)
     if args.episodes < 1:
@@ -60,41 +64,65 @@ def main(argv: list[str] | None = None) -> int:
     if args.model_dir == "mpc":
         return evaluate_mpc(args)
     d = Path(args.model_dir)
-    if (d / "model.json").is_file():  # an agents.fvi run or model folder
-        return evaluate_fvi(args, d)
-    cfg_path = d / "config.yaml"
-    if not (d / "model.zip").is_file() or not cfg_path.is_file():
-        print(f"error: {d} must hold model.zip and config.yaml (a run or an exported model), "
-              "model.json (an agents.fvi value), or be 'mpc'", file=sys.stderr)
+    from .policies import load_policy
+
+    try:
+        policy = load_policy(d, trust_pickle=args.trust_pickle)
+        check_spaces(policy)
+    except (OSError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
         return 2
-    if args.episodes < 1:
-        ap.error("--episodes must be >= 1")
-    cfg = yaml.safe_load(cfg_path.read_text())
-    env_id = cfg["env_id"]
-    env_kwargs = dict(cfg[env_id].get("env_kwargs") or {})
-    period, tol, window = task_targets(task_of(env_id, env_kwargs))
-    policy = PolicyController(d, cfg["algo"])
+    env_id, env_kwargs = policy.env_id, policy.env_kwargs
     n = args.episodes
-    runs = {"uncontrolled": rollout(env_id, Batch(lambda: Constant(0.0), n), args.seed, n, env_kwargs),
-            cfg["algo"]: rollout(env_id, policy, args.seed, n, env_kwargs)}
-    report(runs, env_id, env_kwargs, f"{cfg['algo'].upper()} from {d}", args.seed,
-           Path(args.out or d / "eval_plots"))
+    out = Path(args.out or Path("runs") / "eval" / d.resolve().name)
+    runs = {"uncontrolled": rollout(env_id, Batch(lambda: Constant(0.0, _act_dim(env_id, env_kwargs)),
+                                                  n), args.seed, n, env_kwargs),
+            policy.name: rollout(env_id, policy.batch(n), args.seed, n, env_kwargs)}
+    kind = "planner" if policy.needs_simulator else "policy"
+    report(runs, env_id, env_kwargs, f"{policy.name} ({kind}) from {d}", args.seed, out)
     if args.video:
         import gymnasium as gym
         from gymnasium.wrappers import RecordVideo
 
-        out = Path(args.out or d / "eval_plots")
         env = RecordVideo(gym.make(env_id, render_mode="rgb_array", **env_kwargs), str(out / "video"),
-                          episode_trigger=lambda i: i == 0, name_prefix=cfg["algo"])
+                          episode_trigger=lambda i: i == 0, name_prefix=policy.name)
         obs, info = env.reset(seed=args.seed)
+        policy.reset(seed=args.seed, env=env.unwrapped)
         done = False
         while not done:
-            a = policy.act_batch(obs[None], [info])[0]
-            obs, _, term, trunc, info = env.step(a.astype(np.float32))
+            obs, _, term, trunc, info = env.step(policy.act(obs, info).astype(np.float32))
             done = term or trunc
         env.close()
         print(f"video: {out / 'video'}")
     return 0
+
+
+def _act_dim(env_id: str, env_kwargs: dict[str, Any]) -> int:
+    import gymnasium as gym
+
+    kw = {**(gym.spec(env_id).kwargs or {}), **env_kwargs}
+    return 2 if kw.get("control") == "both" else 1
+
+
+def check_spaces(policy: Any) -> None:
+    """Raise a ``ValueError`` when a network's input or output does not fit the env it names."""
+    import gymnasium as gym
+
+    layers = getattr(policy, "layers", None)
+    if layers is None:
+        return
+    env = gym.make(policy.env_id, **policy.env_kwargs)
+    obs, _ = env.reset(seed=0)
+    if policy.transform is not None:
+        obs = policy.transform(obs[None])[0]
+    n_in, n_out = layers[0][0].shape[1], layers[-1][0].shape[0]
+    want_out = 1 if policy.discrete else env.action_space.shape[0]
+    env.close()
+    if n_in != obs.shape[0] or (not policy.discrete and n_out != want_out):
+        raise ValueError(f"{policy.folder}: the network takes {n_in} inputs and gives {n_out} "
+                         f"actions, but {policy.env_id} {policy.env_kwargs or ''} observes "
+                         f"{obs.shape[0]} values and takes {want_out} actions: the model was "
+                         f"trained on another env")
 
 
 def evaluate_mpc(args: argparse.Namespace) -> int:
@@ -124,30 +152,7 @@ def evaluate_mpc(args: argparse.Namespace) -> int:
     runs = {"uncontrolled": rollout(args.env, Batch(lambda: Constant(0.0), n), args.seed, n),
             "mpc": rollout(args.env, ctrl, args.seed, n)}
     report(runs, args.env, {}, f"MPC ({args.candidates} candidates)", args.seed,
-           Path(args.out or "eval_plots"))
-    return 0
-
-
-def evaluate_fvi(args: argparse.Namespace, d: Path) -> int:
-    import json
-
-    from .fvi import FVIController
-
-    if args.video:
-        print("error: --video needs a policy of one env; fvi plans on a vector env",
-              file=sys.stderr)
-        return 2
-    env_id = json.loads((d / "model.json").read_text()).get("env_id", "LCEBalloonJumpCycle-v0")
-    try:
-        ctrl = FVIController.load(d)
-    except FileNotFoundError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    n = args.episodes
-    runs = {"uncontrolled": rollout(env_id, Batch(lambda: Constant(0.0), n), args.seed, n),
-            "fvi": rollout(env_id, ctrl, args.seed, n)}
-    report(runs, env_id, {}, f"fitted value iteration + one-step lookahead from {d}", args.seed,
-           Path(args.out or d / "eval_plots"))
+           Path(args.out or Path("runs") / "eval" / "mpc"))
     return 0
 
 
@@ -163,9 +168,9 @@ def report(runs: dict[str, Any], env_id: str, env_kwargs: dict[str, Any], what: 
                                 episode_return=e.ret, success=e.success)
             ms.append(m)
             rows.append((name, e.seed, m))
-        rows.append((name, -1, {k: float(np.nanmean([m[k] for m in ms])) if np.isfinite(
+        rows.append((name, "mean", {k: float(np.nanmean([m[k] for m in ms])) if np.isfinite(
             [m[k] for m in ms]).any() else float("nan") for k in SHOWN}))
-    print(f"{env_id} {env_kwargs or ''}: {what} (seed -1 = mean)")
+    print(f"{env_id} {env_kwargs or ''}: {what}")
     print(table(rows))
 
     import matplotlib

@@ -264,3 +264,23 @@ def test_benchmark_command_writes_both_leagues_and_resumes(tmp_path, capsys):
     assert main(argv[:-2] + ["--cache", str(cache), "--controllers", "uncontrolled"]) == 0
     assert "unusable" in capsys.readouterr().err
     assert (tmp_path / "c.json.corrupt").is_file()
+
+
+def test_evaluate_refuses_a_model_of_another_env_and_a_truncated_zip(tmp_path, capsys):
+    import shutil
+
+    from agents.evaluate import main
+
+    d = tmp_path / "ppo_other"
+    shutil.copytree(MODELS / "ppo_periodic", d)
+    cfg = (d / "config.yaml").read_text().replace("LCEBalloonJump-v0", "LCEBalloonJumpDual-v0")
+    (d / "config.yaml").write_text(cfg)
+    assert main([str(d), "--episodes", "1", "--out", str(tmp_path / "o")]) == 2
+    assert "trained on another env" in capsys.readouterr().err
+    t = tmp_path / "ppo_trunc"
+    shutil.copytree(MODELS / "ppo_periodic", t)
+    z = (t / "model.zip").read_bytes()
+    (t / "model.zip").write_bytes(z[: len(z) // 2])
+    assert main([str(t), "--episodes", "1", "--out", str(tmp_path / "o")]) == 2
+    assert "not a readable SB3 model" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()  # nothing written before the checks
