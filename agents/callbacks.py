@@ -17,7 +17,6 @@ model.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from typing import Any
@@ -26,7 +25,8 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
 
-from .metrics import episode_metrics
+from .metrics import episode_metrics, strict_json
+from .normalizer import NPZ_NAME, save_vecnormalize
 
 __all__ = ["ChaosRecorder", "ChaosMetricsCallback", "SaveNormalizerCallback", "EVAL_KEYS",
            "find_wrapper"]
@@ -151,8 +151,9 @@ class ChaosMetricsCallback(BaseCallback):
         if self.log_path is not None:
             os.makedirs(os.path.dirname(self.log_path) or ".", exist_ok=True)
             with open(self.log_path, "a") as f:
-                f.write(json.dumps({"timesteps": int(self.num_timesteps), "n_episodes": len(eps),
-                                    **vals}) + "\n")
+                # strict JSON: a metric without data (NaN) is written as null
+                f.write(strict_json({"timesteps": int(self.num_timesteps), "n_episodes": len(eps),
+                                     **vals}) + "\n")
         if self.verbose:
             print("chaos metrics: " + ", ".join(f"{k}={v:.3g}" for k, v in vals.items()))
         self.logger.dump(self.num_timesteps)
@@ -160,8 +161,9 @@ class ChaosMetricsCallback(BaseCallback):
 
 
 class SaveNormalizerCallback(BaseCallback):
-    """Save the training env's ``VecNormalize`` statistics as ``vecnormalize.pkl`` in
-    ``save_dir`` (use as ``callback_on_new_best``, beside ``best_model.zip``)."""
+    """Save the training env's ``VecNormalize`` statistics as ``vecnormalize.npz`` (data only,
+    :mod:`agents.normalizer`) in ``save_dir`` (use as ``callback_on_new_best``, beside
+    ``best_model.zip``)."""
 
     def __init__(self, save_dir: str, verbose: int = 0):
         super().__init__(verbose)
@@ -170,6 +172,5 @@ class SaveNormalizerCallback(BaseCallback):
     def _on_step(self) -> bool:
         vn = find_wrapper(self.model.get_env(), VecNormalize)
         if vn is not None:
-            os.makedirs(self.save_dir, exist_ok=True)
-            vn.save(os.path.join(self.save_dir, "vecnormalize.pkl"))
+            save_vecnormalize(vn, os.path.join(self.save_dir, NPZ_NAME))
         return True

@@ -29,7 +29,8 @@ from typing import Any, Callable, Mapping
 
 import yaml
 
-__all__ = ["ALGOS", "ConfigError", "TrainConfig", "load_config", "algo_class", "linear_schedule"]
+__all__ = ["ALGOS", "ConfigError", "TrainConfig", "load_config", "algo_class", "linear_schedule",
+           "read_yaml", "dump_yaml"]
 
 ALGOS = ("ppo", "sac")
 #: keys of an RL Zoo block that are not algorithm keywords
@@ -42,11 +43,68 @@ NORMALIZE_KWARGS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma
 # keywords the scripts set themselves
 #: algorithm keywords that may be strings (SAC's "auto" entropy coefficient, ...)
 STRING_KWARGS = ("ent_coef", "target_entropy", "device")
+#: whole-number algorithm keywords and their least value (``gradient_steps`` also takes -1)
+COUNT_KWARGS = {"n_steps": 1, "batch_size": 1, "n_epochs": 1, "buffer_size": 1,
+                "learning_starts": 0, "train_freq": 1, "gradient_steps": 1,
+                "target_update_interval": 1}
+#: algorithm keywords that are fractions in (0, 1]
+UNIT_KWARGS = ("gamma", "gae_lambda", "tau")
 RESERVED = ("env", "policy", "tensorboard_log", "seed", "device", "verbose", "_init_setup_model")
 
 
 class ConfigError(ValueError):
     """A config file or block that cannot be used (the message says why)."""
+
+
+class _NoAliasLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses anchors and aliases.
+
+    An alias expands to the whole node it names, so a few lines of nested aliases ("billion
+    laughs") become billions of nodes once :func:`_coerce` walks them. A training config never
+    needs them, and refusing them at parse time costs nothing.
+    """
+
+    def compose_node(self, parent, index):  # noqa: D102 (PyYAML hook)
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise ConfigError(f"line {event.start_mark.line + 1}: YAML aliases (*{event.anchor}) are "
+                              f"not allowed in a config; write the values out")
+        event = self.peek_event()
+        if getattr(event, "anchor", None) is not None:
+            raise ConfigError(f"line {event.start_mark.line + 1}: YAML anchors (&{event.anchor}) are "
+                              f"not allowed in a config; write the values out")
+        return super().compose_node(parent, index)
+
+
+class _NoAliasDumper(yaml.SafeDumper):
+    """``yaml.SafeDumper`` that writes repeated objects out instead of as anchors and aliases
+    (so every file the scripts write reads back through :func:`read_yaml`)."""
+
+    def ignore_aliases(self, data):  # noqa: D102 (PyYAML hook)
+        return True
+
+
+def read_yaml(path: str | Path) -> Any:
+    """The data of the YAML file ``path``, read safely: no Python objects, no anchors or aliases
+    (:class:`ConfigError` naming the file and line otherwise)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(f"{path}: cannot read: {e}") from None
+    try:
+        return yaml.load(text, Loader=_NoAliasLoader)
+    except ConfigError as e:
+        raise ConfigError(f"{path}: {e}") from None
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{path}: not valid YAML: {e}") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: nested too deeply to be a config") from None
+
+
+def dump_yaml(data: Any, **kwargs: Any) -> str:
+    """``yaml.safe_dump`` without anchors and aliases (what :func:`read_yaml` reads back)."""
+    return yaml.dump(data, Dumper=_NoAliasDumper, **kwargs)
 
 
 def algo_class(algo: str) -> type:
@@ -165,6 +223,22 @@ class TrainConfig:
                     _number(f"{w}: {k} (schedule {v!r})", v[4:])
                 elif k not in STRING_KWARGS:
                     raise ConfigError(f"{w}: {k} = {v!r} is not a number")
+        for k, v in self.algo_kwargs.items():
+            if k in COUNT_KWARGS:
+                lo = COUNT_KWARGS[k]
+                if k == "train_freq" and isinstance(v, list):
+                    if len(v) != 2 or v[1] not in ("step", "episode"):
+                        raise ConfigError(f"{w}: train_freq must be a whole number or "
+                                          f"[n, 'step' | 'episode'], got {v!r}")
+                    v = v[0]
+                n = _number(f"{w}: {k}", v, integer=True)
+                if n < lo and not (k == "gradient_steps" and n == -1):
+                    raise ConfigError(f"{w}: {k} must be a whole number >= {lo}, got {v!r}")
+                self.algo_kwargs[k] = n if k != "train_freq" else self.algo_kwargs[k]
+            elif k in UNIT_KWARGS and not isinstance(v, str):
+                x = _number(f"{w}: {k}", v)
+                if not 0 < x <= 1 and not (k == "gae_lambda" and x == 0):
+                    raise ConfigError(f"{w}: {k} must lie in (0, 1], got {v!r}")
 
     def model_kwargs(self) -> dict[str, Any]:
         """Keywords for the SB3 constructor (schedules, activation functions resolved)."""
@@ -207,10 +281,7 @@ def load_config(path: str | Path, algo: str, env_id: str,
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"config file {str(path)!r} not found")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as e:
-        raise ConfigError(f"{path}: not valid YAML: {e}") from None
+    data = read_yaml(path)
     if not isinstance(data, Mapping):
         raise ConfigError(f"{path}: expected a mapping of env ids to blocks, got {type(data).__name__}")
     if env_id not in data:

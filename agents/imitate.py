@@ -16,7 +16,7 @@ PPO run continuing from it starts with a sensible critic. The observation and re
 statistics go into a ``VecNormalize`` saved beside the model.
 
 The run folder has the layout of :mod:`agents.train` (``config.yaml``, ``command.txt``,
-``meta.json``, ``model.zip``, ``vecnormalize.pkl``), so ``agents.train --resume`` continues it
+``meta.json``, ``model.zip``, ``vecnormalize.npz``), so ``agents.train --resume`` continues it
 with PPO and ``agents.evaluate`` / the benchmark load it as they load any PPO model. Each
 round's labels are saved as ``dagger/round_<r>.npz`` as soon as the round ends; rerunning the
 command skips the rounds on disk (Ctrl-C loses at most the round in progress).
@@ -25,7 +25,6 @@ command skips the rounds on disk (Ctrl-C loses at most the round in progress).
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import shlex
 import sys
@@ -34,12 +33,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 import lce_jump_env
 
-from .config import ConfigError, load_config
+from .config import ConfigError, dump_yaml, load_config
+from .metrics import strict_json
 from .mpc import PERIODIC_TARGET, MPCController
+from .normalizer import NPZ_NAME, save_vecnormalize
 from .train import git_commit, task_of, task_targets
 
 #: first seed of the DAgger rollouts (apart from training 0.., evaluation 10000.., benchmark 20000..)
@@ -281,7 +281,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         rec["curriculum"] = {"pool": str(args.curriculum), "max_depth": args.curriculum_depth,
                              "p_default": args.curriculum_default}
-    (run / "config.yaml").write_text(yaml.safe_dump({**rec, **cfg.to_block()}, sort_keys=False))
+    (run / "config.yaml").write_text(dump_yaml({**rec, **cfg.to_block()}, sort_keys=False))
 
     from .features import wrap_vec_env, wrapper_transform
 
@@ -341,7 +341,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{stats['action_mse']:.4f} (label var {stats['label_var']:.3f}), "
                   f"{stats['wall_seconds']:.0f} s", flush=True)
             model.save(str(run / "model.zip"))
-            vn.save(str(run / "vecnormalize.pkl"))
+            save_vecnormalize(vn, run / NPZ_NAME)
     except KeyboardInterrupt:
         status = "interrupted"
         print("\ninterrupted; the finished rounds are saved. Rerun the same command to continue.")
@@ -349,7 +349,7 @@ def main(argv: list[str] | None = None) -> int:
     meta["dagger"]["wall_seconds"] = round(wall, 1)
     meta["num_timesteps"] = 0
     meta["status"] = status
-    (run / "meta.json").write_text(json.dumps(meta, indent=2))
+    (run / "meta.json").write_text(strict_json(meta, indent=2))
     print(f"{status}: DAgger in {wall:.0f} s; model in {run}. Fine-tune with PPO:\n"
           f"  python -m agents.train --resume {run} --total-timesteps N")
     return 130 if status == "interrupted" else 0

@@ -17,11 +17,35 @@ import numpy as np
 from lce_jump_env import analysis
 
 __all__ = ["episode_metrics", "return_errors", "returns_to_stabilise", "mean_ci", "wilson_ci",
-           "METRIC_KEYS"]
+           "METRIC_KEYS", "json_safe", "strict_json"]
 
 #: the keys of :func:`episode_metrics`, in table order
 METRIC_KEYS = ("success", "returns_to_stabilise", "return_error", "apex_mean", "apex_std",
                "apex_max", "period", "zero_one_K", "control_effort", "n_returns", "episode_return")
+
+
+def json_safe(obj: Any) -> Any:
+    """``obj`` with every non-finite float (NaN, inf) replaced by ``None`` and NumPy scalars and
+    arrays turned into Python ones, recursively: what strict JSON can hold."""
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def strict_json(obj: Any, **kwargs: Any) -> str:
+    """``json.dumps`` of :func:`json_safe` ``(obj)``: ``null`` where a value is NaN or infinite
+    (bare ``NaN`` is not JSON and strict readers refuse it)."""
+    import json
+
+    return json.dumps(json_safe(obj), allow_nan=False, **kwargs)
 
 
 def return_errors(apex: Sequence[float], period: int = 1) -> np.ndarray:

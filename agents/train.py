@@ -2,19 +2,23 @@
 
     python -m agents.train --algo ppo --env LCEBalloonJump-v0 [--task periodic|chaotic|height|target_height]
         [--config configs/ppo.yaml] [--total-timesteps N] [--seed S] [--n-envs N] [--run-dir DIR]
-    python -m agents.train --resume DIR [--total-timesteps N]
+    python -m agents.train --resume DIR [--total-timesteps N] [--trust-pickle]
 
 The env is the numba-batched SB3 adapter (:func:`lce_jump_env.vector.make_sb3_vec_env`), wrapped
 in ``VecMonitor`` and, where the config says so, ``VecNormalize``. Evaluation every
 ``--eval-freq`` steps on fixed seeds (``EVAL_SEED``, apart from the training seeds) through
 ``EvalCallback`` plus the chaos metrics of :mod:`agents.callbacks`; TensorBoard logs, checkpoints
 and a progress bar. Ctrl-C saves the model and the normaliser; ``--resume`` continues a run from
-its folder, keeping the step count.
+its folder, keeping the step count and appending to its ``monitor.csv``. While a training runs, its
+folder holds ``train.lock`` (the pid): a second training into the same folder is refused.
 
 A run folder holds ``config.yaml`` (the resolved RL Zoo block), ``command.txt``, ``meta.json``
-(package version, git commit, library versions, wall time, status), ``model.zip``,
-``vecnormalize.pkl``, ``eval/`` (``evaluations.npz``, ``chaos_metrics.jsonl``), ``best/``,
-``checkpoints/`` and ``tb/``. ``--export DIR`` copies the best model (or the final one), its
+(package version, git commit, library versions, wall time, status; strict JSON, ``null`` for a
+missing value), ``model.zip``, ``vecnormalize.npz`` (the normaliser's statistics, data only: see
+:mod:`agents.normalizer`), ``monitor.csv``, ``eval/`` (``evaluations.npz``,
+``chaos_metrics.jsonl``), ``best/``, ``checkpoints/`` and ``tb/``. ``--resume`` reads the
+normaliser from ``vecnormalize.npz``; a run that has only SB3's ``vecnormalize.pkl`` (a pickle,
+which runs code when loaded) resumes only with ``--trust-pickle``. ``--export DIR`` copies the best model (or the final one), its
 normaliser and the run's records to ``DIR`` (how ``agents/models/`` is made).
 """
 
@@ -31,12 +35,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 import lce_jump_env
 from lce_jump_env.tasks import make_task
 
-from .config import ALGOS, ConfigError, TrainConfig, algo_class, load_config
+from .config import ALGOS, ConfigError, TrainConfig, algo_class, dump_yaml, load_config, read_yaml
+from .metrics import strict_json
+from .normalizer import NPZ_NAME, PKL_NAME, NormalizerError, load_vecnormalize, save_vecnormalize
+from .runlock import RunLock, RunLockedError
 
 #: first seed of the evaluation episodes (training envs use ``seed .. seed + n_envs - 1``)
 EVAL_SEED = 10_000
@@ -74,8 +79,14 @@ def git_commit() -> str:
     return out.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
 
 
-def make_envs(cfg: TrainConfig, seed: int, n_eval_envs: int, run: Path):
-    """``(train_env, eval_env, recorder)``: the batched training env and the evaluation env."""
+def make_envs(cfg: TrainConfig, seed: int, n_eval_envs: int, run: Path, resuming: bool = False,
+              trust_pickle: bool = False):
+    """``(train_env, eval_env, recorder)``: the batched training env and the evaluation env.
+
+    ``resuming``: append to the run's ``monitor.csv`` and restore the normaliser from its
+    ``vecnormalize.npz`` (from ``vecnormalize.pkl`` only with ``trust_pickle``).
+    """
+    from stable_baselines3.common.monitor import ResultsWriter
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     from lce_jump_env.vector import make_sb3_vec_env
@@ -88,8 +99,12 @@ def make_envs(cfg: TrainConfig, seed: int, n_eval_envs: int, run: Path):
 
     venv = make_sb3_vec_env(cfg.env_id, n_envs=cfg.n_envs, **cfg.env_kwargs)
     venv.seed(seed)
-    venv = VecMonitor(wrap_vec_env(venv, cfg.vec_env_wrapper), str(run / "monitor.csv"),
+    monitor = run / "monitor.csv"
+    append = resuming and monitor.is_file() and monitor.stat().st_size > 0
+    venv = VecMonitor(wrap_vec_env(venv, cfg.vec_env_wrapper), None if append else str(monitor),
                       info_keywords=keys)
+    if append:  # keep the episodes of the earlier segments (VecMonitor itself would truncate)
+        venv.results_writer = ResultsWriter(str(monitor), extra_keys=keys, override_existing=False)
     eval_venv = wrap_vec_env(make_sb3_vec_env(cfg.env_id, n_envs=n_eval_envs, info_keys="all",
                                               **cfg.env_kwargs), cfg.vec_env_wrapper)
     period, tol, window = task_targets(task)
@@ -99,9 +114,22 @@ def make_envs(cfg: TrainConfig, seed: int, n_eval_envs: int, run: Path):
     if cfg.normalize is not None:
         kw = dict(cfg.normalize)
         kw.setdefault("gamma", cfg.algo_kwargs.get("gamma", 0.99))
-        vn_path = run / "vecnormalize.pkl"
-        if vn_path.is_file():  # resuming
-            venv = VecNormalize.load(str(vn_path), venv)
+        npz, pkl = run / NPZ_NAME, run / PKL_NAME
+        if resuming and npz.is_file():
+            try:
+                venv = load_vecnormalize(npz, venv, training=True)
+            except NormalizerError as e:
+                raise ConfigError(f"--resume: {e}") from None
+        elif resuming and pkl.is_file():
+            if not trust_pickle:
+                raise ConfigError(
+                    f"--resume: {run} has its normaliser only as {PKL_NAME}, a pickle, and loading "
+                    f"a pickle runs any code it holds. If you made this run yourself, pass "
+                    f"--trust-pickle (the next save writes {NPZ_NAME}, which needs no trust); "
+                    f"otherwise do not resume it")
+            from .normalizer import load_vecnormalize_pickle
+
+            venv = load_vecnormalize_pickle(pkl, venv)
             venv.training = True
         else:
             venv = VecNormalize(venv, **kw)
@@ -111,7 +139,8 @@ def make_envs(cfg: TrainConfig, seed: int, n_eval_envs: int, run: Path):
 
 
 def save_run(model, run: Path) -> None:
-    """Save the model, its normaliser and (SAC) its replay buffer into ``run``."""
+    """Save the model, its normaliser (``vecnormalize.npz``) and (SAC) its replay buffer into
+    ``run``."""
     from stable_baselines3.common.vec_env import VecNormalize
 
     from .callbacks import find_wrapper
@@ -119,7 +148,7 @@ def save_run(model, run: Path) -> None:
     model.save(str(run / "model.zip"))
     vn = find_wrapper(model.get_env(), VecNormalize)
     if vn is not None:
-        vn.save(str(run / "vecnormalize.pkl"))
+        save_vecnormalize(vn, run / NPZ_NAME)
     if hasattr(model, "save_replay_buffer"):
         model.save_replay_buffer(str(run / "replay_buffer.pkl"))
 
@@ -128,14 +157,17 @@ def export(run: Path, dest: Path) -> Path:
     """Copy the best (else the final) model of ``run`` with its normaliser and records to ``dest``."""
     dest.mkdir(parents=True, exist_ok=True)
     best = run / "best" / "best_model.zip"
-    src_model, src_vn = (best, run / "best" / "vecnormalize.pkl") if best.is_file() \
-        else (run / "model.zip", run / "vecnormalize.pkl")
-    algo = yaml.safe_load((run / "config.yaml").read_text())["algo"]
+    src_model, src_vn = (best, run / "best" / NPZ_NAME) if best.is_file() \
+        else (run / "model.zip", run / NPZ_NAME)
+    algo = read_yaml(run / "config.yaml")["algo"]
     model = algo_class(algo).load(str(src_model), device="cpu")
     model.tensorboard_log = None  # no machine paths in a shared model file
     model.save(str(dest / "model.zip"))
     if src_vn.is_file():
-        shutil.copy(src_vn, dest / "vecnormalize.pkl")
+        shutil.copy(src_vn, dest / NPZ_NAME)
+    elif src_vn.with_suffix(".pkl").is_file():
+        print(f"warning: {src_vn.with_suffix('.pkl')} is a pickle and is not exported; resume the "
+              f"run once (--trust-pickle) to write {NPZ_NAME}", file=sys.stderr)
     for name in ("config.yaml", "command.txt", "meta.json"):
         shutil.copy(run / name, dest / name)
     (dest / "source.txt").write_text(f"{src_model.relative_to(run)} of the run\n")
@@ -157,6 +189,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--n-envs", type=int, help="override n_envs")
     ap.add_argument("--run-dir", help="run folder (default runs/<algo>_<env>_<task>_s<seed>_<time>)")
     ap.add_argument("--resume", metavar="RUN_DIR", help="continue the run in this folder")
+    ap.add_argument("--trust-pickle", action="store_true",
+                    help="--resume: load the run's vecnormalize.pkl if it has no vecnormalize.npz "
+                         "(unpickling runs code: only for runs you made yourself)")
     ap.add_argument("--curriculum", metavar="POOL",
                     help="start-state pool (python -m agents.curriculum): reverse curriculum")
     ap.add_argument("--curriculum-depth", type=int, default=60,
@@ -188,7 +223,11 @@ def resolve(args: argparse.Namespace) -> tuple[TrainConfig, Path, dict[str, Any]
         run = Path(args.resume)
         if not (run / "config.yaml").is_file():
             raise ConfigError(f"--resume: {str(run)!r} is not a run folder (no config.yaml)")
-        rec = yaml.safe_load((run / "config.yaml").read_text())
+        rec = read_yaml(run / "config.yaml")
+        if not isinstance(rec, dict) or not isinstance(rec.get("algo"), str) \
+                or not isinstance(rec.get("env_id"), str):
+            raise ConfigError(f"--resume: {run / 'config.yaml'} does not name the run's algo and "
+                              f"env_id; it was not written by agents.train")
         cfg = load_config(run / "config.yaml", rec["algo"], rec["env_id"],
                           {"n_timesteps": args.total_timesteps} if args.total_timesteps else None)
         return cfg, run, rec
@@ -229,31 +268,37 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    import torch
-    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+    created = not run.exists()
+    try:
+        run.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        print(f"error: cannot make the run folder {str(run)!r}: {e}; choose another --run-dir",
+              file=sys.stderr)
+        return 2
+    lock = RunLock(run)
+    try:
+        lock.acquire()
+    except (RunLockedError, OSError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    try:
+        return _train(args, argv, cfg, run, rec, created)
+    finally:
+        lock.release()
 
-    from .callbacks import ChaosMetricsCallback, SaveNormalizerCallback
 
-    torch.set_num_threads(args.torch_threads)
-    run.mkdir(parents=True, exist_ok=True)
-    seed = int(rec["seed"])
-    cls = algo_class(cfg.algo)
-    resuming = bool(args.resume)
-    cmd = "python -m agents.train " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
-    with open(run / "command.txt", "a") as f:
-        f.write(cmd + "\n")
-    (run / "config.yaml").write_text(yaml.safe_dump({**rec, **cfg.to_block()}, sort_keys=False))
-    meta_path = run / "meta.json"
-    meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {"segments": []}
-    import gymnasium
-    import stable_baselines3
+class _SetupError(Exception):
+    """A run that failed before its first step (the message is for the user)."""
 
-    meta.update({"package_version": lce_jump_env.__version__, "git_commit": git_commit(),
-                 "python": platform.python_version(), "stable_baselines3": stable_baselines3.__version__,
-                 "torch": torch.__version__, "gymnasium": gymnasium.__version__,
-                 "algo": cfg.algo, "env_id": cfg.env_id, "task": rec["task"], "seed": seed})
 
-    venv, eval_env, recorder = make_envs(cfg, seed, args.n_eval_envs, run)
+def _build(args: argparse.Namespace, cfg: TrainConfig, run: Path, rec: dict[str, Any], cls: type,
+           seed: int, resuming: bool):
+    """``(model, venv, eval_env, recorder, extra_callbacks)``, or :class:`_SetupError`."""
+    try:
+        venv, eval_env, recorder = make_envs(cfg, seed, args.n_eval_envs, run, resuming,
+                                             args.trust_pickle)
+    except ConfigError as e:
+        raise _SetupError(str(e)) from None
     extra_callbacks = []
     if rec.get("curriculum"):
         from lce_jump_env.vector import _sb3_class
@@ -268,15 +313,62 @@ def main(argv: list[str] | None = None) -> int:
         extra_callbacks.append(make_callback(sampler, cfg.n_timesteps))
     if resuming:
         if not (run / "model.zip").is_file():
-            print(f"error: --resume: no model.zip in {run}", file=sys.stderr)
-            return 2
+            raise _SetupError(f"--resume: no model.zip in {run}")
+        buffer = run / "replay_buffer.pkl"
+        if buffer.is_file() and not args.trust_pickle and cls.__name__ == "SAC":
+            raise _SetupError(
+                f"--resume: {buffer} is a pickle, and loading a pickle runs any code it holds. If "
+                f"you made this run yourself, pass --trust-pickle; to continue with an empty "
+                f"replay buffer instead, move the file away")
         model = cls.load(str(run / "model.zip"), env=venv, device="cpu",
                          tensorboard_log=str(run / "tb"))
-        if (run / "replay_buffer.pkl").is_file() and hasattr(model, "load_replay_buffer"):
-            model.load_replay_buffer(str(run / "replay_buffer.pkl"))
+        if buffer.is_file() and hasattr(model, "load_replay_buffer"):
+            model.load_replay_buffer(str(buffer))
     else:
-        model = cls(cfg.policy, venv, seed=seed, device="cpu", tensorboard_log=str(run / "tb"),
-                    verbose=args.verbose, **cfg.model_kwargs())
+        try:
+            model = cls(cfg.policy, venv, seed=seed, device="cpu", tensorboard_log=str(run / "tb"),
+                        verbose=args.verbose, **cfg.model_kwargs())
+        except (ValueError, TypeError, AssertionError, KeyError) as e:
+            # SB3 checks some keywords only in the constructor (an assert for n_steps, ...)
+            raise _SetupError(f"the config {rec.get('config_file', 'config.yaml')!r} does not make a "
+                              f"{cls.__name__}: {type(e).__name__}: {e}") from None
+    return model, venv, eval_env, recorder, extra_callbacks
+
+
+def _train(args: argparse.Namespace, argv: list[str] | None, cfg: TrainConfig, run: Path,
+           rec: dict[str, Any], created: bool) -> int:
+    """Train into the locked folder ``run`` (``created``: this process made it)."""
+    import torch
+    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+
+    from .callbacks import ChaosMetricsCallback, SaveNormalizerCallback
+
+    torch.set_num_threads(args.torch_threads)
+    seed = int(rec["seed"])
+    cls = algo_class(cfg.algo)
+    resuming = bool(args.resume)
+    try:
+        model, venv, eval_env, recorder, extra_callbacks = _build(args, cfg, run, rec, cls, seed,
+                                                                  resuming)
+    except _SetupError as e:
+        print(f"error: {e}", file=sys.stderr)
+        if created:  # leave no half-made run folder behind
+            shutil.rmtree(run, ignore_errors=True)
+        return 2
+    # the records are written once the run is known to start
+    cmd = "python -m agents.train " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
+    with open(run / "command.txt", "a") as f:
+        f.write(cmd + "\n")
+    (run / "config.yaml").write_text(dump_yaml({**rec, **cfg.to_block()}, sort_keys=False))
+    meta_path = run / "meta.json"
+    meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {"segments": []}
+    import gymnasium
+    import stable_baselines3
+
+    meta.update({"package_version": lce_jump_env.__version__, "git_commit": git_commit(),
+                 "python": platform.python_version(), "stable_baselines3": stable_baselines3.__version__,
+                 "torch": torch.__version__, "gymnasium": gymnasium.__version__,
+                 "algo": cfg.algo, "env_id": cfg.env_id, "task": rec["task"], "seed": seed})
     start_steps = int(model.num_timesteps)
     remaining = cfg.n_timesteps - start_steps
     if remaining <= 0:
@@ -319,7 +411,7 @@ def main(argv: list[str] | None = None) -> int:
     meta["status"] = status
     if chaos.last:
         meta["last_eval"] = chaos.last
-    meta_path.write_text(json.dumps(meta, indent=2))
+    meta_path.write_text(strict_json(meta, indent=2))
     print(f"{status}: {model.num_timesteps} steps in {wall:.0f} s; saved to {run}")
     if args.export and status == "completed":
         print(f"exported to {export(run, Path(args.export))}")

@@ -48,10 +48,13 @@ def ppo_run(tmp_path_factory):
 
 
 def test_ppo_smoke_run_writes_its_folder(ppo_run):
-    for name in ("config.yaml", "command.txt", "meta.json", "model.zip", "vecnormalize.pkl",
-                 "eval/evaluations.npz", "eval/chaos_metrics.jsonl", "best/best_model.zip",
-                 "best/vecnormalize.pkl"):
+    for name in ("config.yaml", "command.txt", "meta.json", "model.zip", "vecnormalize.npz",
+                 "monitor.csv", "eval/evaluations.npz", "eval/chaos_metrics.jsonl",
+                 "best/best_model.zip", "best/vecnormalize.npz"):
         assert (ppo_run / name).is_file(), name
+    # the normaliser is data only (no pickle beside the model), and no lock is left behind
+    assert not (ppo_run / "vecnormalize.pkl").exists() and not (ppo_run / "best/vecnormalize.pkl").exists()
+    assert not (ppo_run / "train.lock").exists()
     meta = json.loads((ppo_run / "meta.json").read_text())
     assert meta["package_version"] and meta["git_commit"] and meta["num_timesteps"] >= 512
     assert meta["status"] == "completed"
@@ -81,6 +84,12 @@ def test_resume_continues_the_step_count(ppo_run, tmp_path):
     meta = json.loads((d / "meta.json").read_text())
     assert meta["num_timesteps"] >= before + 512
     assert [s["from_steps"] for s in meta["segments"]] == [0, before]
+    # monitor.csv keeps the first segment's header and episodes (a rewrite would start a new
+    # header line with a new t_start; issue 14, item 4; appending rows: test_hardening)
+    first = (ppo_run / "monitor.csv").read_text().splitlines()
+    both = (d / "monitor.csv").read_text().splitlines()
+    assert len(first) >= 2 and both[:len(first)] == first
+    assert sum(line.startswith("#") for line in both) == 1
     from stable_baselines3 import PPO
 
     assert PPO.load(str(d / "model.zip"), device="cpu").num_timesteps == meta["num_timesteps"]

@@ -94,7 +94,7 @@ def test_dagger_writes_a_ppo_run_that_resumes(tmp_path):
             "--epochs", "1", "--run-dir", str(d), "--no-progress-bar"]
     out = run(args).stdout
     assert "round 0 (expert, collected)" in out and "round 1 (policy, collected)" in out
-    for name in ("model.zip", "vecnormalize.pkl", "config.yaml", "meta.json",
+    for name in ("model.zip", "vecnormalize.npz", "config.yaml", "meta.json",
                  "dagger/round_0.npz", "dagger/round_1.npz"):
         assert (d / name).is_file(), name
     rnd = np.load(d / "dagger" / "round_1.npz")
