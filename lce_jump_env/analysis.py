@@ -151,7 +151,8 @@ class Regime:
         transients, which a longer run may resolve); ``"rest"``: the beating died (no light
         switch after the transient) and the balloon sits on the substrate; ``"no_jump"``: the
         balloon beats periodically but never leaves the substrate; ``"failed"``: the
-        integration stopped or left too few section points.
+        integration stopped (``note`` names the status) or left too few section points; a
+        failed run is no attractor.
     period : beats per cycle (section points of the orbit), 0 unless periodic or no_jump.
     jumps : apexes per cycle (periodic), or apexes per beat averaged (chaotic).
     section : ``(k, 2)`` section points ``(y, ydot)`` of one cycle sorted by ``y`` (periodic),
@@ -215,10 +216,13 @@ def classify(section: np.ndarray, apex: np.ndarray, n_switches: int, *, tol: flo
     apex = np.asarray(apex, dtype=float)
     apex = apex.reshape(-1, apex.shape[-1] if apex.ndim == 2 else 2)[:, :2]
     if status not in (ph.DONE, ph.EV_FULL):
-        if n_switches == 0:
-            return Regime("rest", note=f"integration stopped ({ph.STATUS_NAMES[status]}) "
-                                       "after the beating died")
-        return Regime("failed", note=f"integration stopped: {ph.STATUS_NAMES[status]}")
+        name = ph.STATUS_NAMES[status] if 0 <= status < len(ph.STATUS_NAMES) else str(status)
+        if status == ph.MAX_STEPS and n_switches == 0:
+            # the step budget ran out with the balloon sitting on the substrate
+            return Regime("rest", note=f"integration stopped ({name}) after the beating died")
+        # any other stop is no regime, whatever the run did before: a NaN start or a step-size
+        # underflow at a non-physical stiffness has no light switch either, and is not "rest"
+        return Regime("failed", note=f"integration stopped: {name}")
     if n_switches == 0:
         return Regime("rest", note="no light switch after the transient: the beating died")
     if section.shape[0] < 2 * 16 + 1:

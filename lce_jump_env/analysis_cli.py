@@ -22,7 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from .cli import CLIError, _json_default, add_model_args, params_from_args, parse_state
+from .cli import (CLIError, _json_default, add_model_args, check_writable, params_from_args,
+                  parse_state)
 from .analysis import lit_equilibrium_radius, same_attractor
 from .params import PARAM_NAMES, dark_equilibrium_radius
 
@@ -51,6 +52,29 @@ def _add_sweep_args(p: argparse.ArgumentParser, t_end: float, transient: float) 
     p.add_argument("--resume", action="store_true",
                    help="reuse finished values from the cache (after an interruption)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--allow-failures", action="store_true",
+                   help="exit 0 even when some integrations failed (they are reported as 'failed')")
+
+
+#: exit code of a sweep that finished but had failed integrations (without --allow-failures)
+EXIT_FAILED_RUNS = 3
+
+
+def _failure_exit(regimes: list, args: argparse.Namespace) -> int:
+    """Report the failed runs among ``regimes`` (if any) on stderr; the exit code to return."""
+    failed = [r for r in regimes if r.kind == "failed"]
+    if not failed:
+        return 0
+    notes: dict[str, int] = {}
+    for r in failed:
+        notes[r.note or "failed"] = notes.get(r.note or "failed", 0) + 1
+    why = "; ".join(f"{n} x {note}" for note, n in sorted(notes.items(), key=lambda x: -x[1]))
+    allowed = getattr(args, "allow_failures", False)
+    print(f"  {len(failed)} of {len(regimes)} run(s) FAILED ({why}). A failed integration is no "
+          f"attractor and is reported as 'failed'; check the parameters and the starts"
+          + ("." if allowed else ", or pass --allow-failures to accept them (exit 0)."),
+          file=sys.stderr)
+    return 0 if allowed else EXIT_FAILED_RUNS
 
 
 def _settings(args: argparse.Namespace, keep: int = 200):
@@ -70,8 +94,11 @@ def _settings(args: argparse.Namespace, keep: int = 200):
         raise CLIError(f"--rtol must be positive, got {rtol}")
     if not tol > 0:
         raise CLIError(f"--period-tol must be positive, got {tol}")
-    return SweepSettings(t_end=args.t_end, transient=args.transient, rtol=rtol, atol=rtol,
-                         tol=tol, keep=keep)
+    try:
+        return SweepSettings(t_end=args.t_end, transient=args.transient, rtol=rtol, atol=rtol,
+                             tol=tol, keep=keep)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
 
 
 def _cache_dir(args: argparse.Namespace) -> Path | None:
@@ -126,6 +153,8 @@ def cmd_bifurcation(args: argparse.Namespace) -> int:
     except (TypeError, ValueError) as e:
         raise CLIError(str(e)) from None
     state0 = parse_state(args.state0)
+    check_writable(args.output, "-o/--output")
+    check_writable(args.json, "--json")
     t0 = time.perf_counter()
     try:
         res = bifurcation(args.param, values, base=base, starts=args.starts, eps=args.eps,
@@ -159,12 +188,16 @@ def cmd_bifurcation(args: argparse.Namespace) -> int:
     if res.interrupted:
         _interrupted_note(res.values.size, values.size)
         return 130
-    return 0
+    return _failure_exit([r.regime for row in res.runs for r in row], args)
 
 
 # --------------------------------------------------------------------------------------------
 # energy
 # --------------------------------------------------------------------------------------------
+#: most samples of the ``energy`` window (all held in memory: 56 bytes each)
+MAX_ENERGY_SAMPLES = 1e7
+
+
 def cmd_energy(args: argparse.Namespace) -> int:
     from .analysis import cycle_work, work_balance
     from .simulate import EVENT_RTOL
@@ -176,17 +209,25 @@ def cmd_energy(args: argparse.Namespace) -> int:
     t1, t2 = args.window
     if not (math.isfinite(t1) and math.isfinite(t2) and 0 <= t1 < t2):
         raise CLIError(f"--window needs 0 <= T1 < T2, got {t1:g} {t2:g}")
+
     if not args.sample_dt > 0 or args.sample_dt > (t2 - t1) / 10:
         raise CLIError(f"--sample-dt must be in (0, (T2-T1)/10], got {args.sample_dt:g}")
+    if (t2 - t1) / args.sample_dt > MAX_ENERGY_SAMPLES:
+        raise CLIError(f"--window {t1:g} {t2:g} with --sample-dt {args.sample_dt:g} needs "
+                       f"{(t2 - t1) / args.sample_dt:.3g} samples, more than the "
+                       f"{MAX_ENERGY_SAMPLES:.0e} held in memory: choose a shorter window or a "
+                       f"larger --sample-dt")
     if args.t_settle <= 0:
         raise CLIError(f"--t-settle must be positive, got {args.t_settle:g}")
     rtol = args.rtol if args.rtol is not None else EVENT_RTOL
+    from .simulate import SimulationError
+
     try:
         wb, tr = work_balance(p, (t1, t2), state0=state0, dt=args.sample_dt, rtol=rtol, atol=rtol,
                               return_samples=True)
         reg, cyc = cycle_work(p, tr.final_state, t_settle=args.t_settle, t_record=1000.0,
                               dt=args.sample_dt, rtol=rtol, atol=rtol)
-    except ValueError as e:
+    except (ValueError, SimulationError) as e:
         raise CLIError(str(e)) from None
     out = dict(params=p._asdict(), state0=state0, rtol=rtol, window=[t1, t2],
                **wb.to_dict(),
@@ -225,8 +266,16 @@ def cmd_chaos(args: argparse.Namespace) -> int:
     state0 = parse_state(args.state0)
     if args.starts < 1:
         raise CLIError(f"--starts must be >= 1, got {args.starts}")
-    tr = simulate(p, st.t_end, state0=state0, events_only=True, transient=st.transient,
-                  rtol=st.rtol, atol=st.atol)
+    if not (math.isfinite(args.eps) and args.eps >= 0):
+        raise CLIError(f"--eps must be a finite number >= 0 (the size of the start "
+                       f"perturbations), got {args.eps:g}")
+    from .simulate import SimulationError
+
+    try:
+        tr = simulate(p, st.t_end, state0=state0, events_only=True, transient=st.transient,
+                      rtol=st.rtol, atol=st.atol)
+    except (ValueError, SimulationError) as e:
+        raise CLIError(str(e)) from None
     reg = classify_trajectory(tr, tol=st.tol)
     h = apex_sequence(tr)
     K = zero_one_test(h) if h.size >= 50 else float("nan")
@@ -234,13 +283,18 @@ def cmd_chaos(args: argparse.Namespace) -> int:
                                rtol=st.rtol, atol=st.atol)
     out: dict[str, Any] = dict(params=p._asdict(), settings=st.describe(), regime=reg.to_dict(),
                                zero_one_K=K, lyapunov=lam.to_dict())
+    regimes = [reg]
     if args.starts > 1:
         ens = ensemble(p, starts=args.starts, eps=args.eps, state0=state0, settings=st)
-        out["ensemble"] = [dict(attractor=n, fraction=f) for n, f, _ in ens.fractions()]
+        out["ensemble"] = [dict(attractor=n, fraction=f) for n, f, r in ens.fractions()
+                           if r.kind != "failed"]
+        out["failed"] = [dict(note=r.note, fraction=f) for _, f, r in ens.fractions()
+                         if r.kind == "failed"]
+        regimes = [reg] + [r.regime for r in ens.runs[1:]]
     if args.json:
         json.dump(out, sys.stdout, default=_json_default)
         sys.stdout.write("\n")
-        return 0
+        return _failure_exit(regimes, args)
     print(f"lce-jump chaos: {st.describe()}")
     print(f"  regime from the start: {reg.label}")
     print(f"  0-1 test on {h.size} apex heights: K = {K:.3f}")
@@ -249,7 +303,9 @@ def cmd_chaos(args: argparse.Namespace) -> int:
         print(f"  {args.starts} starts perturbed by {args.eps:g}:")
         for d in out["ensemble"]:
             print(f"    {d['fraction']:6.1%}  {d['attractor']}")
-    return 0
+        for d in out["failed"]:
+            print(f"    {d['fraction']:6.1%}  failed, not an attractor ({d['note']})")
+    return _failure_exit(regimes, args)
 
 
 # --------------------------------------------------------------------------------------------
@@ -260,8 +316,8 @@ def _grid_arg(text: list[str], name: str) -> np.ndarray:
         a, b, n = float(text[0]), float(text[1]), int(text[2])
     except (ValueError, IndexError):
         raise CLIError(f"{name} expects START STOP NUM, got {' '.join(text)}") from None
-    if not a < b or n < 1:
-        raise CLIError(f"{name}: need START < STOP and NUM >= 1, got {a:g} {b:g} {n}")
+    if not (math.isfinite(a) and math.isfinite(b)) or not a < b or n < 1:
+        raise CLIError(f"{name}: need finite START < STOP and NUM >= 1, got {a:g} {b:g} {n}")
     return np.linspace(a, b, n)
 
 
@@ -275,6 +331,8 @@ def cmd_basin(args: argparse.Namespace) -> int:
     r0 = _grid_arg(args.r0, "--r0")
     if r0[0] <= 0:
         raise CLIError("--r0 must stay positive")
+    check_writable(args.output, "-o/--output")
+    check_writable(args.json, "--json")
     t0 = time.perf_counter()
     res = basin_map(p, y0, r0, settings=st, cache_dir=_cache_dir(args), resume=args.resume,
                     progress=not args.no_progress)
@@ -282,7 +340,9 @@ def cmd_basin(args: argparse.Namespace) -> int:
           f"{st.describe()}")
     n = max(1, int(np.sum(res.which >= 0)))
     for i in res.catalogue.ordered():
-        print(f"  {res.catalogue.counts[i] / n:6.1%}  {res.catalogue.name(i)}")
+        reg = res.catalogue.regimes[i]
+        tail = f" (not an attractor: {reg.note})" if reg.kind == "failed" else ""
+        print(f"  {res.catalogue.counts[i] / n:6.1%}  {res.catalogue.name(i)}{tail}")
     if args.output:
         plot_basin(res, args.output, title="basins of attraction")
         print(f"  wrote {args.output}")
@@ -295,7 +355,7 @@ def cmd_basin(args: argparse.Namespace) -> int:
     if res.interrupted:
         _interrupted_note(int(np.sum(np.all(res.which >= 0, axis=1))), y0.size, "rows")
         return 130
-    return 0
+    return _failure_exit([res.catalogue.regimes[i] for i in res.which.ravel() if i >= 0], args)
 
 
 def cmd_regime_map(args: argparse.Namespace) -> int:
@@ -316,6 +376,8 @@ def cmd_regime_map(args: argparse.Namespace) -> int:
             base.replace(**{nm: float(v)})
     except (TypeError, ValueError) as e:
         raise CLIError(str(e)) from None
+    check_writable(args.output, "-o/--output")
+    check_writable(args.json, "--json")
     t0 = time.perf_counter()
     res = regime_map(args.x[0], xs, args.y[0], ys, base=base, state0=parse_state(args.state0),
                      settings=st, cache_dir=_cache_dir(args), resume=args.resume,
@@ -335,7 +397,11 @@ def cmd_regime_map(args: argparse.Namespace) -> int:
     if res.interrupted:
         _interrupted_note(int(np.sum(np.all(res.kind != "", axis=1))), ys.size, "rows")
         return 130
-    return 0
+    from .analysis import Regime
+
+    return _failure_exit([Regime(k, note="integration stopped or too few section points")
+                          for k in res.kind.ravel() if k == "failed"]
+                         + [Regime("periodic")] * int(np.sum(res.kind != "failed")), args)
 
 
 # --------------------------------------------------------------------------------------------

@@ -169,6 +169,11 @@ def run_bench(quick: bool = False, repeats: int = 5) -> dict:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    from .cli import CLIError, check_writable
+
+    if args.repeats < 1:
+        raise CLIError(f"--repeats must be >= 1 (timed runs per measurement), got {args.repeats}")
+    check_writable(args.json, "--json")
     res = run_bench(quick=args.quick, repeats=args.repeats)
     if args.json:
         with open(args.json, "w") as f:

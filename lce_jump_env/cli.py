@@ -9,7 +9,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import math
+import os
 import sys
+from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
@@ -76,6 +79,36 @@ def add_model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rtol", type=float, default=None, help="event integrator tolerance (default 1e-10)")
 
 
+def check_writable(path: str | None, option: str) -> None:
+    """Raise :class:`CLIError` unless a file can be written at ``path`` (``None`` and ``"-"``,
+    stdout, pass). Called before any computing, so a typo in ``-o`` costs nothing."""
+    if path is None or path == "-":
+        return
+    p = Path(path)
+    if p.is_dir():
+        raise CLIError(f"{option} {path!r} is a folder; give a file name")
+    parent = p.parent
+    if not parent.is_dir():
+        raise CLIError(f"{option} {path!r}: the folder {str(parent)!r} does not exist; create it "
+                       f"or choose another path")
+    existed = p.exists()
+    try:
+        with open(p, "a"):
+            pass
+    except OSError as e:
+        raise CLIError(f"{option} {path!r} cannot be written ({e.strerror}); choose another "
+                       f"path") from None
+    if not existed:
+        os.unlink(p)
+
+
+def check_positive(value: float, option: str) -> float:
+    """``value`` if it is a finite positive number, else :class:`CLIError` naming ``option``."""
+    if not (math.isfinite(value) and value > 0):
+        raise CLIError(f"{option} must be a finite positive number, got {value:g}")
+    return value
+
+
 def _json_default(o: Any) -> Any:
     if isinstance(o, np.ndarray):
         return o.tolist()
@@ -88,16 +121,20 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from .analysis import detect_period
     from .simulate import EVENT_RTOL, simulate
 
+    from .simulate import SimulationError
+
     p = params_from_args(args)
     state0 = parse_state(args.state0)
     rtol = args.rtol if args.rtol is not None else EVENT_RTOL
     if args.transient < 0 or args.transient >= args.t_end:
         raise CLIError(f"--transient must be in [0, t_end), got {args.transient}")
+    check_positive(args.period_tol, "--period-tol")
+    check_writable(args.plot, "--plot")
     try:
         tr = simulate(p, args.t_end, method=args.method, dt=args.dt, state0=state0, rtol=rtol,
                       atol=rtol, transient=args.transient, events_only=args.plot is None,
                       dt_out=args.dt_out)
-    except ValueError as e:
+    except (ValueError, SimulationError) as e:
         raise CLIError(str(e)) from None
     h = tr.apex_heights
     period = detect_period(h, max_period=32, rtol=args.period_tol, atol=args.period_tol) if h.size else None

@@ -166,6 +166,12 @@ def as_params(params: BalloonParams | Mapping[str, Any] | None) -> BalloonParams
     raise TypeError(f"params must be a BalloonParams, a mapping or None, got {type(params).__name__}")
 
 
+#: deepest start a state may have, as a fraction of its radius: the indentation ``r - y`` of the
+#: Hertz law (Eq. 1) is small against ``r`` (in the paper's ranges the deepest contact of a
+#: trajectory is about 0.1 r); a start at half the radius or deeper is outside the model
+MAX_START_INDENTATION = 0.5
+
+
 def as_state(state0: Any | None) -> np.ndarray:
     """Validate an initial state ``(y, ydot, r, rdot, phi)``; ``None`` gives the default start."""
     if state0 is None:
@@ -184,6 +190,13 @@ def as_state(state0: Any | None) -> np.ndarray:
         raise ValueError(f"state0 radius r must be > 0, got {s[2]!r}")
     if not 0.0 <= s[4] < 1.0:
         raise ValueError(f"state0 cis fraction phi must be in [0, 1), got {s[4]!r}")
+    depth = s[2] - s[0]
+    if depth > MAX_START_INDENTATION * s[2]:
+        raise ValueError(
+            f"state0 starts {depth:.4g} deep in the substrate (y = {float(s[0]):g}, r = {float(s[2]):g}); the Hertz "
+            f"contact law holds for an indentation r - y small against the radius, and a start "
+            f"may be at most {MAX_START_INDENTATION:g} r deep (y >= {1 - MAX_START_INDENTATION:g} r). "
+            f"Start higher (the default y = {DEFAULT_STATE0[0]:g} is above contact)")
     return s
 
 

@@ -123,6 +123,40 @@ def _check_positive(name: str, v: float) -> float:
     return v
 
 
+#: largest stored time history (bytes; 7 floats per row), checked before anything is allocated
+MAX_OUTPUT_BYTES = 1 << 30
+#: longest run, ``t_end - t0``: the step budget and the step count stay exact 64-bit integers
+MAX_T_SPAN = 1e12
+#: largest number of RK4 steps of one run
+MAX_RK4_STEPS = 1 << 53
+#: largest ``dt * omega_c`` RK4 accepts, ``omega_c`` the contact's frequency (below); RK4 is
+#: unstable on an oscillation above 2.83, and above 1 it resolves an impact in under ~3 steps
+RK4_CONTACT_LIMIT = 1.0
+
+
+def contact_frequency(E: float, r: float = 1.6, v: float = 5.0) -> float:
+    """Highest frequency of the Hertz contact (Eq. 1) for an impact at speed ``v``.
+
+    The force ``(4/3) E sqrt(r) d^(3/2)`` has stiffness ``2 E sqrt(r) d^(1/2)`` at indentation
+    ``d``; an impact at speed ``v`` reaches ``d = (15 v^2 / (16 E sqrt(r)))^(2/5)`` (energy
+    balance), so ``omega_c = sqrt(2 E sqrt(r) sqrt(d))``, which grows like ``E^(2/5)``. The
+    defaults (a large radius and a fast impact for this model) make it an upper estimate.
+    """
+    d = (15.0 * v * v / (16.0 * E * math.sqrt(r))) ** 0.4
+    return math.sqrt(2.0 * E * math.sqrt(r) * math.sqrt(d))
+
+
+def _check_output_size(t_from: float, t_end: float, dt_out: float) -> None:
+    rows = (t_end - t_from) / dt_out
+    need = rows * ph.N_OUT_COLS * 8
+    if need > MAX_OUTPUT_BYTES:
+        raise ValueError(
+            f"the time history from t = {t_from:g} to {t_end:g} every {dt_out:g} would be "
+            f"{rows:.3g} rows ({need / 2**30:.3g} GiB), above the limit of "
+            f"{MAX_OUTPUT_BYTES / 2**30:g} GiB (simulate.MAX_OUTPUT_BYTES): pass a larger dt_out, "
+            f"a transient, a shorter run, or events_only=True")
+
+
 def _raise_status(status: int, t: float, method: str) -> None:
     hint = {
         ph.NONFINITE: "the parameters may make the dynamics blow up",
@@ -211,6 +245,10 @@ def simulate(
     t_end = float(t_end)
     if not (math.isfinite(t0) and math.isfinite(t_end) and t_end > t0):
         raise ValueError(f"need finite t0 < t_end, got t0={t0!r}, t_end={t_end!r}")
+    if t_end - t0 > MAX_T_SPAN or max(abs(t0), abs(t_end)) > MAX_T_SPAN:
+        raise ValueError(f"t0 = {t0:g} to t_end = {t_end:g} is beyond the longest run, "
+                         f"{MAX_T_SPAN:g} time units (at about 1e5 time units per second that is "
+                         f"months of computing): choose a shorter run")
     transient = float(transient)
     if not (math.isfinite(transient) and transient >= 0):
         raise ValueError(f"transient must be >= 0, got {transient!r}")
@@ -219,6 +257,11 @@ def simulate(
         raise ValueError(f"unknown method {method!r}; expected 'event' or 'rk4'")
     if dt_out is not None and not events_only:
         dt_out = _check_positive("dt_out", dt_out)
+    if not events_only:
+        if dt_out is not None:
+            _check_output_size(max(record_from, t0), t_end, dt_out)
+        elif method == "rk4":
+            _check_output_size(max(record_from, t0), t_end, _check_positive("dt", dt))
     pa = p.as_array()
     outs = _Rows(ph.N_OUT_COLS, enabled=not events_only)
     evs = _Rows(ph.N_EV_COLS)
@@ -227,6 +270,19 @@ def simulate(
     settings: dict[str, Any]
     if method == "rk4":
         dt = _check_positive("dt", dt)
+        steps = (t_end - t0) / dt
+        if steps > MAX_RK4_STEPS or t0 + dt == t0 or t_end - dt == t_end:
+            raise ValueError(f"rk4 step dt = {dt:g} over t = {t0:g}..{t_end:g} is {steps:.3g} steps "
+                             f"(at most {MAX_RK4_STEPS:.3g}, and t + dt must differ from t): "
+                             f"choose a larger dt (the paper's is 1e-4)")
+        h_omega = dt * contact_frequency(p.E, max(s[2], 1.6), max(5.0, abs(s[1])))
+        if h_omega > RK4_CONTACT_LIMIT:
+            raise ValueError(
+                f"rk4 step dt = {dt:g} is too large for the contact stiffness E = {p.E:g}: "
+                f"dt * omega_c = {h_omega:.3g} > {RK4_CONTACT_LIMIT:g} (omega_c = "
+                f"{h_omega / dt:.3g}, the Hertz contact's frequency, grows like E^(2/5)), where "
+                f"RK4 resolves an impact in a few steps or goes unstable and its result is "
+                f"wrong. Use dt <= {RK4_CONTACT_LIMIT * dt / h_omega:.3g}, or method='event'")
         # a whole number of steps: t_end is rounded up to the step grid
         n_total = max(1, int(math.ceil((t_end - t0) / dt - 1e-9)))
         stride = 0 if events_only else (1 if dt_out is None else max(1, int(round(dt_out / dt))))

@@ -7,7 +7,9 @@ runs a sweep has.
 
 Long sweeps are resumable: with a ``cache_dir`` every finished parameter value (or grid row) is
 written to its own ``.npz`` file under a key made of every setting that affects the result, and
-``resume=True`` loads what is there instead of recomputing it. A ``KeyboardInterrupt`` stops a
+``resume=True`` loads what is there instead of recomputing it. Each file also holds that key, and
+is checked on loading (the key, every array's dtype and shape, the number of runs); a file that
+fails a check (cut short, empty, garbled, from other settings) is recomputed with a warning. A ``KeyboardInterrupt`` stops a
 sweep after the current block; the result holds what was finished (``interrupted=True``).
 """
 
@@ -17,6 +19,7 @@ import hashlib
 import json
 import math
 import time
+import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -82,8 +85,11 @@ class SweepSettings:
     converge_tol: float = 1e-9
 
     def __post_init__(self):
-        if not (math.isfinite(self.t_end) and self.t_end > 0):
-            raise ValueError(f"t_end must be a positive number, got {self.t_end!r}")
+        from .simulate import MAX_T_SPAN
+
+        if not (math.isfinite(self.t_end) and 0 < self.t_end <= MAX_T_SPAN):
+            raise ValueError(f"t_end must be a positive number <= {MAX_T_SPAN:g} (the longest "
+                             f"run), got {self.t_end!r}")
         if not (0 <= self.transient < self.t_end):
             raise ValueError(f"transient must be in [0, t_end), got {self.transient!r}")
         if not (self.rtol > 0 and self.atol > 0):
@@ -310,6 +316,44 @@ def _encode(runs: Sequence[RunSummary]) -> dict[str, np.ndarray]:
     )
 
 
+#: the arrays of a cache file: dtype kind and number of dimensions (the first is the run)
+_CACHE_ARRAYS = {"kind": ("i", 1), "period": ("i", 1), "jumps": ("f", 1), "cycle_time": ("f", 1),
+                 "tol": ("f", 1), "section": ("f", 3), "heights": ("f", 2), "sec_tail": ("f", 3),
+                 "apex_tail": ("f", 2), "final_state": ("f", 2), "status": ("i", 1),
+                 "notes": ("U", 1)}
+
+
+class CacheFileError(ValueError):
+    """A cache file that fails a check (the message says which)."""
+
+
+def _check_cache_arrays(d: dict[str, np.ndarray], n: int | None) -> None:
+    """Raise :class:`CacheFileError` unless ``d`` holds the arrays :func:`_encode` writes, with
+    their dtypes and shapes, for ``n`` runs (any number if None)."""
+    missing = sorted(set(_CACHE_ARRAYS) - set(d))
+    if missing:
+        raise CacheFileError(f"arrays {missing} missing")
+    runs = d["kind"].shape[0] if d["kind"].ndim == 1 else -1
+    if n is not None and runs != n:
+        raise CacheFileError(f"{runs} runs, expected {n}")
+    for k, (kind, ndim) in _CACHE_ARRAYS.items():
+        a = d[k]
+        if a.dtype.kind != kind or a.ndim != ndim or a.shape[0] != runs:
+            raise CacheFileError(f"{k} has dtype {a.dtype} and shape {a.shape}, expected "
+                                 f"{ndim} dimension(s) of kind {kind!r} over {runs} runs")
+    for k in ("section", "sec_tail"):
+        if d[k].shape[2] != 2:
+            raise CacheFileError(f"{k} has shape {d[k].shape}, expected (runs, m, 2)")
+    if d["final_state"].shape[1] != 5:
+        raise CacheFileError(f"final_state has shape {d['final_state'].shape}, expected (runs, 5)")
+    if np.any((d["kind"] < 0) | (d["kind"] >= len(REGIME_KINDS))):
+        raise CacheFileError("regime kinds out of range")
+    if np.any((d["period"] < 0) | (d["period"] > 10 * MAX_PERIOD)):
+        raise CacheFileError("periods out of range")
+    if np.any((d["status"] < 0) | (d["status"] >= len(ph.STATUS_NAMES))):
+        raise CacheFileError("statuses out of range")
+
+
 def _decode(d: dict[str, np.ndarray]) -> list[RunSummary]:
     out = []
     for i in range(d["kind"].shape[0]):
@@ -341,6 +385,7 @@ class _Cache:
             return
         blob = json.dumps(dict(key_data, version=_CACHE_VERSION), sort_keys=True, default=str)
         key = hashlib.sha1(blob.encode()).hexdigest()[:16]
+        self.key = key
         self.dir = Path(root) / key
         self.dir.mkdir(parents=True, exist_ok=True)
         (self.dir / "settings.json").write_text(blob)
@@ -348,23 +393,32 @@ class _Cache:
     def _path(self, name: str) -> Path:
         return self.dir / f"{name}.npz"
 
-    def load(self, name: str) -> list[RunSummary] | None:
+    def load(self, name: str, n: int | None = None) -> list[RunSummary] | None:
+        """The ``n`` runs cached under ``name``, or None (not cached, or a file that fails a
+        check: then a warning says so and the caller recomputes it)."""
         if self.dir is None or not self.resume:
             return None
         p = self._path(name)
         if not p.exists():
             return None
         try:
-            with np.load(p) as z:
-                return _decode({k: z[k] for k in z.files})
-        except (OSError, ValueError, KeyError):
-            return None  # a file cut short by an interruption: recompute it
+            with np.load(p, allow_pickle=False) as z:
+                d = {k: z[k] for k in z.files}
+            key = str(d.pop("cache_key")) if "cache_key" in d else None
+            if key != f"{self.key}/{name}":
+                raise CacheFileError(f"its key {key!r} is not this sweep's {self.key}/{name}")
+            _check_cache_arrays(d, n)
+            return _decode(d)
+        except Exception as e:  # noqa: BLE001 - truncated (EOFError), garbled (BadZipFile), ...
+            warnings.warn(f"sweep cache: ignoring {p} ({type(e).__name__}: {e}); recomputing it",
+                          RuntimeWarning, stacklevel=3)
+            return None
 
     def save(self, name: str, runs: Sequence[RunSummary]) -> None:
         if self.dir is None:
             return
         tmp = self.dir / f".{name}.tmp.npz"
-        np.savez(tmp, **_encode(runs))
+        np.savez(tmp, cache_key=np.array(f"{self.key}/{name}"), **_encode(runs))
         tmp.replace(self._path(name))
 
 
@@ -478,7 +532,7 @@ def bifurcation(param: str, values: Sequence[float], *, base: BalloonParams | No
     runs: list[list[RunSummary] | None] = [None] * vals.size
     n_cached = 0
     for i, v in enumerate(vals):
-        got = cache.load(_value_name(v))
+        got = cache.load(_value_name(v), starts)
         if got is not None and len(got) == starts:
             runs[i] = got
             n_cached += 1
@@ -636,7 +690,7 @@ def basin_map(params: BalloonParams | None = None, y0: Sequence[float] | None = 
         for a in range(0, y0.size, rows_per_block):
             idx = list(range(a, min(a + rows_per_block, y0.size)))
             names = [f"row_{i}" for i in idx]
-            cached = [cache.load(nm) for nm in names]
+            cached = [cache.load(nm, r0.size) for nm in names]
             need = [i for i, c in zip(idx, cached) if c is None or len(c) != r0.size]
             results = {i: c for i, c in zip(idx, cached) if c is not None and len(c) == r0.size}
             if need:
@@ -704,7 +758,7 @@ def regime_map(x_name: str, xs: Sequence[float], y_name: str, ys: Sequence[float
     try:
         for a in range(0, ys.size, rows_per_block):
             idx = list(range(a, min(a + rows_per_block, ys.size)))
-            cached = {i: cache.load(f"row_{i}") for i in idx}
+            cached = {i: cache.load(f"row_{i}", xs.size) for i in idx}
             need = [i for i in idx if cached[i] is None or len(cached[i]) != xs.size]
             if need:
                 P = np.array([b.replace(**{x_name: float(x), y_name: float(ys[i])}).as_array()
