@@ -19,7 +19,7 @@ from gymnasium import spaces
 
 from . import physics as K
 from . import physics as ph
-from .params import DEFAULT_STATE0, PARAM_NAMES, BalloonParams, as_state
+from .params import DEFAULT_STATE0, PARAM_NAMES, BalloonParams, as_options, as_real_array, as_state
 from .simulate import SimulationError
 from .tasks import Task, make_task
 
@@ -220,7 +220,7 @@ class EnvSettings:
         exactly. The state is :data:`DEFAULT_STATE0` with ``(y, ydot, r, rdot)`` perturbed by
         ``init_noise * U(-1, 1)``, or exactly ``options["state"]``.
         """
-        opts = dict(options or {})
+        opts = as_options(options)
         unknown = sorted(set(opts) - {"state", "params", "warmup"})
         if unknown:
             raise ValueError(f"unknown reset options {unknown}; expected 'state', 'params', 'warmup'")
@@ -518,7 +518,7 @@ class LCEBalloonJumpEnv(gym.Env):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if not self._has_reset:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(action, dtype=np.float64)
+        a = as_real_array(action, "action")
         if a.shape != self._act_shape:
             if a.size != self._act_shape[0]:
                 raise ValueError(f"action must have shape {self._act_shape}, got {a.shape}")

@@ -24,6 +24,8 @@ __all__ = [
     "dark_equilibrium_radius",
     "equilibrium_radius",
     "from_si",
+    "as_real_array",
+    "as_options",
 ]
 
 
@@ -198,6 +200,35 @@ def as_state(state0: Any | None) -> np.ndarray:
             f"may be at most {MAX_START_INDENTATION:g} r deep (y >= {1 - MAX_START_INDENTATION:g} r). "
             f"Start higher (the default y = {DEFAULT_STATE0[0]:g} is above contact)")
     return s
+
+
+def as_real_array(x: Any, name: str = "action") -> np.ndarray:
+    """``x`` as a float64 array, refusing what would convert wrongly or cryptically: strings
+    (``np.asarray("0.5", float)`` parses them), complex numbers (NumPy drops the imaginary part
+    with only a warning) and other non-numbers."""
+    if isinstance(x, (str, bytes)):
+        raise TypeError(f"{name} must be numbers, got the string {x!r}")
+    a = np.asarray(x)
+    if a.dtype.kind not in "biuf":
+        if a.dtype.kind == "O":
+            try:  # a list of arrays or of Python numbers mixed with NumPy ones
+                return as_real_array(a.astype(np.float64), name)
+            except (TypeError, ValueError):
+                pass
+        what = {"c": "complex numbers", "U": "strings", "S": "bytes"}.get(a.dtype.kind, f"{a.dtype}")
+        raise TypeError(f"{name} must be real numbers, got {what}: {x!r}")
+    return a.astype(np.float64, copy=False)
+
+
+def as_options(options: Any) -> dict[str, Any]:
+    """Reset ``options`` as a new dict (``None`` is ``{}``); anything but a mapping is a
+    ``TypeError`` (Gymnasium's ``reset(options=...)`` takes a dict)."""
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise TypeError(f"reset options must be a dict such as {{'state': [...]}} or None, got "
+                        f"{type(options).__name__}: {options!r}")
+    return dict(options)
 
 
 def equilibrium_radius(params: BalloonParams | None = None, phi: float = 0.0) -> float:

@@ -29,7 +29,7 @@ from gymnasium.vector.utils import batch_space
 from . import physics as K
 from . import physics as ph
 from .env import BatchCore, EnvSettings, episode_metrics
-from .params import BalloonParams
+from .params import BalloonParams, as_options, as_real_array
 
 __all__ = ["LCEBalloonJumpVectorEnv", "make_sb3_vec_env", "SB3VecEnv"]
 
@@ -91,9 +91,10 @@ class _Batch:
     def indices(self, indices: Iterable[int] | int | None) -> list[int]:
         if indices is None:
             return list(range(self.num_envs))
-        if isinstance(indices, (int, np.integer)):
-            return [int(indices)]
-        return [int(i) for i in indices]
+        out = [int(indices)] if isinstance(indices, (int, np.integer)) else [int(i) for i in indices]
+        if any(not 0 <= i < self.num_envs for i in out):
+            raise IndexError(f"env indices {out} out of range: this vector env has {self.num_envs} envs, 0..{self.num_envs - 1}")
+        return out
 
     def seed_envs(self, seeds: Sequence[int | None]) -> None:
         for i, sd in enumerate(seeds):
@@ -113,7 +114,7 @@ class _Batch:
             self.has_reset[i] = True
 
     def check_actions(self, actions: Any) -> np.ndarray:
-        a = np.asarray(actions, dtype=np.float64)
+        a = as_real_array(actions, "actions")
         shape = (self.num_envs, self.settings.act_dim)
         if a.shape != shape:
             if a.size != shape[0] * shape[1]:
@@ -320,7 +321,7 @@ class LCEBalloonJumpVectorEnv(VectorEnv):
             seeds = list(seed)
             if len(seeds) != n:
                 raise ValueError(f"got {len(seeds)} seeds for {n} envs")
-        opts = dict(options or {})
+        opts = as_options(options)
         mask = opts.pop("reset_mask", None)
         if mask is None:
             mask = np.ones(n, dtype=bool)
@@ -596,6 +597,8 @@ def make_sb3_vec_env(env_id: str = "LCEBalloonJump-v0", n_envs: int = 1, **kwarg
     import gymnasium as gym
 
     spec = gym.spec(env_id)
+    if not str(spec.entry_point).startswith("lce_jump_env."):
+        raise ValueError(f"{env_id!r} is not a balloon env (entry point {spec.entry_point!r}); make_sb3_vec_env builds the LCEBalloonJump* ids only")
     kw = dict(spec.kwargs or {})
     kw.setdefault("max_episode_steps", spec.max_episode_steps)
     kw.update(kwargs)
