@@ -289,3 +289,213 @@ def test_chaos_metrics_jsonl_is_strict_json(tmp_path):
     cb._on_step()
     row = json.loads(log.read_text(), parse_constant=lambda c: pytest.fail(f"bare {c}"))
     assert row["return_error"] is None and row["apex_mean"] == 1.0
+
+
+# ---------------------------------------------------------------- sweep caches and failed runs
+import lce_jump_env as L  # noqa: E402
+from lce_jump_env import sweeps as sw  # noqa: E402
+from lce_jump_env.cli import main as cli  # noqa: E402
+
+TINY = sw.SweepSettings(t_end=60.0, transient=20.0, keep=5)
+
+
+def _cached_sweep(tmp_path):
+    res = sw.bifurcation("I", [0.47, 0.5], settings=TINY, cache_dir=tmp_path, progress=False)
+    files = sorted(tmp_path.glob("*/v_*.npz"))
+    assert len(files) == 2
+    return res, files
+
+
+@pytest.mark.parametrize("damage", ["truncate", "empty", "garble", "shapes", "other_key"])
+def test_corrupt_cache_file_is_recomputed_with_a_warning(tmp_path, damage):
+    res, files = _cached_sweep(tmp_path)
+    f = files[0]
+    if damage == "truncate":
+        f.write_bytes(f.read_bytes()[: f.stat().st_size // 2])
+    elif damage == "empty":
+        f.write_bytes(b"")
+    elif damage == "garble":
+        b = bytearray(f.read_bytes())
+        b[100:400] = bytes(300)
+        f.write_bytes(bytes(b))
+    elif damage == "shapes":
+        d = dict(np.load(f))
+        d["final_state"] = d["final_state"][:, :3]
+        np.savez(f, **d)
+    else:  # a valid file of the other value, copied over this one
+        f.write_bytes(files[1].read_bytes())
+    with pytest.warns(RuntimeWarning, match="sweep cache: ignoring"):
+        again = sw.bifurcation("I", [0.47, 0.5], settings=TINY, cache_dir=tmp_path, resume=True,
+                               progress=False)
+    assert again.n_cached == 1
+    for a, b in zip(res.runs, again.runs):
+        assert a[0].regime.label == b[0].regime.label
+        assert np.array_equal(a[0].final_state, b[0].final_state)
+    # the recomputed file is whole again
+    with np.load(f) as z:
+        assert "cache_key" in z.files
+
+
+def test_cache_file_check_names_the_problem():
+    runs = sw.run_many(L.BalloonParams().as_array()[None], np.array([L.DEFAULT_STATE0]), TINY)
+    d = sw._encode(runs)
+    sw._check_cache_arrays(d, 1)
+    with pytest.raises(sw.CacheFileError, match="1 runs, expected 2"):
+        sw._check_cache_arrays(d, 2)
+    bad = dict(d, kind=d["kind"].astype(float))
+    with pytest.raises(sw.CacheFileError, match="kind has dtype float64"):
+        sw._check_cache_arrays(bad, 1)
+    with pytest.raises(sw.CacheFileError, match="regime kinds out of range"):
+        sw._check_cache_arrays(dict(d, kind=np.array([99])), 1)
+
+
+def test_failed_integration_is_failed_not_rest():
+    from lce_jump_env import analysis as an
+    from lce_jump_env import physics as ph
+
+    for status in (ph.NONFINITE, ph.STEP_UNDERFLOW, ph.NONPHYSICAL):
+        reg = an.classify(np.empty((0, 6)), np.empty((0, 2)), n_switches=0, status=status)
+        assert reg.kind == "failed" and ph.STATUS_NAMES[status] in reg.note
+    S = np.array([[np.nan, 0, 1, 0, 0], L.DEFAULT_STATE0])
+    P = np.repeat(L.BalloonParams(E=1e300).as_array()[None], 2, axis=0)
+    runs = sw.run_many(P, np.array([L.DEFAULT_STATE0, L.DEFAULT_STATE0]), TINY)
+    assert all(r.regime.kind == "failed" for r in runs)
+    nan_start = sw.run_many(L.BalloonParams().as_array()[None], S[:1], TINY)[0]
+    assert nan_start.regime.kind == "failed" and nan_start.status != 0
+
+
+def test_sweep_with_failures_exits_non_zero(tmp_path, capsys):
+    args = ["bifurcation", "--param", "E", "--start", "1e290", "--stop", "1e300", "--num", "2",
+            "--t-end", "60", "--transient", "20", "--no-cache", "--no-progress"]
+    assert cli(args) == 3
+    out, err = capsys.readouterr()
+    assert "failed 100.0%" in out and "rest" not in out
+    assert "2 of 2 run(s) FAILED" in err and "step size underflow" in err and "--allow-failures" in err
+    assert cli(args + ["--allow-failures"]) == 0
+
+
+def test_chaos_ensemble_with_nan_eps_reports_failed(capsys):
+    rc = cli(["chaos", "--set", "I=0.5", "--t-end", "300", "--transient", "100", "--eps", "nan",
+              "--starts", "3"])
+    assert rc == 2 and "--eps must be a finite number >= 0" in capsys.readouterr().err
+    assert cli(["chaos", "--t-end", "300", "--transient", "100", "--eps", "-1"]) == 2
+
+
+def test_basin_with_a_non_finite_grid_is_refused(capsys):
+    assert cli(["basin", "--y0", "1.2", "inf", "3", "--no-cache", "--no-progress"]) == 2
+    assert "need finite START < STOP" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- simulate: memory, rk4, ranges
+def test_output_too_large_is_refused_before_allocating():
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match=r"5e\+09 rows .* above the limit of 1 GiB"):
+        L.simulate(None, 5.0, dt_out=1e-9)
+    assert time.perf_counter() - t0 < 0.5
+    with pytest.raises(ValueError, match="above the limit"):
+        L.simulate(None, 3000.0, method="rk4", dt=1e-5, dt_out=None)
+
+
+@pytest.mark.parametrize("E", [1e12, 1e300])
+def test_rk4_step_beyond_the_contact_stability_is_refused(E):
+    with pytest.raises(ValueError, match=r"too large for the contact stiffness.*dt \* omega_c"):
+        L.simulate(dict(E=E), 2.0, method="rk4", dt=1e-4, events_only=True)
+
+
+def test_rk4_paper_settings_pass_the_stiffness_check():
+    from lce_jump_env.simulate import RK4_CONTACT_LIMIT, contact_frequency
+
+    # the paper's step over its whole E range, with a tenfold margin at the step of the tests
+    assert 1e-3 * contact_frequency(25000.0) < RK4_CONTACT_LIMIT / 5
+    L.simulate(dict(E=25000.0), 1.0, method="rk4", dt=1e-4, events_only=True)
+
+
+@pytest.mark.parametrize("kw, match", [(dict(t_end=1e19), "beyond the longest run"),
+                                       (dict(t_end=1e300), "beyond the longest run"),
+                                       (dict(t_end=2.0, method="rk4", dt=1e-300), "choose a larger dt")])
+def test_huge_times_and_tiny_steps_are_clear_errors(kw, match):
+    with pytest.raises(ValueError, match=match):
+        L.simulate(None, **kw)
+
+
+def test_start_deep_in_the_substrate_is_refused():
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match=r"at most 0.5 r deep"):
+        L.simulate(None, 1.0, state0=[-5, 0, 1, 0, 0])
+    env = gym.make("LCEBalloonJump-v0")
+    with pytest.raises(ValueError, match=r"deep in the substrate"):
+        env.reset(seed=0, options={"state": [-50, 0, 1, 0, 0]})
+    # a start in shallow contact (as on an orbit) is still accepted
+    L.simulate(None, 1.0, state0=[0.95, 0, 1, 0, 0], events_only=True)
+
+
+# ---------------------------------------------------------------- one-line errors
+@pytest.mark.parametrize("argv, match", [
+    (["simulate", "--set", "E=1e300", "--t-end", "50"], "integration stopped"),
+    (["energy", "--window", "10", "1e300"], "samples, more than"),
+    (["bench", "--repeats", "0"], "--repeats must be >= 1"),
+    (["simulate", "--period-tol", "-1", "--t-end", "5"], "--period-tol must be a finite positive"),
+    (["simulate", "--t-end", "5", "--plot", "no/such/folder/jump.png"], "does not exist"),
+    (["bench", "--json", "no/such/folder/b.json"], "does not exist"),
+    (["bifurcation", "--param", "I", "--start", "0.4", "--stop", "0.5", "--num", "2",
+      "-o", "no/such/folder/b.png", "--no-cache"], "does not exist"),
+    (["basin", "--y0", "1.2", "2", "2", "--r0", "1", "1.2", "2", "--json", "no/such/x.json",
+      "--no-cache"], "does not exist"),
+    (["regime-map", "--x", "I", "0.45", "0.5", "2", "--y", "C0", "0.35", "0.4", "2", "-o",
+      "no/such/r.png", "--no-cache"], "does not exist"),
+])
+def test_cli_bad_input_is_one_line(argv, match, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    t0 = time.perf_counter()
+    assert cli(argv) == 2
+    err = capsys.readouterr().err
+    assert match in err and "Traceback" not in err and err.count("\n") == 1
+    assert time.perf_counter() - t0 < 5.0  # refused before any long computation
+
+
+def test_make_sb3_vec_env_refuses_other_envs():
+    pytest.importorskip("stable_baselines3")
+    from lce_jump_env.vector import make_sb3_vec_env
+
+    with pytest.raises(ValueError, match="'CartPole-v1' is not a balloon env"):
+        make_sb3_vec_env("CartPole-v1")
+
+
+def test_vector_set_params_out_of_range():
+    from lce_jump_env.vector import LCEBalloonJumpVectorEnv
+
+    v = LCEBalloonJumpVectorEnv(num_envs=2)
+    with pytest.raises(IndexError, match=r"env indices \[7\] out of range.*2 envs"):
+        v.set_params({"I": 0.5}, indices=[7])
+    v.set_params({"I": 0.5}, indices=[1])
+
+
+@pytest.mark.parametrize("action, match", [(np.array([0.5 + 1j]), "complex numbers"),
+                                           ("0.5", "the string"),
+                                           (np.array(["0.5"]), "strings")])
+def test_non_real_actions_are_refused(action, match):
+    import gymnasium as gym
+
+    env = gym.make("LCEBalloonJump-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.raises(TypeError, match=match):
+        env.step(action)
+    from lce_jump_env.vector import LCEBalloonJumpVectorEnv
+
+    v = LCEBalloonJumpVectorEnv(num_envs=1)
+    v.reset(seed=0)
+    with pytest.raises(TypeError, match=match):
+        v.step(np.reshape(action, (1, 1)) if not isinstance(action, str) else action)
+
+
+@pytest.mark.parametrize("options", [[1, 2], "state", 3])
+def test_non_dict_reset_options_are_refused(options):
+    import gymnasium as gym
+
+    from lce_jump_env.vector import LCEBalloonJumpVectorEnv
+
+    with pytest.raises(TypeError, match="reset options must be a dict"):
+        gym.make("LCEBalloonJump-v0").unwrapped.reset(seed=0, options=options)
+    with pytest.raises(TypeError, match="reset options must be a dict"):
+        LCEBalloonJumpVectorEnv(num_envs=1).reset(seed=0, options=options)
