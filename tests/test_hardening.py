@@ -499,3 +499,39 @@ def test_non_dict_reset_options_are_refused(options):
         gym.make("LCEBalloonJump-v0").unwrapped.reset(seed=0, options=options)
     with pytest.raises(TypeError, match="reset options must be a dict"):
         LCEBalloonJumpVectorEnv(num_envs=1).reset(seed=0, options=options)
+
+
+# ---------------------------------------------------------------- a newcomer's first hour
+def _extras():
+    import tomllib
+
+    return tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+
+
+def test_zoo_extra_brings_requests_and_enjoy_starts():
+    assert any(d.startswith("requests") for d in _extras()["zoo"])
+    pytest.importorskip("rl_zoo3")
+    p = subprocess.run([sys.executable, "-m", "rl_zoo3.enjoy", "--help"], capture_output=True,
+                       text=True, timeout=120, cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert p.returncode == 0 and "--gym-packages" in p.stdout, p.stderr
+
+
+def test_human_render_extra(monkeypatch):
+    assert any(d.startswith("pygame") for d in _extras()["human"])
+    pytest.importorskip("pygame", reason="the human extra (pygame) is not installed")
+    import gymnasium as gym
+
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    env = gym.make("LCEBalloonJump-v0", render_mode="human")
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    env.close()
+
+
+def test_gitignore_covers_what_the_commands_write():
+    p = subprocess.run(["git", "check-ignore", "logs/x", "runs/x", "eval_plots/x", "jump.png",
+                        "agents/models/ppo_height/eval_plots/a.png"], cwd=ROOT, capture_output=True,
+                       text=True)
+    if p.returncode == 128:
+        pytest.skip("not a git checkout")
+    assert len(p.stdout.split()) == 5, p.stdout
