@@ -130,6 +130,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise CLIError(f"--transient must be in [0, t_end), got {args.transient}")
     check_positive(args.period_tol, "--period-tol")
     check_writable(args.plot, "--plot")
+    from . import physics as ph
+
+    kernel = ph.rk4_integrate if args.method == "rk4" else ph.event_integrate
+    first_call = not kernel.signatures  # this process has not compiled or loaded it yet
     try:
         tr = simulate(p, args.t_end, method=args.method, dt=args.dt, state0=state0, rtol=rtol,
                       atol=rtol, transient=args.transient, events_only=args.plot is None,
@@ -147,7 +151,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
     else:
         print(f"lce-jump simulate: {tr.method}, t = {tr.t0:g}..{tr.t_end:g} "
-              f"(statistics after t = {tr.t0 + tr.transient:g}), {tr.n_steps} steps, {tr.wall_time:.3g} s")
+              f"(statistics after t = {tr.t0 + tr.transient:g}), {tr.n_steps} steps, {tr.wall_time:.3g} s"
+              + (" (including the kernels' one-time compile, or their load from numba's cache)"
+                 if first_call else ""))
         print("  params: " + ", ".join(f"{k}={v:g}" for k, v in p._asdict().items()))
         if h.size == 0:
             print("  no jumps (the balloon never left the substrate after the transient)")

@@ -82,27 +82,44 @@ def _finish(fig, path: str | Path | None, dpi: int = _DPI):
     return fig
 
 
-def plot_time_history(tr: "Trajectory", path: str | Path | None = None):
+def plot_time_history(tr: "Trajectory", path: str | Path | None = None, *, window: float = 30.0):
     """Time histories of the height y (with the contact level r), the radius and phi.
 
+    A run much longer than ``window`` (three times or more) gets a second column with its last
+    ``window`` time units: over thousands of time units the r and phi panels of the whole run
+    are solid bands, and the window shows the beats and the jumps themselves.
     Returns the figure; writes it to ``path`` when given.
     """
     plt = _pyplot()
     if tr.t.size == 0:
         raise ValueError("the trajectory has no time history (it was simulated with events_only=True)")
-    fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-    ax[0].plot(tr.t, tr.y, lw=0.8, label="y (centre height)")
-    ax[0].plot(tr.t, tr.r, lw=0.6, color="0.5", label="r (contact when y <= r)")
-    ax[0].plot(tr.apex_times, tr.apex_heights, ".", ms=3, color="C3", label="apex")
-    ax[0].set_ylabel("height y")
-    ax[0].legend(loc="upper right", fontsize=8)
-    ax[1].plot(tr.t, tr.r, lw=0.8)
-    ax[1].axhline(tr.params.R_p, color="0.6", ls="--", lw=0.8, label="R_p")
-    ax[1].set_ylabel("radius r")
-    ax[1].legend(loc="upper right", fontsize=8)
-    ax[2].plot(tr.t, tr.phi, lw=0.8)
-    ax[2].set_ylabel("cis fraction phi")
-    ax[2].set_xlabel("time t")
+    span = float(tr.t[-1] - tr.t[0])
+    zoom = window > 0 and span >= 3 * window
+    cols = 2 if zoom else 1
+    fig, axes = plt.subplots(3, cols, figsize=(9 + 4 * (cols - 1), 7), squeeze=False,
+                             sharex="col", gridspec_kw={"width_ratios": [1.6, 1][:cols]})
+    sel_all = slice(None)
+    parts = [(axes[:, 0], sel_all, "whole run")]
+    if zoom:
+        m = tr.t >= tr.t[-1] - window
+        parts.append((axes[:, 1], m, f"last {window:g} time units"))
+    for ax, sel, title in parts:
+        t = tr.t[sel]
+        ap = tr.apex_times >= (t[0] if t.size else 0.0)
+        ax[0].plot(t, tr.y[sel], lw=0.8, label="y (centre height)")
+        ax[0].plot(t, tr.r[sel], lw=0.6, color="0.5", label="r (contact when y <= r)")
+        ax[0].plot(tr.apex_times[ap], tr.apex_heights[ap], ".", ms=3, color="C3", label="apex")
+        ax[0].set_ylabel("height y")
+        ax[1].plot(t, tr.r[sel], lw=0.8)
+        ax[1].axhline(tr.params.R_p, color="0.6", ls="--", lw=0.8, label="R_p")
+        ax[1].set_ylabel("radius r")
+        ax[2].plot(t, tr.phi[sel], lw=0.8)
+        ax[2].set_ylabel("cis fraction phi")
+        ax[2].set_xlabel("time t")
+        if zoom:
+            ax[0].set_title(title, fontsize=9)
+    axes[0, -1].legend(loc="upper right", fontsize=8)
+    axes[1, -1].legend(loc="upper right", fontsize=8)
     p = tr.params
     fig.suptitle(f"{tr.method}: I={p.I:g}, C0={p.C0:g}, R_p={p.R_p:g}", fontsize=10)
     fig.tight_layout()

@@ -535,3 +535,28 @@ def test_gitignore_covers_what_the_commands_write():
     if p.returncode == 128:
         pytest.skip("not a git checkout")
     assert len(p.stdout.split()) == 5, p.stdout
+
+
+def test_main_job_plot_has_a_readable_window():
+    pytest.importorskip("matplotlib")
+    from lce_jump_env.plots import plot_time_history
+
+    tr = L.simulate(dict(I=0.51), 200.0, dt_out=0.01)
+    fig = plot_time_history(tr)
+    assert len(fig.axes) == 6
+    lo, hi = fig.axes[1].get_xlim()  # the window column (top right)
+    assert hi - lo < 40 and hi >= 199.9
+    assert len(plot_time_history(L.simulate(None, 50.0)).axes) == 3  # short run: whole run only
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+
+
+def test_simulate_says_when_its_time_includes_the_compile(capsys):
+    p = subprocess.run([sys.executable, "-m", "lce_jump_env.cli", "simulate", "--t-end", "5"],
+                       capture_output=True, text=True, timeout=300, cwd=ROOT,
+                       env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert p.returncode == 0 and "one-time compile" in p.stdout.splitlines()[0]
+    L.simulate(None, 1.0, events_only=True)  # compiled in this process: no note
+    assert cli(["simulate", "--t-end", "5"]) == 0
+    assert "one-time compile" not in capsys.readouterr().out
