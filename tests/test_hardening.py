@@ -510,7 +510,10 @@ def _extras():
 
 def test_zoo_extra_brings_requests_and_enjoy_starts():
     assert any(d.startswith("requests") for d in _extras()["zoo"])
-    pytest.importorskip("rl_zoo3")
+    import importlib.util
+
+    if importlib.util.find_spec("rl_zoo3") is None:  # importing it here would patch gymnasium
+        pytest.skip("rl_zoo3 not installed")
     p = subprocess.run([sys.executable, "-m", "rl_zoo3.enjoy", "--help"], capture_output=True,
                        text=True, timeout=120, cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)))
     assert p.returncode == 0 and "--gym-packages" in p.stdout, p.stderr
