@@ -19,7 +19,7 @@ from gymnasium import spaces
 
 from . import physics as K
 from . import physics as ph
-from .params import DEFAULT_STATE0, PARAM_NAMES, BalloonParams, as_state
+from .params import DEFAULT_STATE0, PARAM_NAMES, BalloonParams, as_options, as_real_array, as_state
 from .simulate import SimulationError
 from .tasks import Task, make_task
 
@@ -239,7 +239,7 @@ class EnvSettings:
         parameter is then multiplied by ``1 + param_jitter * U(-1, 1)`` (the plant differs from
         the nominal model that controllers know).
         """
-        opts = dict(options or {})
+        opts = as_options(options)
         unknown = sorted(set(opts) - {"state", "params", "warmup"})
         if unknown:
             raise ValueError(f"unknown reset options {unknown}; expected 'state', 'params', 'warmup'")
@@ -628,7 +628,7 @@ class LCEBalloonJumpEnv(gym.Env):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if not self._has_reset:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(action, dtype=np.float64)
+        a = as_real_array(action, "action")
         if a.shape != self._act_shape:
             if a.size != self._act_shape[0]:
                 raise ValueError(f"action must have shape {self._act_shape}, got {a.shape}")

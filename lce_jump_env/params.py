@@ -24,6 +24,8 @@ __all__ = [
     "dark_equilibrium_radius",
     "equilibrium_radius",
     "from_si",
+    "as_real_array",
+    "as_options",
 ]
 
 
@@ -166,6 +168,12 @@ def as_params(params: BalloonParams | Mapping[str, Any] | None) -> BalloonParams
     raise TypeError(f"params must be a BalloonParams, a mapping or None, got {type(params).__name__}")
 
 
+#: deepest start a state may have, as a fraction of its radius: the indentation ``r - y`` of the
+#: Hertz law (Eq. 1) is small against ``r`` (in the paper's ranges the deepest contact of a
+#: trajectory is about 0.1 r); a start at half the radius or deeper is outside the model
+MAX_START_INDENTATION = 0.5
+
+
 def as_state(state0: Any | None) -> np.ndarray:
     """Validate an initial state ``(y, ydot, r, rdot, phi)``; ``None`` gives the default start."""
     if state0 is None:
@@ -184,7 +192,43 @@ def as_state(state0: Any | None) -> np.ndarray:
         raise ValueError(f"state0 radius r must be > 0, got {s[2]!r}")
     if not 0.0 <= s[4] < 1.0:
         raise ValueError(f"state0 cis fraction phi must be in [0, 1), got {s[4]!r}")
+    depth = s[2] - s[0]
+    if depth > MAX_START_INDENTATION * s[2]:
+        raise ValueError(
+            f"state0 starts {depth:.4g} deep in the substrate (y = {float(s[0]):g}, r = {float(s[2]):g}); the Hertz "
+            f"contact law holds for an indentation r - y small against the radius, and a start "
+            f"may be at most {MAX_START_INDENTATION:g} r deep (y >= {1 - MAX_START_INDENTATION:g} r). "
+            f"Start higher (the default y = {DEFAULT_STATE0[0]:g} is above contact)")
     return s
+
+
+def as_real_array(x: Any, name: str = "action") -> np.ndarray:
+    """``x`` as a float64 array, refusing what would convert wrongly or cryptically: strings
+    (``np.asarray("0.5", float)`` parses them), complex numbers (NumPy drops the imaginary part
+    with only a warning) and other non-numbers."""
+    if isinstance(x, (str, bytes)):
+        raise TypeError(f"{name} must be numbers, got the string {x!r}")
+    a = np.asarray(x)
+    if a.dtype.kind not in "biuf":
+        if a.dtype.kind == "O":
+            try:  # a list of arrays or of Python numbers mixed with NumPy ones
+                return as_real_array(a.astype(np.float64), name)
+            except (TypeError, ValueError):
+                pass
+        what = {"c": "complex numbers", "U": "strings", "S": "bytes"}.get(a.dtype.kind, f"{a.dtype}")
+        raise TypeError(f"{name} must be real numbers, got {what}: {x!r}")
+    return a.astype(np.float64, copy=False)
+
+
+def as_options(options: Any) -> dict[str, Any]:
+    """Reset ``options`` as a new dict (``None`` is ``{}``); anything but a mapping is a
+    ``TypeError`` (Gymnasium's ``reset(options=...)`` takes a dict)."""
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise TypeError(f"reset options must be a dict such as {{'state': [...]}} or None, got "
+                        f"{type(options).__name__}: {options!r}")
+    return dict(options)
 
 
 def equilibrium_radius(params: BalloonParams | None = None, phi: float = 0.0) -> float:
