@@ -129,9 +129,6 @@ class ObsNormalizer:
     """``clip((obs - mean) / sqrt(var + eps), -clip, clip)``: SB3 ``VecNormalize``'s observation
     transform, read from a data-only ``vecnormalize.npz``."""
 
-    FIELDS = ("obs_mean", "obs_var", "obs_count", "ret_mean", "ret_var", "ret_count", "clip_obs",
-              "clip_reward", "epsilon", "gamma", "norm_obs", "norm_reward")
-
     def __init__(self, mean: np.ndarray, var: np.ndarray, clip: float, eps: float,
                  enabled: bool = True):
         self.mean, self.var = np.asarray(mean, float), np.asarray(var, float)
@@ -140,26 +137,12 @@ class ObsNormalizer:
 
     @classmethod
     def load(cls, path: str | Path) -> "ObsNormalizer":
-        p = Path(path)
-        try:
-            with np.load(p, allow_pickle=False) as z:
-                d = {k: z[k] for k in z.files}
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
-            raise ValueError(f"{p}: not a readable vecnormalize.npz ({e})") from None
-        missing = [k for k in ("obs_mean", "obs_var", "clip_obs", "epsilon") if k not in d]
-        if missing:
-            raise ValueError(f"{p}: missing {missing}; expected the fields {list(cls.FIELDS)}")
-        return cls(d["obs_mean"], d["obs_var"], float(d["clip_obs"]), float(d["epsilon"]),
-                   bool(d.get("norm_obs", True)))
+        """From a ``vecnormalize.npz`` (checked by :func:`agents.normalizer.read_stats`)."""
+        from .normalizer import read_stats
 
-    @staticmethod
-    def save(vecnormalize: Any, path: str | Path) -> None:
-        """Write the statistics of an SB3 ``VecNormalize`` as a data-only npz."""
-        v = vecnormalize
-        np.savez(path, obs_mean=v.obs_rms.mean, obs_var=v.obs_rms.var, obs_count=v.obs_rms.count,
-                 ret_mean=v.ret_rms.mean, ret_var=v.ret_rms.var, ret_count=v.ret_rms.count,
-                 clip_obs=v.clip_obs, clip_reward=v.clip_reward, epsilon=v.epsilon, gamma=v.gamma,
-                 norm_obs=v.norm_obs, norm_reward=v.norm_reward)
+        d = read_stats(path)
+        return cls(d["obs_mean"], d["obs_var"], float(d["clip_obs"]), float(d["epsilon"]),
+                   bool(d["norm_obs"]))
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         o = np.asarray(obs, np.float64)
@@ -348,8 +331,9 @@ def load_policy(path: str | Path, *, trust_pickle: bool = False) -> Policy:
     :mod:`agents.fvi` folder (a planner). Raises ``FileNotFoundError`` naming what is missing."""
     d = Path(path)
     if not d.exists():
-        raise FileNotFoundError(f"no model folder {str(d)!r} (the shipped ones are under "
-                                f"agents/models/)")
+        raise FileNotFoundError(f"no model folder {str(d)!r}: expected a folder with model.zip "
+                                f"(agents.train) or model.json (agents.fvi); the shipped ones "
+                                f"are under agents/models/")
     if d.is_file():
         d = d.parent
     if (d / "model.zip").is_file():
@@ -380,6 +364,8 @@ def _main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("folders", nargs="+")
     ap.add_argument("--to-npz", action="store_true")
     args = ap.parse_args(argv)
+    from .normalizer import save_vecnormalize
+
     for f in args.folders:
         d = Path(f)
         if args.to_npz:
@@ -391,7 +377,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
                 continue
             with open(pkl, "rb") as fh:
                 v = pickle.load(fh)  # noqa: S301 - the user's own files, by this flag
-            ObsNormalizer.save(v, d / "vecnormalize.npz")
+            save_vecnormalize(v, d / "vecnormalize.npz")
             print(f"{d}: wrote vecnormalize.npz")
         p = load_policy(d)
         print(f"{d}: {p!r}, needs_simulator={p.needs_simulator}; {p.description}")

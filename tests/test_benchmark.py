@@ -125,6 +125,9 @@ def test_loader_errors(tmp_path):
     d = tmp_path / "ppo_pickle"
     shutil.copytree(MODELS / "ppo_periodic", d)
     (d / "vecnormalize.npz").unlink()
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    VecNormalize(DummyVecEnv([lambda: gym.make("LCEBalloonJump-v0")])).save(str(d / "vecnormalize.pkl"))
     with pytest.raises(PermissionError, match="pickle"):
         load_policy(d)
     assert isinstance(load_policy(d, trust_pickle=True), SB3Policy)

@@ -110,7 +110,10 @@ def test_evaluate_runs_on_the_fvi_folder(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "fvi" in out and "uncontrolled" in out
     assert (tmp_path / "evaluate_time.png").is_file() and (tmp_path / "evaluate_poincare.png").is_file()
-    assert main([str(MODEL), "--video"]) == 2
+    # a planner plans on one env too (agents.load_policy): the first episode as a video
+    assert main([str(MODEL), "--episodes", "1", "--seed", "20000", "--video",
+                 "--out", str(tmp_path / "v")]) == 0
+    assert list((tmp_path / "v" / "video").glob("*.mp4"))
 
 
 @pytest.mark.skipif(not (MODEL / "model.json").is_file(), reason="no shipped fvi model")
