@@ -272,6 +272,11 @@ class SB3Policy(Policy):
 
         self.transform = wrapper_transform(block.get("vec_env_wrapper"))
         self.norm = _obs_normalizer(d, trust_pickle)
+        norm_cfg = block.get("normalize")
+        wants = bool(norm_cfg) and (not isinstance(norm_cfg, dict) or norm_cfg.get("norm_obs", True))
+        if wants and self.norm is None:
+            raise FileNotFoundError(f"{d}: the run normalised its observations (config.yaml "
+                                    f"'normalize'), but vecnormalize.npz is missing")
         self.name, self.algo, self.folder = f"{algo}", algo, d
         self.env_id = env_id
         self.env_kwargs = dict(block.get("env_kwargs") or {})
