@@ -64,7 +64,11 @@ TASKS: dict[str, tuple[str, dict[str, Any]]] = {
     "height_cycle": ("LCEBalloonJumpCycle-v0", {"task": "height"}),
     "chaotic": ("LCEBalloonJumpChaotic-v0", {}),
     "target_height": ("LCEBalloonJumpTargetHeight-v0", {}),
+    "hold": ("LCEBalloonJumpHold-v0", {}),
+    "capture": ("LCEBalloonJumpCapture-v0", {}),
 }
+#: tasks that evaluate the controllers trained for another (same env, other starts)
+MODELS_OF = {"hold": "period1_cycle", "capture": "period1_cycle"}
 TASK_ENVS = {t: e for t, (e, _) in TASKS.items()}
 DEFAULT_TASKS = tuple(TASKS)
 #: robustness conditions: env options over the task's env
@@ -82,7 +86,8 @@ CONTROLLERS = CLASSICAL + ("ppo", "sac") + PLANNERS
 MPC_TASKS: dict[str, tuple[float | None, float, int]] = {
     "period1_cycle": (2.505, 1.0, 128), "period2_cycle": (None, 1.0, 64),
     "height_cycle": (None, 0.0, 64)}
-ONLY_ON = {"apex_constant": ("height", "height_cycle"), "ogy_section": ("period1_cycle",)}
+ONLY_ON = {"apex_constant": ("height", "height_cycle"),
+           "ogy_section": ("period1_cycle", "hold", "capture")}
 ONE_D = ("delayed_feedback", "ogy", "ogy_section", "mpc")  # controllers of one action
 CONST_GRID = np.round(np.linspace(-1, 1, 11), 3)
 DUAL_GRID = [(a, b) for a in (-1.0, -0.5, 0.0, 0.5, 1.0) for b in (-1.0, -0.5, 0.0, 0.5, 1.0)]
@@ -142,7 +147,7 @@ def tune(task: str, cache: dict[str, Any], save: Callable[[], None]) -> dict[str
     sweep, apex = {}, {}
     for a in grid:
         av = np.atleast_1d(np.asarray(a, float))
-        pol = ControllerPolicy("c", env_id, kw, lambda av=av: _ConstVec(av))
+        pol = ConstantPolicy("c", env_id, kw, av, "")
         outs = run_episodes(pol, seeds)
         label = json.dumps([float(x) for x in av])
         sweep[label] = list(_score(outs, spec["metric"]))
@@ -304,17 +309,19 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path
              f"ahead{target}")
         return (PlannerPolicy("mpc", env_id, kw,
                               lambda n: expert_for(env_id, kw, h, cand, w_pair=w_pair), s), s, s)
-    folders = model_folders(models, task)
+    of = MODELS_OF.get(task, task)
+    folders = model_folders(models, of)
     if name not in folders:
-        return None, f"not trained ({models}/{name}_{task} missing)", ""
+        return None, f"not trained ({models}/{name}_{of} missing)", ""
     d = folders[name]
     try:
         pol = load_policy(d)
     except (OSError, ValueError) as e:
         return None, f"cannot load {d}: {e}", ""
-    if pol.env_id != env_id or _canon(pol.env_kwargs) != _canon(kw):
+    base_env, base_kw = env_of(of)
+    if pol.env_id != base_env or _canon(pol.env_kwargs) != _canon(base_kw):
         return None, (f"{d} was trained on {pol.env_id} {pol.env_kwargs}, not this task's "
-                      f"{env_id} {kw}"), ""
+                      f"{base_env} {base_kw}"), ""
     return pol, pol.description, _files_hash(list(d.iterdir()))
 
 
@@ -375,7 +382,8 @@ def run_cell(pol: Policy, task: str, cond: str, seeds: list[int]) -> dict[str, A
     hold = hold_steps_for(env_id, kw) if spec["metric"] == "success" else 0
     t0 = time.perf_counter()
     # the task's own env (a policy trained with shaping terms is judged on the task's reward)
-    outs = run_episodes(pol, seeds, base_kwargs={**kw, **CONDITIONS[cond]}, hold_steps=hold)
+    outs = run_episodes(pol, seeds, env_id=env_id, base_kwargs={**kw, **CONDITIONS[cond]},
+                        hold_steps=hold)
     wall = time.perf_counter() - t0
     return {"episodes": [{k: _none_nan(v) for k, v in o.as_dict().items()} for o in outs],
             "wall_s": wall, "hold_steps": hold}
@@ -629,6 +637,17 @@ def goals(res: dict[str, Any]) -> list[str]:
             txt = (f"best policy `{name}` on `{task}`: return {_num(s['episode_return'], 1)}, vs "
                    f"best constant {_cmp_text(c)} (goal: significantly better)")
         L.append(f"- **{goal}**: {'reached' if ok else 'not reached'}; {txt}.")
+    for task in ("hold", "capture"):
+        tr = res["tasks"].get(task)
+        if tr is None:
+            continue
+        parts = []
+        for name, cr in tr["controllers"].items():
+            cell = cr.get("cells", {}).get("nominal")
+            if cell is not None and name not in ("uncontrolled", "random"):
+                parts.append(f"`{name}` ({cr['league']}) {_pct(summary(cell)['success'])}")
+        L.append(f"- graded step **{task}** (starts within {1e-3 if task == 'hold' else 1e-2:g} "
+                 f"of the h = 2.505 orbit): " + ", ".join(parts) + ".")
     return L + [""]
 
 

@@ -154,24 +154,26 @@ def _env_kwargs(policy: Any, env_kwargs: dict[str, Any] | None,
 
 
 def run_episodes(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any] | None = None,
-                 base_kwargs: dict[str, Any] | None = None, steps: int | None = None,
-                 hold_steps: int = 0, chunk: int = 256, progress: Any = None) -> list[Outcome]:
-    """One episode of ``policy`` per seed on the vector env of ``policy.env_id``, built with
-    ``env_kwargs`` over ``base_kwargs`` (default: the policy's own), e.g. the robustness options
-    ``obs_noise``, ``observe_phi``, ``param_jitter``."""
+                 base_kwargs: dict[str, Any] | None = None, env_id: str | None = None,
+                 steps: int | None = None, hold_steps: int = 0, chunk: int = 256,
+                 progress: Any = None) -> list[Outcome]:
+    """One episode of ``policy`` per seed on the vector env of ``env_id`` (default
+    ``policy.env_id``), built with ``env_kwargs`` over ``base_kwargs`` (default: the policy's
+    own), e.g. the robustness options ``obs_noise``, ``observe_phi``, ``param_jitter``."""
     import gymnasium as gym
 
     from .controllers import row_info
 
     seeds = [int(s) for s in seeds]
     kw = _env_kwargs(policy, env_kwargs, base_kwargs)
-    steps = int(steps or gym.spec(policy.env_id).max_episode_steps)
+    env_id = env_id or policy.env_id
+    steps = int(steps or gym.spec(env_id).max_episode_steps)
     total = steps + int(hold_steps)
     out: list[Outcome] = []
     for c0 in range(0, len(seeds), chunk):
         sd = seeds[c0:c0 + chunk]
         n = len(sd)
-        venv = gym.make_vec(policy.env_id, num_envs=n, vectorization_mode="vector_entry_point",
+        venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
                             max_episode_steps=total, **kw)
         obs, info = venv.reset(seed=sd)
         ctrl = policy.batch(n)
@@ -201,18 +203,19 @@ def run_episodes(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any
 
 
 def run_single(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any] | None = None,
-               base_kwargs: dict[str, Any] | None = None, steps: int | None = None,
-               hold_steps: int = 0) -> list[Outcome]:
+               base_kwargs: dict[str, Any] | None = None, env_id: str | None = None,
+               steps: int | None = None, hold_steps: int = 0) -> list[Outcome]:
     """The episodes of :func:`run_episodes`, one ``gymnasium.make`` env per seed, through
     ``policy.reset(seed, env)`` and ``policy.act(obs, info)``."""
     import gymnasium as gym
 
     kw = _env_kwargs(policy, env_kwargs, base_kwargs)
-    steps = int(steps or gym.spec(policy.env_id).max_episode_steps)
+    env_id = env_id or policy.env_id
+    steps = int(steps or gym.spec(env_id).max_episode_steps)
     total = steps + int(hold_steps)
     out = []
     for s in seeds:
-        env = gym.make(policy.env_id, max_episode_steps=total, **kw)
+        env = gym.make(env_id, max_episode_steps=total, **kw)
         obs, info = env.reset(seed=int(s))
         policy.reset(seed=int(s), env=env.unwrapped)
         rec = _Recorder(1, steps, int(hold_steps))

@@ -43,6 +43,8 @@ OBS_CENTER = np.array([2.5, 0.0, 1.1, 0.0, 0.15, 0.0, 3.0])
 OBS_SCALE = np.array([2.5, 3.0, 0.3, 0.6, 0.15, 1.0, 2.0])
 OBS_NAMES = ("y", "ydot", "r", "rdot", "phi", "lit")
 OBS_CLIP = 10.0
+#: relative sizes of ``start_noise`` on ``(y, ydot, r, rdot, phi)`` (``rdot`` stays on the section)
+START_NOISE_SCALE = np.array([1.0, 1.0, 0.3, 0.0, 0.15])
 
 
 def _pos(name: str, v: Any, *, strict: bool = True, allow_none: bool = False) -> float | None:
@@ -102,6 +104,8 @@ class EnvSettings:
     obs_noise: float = 0.0
     observe_phi: bool = True
     param_jitter: float = 0.0
+    start_state: np.ndarray | None = None
+    start_noise: float = 0.0
     cfg: np.ndarray = field(repr=False, default=None)
     icfg: np.ndarray = field(repr=False, default=None)
     task_array: np.ndarray = field(repr=False, default=None)
@@ -137,6 +141,8 @@ class EnvSettings:
         obs_noise: float = 0.0,
         observe_phi: bool = True,
         param_jitter: float = 0.0,
+        start_state: Sequence[float] | None = None,
+        start_noise: float = 0.0,
     ) -> "EnvSettings":
         t = make_task(task, task_kwargs)
         if control not in CONTROLS:
@@ -178,6 +184,10 @@ class EnvSettings:
         if jit > 0:  # both ends of the jitter must be physical for every parameter
             BalloonParams(*(p.as_array() * (1 - jit)).tolist())
             BalloonParams(*(p.as_array() * (1 + jit)).tolist())
+        s0 = None if start_state is None else as_state(start_state)
+        s_noise = _pos("start_noise", start_noise, strict=False)
+        if s_noise > 0 and s0 is None:
+            raise ValueError("start_noise perturbs start_state: pass start_state too")
         if t.lag >= _HIST:
             raise ValueError(f"the task looks back {t.lag} returns; at most {_HIST - 1} are kept")
         s = cls(
@@ -188,7 +198,7 @@ class EnvSettings:
             n_obs_apexes=int(n_obs_apexes), max_cycle_time=_pos("max_cycle_time", max_cycle_time),
             rtol=_pos("rtol", rtol), atol=_pos("atol", atol),
             obs_noise=_pos("obs_noise", obs_noise, strict=False), observe_phi=bool(observe_phi),
-            param_jitter=jit)
+            param_jitter=jit, start_state=s0, start_noise=s_noise)
         s.cfg = np.zeros(K.N_CFG)
         s.cfg[K.C_DT] = s.control_dt
         s.cfg[K.C_MAX_CYCLE] = s.max_cycle_time
@@ -261,6 +271,11 @@ class EnvSettings:
             p = BalloonParams(*pa.tolist())
         if opts.get("state") is not None:
             s = as_state(opts["state"])
+        elif self.start_state is not None:  # a given start, perturbed by start_noise
+            s = self.start_state.copy()
+            if self.start_noise > 0:
+                s += self.start_noise * START_NOISE_SCALE * rng.standard_normal(5)
+                s[0] = max(s[0], 0.0)
         else:
             s = np.array(DEFAULT_STATE0, dtype=np.float64)
             s[:4] += self.init_noise * noise
@@ -579,6 +594,11 @@ class LCEBalloonJumpEnv(gym.Env):
       task's nominal set; ``param_ranges``: ``{name: (low, high)}`` for domain randomisation.
     - ``init_noise`` (0.01), ``warmup`` (task default), ``n_obs_apexes``.
     - ``rtol``, ``atol`` (1e-8): integrator tolerances.
+    - ``start_state`` (None): every episode starts from this state ``(y, ydot, r, rdot, phi)``
+      instead of the default one, perturbed by ``start_noise * (1, 1, 0.3, 0, 0.15) * N(0, 1)``
+      (``LCEBalloonJumpHold-v0`` / ``Capture-v0``: the h = 2.505 orbit's section state, 1e-3
+      / 1e-2, no warm-up; with cycle decisions the episode starts at the next maximum of
+      ``r``, one beat later).
     - Robustness (all off by default): ``obs_noise`` (0) adds Gaussian noise of that many
       observation scales to ``(y, ydot, r, rdot, phi)`` of every observation (1e-3: a thousandth
       of the scale ``s`` of the table above); ``observe_phi`` (True): when False, ``phi`` reads

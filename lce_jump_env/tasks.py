@@ -41,6 +41,7 @@ __all__ = [
     "make_task",
     "reference_return_reward",
     "VARIANTS",
+    "ORBIT_2505",
     "DEFAULT_EPISODE_TIME",
 ]
 
@@ -316,6 +317,13 @@ _DT = 0.5  # default control_dt: about 7 decisions per 3.4-unit beating cycle
 _STEPS = int(DEFAULT_EPISODE_TIME / _DT)  # 800
 _CYCLE_STEPS = 120  # one decision per beating cycle: ~118 cycles in 400 time units
 
+#: The period-1 jumping orbit of one jump per beat at I = 0.51 (apex h = 2.505, Floquet
+#: multiplier -2.34): its state ``(y, ydot, r, rdot, phi)`` at a maximum of ``r``, the fixed
+#: point of the cycle variant's section map at a = 0 (``agents.controllers.section_model``:
+#: Newton on exact copies of the env's core, residual 4e-14).
+ORBIT_2505 = (1.4134855461311024, 1.3583321852160082, 1.405539986274484, 0.0, 0.2304215431741128)
+_NEAR = {"task": "periodic", "decision": "cycle", "start_state": list(ORBIT_2505), "warmup": 0.0}
+
 #: id -> (kwargs, max_episode_steps). Every entry is JSON-able.
 VARIANTS: dict[str, tuple[dict[str, Any], int]] = {
     # the default: stabilise period-1 jumping out of chaos with the light intensity
@@ -327,4 +335,7 @@ VARIANTS: dict[str, tuple[dict[str, Any], int]] = {
     "LCEBalloonJumpHeight-v0": ({"task": "height"}, _STEPS),
     "LCEBalloonJumpChaotic-v0": ({"task": "chaotic", "intensity_band": 0.04}, _STEPS),
     "LCEBalloonJumpTargetHeight-v0": ({"task": "target_height"}, _STEPS),
+    # graded steps toward period 1 from the chaos: start near the h = 2.505 orbit
+    "LCEBalloonJumpHold-v0": ({**_NEAR, "start_noise": 1e-3}, _CYCLE_STEPS),
+    "LCEBalloonJumpCapture-v0": ({**_NEAR, "start_noise": 1e-2}, _CYCLE_STEPS),
 }

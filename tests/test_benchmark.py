@@ -287,3 +287,33 @@ def test_evaluate_refuses_a_model_of_another_env_and_a_truncated_zip(tmp_path, c
     assert main([str(t), "--episodes", "1", "--out", str(tmp_path / "o")]) == 2
     assert "not a readable SB3 model" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()  # nothing written before the checks
+
+
+def test_hold_and_capture_variants_start_near_the_orbit():
+    from lce_jump_env.tasks import ORBIT_2505
+
+    orbit = np.array(ORBIT_2505)
+    for env_id, scale in (("LCEBalloonJumpHold-v0", 1e-3), ("LCEBalloonJumpCapture-v0", 1e-2)):
+        e = gym.make(env_id)
+        d = []
+        for s in range(8):
+            e.reset(seed=s)
+            d.append(e.unwrapped.state - orbit)
+        d = np.array(d)
+        # perturbed at the stated size, then one beat to the first section (multiplier -2.34)
+        assert 0.3 * scale < np.abs(d[:, 0]).max() < 15 * scale
+        assert np.abs(d[:, 3]).max() < 1e-8  # on the section: rdot = 0
+        e.reset(seed=3)
+        np.testing.assert_array_equal(e.unwrapped.state - orbit, d[3])  # reproducible by seed
+    with pytest.raises(ValueError, match="start_state"):
+        gym.make("LCEBalloonJumpCycle-v0", start_noise=1e-3)
+
+
+def test_section_lqr_holds_the_hold_variant():
+    """The graded step's premise: the section LQR holds most starts within 1e-3."""
+    from agents.controllers import SectionOGY, section_model
+
+    m = section_model("LCEBalloonJumpCycle-v0")
+    pol = ControllerPolicy("lqr", "LCEBalloonJumpHold-v0", {}, lambda: SectionOGY(m, window=1.0))
+    outs = run_episodes(pol, range(8))
+    assert sum(o.success for o in outs) >= 6
