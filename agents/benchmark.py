@@ -309,16 +309,18 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path
              f"ahead{target}")
         return (PlannerPolicy("mpc", env_id, kw,
                               lambda n: expert_for(env_id, kw, h, cand, w_pair=w_pair), s), s, s)
-    of = MODELS_OF.get(task, task)
-    folders = model_folders(models, of)
-    if name not in folders:
-        return None, f"not trained ({models}/{name}_{of} missing)", ""
-    d = folders[name]
+    own, of = model_folders(models, task), MODELS_OF.get(task, task)
+    alias = model_folders(models, of) if of != task else {}
+    if name in own:
+        d, (base_env, base_kw) = own[name], env_of(task)
+    elif name in alias:
+        d, (base_env, base_kw) = alias[name], env_of(of)
+    else:
+        return None, f"not trained ({models}/{name}_{task} missing)", ""
     try:
         pol = load_policy(d)
     except (OSError, ValueError) as e:
         return None, f"cannot load {d}: {e}", ""
-    base_env, base_kw = env_of(of)
     if pol.env_id != base_env or _canon(pol.env_kwargs) != _canon(base_kw):
         return None, (f"{d} was trained on {pol.env_id} {pol.env_kwargs}, not this task's "
                       f"{base_env} {base_kw}"), ""
@@ -740,7 +742,9 @@ def main(argv: list[str] | None = None) -> int:
             tuned = tune(task, cache, save)
             names = list(args.controllers or CONTROLLERS)
             if args.controllers is None:
-                names += [n for n in model_folders(models, task) if n not in names]
+                found = {**model_folders(models, MODELS_OF.get(task, task)),
+                         **model_folders(models, task)}
+                names += [n for n in found if n not in names]
             tr = {"tuned": tuned, "controllers": {}}
             res["tasks"][task] = tr
             for name in names:

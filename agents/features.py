@@ -19,6 +19,8 @@ In a training config (RL Zoo layout)::
 
 ``agents.train`` wraps the training and evaluation envs; ``PolicyController`` (the benchmark,
 ``agents.evaluate``) applies the same transform from the run's ``config.yaml``. The wrapper's
+``w_lqr`` (default 0) adds ``w_lqr * exp(-q / rho)``, the dense reward :mod:`agents.fvi` trains on
+(``q`` the section LQR's cost-to-go of the deviation), and
 ``w_distance`` (default 0) adds ``w_distance * exp(-|z| / 2)`` to the training reward, ``z``
 the scaled deviation: a shaping toward the orbit's section state, not part of the task.
 """
@@ -71,11 +73,17 @@ def _vec_wrapper_class() -> type:
         """SB3 ``VecEnvWrapper`` applying :class:`OrbitFeatures` (also to
         ``terminal_observation``)."""
 
-        def __init__(self, venv: Any, w_distance: float = 0.0, **kw: Any):
+        def __init__(self, venv: Any, w_distance: float = 0.0, w_lqr: float = 0.0, **kw: Any):
             self.transform = OrbitFeatures(**kw)
-            if not (np.isfinite(w_distance) and w_distance >= 0):
-                raise ValueError(f"OrbitFeaturesVecEnv: w_distance must be >= 0, got {w_distance!r}")
-            self.w_distance = float(w_distance)
+            for name, v in (("w_distance", w_distance), ("w_lqr", w_lqr)):
+                if not (np.isfinite(v) and v >= 0):
+                    raise ValueError(f"OrbitFeaturesVecEnv: {name} must be >= 0, got {v!r}")
+            self.w_distance, self.w_lqr = float(w_distance), float(w_lqr)
+            self.lqr = None
+            if self.w_lqr:  # the section LQR's cost-to-go of the h = 2.505 orbit (agents.fvi)
+                from .fvi import lqr_cost
+
+                self.lqr = lqr_cost("LCEBalloonJumpCycle-v0")
             lo, hi = venv.observation_space.low, venv.observation_space.high
             c = self.transform.clip
             k = self.transform.n_extra
@@ -96,6 +104,12 @@ def _vec_wrapper_class() -> type:
                 z = out[:, -self.transform.n_extra:]
                 rew = rew + np.float32(self.w_distance) * np.exp(-np.linalg.norm(z, axis=1) / 2.0
                                                                  ).astype(np.float32)
+            if self.w_lqr:  # training-time dense reward: exp(-q / rho) of the section state
+                x = obs[:, SECTION_IDX].astype(np.float64) * OBS_SCALE[SECTION_IDX] \
+                    + OBS_CENTER[SECTION_IDX]
+                d = x - np.asarray(self.lqr["x_star"])
+                q = np.einsum("ni,ij,nj->n", d, np.asarray(self.lqr["P"]), d) / self.lqr["rho"]
+                rew = rew + np.float32(self.w_lqr) * np.exp(-q).astype(np.float32)
             return out, rew, done, infos
 
     return OrbitFeaturesVecEnv
@@ -107,6 +121,8 @@ def __getattr__(name: str) -> Any:  # the SB3 class is built on first use (optio
     raise AttributeError(name)
 
 
+#: wrapper kwargs that shape the training reward only (not part of the observation transform)
+TRAINING_ONLY = ("w_distance", "w_lqr")
 #: the wrappers a config's ``vec_env_wrapper`` may name -> (transform class)
 WRAPPERS = {"agents.features.OrbitFeaturesVecEnv": OrbitFeatures}
 
@@ -117,7 +133,7 @@ def wrapper_transform(spec: list[Any] | None):
         return None
     fns = []
     for name, kw in parse_wrappers(spec):
-        fns.append(WRAPPERS[name](**{k: v for k, v in kw.items() if k != "w_distance"}))
+        fns.append(WRAPPERS[name](**{k: v for k, v in kw.items() if k not in TRAINING_ONLY}))
 
     def apply(obs: np.ndarray) -> np.ndarray:
         for f in fns:
@@ -145,7 +161,7 @@ def parse_wrappers(spec: Any) -> list[tuple[str, dict[str, Any]]]:
             raise ValueError(f"vec_env_wrapper entry {item!r}: expected a name or {{name: kwargs}}")
         if name not in WRAPPERS:
             raise ValueError(f"vec_env_wrapper {name!r} is not known; available: {sorted(WRAPPERS)}")
-        WRAPPERS[name](**{k: v for k, v in kw.items() if k != "w_distance"})  # validate now
+        WRAPPERS[name](**{k: v for k, v in kw.items() if k not in TRAINING_ONLY})  # validate now
         out.append((name, kw))
     return out
 

@@ -317,3 +317,33 @@ def test_section_lqr_holds_the_hold_variant():
     pol = ControllerPolicy("lqr", "LCEBalloonJumpHold-v0", {}, lambda: SectionOGY(m, window=1.0))
     outs = run_episodes(pol, range(8))
     assert sum(o.success for o in outs) >= 6
+
+
+def test_lqr_reward_of_the_orbit_features_wrapper():
+    """Training mode of configs/ppo_hold.yaml: the dense reward exp(-q/rho) is large near the
+    orbit and vanishes on the chaos; the observation transform does not depend on it."""
+    from agents.features import OrbitFeaturesVecEnv, wrapper_transform
+    from lce_jump_env.vector import make_sb3_vec_env
+
+    def bonus(env_id):
+        plain = make_sb3_vec_env(env_id, n_envs=4)
+        wrapped = OrbitFeaturesVecEnv(make_sb3_vec_env(env_id, n_envs=4), w_lqr=1.0)
+        plain.seed(3)
+        wrapped.seed(3)
+        plain.reset()
+        wrapped.reset()
+        out = []
+        for _ in range(5):
+            a = np.zeros((4, 1), np.float32)
+            _, r0, _, _ = plain.step(a)
+            _, r1, _, _ = wrapped.step(a)
+            out.append(r1 - r0)
+        return np.array(out)
+
+    near, far = bonus("LCEBalloonJumpHold-v0"), bonus("LCEBalloonJumpCycle-v0")
+    assert np.all((near >= 0) & (near <= 1 + 1e-6)) and near[0].min() > 0.05
+    assert far.max() < 0.05
+    t = wrapper_transform([{"agents.features.OrbitFeaturesVecEnv": {"scale": 0.005, "w_lqr": 1.0}}])
+    assert t(np.zeros((1, 10), np.float32)).shape == (1, 14)
+    with pytest.raises(ValueError, match="w_lqr"):
+        OrbitFeaturesVecEnv(make_sb3_vec_env("LCEBalloonJumpCycle-v0", n_envs=1), w_lqr=-1.0)
