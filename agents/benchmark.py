@@ -690,6 +690,35 @@ def plots(res: dict[str, Any], out: Path) -> list[str]:
     return [name]
 
 
+def scaling(models: Path, seeds_list: tuple[int, ...] = (25, 50, 100, 200), repeats: int = 3
+            ) -> list[str]:
+    """Wall time of one cell against its number of seeds (median of ``repeats``), for the
+    uncontrolled balloon and the shipped PPO policy of ``period2_cycle`` (with the 240-beat
+    extension): the table ``--scaling`` prints."""
+    env_id, kw = env_of("period2_cycle")
+    pols = [ConstantPolicy("uncontrolled", env_id, kw, [0.0], "")]
+    d = models / "ppo_period2_cycle"
+    if d.is_dir():
+        pols.append(load_policy(d))
+    hold = hold_steps_for(env_id, kw)
+    run_episodes(pols[0], [0, 1], env_id=env_id, base_kwargs=kw, steps=5)  # compile, warm caches
+    rows = ["| controller | " + " | ".join(f"{n} seeds" for n in seeds_list) + " | s per episode at "
+            f"{seeds_list[-1]} |", "|---|" + "---|" * (len(seeds_list) + 1)]
+    for pol in pols:
+        ts = []
+        for n in seeds_list:
+            rep = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                run_episodes(pol, range(EVAL_SEED, EVAL_SEED + n), env_id=env_id, base_kwargs=kw,
+                             hold_steps=hold)
+                rep.append(time.perf_counter() - t0)
+            ts.append(float(np.median(rep)))
+        rows.append(f"| {pol.name} | " + " | ".join(f"{t:.2f} s" for t in ts)
+                    + f" | {ts[-1] / seeds_list[-1]:.4f} |")
+    return rows
+
+
 # ----------------------------------------------------------------------------------------------
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.benchmark", description=__doc__.split("\n")[0])
@@ -705,7 +734,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="docs")
     ap.add_argument("--cache", default="runs/benchmark_cache.json")
     ap.add_argument("--fresh", action="store_true", help="ignore the cache")
+    ap.add_argument("--scaling", action="store_true",
+                    help="only print how a cell's wall time grows with its seeds, and exit")
     args = ap.parse_args(argv)
+    if args.scaling:
+        import lce_jump_env  # noqa: F401 - registers the env ids
+
+        print("\n".join(scaling(Path(args.models))))
+        return 0
     if args.seeds < 1 or args.planner_seeds < 1:
         ap.error("--seeds and --planner-seeds must be at least 1")
     if "nominal" not in args.conditions:

@@ -48,7 +48,7 @@ class OrbitFeatures:
     n_extra = 4
 
     def __init__(self, center: tuple[float, ...] | list[float] = ORBIT_STATE, scale: float = 0.005,
-                 clip: float = 10.0):
+                 clip: float = 10.0, lqr_feature: bool = False):
         c = np.asarray(center, dtype=float)
         if c.shape != (4,) or not np.all(np.isfinite(c)):
             raise ValueError(f"OrbitFeatures: center must be 4 finite numbers (y, ydot, r, phi), "
@@ -57,11 +57,22 @@ class OrbitFeatures:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
                 raise ValueError(f"OrbitFeatures: {name} must be a positive number, got {v!r}")
         self.center, self.scale, self.clip = c, float(scale), float(clip)
+        if not isinstance(lqr_feature, bool):
+            raise ValueError(f"OrbitFeatures: lqr_feature must be true or false, got {lqr_feature!r}")
+        self.K = None
+        if lqr_feature:  # the section LQR's action -K (x - x*) as one more feature
+            from .controllers import section_model
+
+            self.K = section_model("LCEBalloonJumpCycle-v0").K
+        self.n_extra = 5 if lqr_feature else 4
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
         x = obs[..., SECTION_IDX] * OBS_SCALE[SECTION_IDX] + OBS_CENTER[SECTION_IDX]
         f = np.clip((x - self.center) / self.scale, -self.clip, self.clip)
+        if self.K is not None:
+            u = np.clip(-(x - self.center) @ self.K, -self.clip, self.clip)[..., None]
+            f = np.concatenate([f, u], axis=-1)
         return np.concatenate([obs, f.astype(np.float32)], axis=-1)
 
 
