@@ -1,10 +1,11 @@
 """``LCEBalloonJumpEnv``: the Gymnasium environment of the self-jumping LCE balloon.
 
 The env is thin: :class:`EnvSettings` validates the constructor kwargs once and turns them into
-the arrays the step kernel reads, and :class:`BatchCore` holds the state of a batch of envs and
-runs the kernel (:mod:`lce_jump_env.physics`). The single env is a batch of one; the vector
-envs of :mod:`lce_jump_env.vector` are the same core with more rows, so one env gives identical
-results alone or in a batch.
+the arrays the step kernel reads, and :class:`~lce_jump_env.plant.BalloonBatch` (the public
+plant model, :mod:`lce_jump_env.plant`) holds the state of a batch of envs and runs the kernel
+(:mod:`lce_jump_env.physics`). The single env is a batch of one; the vector envs of
+:mod:`lce_jump_env.vector` are the same batch with more rows, so one env gives identical results
+alone or in a batch. ``BatchCore`` is the batch's former name (an alias).
 """
 
 from __future__ import annotations
@@ -18,12 +19,14 @@ import numpy as np
 from gymnasium import spaces
 
 from . import physics as K
-from . import physics as ph
 from .params import DEFAULT_STATE0, PARAM_NAMES, BalloonParams, as_options, as_real_array, as_state
-from .simulate import SimulationError
+from .plant import (EV_ROWS, HIST_LEN, OBS_CENTER, OBS_CLIP, OBS_NAMES, OBS_SCALE, PERIOD_MAX,
+                    STATE_ARRAYS, BalloonBatch)
+from .simulate import SimulationError  # noqa: F401 - re-exported (was defined for this module)
 from .tasks import Task, make_task
 
-__all__ = ["LCEBalloonJumpEnv", "EnvSettings", "BatchCore", "CONTROLS", "DECISIONS", "STATE_ARRAYS"]
+__all__ = ["LCEBalloonJumpEnv", "EnvSettings", "BalloonBatch", "BatchCore", "CONTROLS", "DECISIONS",
+           "STATE_ARRAYS", "OBS_CENTER", "OBS_SCALE", "OBS_CLIP", "OBS_NAMES"]
 
 CONTROLS = {"intensity": K.CTRL_INTENSITY, "painting_radius": K.CTRL_RADIUS, "both": K.CTRL_BOTH}
 DECISIONS = {"fixed": K.DEC_FIXED, "cycle": K.DEC_CYCLE}
@@ -33,16 +36,13 @@ DECISIONS = {"fixed": K.DEC_FIXED, "cycle": K.DEC_CYCLE}
 ENV_RTOL = 1e-8
 ENV_ATOL = 1e-8
 _H_MAX = 0.5
-_HIST = 96  # apex history kept per env (room for the running period detection up to 16)
-_EV_ROWS = 64  # event buffer rows per env and integrator call
-_PERIOD_MAX = 16
+# the former private names of the constants now public in lce_jump_env.plant
+_HIST = HIST_LEN
+_EV_ROWS = EV_ROWS
+_PERIOD_MAX = PERIOD_MAX
 
-# Observation scaling: (value - centre) / scale for y, ydot, r, rdot, phi, lit, apex height.
-# Chosen from the attractors of I in [0.4, 0.6]: the scaled values stay within about [-2, 4].
-OBS_CENTER = np.array([2.5, 0.0, 1.1, 0.0, 0.15, 0.0, 3.0])
-OBS_SCALE = np.array([2.5, 3.0, 0.3, 0.6, 0.15, 1.0, 2.0])
-OBS_NAMES = ("y", "ydot", "r", "rdot", "phi", "lit")
-OBS_CLIP = 10.0
+#: the batch of envs under its former name
+BatchCore = BalloonBatch
 
 
 def _pos(name: str, v: Any, *, strict: bool = True, allow_none: bool = False) -> float | None:
@@ -167,8 +167,8 @@ class EnvSettings:
         if n_obs_apexes is None:
             n_obs_apexes = max(4, 2 * t.lag) if t.lag <= 8 else 16
         if isinstance(n_obs_apexes, bool) or not isinstance(n_obs_apexes, (int, np.integer)) \
-                or not 1 <= n_obs_apexes <= _HIST:
-            raise ValueError(f"n_obs_apexes must be an integer in [1, {_HIST}], got {n_obs_apexes!r}")
+                or not 1 <= n_obs_apexes <= HIST_LEN:
+            raise ValueError(f"n_obs_apexes must be an integer in [1, {HIST_LEN}], got {n_obs_apexes!r}")
         if not isinstance(observe_phi, (bool, np.bool_)):
             raise TypeError(f"observe_phi must be True or False, got {observe_phi!r}")
         jit = _pos("param_jitter", param_jitter, strict=False)
@@ -178,8 +178,8 @@ class EnvSettings:
         if jit > 0:  # both ends of the jitter must be physical for every parameter
             BalloonParams(*(p.as_array() * (1 - jit)).tolist())
             BalloonParams(*(p.as_array() * (1 + jit)).tolist())
-        if t.lag >= _HIST:
-            raise ValueError(f"the task looks back {t.lag} returns; at most {_HIST - 1} are kept")
+        if t.lag >= HIST_LEN:
+            raise ValueError(f"the task looks back {t.lag} returns; at most {HIST_LEN - 1} are kept")
         s = cls(
             task=t, control=control, decision=decision,
             control_dt=_pos("control_dt", control_dt), params=p, param_ranges=ranges,
@@ -205,7 +205,7 @@ class EnvSettings:
         s.icfg[K.I_DECISION] = DECISIONS[decision]
         s.icfg[K.I_MAX_STEPS] = 1_000_000
         s.icfg[K.I_N_OBS_APEX] = s.n_obs_apexes
-        s.icfg[K.I_PERIOD_MAX] = _PERIOD_MAX
+        s.icfg[K.I_PERIOD_MAX] = PERIOD_MAX
         s.task_array = t.as_array()
         return s
 
@@ -279,189 +279,6 @@ class EnvSettings:
         if self.obs_noise <= 0:
             return None
         return np.random.default_rng(int(rng.integers(2**63)))
-
-
-#: every array of :class:`BatchCore` that defines an env's future (not the outputs OBS, REW, ...)
-STATE_ARRAYS = ("S", "M", "T", "H", "P", "PB", "W", "HIST", "CNT", "ACC")
-
-
-class BatchCore:
-    """The state of ``n`` envs and the kernel call that advances them (no Gymnasium API here).
-
-    Arrays, one row per env: state ``S`` (n, 5), modes ``M`` (n, 2), time ``T``, step proposal
-    ``H``, current and nominal parameters ``P``/``PB`` (n, 11), apex history ``HIST``, counters
-    ``CNT``/``ACC``, and the outputs ``OBS`` (float32), ``REW``, ``TERMS``, ``DIAG``.
-    """
-
-    def __init__(self, n: int, settings: EnvSettings, parallel: bool | None = None):
-        self.n = n
-        self.settings = settings
-        self.parallel = n >= 8 if parallel is None else bool(parallel)
-        act = settings.act_dim
-        self.JOB = np.zeros(n, dtype=np.int64)
-        self.A = np.zeros((n, act))
-        self.S = np.tile(np.array(DEFAULT_STATE0, dtype=np.float64), (n, 1))
-        self.M = np.zeros((n, 2), dtype=np.int64)
-        self.T = np.zeros(n)
-        self.H = np.full(n, 1e-3)
-        pa = settings.params.as_array()
-        self.P = np.tile(pa, (n, 1))
-        self.PB = np.tile(pa, (n, 1))
-        self.W = np.zeros(n)
-        self.HIST = np.zeros((n, _HIST))
-        self.CNT = np.zeros((n, K.N_CNT), dtype=np.int64)
-        self.ACC = np.zeros((n, K.N_ACC))
-        self.EV = np.zeros((n, _EV_ROWS, ph.N_EV_COLS))
-        self.OBS = np.zeros((n, settings.obs_dim), dtype=np.float32)
-        self.REW = np.zeros(n)
-        self.TERMS = np.zeros((n, K.N_TERMS))
-        self.DIAG = np.zeros((n, K.N_DIAG))
-        # sensor: the noise on the observed state (physical units) and its generators
-        self.NOISE = np.zeros((n, 5))
-        self.sensor_rngs: list[np.random.Generator | None] = [None] * n
-        self._noisy = np.zeros(n, dtype=bool)
-        self._args = (self.JOB, self.A, self.S, self.M, self.T, self.H, self.P, self.PB, self.W,
-                      self.HIST, self.CNT, self.ACC, self.EV, self.OBS, self.REW, self.TERMS,
-                      self.DIAG, settings.cfg, settings.icfg, settings.task_array,
-                      OBS_CENTER, OBS_SCALE)
-
-    def run(self) -> None:
-        """Run the job in ``JOB`` (skip, step with ``A``, reset) of every env in one call."""
-        (K.batch_run if self.parallel else K.serial_run)(*self._args)
-        if self.settings.disturbed:
-            self._sense()
-
-    def _sense(self) -> None:
-        """Disturb the observations of the envs just run: Gaussian noise of ``obs_noise``
-        observation scales on ``(y, ydot, r, rdot, phi)``, and ``phi`` read as 0 (its scaled
-        centre) when not observed. ``NOISE`` keeps the noise in physical units, so that a
-        planner reading the state sees what the sensor saw (:meth:`sensor_state`)."""
-        st = self.settings
-        ran = self.JOB != K.SKIP
-        for k in np.flatnonzero(ran & self._noisy):
-            z = self.sensor_rngs[k].standard_normal(5) * st.obs_noise
-            self.NOISE[k] = z * OBS_SCALE[:5]
-            o = self.OBS[k, :5].astype(np.float64) + z
-            self.OBS[k, :5] = np.clip(o, -OBS_CLIP, OBS_CLIP)
-        if not st.observe_phi:
-            self.OBS[ran, 4] = 0.0
-
-    def sensor_state(self, rows: Sequence[int] | np.ndarray | None = None) -> np.ndarray:
-        """The state ``(y, ydot, r, rdot, phi)`` as the sensor reads it (float64): the true
-        state plus the observation noise of the last step, ``phi`` NaN when not observed.
-        Equal to ``S`` on an undisturbed env."""
-        idx = slice(None) if rows is None else np.asarray(rows)
-        x = self.S[idx] + self.NOISE[idx]
-        if not self.settings.observe_phi:
-            x = x.copy()
-            x[..., 4] = np.nan
-        return x
-
-    def snapshot(self, rows: Sequence[int] | np.ndarray | None = None, *, sensed: bool = False,
-                 phi: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """Copies of the arrays that define the future of ``rows`` (all by default), the state
-        a planner copies into its own core (:meth:`restore`).
-
-        ``sensed=True`` gives a planner's view instead of the truth: the state as the sensor
-        reads it (:meth:`sensor_state`, ``phi`` replaced by the caller's estimate ``phi`` when
-        it is not observed) and, with ``param_jitter``, the nominal parameters in place of the
-        plant's. On an undisturbed env both views are equal.
-        """
-        idx = np.arange(self.n) if rows is None else np.asarray(rows)
-        snap = {k: getattr(self, k)[idx].copy() for k in STATE_ARRAYS}
-        if sensed:
-            snap["S"] = self.sensor_state(idx)
-            if phi is not None:
-                snap["S"][:, 4] = phi
-            if self.settings.param_jitter > 0:
-                nom = self.settings.params.as_array()
-                snap["P"][:] = nom
-                snap["PB"][:] = nom
-        return snap
-
-    def restore(self, snap: Mapping[str, np.ndarray], rows: Sequence[int] | np.ndarray | slice,
-                src: Sequence[int] | np.ndarray | slice | None = None) -> None:
-        """Write rows ``src`` (all) of a :meth:`snapshot` into ``rows`` of this core."""
-        s = slice(None) if src is None else src
-        for k in STATE_ARRAYS:
-            getattr(self, k)[rows] = snap[k][s]
-
-    def set_start(self, k: int, state: np.ndarray, params: np.ndarray, warmup: float,
-                  sensor_rng: np.random.Generator | None = None) -> None:
-        """Stage env ``k`` for a reset (then set ``JOB[k] = RESET`` and :meth:`run`)."""
-        self.S[k] = state
-        self.PB[k] = params
-        self.W[k] = warmup
-        self.sensor_rngs[k] = sensor_rng
-        self._noisy[k] = sensor_rng is not None
-        self.NOISE[k] = 0.0
-
-    def reset_failed(self, idx: Sequence[int] | np.ndarray) -> None:
-        """Raise a clear error if the warm-up of a freshly reset env failed."""
-        for k in idx:
-            st = int(self.DIAG[k, K.D_STATUS])
-            if st != K.OK:
-                raise SimulationError(
-                    f"env {k}: the warm-up before the episode failed ({ph.STATUS_NAMES[st]}); "
-                    f"parameters {dict(zip(PARAM_NAMES, self.PB[k].tolist()))}")
-
-    # ------------------------------------------------------------------ info
-    def episode_values(self, k: int) -> tuple[float, int, int]:
-        """Running episode metrics of env ``k``: mean apex height (0 before the first apex),
-        number of apexes, detected period (0: none)."""
-        n = int(self.CNT[k, K.K_NEP])
-        mean_h = float(self.ACC[k, K.A_SUM_H]) / n if n else 0.0
-        return mean_h, n, int(self.CNT[k, K.K_PERIOD])
-
-    def step_info(self, k: int) -> dict[str, Any]:
-        """The ``info`` dict of env ``k`` after a step."""
-        d = self.DIAG[k].tolist()
-        names = self.settings.task.term_names
-        tr = self.TERMS[k].tolist()
-        info: dict[str, Any] = {
-            "t": d[K.D_T],
-            "n_apexes": int(d[K.D_NAPEX]),
-            "in_contact": bool(d[K.D_CONTACT]),
-            "lit": bool(d[K.D_LIT]),
-            "intensity": d[K.D_I],
-            "painting_radius": d[K.D_RP],
-            names[0]: tr[0],
-            names[1]: tr[1],
-            names[2]: tr[2],
-        }
-        if d[K.D_NAPEX] > 0:
-            info["apex_height"] = d[K.D_APEX]
-            if d[K.D_ERR] == d[K.D_ERR]:
-                info["return_error"] = d[K.D_ERR]
-        if self.settings.task.has_success:
-            info["is_success"] = d[K.D_SUCCESS] == 1.0
-        mean_h, n, period = self.episode_values(k)
-        info["episode_mean_apex_height"] = mean_h
-        info["episode_n_apexes"] = n
-        info["episode_period"] = period
-        if d[K.D_STATUS] != K.OK:
-            info["sim_failed"] = True
-            info["sim_status"] = ph.STATUS_NAMES[int(d[K.D_STATUS])]
-        return info
-
-    def reset_info(self, k: int) -> dict[str, Any]:
-        """The ``info`` dict of env ``k`` after a reset."""
-        d = self.DIAG[k].tolist()
-        return {"t": d[K.D_T], "in_contact": bool(d[K.D_CONTACT]), "lit": bool(d[K.D_LIT]),
-                "intensity": d[K.D_I], "painting_radius": d[K.D_RP]}
-
-    def apex_history(self, k: int, episode_only: bool = True) -> np.ndarray:
-        """The kept apex heights of env ``k``, oldest first (at most the last 96)."""
-        n = int(self.CNT[k, K.K_NHIST])
-        if episode_only:
-            n_keep = min(n, int(self.CNT[k, K.K_NEP]), _HIST)
-        else:
-            n_keep = min(n, _HIST)
-        idx = (np.arange(n - n_keep, n)) % _HIST
-        return self.HIST[k, idx].copy()
-
-    def state(self, k: int) -> np.ndarray:
-        return self.S[k].copy()
 
 
 class LCEBalloonJumpEnv(gym.Env):
@@ -608,7 +425,7 @@ class LCEBalloonJumpEnv(gym.Env):
         self.settings = EnvSettings.from_kwargs(**kwargs)
         self.observation_space, self.action_space = self.settings.single_spaces()
         self._act_shape = self.action_space.shape
-        self._core = BatchCore(1, self.settings)
+        self._core = BalloonBatch(1, self.settings)
         self._nominal = self.settings.params
         self._has_reset = False
 
@@ -661,7 +478,7 @@ class LCEBalloonJumpEnv(gym.Env):
 
     # -------------------------------------------------------------- extras
     def _intensity_range(self) -> tuple[float, float]:
-        I0 = float(self._core.PB[0, ph.I_])
+        I0 = float(self._core.PB[0, K.I_])
         b = self.settings.intensity_band if self.settings.control != "painting_radius" else 0.0
         return (max(0.0, I0 - b), I0 + b)
 
@@ -683,7 +500,7 @@ class LCEBalloonJumpEnv(gym.Env):
         return self._core.state(0)
 
     @property
-    def core(self) -> BatchCore:
+    def core(self) -> BalloonBatch:
         """The env's batch core (one row): what planners copy to simulate candidates."""
         return self._core
 
@@ -707,20 +524,6 @@ class LCEBalloonJumpEnv(gym.Env):
         return episode_metrics(self._core, 0)
 
 
-def episode_metrics(core: BatchCore, k: int) -> dict[str, Any]:
+def episode_metrics(core: BalloonBatch, k: int) -> dict[str, Any]:
     """The episode metrics of env ``k`` of ``core`` (see :meth:`LCEBalloonJumpEnv.episode_metrics`)."""
-    from . import analysis
-
-    mean_h, n, _ = core.episode_values(k)
-    h = core.apex_history(k)
-    period = analysis.detect_period(h, max_period=_PERIOD_MAX, rtol=0.0,
-                                    atol=core.settings.period_tol) if h.size else None
-    K01 = math.nan
-    fn = getattr(analysis, "zero_one_test", None)
-    if fn is not None and h.size >= 50:
-        try:
-            K01 = float(fn(h))
-        except Exception:  # noqa: BLE001 - an analysis failure must not break an episode
-            K01 = math.nan
-    return {"mean_apex_height": mean_h, "n_apexes": n, "period": period or 0, "K": K01,
-            "sum_reward": float(core.ACC[k, K.A_SUM_REWARD])}
+    return core.episode_metrics(k)

@@ -27,8 +27,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import physics as K
-from . import physics as ph
-from .env import BatchCore, EnvSettings, episode_metrics
+from .env import EnvSettings
+from .plant import BalloonBatch
 from .params import BalloonParams, as_options, as_real_array
 
 __all__ = ["LCEBalloonJumpVectorEnv", "make_sb3_vec_env", "SB3VecEnv"]
@@ -58,7 +58,7 @@ class _Batch:
             self.nominal = [self._check_nominal(self._as_nominal(p)) for p in params]
         else:
             self.nominal = [self.settings.params] * n
-        self.core = BatchCore(n, self.settings, parallel)
+        self.core = BalloonBatch(n, self.settings, parallel)
         for i, p in enumerate(self.nominal):
             self.core.PB[i] = self.core.P[i] = p.as_array()
         self.episode_k01 = bool(episode_k01)
@@ -144,7 +144,7 @@ class _Batch:
         """The 0-1 test K of the episodes of the envs ``idx`` (NaN elsewhere)."""
         K01 = np.full(self.num_envs, math.nan)
         for i in idx:
-            K01[i] = episode_metrics(self.core, i)["K"]
+            K01[i] = self.core.episode_metrics(i)["K"]
         return K01
 
     def frames(self, width: int, height: int) -> tuple[np.ndarray, ...]:
@@ -155,7 +155,7 @@ class _Batch:
                                 t=float(c.T[i])) for i in range(self.num_envs))
 
 
-def _info_arrays(core: BatchCore, stepped: np.ndarray, reset: np.ndarray,
+def _info_arrays(core: BalloonBatch, stepped: np.ndarray, reset: np.ndarray,
                  failed: np.ndarray) -> dict[str, Any]:
     """The Gymnasium vector info: the single envs' info keys as arrays with ``_key`` masks.
 
@@ -208,7 +208,7 @@ def _info_arrays(core: BatchCore, stepped: np.ndarray, reset: np.ndarray,
         put("sim_failed", failed.copy(), failed, False)
         status = np.full(n, None, dtype=object)
         for i in np.flatnonzero(failed):
-            status[i] = ph.STATUS_NAMES[int(Dt[K.D_STATUS, i])]
+            status[i] = K.STATUS_NAMES[int(Dt[K.D_STATUS, i])]
         info["sim_status"] = status
         info["_sim_status"] = failed.copy()
     return info
@@ -304,7 +304,7 @@ class LCEBalloonJumpVectorEnv(VectorEnv):
         return self._b.settings
 
     @property
-    def core(self) -> BatchCore:
+    def core(self) -> BalloonBatch:
         """The batched state (read-only use: ``core.S`` states, ``core.PB`` parameters, ...)."""
         return self._b.core
 
@@ -416,7 +416,7 @@ class LCEBalloonJumpVectorEnv(VectorEnv):
 
     def episode_metrics(self, i: int) -> dict[str, Any]:
         """Metrics of env ``i``'s episode so far (see ``LCEBalloonJumpEnv.episode_metrics``)."""
-        return episode_metrics(self._b.core, i)
+        return self._b.core.episode_metrics(i)
 
 
 # ------------------------------------------------------------------------------------------
@@ -480,7 +480,7 @@ def _sb3_class() -> type:
             return self._b.settings
 
         @property
-        def core(self) -> BatchCore:
+        def core(self) -> BalloonBatch:
             return self._b.core
 
         def reset(self) -> np.ndarray:
@@ -570,7 +570,7 @@ def _sb3_class() -> type:
                     self._b.set_params(*method_args, indices=[i], **method_kwargs)
                 return [None] * len(idx)
             if method_name == "episode_metrics":
-                return [episode_metrics(self._b.core, i) for i in idx]
+                return [self._b.core.episode_metrics(i) for i in idx]
             if method_name == "apex_history":
                 return [self._b.core.apex_history(i) for i in idx]
             raise AttributeError(f"the balloon envs have no method {method_name!r}; available: "

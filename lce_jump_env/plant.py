@@ -1,0 +1,419 @@
+"""``BalloonBatch``: the public plant model of the balloon envs (a batch of envs and its kernel).
+
+Every caller that steps the physics of the envs does it through this one class: the single env
+(a batch of one), the vector envs, the SB3 adapter, and every controller or planner of
+``agents/`` (dm_control's ``Physics`` is the model: named readouts, state get/set, copies).
+
+- state get/set: :meth:`BalloonBatch.snapshot` (the truth, or ``sensed=True``: what a planner
+  may know), :meth:`~BalloonBatch.restore`, :meth:`~BalloonBatch.set_state`,
+  :meth:`~BalloonBatch.set_section_state`;
+- copies: :meth:`~BalloonBatch.clone` (``k`` copies of some rows, e.g. one per candidate
+  action);
+- stepping: :meth:`~BalloonBatch.step` (one decision of some rows, the others left alone);
+- readouts: ``y``, ``ydot``, ``r``, ``rdot``, ``phi``, ``t``, ``status``, ``ok``, ``reward``,
+  :meth:`~BalloonBatch.states`, :meth:`~BalloonBatch.section_state`,
+  :meth:`~BalloonBatch.apex_history`, :meth:`~BalloonBatch.recent_apexes`,
+  :meth:`~BalloonBatch.apex_count`.
+
+The raw arrays (``S``, ``M``, ``T``, ..., the kernel's calling convention) stay attributes for
+the env front ends of this package; code outside it uses the methods above.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from . import physics as K
+from .params import DEFAULT_STATE0, PARAM_NAMES
+from .simulate import SimulationError
+
+__all__ = ["BalloonBatch", "STATE_ARRAYS", "SECTION_IDX", "HIST_LEN", "OBS_CENTER", "OBS_SCALE",
+           "OBS_CLIP", "OBS_NAMES", "OK", "STATUS_NAMES", "plant_of"]
+
+#: apex heights kept per env (room for the running period detection up to 16)
+HIST_LEN = 96
+#: event buffer rows per env and integrator call
+EV_ROWS = 64
+#: the longest period the running period detection looks for
+PERIOD_MAX = 16
+
+# Observation scaling: (value - centre) / scale for y, ydot, r, rdot, phi, lit, apex height.
+# Chosen from the attractors of I in [0.4, 0.6]: the scaled values stay within about [-2, 4].
+OBS_CENTER = np.array([2.5, 0.0, 1.1, 0.0, 0.15, 0.0, 3.0])
+OBS_SCALE = np.array([2.5, 3.0, 0.3, 0.6, 0.15, 1.0, 2.0])
+OBS_NAMES = ("y", "ydot", "r", "rdot", "phi", "lit")
+OBS_CLIP = 10.0
+
+#: every array of :class:`BalloonBatch` that defines an env's future (not the outputs OBS, REW, ...)
+STATE_ARRAYS = ("S", "M", "T", "H", "P", "PB", "W", "HIST", "CNT", "ACC")
+#: the columns ``(y, ydot, r, phi)`` of the state (and of the observation) that define a point
+#: of the Poincare section at a maximum of ``r`` (where ``rdot = 0``)
+SECTION_IDX = [0, 1, 2, 4]
+#: the status of a row whose last job ran without a numerical failure
+OK = K.OK
+#: the name of every status code (``STATUS_NAMES[batch.status[i]]``)
+STATUS_NAMES = K.STATUS_NAMES
+
+Rows = Any  # an index array, a boolean mask or a slice of the rows; None: all
+
+
+def plant_of(env: Any, what: str = "this controller") -> "BalloonBatch":
+    """The :class:`BalloonBatch` of a balloon env (``gymnasium.make``, wrappers allowed) or of
+    its vector env (``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``)."""
+    core = getattr(getattr(env, "unwrapped", env), "core", None)
+    if not isinstance(core, BalloonBatch):
+        raise TypeError(f"{what} needs an LCEBalloonJump env (gym.make) or its vector env "
+                        "(gym.make_vec(..., vectorization_mode='vector_entry_point'))")
+    return core
+
+
+class BalloonBatch:
+    """The state of ``n`` balloon envs and the kernel call that advances them (no Gymnasium API).
+
+    Parameters
+    ----------
+    n : int
+        Rows (envs) of the batch.
+    settings : lce_jump_env.env.EnvSettings
+        The validated configuration shared by every row (``env.settings``).
+    parallel : bool or None
+        Spread the rows over the cores (default: when ``n >= 8``); results are the same.
+
+    A planner copies the env's batch and steps the copies::
+
+        plant = lce_jump_env.plant_of(venv)                 # the env's own batch
+        sim = plant.clone([0], 21, sensed=True)             # 21 copies of row 0, as sensed
+        sim.step(np.linspace(-1, 1, 21, dtype=np.float32))  # one decision each
+        x_next, ok = sim.section_state(), sim.ok
+
+    Arrays, one row per env (the kernel's calling convention, for this package's env front
+    ends): state ``S`` (n, 5), modes ``M`` (n, 2), time ``T``, step proposal ``H``, current and
+    nominal parameters ``P``/``PB`` (n, 11), apex history ``HIST``, counters ``CNT``/``ACC``,
+    and the outputs ``OBS`` (float32), ``REW``, ``TERMS``, ``DIAG``.
+    """
+
+    OK = OK
+    STATUS_NAMES = STATUS_NAMES
+
+    def __init__(self, n: int, settings: Any, parallel: bool | None = None):
+        self.n = n
+        self.settings = settings
+        self.parallel = n >= 8 if parallel is None else bool(parallel)
+        act = settings.act_dim
+        self.JOB = np.zeros(n, dtype=np.int64)
+        self.A = np.zeros((n, act))
+        self.S = np.tile(np.array(DEFAULT_STATE0, dtype=np.float64), (n, 1))
+        self.M = np.zeros((n, 2), dtype=np.int64)
+        self.T = np.zeros(n)
+        self.H = np.full(n, 1e-3)
+        pa = settings.params.as_array()
+        self.P = np.tile(pa, (n, 1))
+        self.PB = np.tile(pa, (n, 1))
+        self.W = np.zeros(n)
+        self.HIST = np.zeros((n, HIST_LEN))
+        self.CNT = np.zeros((n, K.N_CNT), dtype=np.int64)
+        self.ACC = np.zeros((n, K.N_ACC))
+        self.EV = np.zeros((n, EV_ROWS, K.N_EV_COLS))
+        self.OBS = np.zeros((n, settings.obs_dim), dtype=np.float32)
+        self.REW = np.zeros(n)
+        self.TERMS = np.zeros((n, K.N_TERMS))
+        self.DIAG = np.zeros((n, K.N_DIAG))
+        # sensor: the noise on the observed state (physical units) and its generators
+        self.NOISE = np.zeros((n, 5))
+        self.sensor_rngs: list[np.random.Generator | None] = [None] * n
+        self._noisy = np.zeros(n, dtype=bool)
+        self._args = (self.JOB, self.A, self.S, self.M, self.T, self.H, self.P, self.PB, self.W,
+                      self.HIST, self.CNT, self.ACC, self.EV, self.OBS, self.REW, self.TERMS,
+                      self.DIAG, settings.cfg, settings.icfg, settings.task_array,
+                      OBS_CENTER, OBS_SCALE)
+
+    def run(self) -> None:
+        """Run the job in ``JOB`` (skip, step with ``A``, reset) of every env in one call."""
+        (K.batch_run if self.parallel else K.serial_run)(*self._args)
+        if self.settings.disturbed:
+            self._sense()
+
+    def _sense(self) -> None:
+        """Disturb the observations of the envs just run: Gaussian noise of ``obs_noise``
+        observation scales on ``(y, ydot, r, rdot, phi)``, and ``phi`` read as 0 (its scaled
+        centre) when not observed. ``NOISE`` keeps the noise in physical units, so that a
+        planner reading the state sees what the sensor saw (:meth:`sensor_state`)."""
+        st = self.settings
+        ran = self.JOB != K.SKIP
+        for k in np.flatnonzero(ran & self._noisy):
+            z = self.sensor_rngs[k].standard_normal(5) * st.obs_noise
+            self.NOISE[k] = z * OBS_SCALE[:5]
+            o = self.OBS[k, :5].astype(np.float64) + z
+            self.OBS[k, :5] = np.clip(o, -OBS_CLIP, OBS_CLIP)
+        if not st.observe_phi:
+            self.OBS[ran, 4] = 0.0
+
+    def sensor_state(self, rows: Sequence[int] | np.ndarray | None = None) -> np.ndarray:
+        """The state ``(y, ydot, r, rdot, phi)`` as the sensor reads it (float64): the true
+        state plus the observation noise of the last step, ``phi`` NaN when not observed.
+        Equal to ``S`` on an undisturbed env."""
+        idx = slice(None) if rows is None else np.asarray(rows)
+        x = self.S[idx] + self.NOISE[idx]
+        if not self.settings.observe_phi:
+            x = x.copy()
+            x[..., 4] = np.nan
+        return x
+
+    def snapshot(self, rows: Sequence[int] | np.ndarray | None = None, *, sensed: bool = False,
+                 phi: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Copies of the arrays that define the future of ``rows`` (all by default), the state
+        a planner copies into its own core (:meth:`restore`).
+
+        ``sensed=True`` gives a planner's view instead of the truth: the state as the sensor
+        reads it (:meth:`sensor_state`, ``phi`` replaced by the caller's estimate ``phi`` when
+        it is not observed) and, with ``param_jitter``, the nominal parameters in place of the
+        plant's. On an undisturbed env both views are equal.
+        """
+        idx = np.arange(self.n) if rows is None else np.asarray(rows)
+        snap = {k: getattr(self, k)[idx].copy() for k in STATE_ARRAYS}
+        if sensed:
+            snap["S"] = self.sensor_state(idx)
+            if phi is not None:
+                snap["S"][:, 4] = phi
+            if self.settings.param_jitter > 0:
+                nom = self.settings.params.as_array()
+                snap["P"][:] = nom
+                snap["PB"][:] = nom
+        return snap
+
+    def restore(self, snap: Mapping[str, np.ndarray], rows: Sequence[int] | np.ndarray | slice,
+                src: Sequence[int] | np.ndarray | slice | None = None) -> None:
+        """Write rows ``src`` (all) of a :meth:`snapshot` into ``rows`` of this core."""
+        s = slice(None) if src is None else src
+        for k in STATE_ARRAYS:
+            getattr(self, k)[rows] = snap[k][s]
+
+    def set_start(self, k: int, state: np.ndarray, params: np.ndarray, warmup: float,
+                  sensor_rng: np.random.Generator | None = None) -> None:
+        """Stage env ``k`` for a reset (then set ``JOB[k] = RESET`` and :meth:`run`)."""
+        self.S[k] = state
+        self.PB[k] = params
+        self.W[k] = warmup
+        self.sensor_rngs[k] = sensor_rng
+        self._noisy[k] = sensor_rng is not None
+        self.NOISE[k] = 0.0
+
+    def reset_failed(self, idx: Sequence[int] | np.ndarray) -> None:
+        """Raise a clear error if the warm-up of a freshly reset env failed."""
+        for k in idx:
+            st = int(self.DIAG[k, K.D_STATUS])
+            if st != K.OK:
+                raise SimulationError(
+                    f"env {k}: the warm-up before the episode failed ({K.STATUS_NAMES[st]}); "
+                    f"parameters {dict(zip(PARAM_NAMES, self.PB[k].tolist()))}")
+
+    # ------------------------------------------------------------------ info
+    def episode_values(self, k: int) -> tuple[float, int, int]:
+        """Running episode metrics of env ``k``: mean apex height (0 before the first apex),
+        number of apexes, detected period (0: none)."""
+        n = int(self.CNT[k, K.K_NEP])
+        mean_h = float(self.ACC[k, K.A_SUM_H]) / n if n else 0.0
+        return mean_h, n, int(self.CNT[k, K.K_PERIOD])
+
+    def step_info(self, k: int) -> dict[str, Any]:
+        """The ``info`` dict of env ``k`` after a step."""
+        d = self.DIAG[k].tolist()
+        names = self.settings.task.term_names
+        tr = self.TERMS[k].tolist()
+        info: dict[str, Any] = {
+            "t": d[K.D_T],
+            "n_apexes": int(d[K.D_NAPEX]),
+            "in_contact": bool(d[K.D_CONTACT]),
+            "lit": bool(d[K.D_LIT]),
+            "intensity": d[K.D_I],
+            "painting_radius": d[K.D_RP],
+            names[0]: tr[0],
+            names[1]: tr[1],
+            names[2]: tr[2],
+        }
+        if d[K.D_NAPEX] > 0:
+            info["apex_height"] = d[K.D_APEX]
+            if d[K.D_ERR] == d[K.D_ERR]:
+                info["return_error"] = d[K.D_ERR]
+        if self.settings.task.has_success:
+            info["is_success"] = d[K.D_SUCCESS] == 1.0
+        mean_h, n, period = self.episode_values(k)
+        info["episode_mean_apex_height"] = mean_h
+        info["episode_n_apexes"] = n
+        info["episode_period"] = period
+        if d[K.D_STATUS] != K.OK:
+            info["sim_failed"] = True
+            info["sim_status"] = K.STATUS_NAMES[int(d[K.D_STATUS])]
+        return info
+
+    def reset_info(self, k: int) -> dict[str, Any]:
+        """The ``info`` dict of env ``k`` after a reset."""
+        d = self.DIAG[k].tolist()
+        return {"t": d[K.D_T], "in_contact": bool(d[K.D_CONTACT]), "lit": bool(d[K.D_LIT]),
+                "intensity": d[K.D_I], "painting_radius": d[K.D_RP]}
+
+    def apex_history(self, k: int, episode_only: bool = True) -> np.ndarray:
+        """The kept apex heights of env ``k``, oldest first (at most the last 96)."""
+        n = int(self.CNT[k, K.K_NHIST])
+        if episode_only:
+            n_keep = min(n, int(self.CNT[k, K.K_NEP]), HIST_LEN)
+        else:
+            n_keep = min(n, HIST_LEN)
+        idx = (np.arange(n - n_keep, n)) % HIST_LEN
+        return self.HIST[k, idx].copy()
+
+    def state(self, k: int) -> np.ndarray:
+        return self.S[k].copy()
+
+    # ------------------------------------------------------------------ copies and steps
+    def clone(self, rows: Rows = None, k: int = 1, *, sensed: bool = False,
+              phi: np.ndarray | None = None, parallel: bool | None = None) -> "BalloonBatch":
+        """A new batch of ``k`` copies of each of ``rows`` (all by default), row ``j * k + c``
+        the ``c``-th copy of ``rows[j]``; ``sensed`` and ``phi`` as in :meth:`snapshot`.
+
+        The copy carries everything that defines the future of the rows (not the sensor: the
+        copies are a model and see the true state of what they were given).
+        """
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
+            raise ValueError(f"clone: k must be a positive integer, got {k!r}")
+        snap = self.snapshot(self._index(rows), sensed=sensed, phi=phi)
+        m = len(snap["S"])
+        out = BalloonBatch(m * int(k), self.settings, parallel)
+        out.restore(snap, slice(None), np.repeat(np.arange(m), int(k)))
+        return out
+
+    def step(self, actions: Any, rows: Rows = None) -> np.ndarray:
+        """Advance ``rows`` (all by default) by one decision under ``actions`` (one row of
+        ``act_dim`` actions in [-1, 1] per stepped row, or one for all; a 1-d array for a
+        1-d action); the other rows are left as they are. Returns the status of the stepped
+        rows (:data:`OK`, or the code of a numerical failure; see :attr:`ok`).
+
+        The actions are used as given: pass float32 values to reproduce what the env does
+        with actions from its float32 action space.
+        """
+        idx = slice(None) if rows is None else rows
+        a = np.asarray(actions, dtype=np.float64)
+        if a.ndim <= 1 and self.A.shape[1] == 1:
+            a = a.reshape(-1, 1)
+        self.JOB[:] = K.SKIP
+        self.JOB[idx] = K.STEP
+        self.A[idx] = a
+        self.run()
+        return self.DIAG[idx, K.D_STATUS].astype(np.int64)
+
+    def _index(self, rows: Rows) -> np.ndarray:
+        if rows is None:
+            return np.arange(self.n)
+        return np.arange(self.n)[rows]
+
+    # ------------------------------------------------------------------ state get/set
+    def set_state(self, state: Any, rows: Rows = None) -> None:
+        """Set the physical state ``(y, ydot, r, rdot, phi)`` of ``rows`` (one per row, or one
+        for all); the modes, the time and the apex history stay."""
+        idx = slice(None) if rows is None else rows
+        self.S[idx] = np.asarray(state, dtype=np.float64)
+
+    def set_section_state(self, x: Any, rows: Rows = None) -> None:
+        """Set ``rows`` to the section states ``x = (y, ydot, r, phi)`` (``rdot = 0``)."""
+        idx = self._index(rows)
+        x = np.broadcast_to(np.asarray(x, dtype=np.float64), (idx.size, len(SECTION_IDX)))
+        for j, i in enumerate(idx):
+            self.S[i, SECTION_IDX] = x[j]
+            self.S[i, 3] = 0.0
+
+    # ------------------------------------------------------------------ readouts
+    def states(self, rows: Rows = None) -> np.ndarray:
+        """A copy of the physical states ``(y, ydot, r, rdot, phi)`` of ``rows``, (m, 5)."""
+        return self.S[slice(None) if rows is None else rows].copy()
+
+    def section_state(self, rows: Rows = None) -> np.ndarray:
+        """A copy of ``(y, ydot, r, phi)`` (the columns :data:`SECTION_IDX`) of ``rows``, (m, 4):
+        the point of the Poincare section when the rows stand at a maximum of ``r``."""
+        return self.S[slice(None) if rows is None else rows][:, SECTION_IDX].copy()
+
+    @property
+    def y(self) -> np.ndarray:
+        """Height of the centre of every row (a copy)."""
+        return self.S[:, 0].copy()
+
+    @property
+    def ydot(self) -> np.ndarray:
+        """Vertical velocity of every row."""
+        return self.S[:, 1].copy()
+
+    @property
+    def r(self) -> np.ndarray:
+        """Radius of every row."""
+        return self.S[:, 2].copy()
+
+    @property
+    def rdot(self) -> np.ndarray:
+        """Radial velocity of every row."""
+        return self.S[:, 3].copy()
+
+    @property
+    def phi(self) -> np.ndarray:
+        """Cis fraction of every row (the truth, also when the env does not observe it)."""
+        return self.S[:, 4].copy()
+
+    @property
+    def t(self) -> np.ndarray:
+        """Simulated time of every row since the start of its episode."""
+        return self.T.copy()
+
+    @property
+    def status(self) -> np.ndarray:
+        """The status code of every row's last job (:data:`OK` or a failure, :data:`STATUS_NAMES`)."""
+        return self.DIAG[:, K.D_STATUS].astype(np.int64)
+
+    @property
+    def ok(self) -> np.ndarray:
+        """Whether every row's last job ran without a numerical failure (a bool mask)."""
+        return self.DIAG[:, K.D_STATUS] == K.OK
+
+    @property
+    def reward(self) -> np.ndarray:
+        """The reward of every row's last step (a copy)."""
+        return self.REW.copy()
+
+    @property
+    def nominal_params(self) -> np.ndarray:
+        """The nominal parameter array of every row's episode, (n, 11) (a copy)."""
+        return self.PB.copy()
+
+    def apex_count(self, rows: Rows = None) -> np.ndarray:
+        """Apexes recorded by ``rows`` so far, warm-up included (the index of the next one)."""
+        return self.CNT[slice(None) if rows is None else rows, K.K_NHIST].copy()
+
+    def recent_apexes(self, q: int, rows: Rows = None) -> np.ndarray:
+        """The last ``q`` (at most :data:`HIST_LEN`) apex heights of ``rows``, oldest first,
+        (m, q); where fewer than ``q`` were recorded (:meth:`apex_count`) the first entries
+        are not apexes of the row."""
+        if not 1 <= q <= HIST_LEN:
+            raise ValueError(f"recent_apexes: q must lie in [1, {HIST_LEN}], got {q!r}")
+        idx = slice(None) if rows is None else rows
+        nh = self.CNT[idx, K.K_NHIST]
+        col = (nh[:, None] - q + np.arange(q)[None, :]) % HIST_LEN
+        return np.take_along_axis(self.HIST[idx], col, axis=1)
+
+    def episode_metrics(self, k: int) -> dict[str, Any]:
+        """Metrics of row ``k``'s episode so far: mean apex height, apexes, detected period,
+        the 0-1 test K and the summed reward (see ``LCEBalloonJumpEnv.episode_metrics``)."""
+        from . import analysis
+
+        mean_h, n, _ = self.episode_values(k)
+        h = self.apex_history(k)
+        period = analysis.detect_period(h, max_period=PERIOD_MAX, rtol=0.0,
+                                        atol=self.settings.period_tol) if h.size else None
+        K01 = math.nan
+        fn = getattr(analysis, "zero_one_test", None)
+        if fn is not None and h.size >= 50:
+            try:
+                K01 = float(fn(h))
+            except Exception:  # noqa: BLE001 - an analysis failure must not break an episode
+                K01 = math.nan
+        return {"mean_apex_height": mean_h, "n_apexes": n, "period": period or 0, "K": K01,
+                "sum_reward": float(self.ACC[k, K.A_SUM_REWARD])}
