@@ -28,7 +28,10 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from lce_jump_env.plant import OBS_CENTER, OBS_SCALE, plant_of
+
 from .features import SECTION_IDX as _SEC  # y, ydot, r, phi in the observation
+from .lib.lqr import dlqr
 
 __all__ = ["Constant", "RandomController", "DelayedFeedback", "ReturnMap", "fit_return_map",
            "OGYController", "PolicyController", "Batch", "rollout", "Episode", "collect_returns"]
@@ -275,8 +278,6 @@ def rollout(env_id: str, controller: Any, seed: int, n: int, env_kwargs: dict[st
     ``controller`` (an object with ``reset(seeds)`` and ``act_batch(obs, infos)``)."""
     import gymnasium as gym
 
-    from lce_jump_env.env import OBS_CENTER, OBS_SCALE
-
     spec = gym.spec(env_id)
     steps = int(max_steps or spec.max_episode_steps)
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
@@ -373,38 +374,28 @@ class SectionModel:
 
 def section_model(env_id: str = "LCEBalloonJumpCycle-v0", x0=None, q: float = 1.0,
                   r: float = 1e-4, eps: float = 1e-6) -> SectionModel:
-    """Newton on the exact section map of a one-decision-per-cycle env (copies of its core,
+    """Newton on the exact section map of a one-decision-per-cycle env (copies of its batch,
     finite differences), then the discrete LQR gain for ``Q = q I``, ``R = r``."""
     import gymnasium as gym
 
-    from lce_jump_env.env import BatchCore
-
     from .features import ORBIT_STATE
-    from .mpc import _STATE_ARRAYS
 
     x = np.asarray(ORBIT_STATE if x0 is None else x0, float).copy()
     venv = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point")
-    from lce_jump_env import physics as ph
-
-    if venv.core.settings.icfg[ph.I_DECISION] != ph.DEC_CYCLE:
+    src = plant_of(venv, "section_model")
+    if src.settings.decision != "cycle":
         raise ValueError(f"{env_id}: the section model needs decision='cycle' (one decision per "
                          f"maximum of r)")
     venv.reset(seed=0, options={"state": [x[0], x[1], x[2], 0.0, x[3]], "warmup": 0.0})
-    src = venv.core
-    sim = BatchCore(6, src.settings, parallel=False)
+    base = src.snapshot([0])
+    sim = src.clone([0], 6, parallel=False)
 
     def F(X: np.ndarray, U: np.ndarray) -> np.ndarray:
         m = len(X)
-        for name in _STATE_ARRAYS:
-            getattr(sim, name)[:m] = getattr(src, name)[0]
-        for j in range(m):
-            sim.S[j, _SEC] = X[j]
-            sim.S[j, 3] = 0.0
-        sim.JOB[:] = ph.SKIP
-        sim.JOB[:m] = ph.STEP
-        sim.A[:m, 0] = U.astype(np.float32)
-        sim.run()
-        return sim.S[:m][:, _SEC].copy()
+        sim.restore(base, slice(0, m), np.zeros(m, dtype=np.int64))
+        sim.set_section_state(X, slice(0, m))
+        sim.step(U.astype(np.float32), slice(0, m))
+        return sim.section_state(slice(0, m))
 
     res = np.inf
     for _ in range(20):
@@ -417,11 +408,7 @@ def section_model(env_id: str = "LCEBalloonJumpCycle-v0", x0=None, q: float = 1.
         x = x - np.linalg.solve(A - np.eye(4), FX[0] - x)
     FU = F(np.vstack([x, x]), np.array([0.0, 1e-3]))
     B = ((FU[1] - FU[0]) / 1e-3)[:, None]
-    Q, R = q * np.eye(4), np.array([[r]])
-    P = Q.copy()
-    for _ in range(2000):
-        Kg = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
-        P = Q + A.T @ P @ (A - B @ Kg)
+    Kg, _ = dlqr(A, B, q * np.eye(4), np.array([[r]]))
     venv.close()
     return SectionModel(x_star=x, A=A, B=B, K=Kg.ravel(), residual=res)
 
@@ -439,8 +426,6 @@ class SectionOGY:
         self.n_active = 0
 
     def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
-        from lce_jump_env.env import OBS_CENTER, OBS_SCALE
-
         o = np.asarray(obs, float)
         x = o[_SEC] * OBS_SCALE[_SEC] + OBS_CENTER[_SEC]
         u = -float(self.model.K @ (x - self.model.x_star))

@@ -20,13 +20,13 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .mpc import PERIODIC_TARGET
+from .lib.starts import StartSampler, make_callback  # noqa: F401 - also their old place
+from .mpc import PERIODIC_TARGET, expert_for
 
 #: first seed of the pool's MPC episodes (training 0.., evaluation 10000.., benchmark 20000..)
 POOL_SEED = 40_000
@@ -40,8 +40,6 @@ def collect_pool(env_id: str, n: int, seed: int = POOL_SEED, candidates: int = 6
     import gymnasium as gym
     from tqdm import tqdm
 
-    from .imitate import expert_for
-
     kw = dict(env_kwargs or {})
     steps = int(gym.spec(env_id).max_episode_steps)
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kw)
@@ -51,7 +49,7 @@ def collect_pool(env_id: str, n: int, seed: int = POOL_SEED, candidates: int = 6
     expert.reset(list(range(seed, seed + n)))
     S, succ = [], []
     for _ in tqdm(range(steps), desc="MPC episodes", disable=not progress, leave=False):
-        S.append(venv.core.S.copy())
+        S.append(venv.core.states())
         a = expert.act_batch(obs, [])
         obs, r, term, trunc, info = venv.step(a.astype(np.float32))
         succ.append(np.asarray(info["is_success"], bool))
@@ -66,71 +64,6 @@ def collect_pool(env_id: str, n: int, seed: int = POOL_SEED, candidates: int = 6
             btc[:, i] = np.maximum(first - np.arange(T), 0)
     return {"states": S.reshape(-1, 5), "beats_to_capture": btc.ravel(),
             "captured": (btc[-1] == 0), "env_id": np.array(env_id)}
-
-
-@dataclass
-class StartSampler:
-    """Reset options for the SB3 adapter's ``reset_options_fn``: a pool state at most
-    ``depth`` beats before capture, or (probability ``p_default``) the task's own start."""
-
-    states: np.ndarray
-    beats: np.ndarray
-    max_depth: int = 60
-    ramp: float = 0.6
-    p_default: float = 0.2
-    seed: int = 0
-    progress: float = 0.0
-
-    def __post_init__(self) -> None:
-        ok = self.beats >= 0
-        if not ok.any():
-            raise ValueError("the start-state pool has no captured episode: collect more")
-        self.states, self.beats = self.states[ok], self.beats[ok]
-        order = np.argsort(self.beats, kind="stable")
-        self.states, self.beats = self.states[order], self.beats[order]
-        self.levels = np.unique(self.beats)
-        self.rng = np.random.default_rng(self.seed)
-
-    @classmethod
-    def load(cls, path: str | Path, **kw: Any) -> "StartSampler":
-        p = Path(path)
-        if not p.is_file():
-            raise FileNotFoundError(f"no start-state pool {str(p)!r}; make one with "
-                                    f"python -m agents.curriculum --out {p}")
-        d = np.load(p)
-        return cls(d["states"], d["beats_to_capture"], **kw)
-
-    @property
-    def depth(self) -> int:
-        return int(round(self.max_depth * min(1.0, self.progress / self.ramp)))
-
-    def __call__(self, i: int) -> dict[str, Any] | None:
-        """Options of the next start of env ``i``: first a number of beats before capture,
-        uniform over the levels present up to ``depth`` (most pool states lie on the orbit
-        after capture: drawing states uniformly would rarely start before it), then a state
-        of that level."""
-        if self.rng.random() < self.p_default:
-            return None
-        levels = self.levels[self.levels <= self.depth]
-        b = levels[int(self.rng.integers(levels.size))]
-        lo, hi = np.searchsorted(self.beats, [b, b + 1])
-        k = int(self.rng.integers(lo, hi))
-        return {"state": self.states[k].tolist(), "warmup": 0.0}
-
-
-def make_callback(sampler: StartSampler, total: int):
-    """An SB3 callback that advances ``sampler.progress`` and logs ``curriculum/depth``."""
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    class CurriculumCallback(BaseCallback):
-        def _on_rollout_start(self) -> None:
-            sampler.progress = self.model.num_timesteps / max(total, 1)
-            self.logger.record("curriculum/depth", sampler.depth)
-
-        def _on_step(self) -> bool:
-            return True
-
-    return CurriculumCallback()
 
 
 def main(argv: list[str] | None = None) -> int:

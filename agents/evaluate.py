@@ -28,7 +28,7 @@ import yaml
 
 from .controllers import Batch, Constant, rollout
 from .metrics import episode_metrics
-from .train import task_of, task_targets
+from .lib.tasks import task_of, task_targets
 
 SHOWN = ("success", "returns_to_stabilise", "return_error", "apex_mean", "period", "zero_one_K",
          "control_effort", "episode_return")
@@ -128,8 +128,7 @@ def check_spaces(policy: Any) -> None:
 def evaluate_mpc(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
-    from .imitate import expert_for
-    from .mpc import PERIODIC_TARGET
+    from .mpc import PERIODIC_TARGET, expert_for
 
     try:
         gym.spec(args.env)

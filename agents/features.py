@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from lce_jump_env.env import OBS_CENTER, OBS_SCALE
+from lce_jump_env.plant import OBS_CENTER, OBS_SCALE, SECTION_IDX
 
 __all__ = ["OrbitFeatures", "OrbitFeaturesVecEnv", "WRAPPERS", "wrapper_transform"]
 
@@ -37,7 +37,7 @@ __all__ = ["OrbitFeatures", "OrbitFeaturesVecEnv", "WRAPPERS", "wrapper_transfor
 #: maximum of r, the fixed point of the env's section map at a = 0 (Newton on exact copies of
 #: the env's core, finite-difference Jacobian; residual 4e-14)
 ORBIT_STATE = (1.4134855461311024, 1.3583321852160082, 1.405539986274484, 0.2304215431741128)
-SECTION_IDX = [0, 1, 2, 4]  # y, ydot, r, phi in the observation (rdot = 0 at the section)
+# SECTION_IDX: y, ydot, r, phi in the observation as in the state (rdot = 0 at the section)
 
 
 class OrbitFeatures:

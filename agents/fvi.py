@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import shlex
 import sys
 import time
@@ -44,9 +43,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
-import lce_jump_env
+from lce_jump_env.plant import SECTION_IDX
 
-from .controllers import _SEC, rollout, section_model
+from .controllers import rollout, section_model
+from .lib.lookahead import (FVIController, OneBeat, OrbitReward, check_cycle_env, lqr_cost,
+                            plant_for_fvi, predict_value, value_net)
+from .lib.provenance import provenance
 
 __all__ = ["FVIConfig", "FVIController", "train", "export", "hold_window", "lqr_cost"]
 
@@ -113,198 +115,18 @@ class FVIConfig:
 
 
 # ----------------------------------------------------------------------------------------------
-# the orbit, the reward and the one-beat model
+# the orbit, the reward, the one-beat model and the controller: agents.lib.lookahead (the former
+# private names below stay for old imports)
 # ----------------------------------------------------------------------------------------------
-def lqr_cost(env_id: str) -> dict[str, Any]:
-    """The orbit ``x*``, the LQR cost-to-go matrix ``P`` (``Q = I``, ``R = 1e-4``) and ``rho``,
-    the ``q = d P d`` at which ``|K d| = 1`` first happens (the band's edge)."""
-    mdl = section_model(env_id)
-    A, B = mdl.A, mdl.B
-    P = np.eye(4)
-    for _ in range(2000):
-        Kg = np.linalg.solve(1e-4 + B.T @ P @ B, B.T @ P @ A)
-        P = np.eye(4) + A.T @ P @ (A - B @ Kg)
-    K = mdl.K
-    rho = 1.0 / float(K @ np.linalg.solve(P, K))
-    return {"x_star": mdl.x_star.tolist(), "P": P.tolist(), "rho": rho, "K": K.tolist(),
-            "section_residual": mdl.residual}
-
-
-class _Reward:
-    def __init__(self, model: dict[str, Any]):
-        self.xs = np.asarray(model["x_star"], float)
-        self.P = np.asarray(model["P"], float)
-        self.rho = float(model["rho"])
-        self.scale = np.asarray(model["scale"], float) if "scale" in model else np.ones(4)
-
-    def q(self, X: np.ndarray) -> np.ndarray:
-        d = X - self.xs
-        return np.einsum("...i,ij,...j->...", d, self.P, d) / self.rho
-
-    def __call__(self, X: np.ndarray) -> np.ndarray:
-        return np.exp(-self.q(X))
-
-    def features(self, X: np.ndarray) -> np.ndarray:
-        z = (X - self.xs) / self.scale
-        lq = np.log(self.q(X) + 1e-6)[..., None] / 5.0
-        return np.concatenate([z, lq], axis=-1).astype(np.float32)
-
-
-def _core(venv: Any):
-    from lce_jump_env.env import BatchCore
-
-    core = getattr(getattr(venv, "unwrapped", venv), "core", None)
-    if not isinstance(core, BatchCore):
-        raise TypeError("needs an LCEBalloonJump env (gym.make) or its vector env (gym.make_vec(..., "
-                        "vectorization_mode='vector_entry_point'))")
-    return core
-
-
-def _check_cycle_env(core: Any, env_id: str) -> None:
-    from lce_jump_env import physics as ph
-
-    if core.settings.icfg[ph.I_DECISION] != ph.DEC_CYCLE:
-        raise ValueError(f"{env_id}: fitted value iteration needs decision='cycle' (one decision "
-                         "per maximum of r, e.g. LCEBalloonJumpCycle-v0)")
-    if core.settings.act_dim != 1:
-        raise ValueError(f"{env_id}: one action dimension needed, this env has "
-                         f"{core.settings.act_dim}")
+_Reward = OrbitReward
+_value_net = value_net
+_predict = predict_value
+_check_cycle_env = check_cycle_env
+_core = plant_for_fvi
 
 
 def _snapshot(core: Any, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
-    from .mpc import _STATE_ARRAYS
-
-    rows = np.arange(core.n) if rows is None else rows
-    return {k: getattr(core, k)[rows].copy() for k in _STATE_ARRAYS}
-
-
-class OneBeat:
-    """Next section states ``F(x, a)`` of many env snapshots for each candidate action, on
-    copies of the env's core (float32 actions, as the env receives them)."""
-
-    def __init__(self, settings: Any, cands: np.ndarray, rows: int = 256):
-        from lce_jump_env.env import BatchCore
-
-        self.cands = np.asarray(cands, np.float32)
-        self.per = max(1, rows)
-        self.sim = BatchCore(self.per * self.cands.size, settings, parallel=True)
-
-    def __call__(self, snap: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        from lce_jump_env import physics as K
-
-        from .mpc import _STATE_ARRAYS
-
-        C, sim = self.cands.size, self.sim
-        n = len(snap["S"])
-        out, ok = np.empty((n, C, 4)), np.empty((n, C), bool)
-        for i0 in range(0, n, self.per):
-            rows = np.arange(i0, min(n, i0 + self.per))
-            m = rows.size * C
-            src = np.repeat(rows, C)
-            for k in _STATE_ARRAYS:
-                getattr(sim, k)[:m] = snap[k][src]
-            sim.JOB[:] = K.SKIP
-            sim.JOB[:m] = K.STEP
-            sim.A[:m, 0] = np.tile(self.cands, rows.size)
-            sim.run()
-            out[rows] = sim.S[:m][:, _SEC].reshape(rows.size, C, 4)
-            ok[rows] = (sim.DIAG[:m, K.D_STATUS] == K.OK).reshape(rows.size, C)
-        return out, ok
-
-
-def _value_net(hidden: int):
-    import torch
-
-    return torch.nn.Sequential(torch.nn.Linear(5, hidden), torch.nn.SiLU(),
-                               torch.nn.Linear(hidden, hidden), torch.nn.SiLU(),
-                               torch.nn.Linear(hidden, hidden), torch.nn.SiLU(),
-                               torch.nn.Linear(hidden, 1))
-
-
-def _predict(net: Any, rew: _Reward, X: np.ndarray) -> np.ndarray:
-    import torch
-
-    F = torch.from_numpy(rew.features(X.reshape(-1, 4)))
-    with torch.no_grad():
-        v = np.concatenate([net(F[i:i + 200_000]).squeeze(-1).numpy()
-                            for i in range(0, len(F), 200_000)]) if len(F) else np.zeros(0)
-    return v.reshape(X.shape[:-1])
-
-
-# ----------------------------------------------------------------------------------------------
-# the controller
-# ----------------------------------------------------------------------------------------------
-class FVIController:
-    """One-step lookahead with a learned value (batch controller for
-    :func:`agents.controllers.rollout`): at each decision the candidate actions are simulated
-    for one beat on copies of the env's core and the best ``r + gamma V`` is taken."""
-
-    def __init__(self, net: Any, model: dict[str, Any], explore_eps: float = 0.0, seed: int = 0):
-        self.net, self.model = net, model
-        self.rew = _Reward(model)
-        self.gamma = float(model["gamma"])
-        self.cands = np.linspace(-1, 1, int(model["n_candidates"])).astype(np.float32)
-        self.explore_eps = float(explore_eps)
-        self.rng = np.random.default_rng([seed, 17])
-        self.core = self.beat = None
-        self._layers = None
-
-    def value(self, X: np.ndarray) -> np.ndarray:
-        """The learned value of section states ``X`` (..., 4), row by row in float64
-        (:func:`agents.policies.mlp_forward`): a decision does not depend on the batch."""
-        from .policies import mlp_forward, torch_layers
-
-        if self._layers is None:
-            self._layers = torch_layers(self.net)
-        F = self.rew.features(X.reshape(-1, 4))
-        return mlp_forward(F, self._layers).reshape(X.shape[:-1])
-
-    @classmethod
-    def load(cls, folder: str | Path, best: bool = True) -> "FVIController":
-        """The controller of a run or model folder (``model.json`` + ``best_value.pt``)."""
-        import torch
-
-        d = Path(folder)
-        mj = d / "model.json"
-        if not mj.is_file():
-            raise FileNotFoundError(f"{mj} is missing: not an agents.fvi run folder (train one "
-                                    f"with python -m agents.fvi --out {d})")
-        model = json.loads(mj.read_text())
-        wf = d / ("best_value.pt" if best and (d / "best_value.pt").is_file() else "value.pt")
-        if not wf.is_file():
-            raise FileNotFoundError(f"{wf} is missing: the run has no finished round")
-        net = _value_net(int(model["hidden"]))
-        net.load_state_dict(torch.load(wf, weights_only=True))
-        net.eval()
-        return cls(net, model)
-
-    def attach(self, venv: Any) -> None:
-        self.core = _core(venv)
-        _check_cycle_env(self.core, self.model.get("env_id", "env"))
-        self.beat = OneBeat(self.core.settings, self.cands, rows=self.core.n)
-        self.phi_hat = None if self.core.settings.observe_phi else np.full(self.core.n, 0.15)
-
-    def reset(self, seeds: Sequence[int]) -> None:
-        if getattr(self, "phi_hat", None) is not None:
-            self.phi_hat[:] = 0.15
-
-    def act_batch(self, obs: np.ndarray, infos: Any = None) -> np.ndarray:
-        if self.core is None:
-            raise RuntimeError("FVIController.attach(venv) must be called before act_batch")
-        # the sensed state (noise, nominal model); without phi, the model's own prediction
-        Xn, ok = self.beat(self.core.snapshot(sensed=True, phi=self.phi_hat))
-        Q = self.rew(Xn) + self.gamma * self.value(Xn)
-        Q[~ok] = -np.inf
-        best = np.argmax(Q, axis=1)
-        a = self.cands[best].astype(float)
-        if self.explore_eps:
-            r = self.rng.random(a.size) < self.explore_eps
-            a[r] = self.rng.uniform(-1, 1, int(r.sum()))
-        if self.phi_hat is not None:  # phi at the next section, as the model predicts it
-            k = np.abs(self.cands[None, :] - a[:, None]).argmin(1)
-            nxt = Xn[np.arange(a.size), k, 3]
-            self.phi_hat = np.where(ok[np.arange(a.size), k] & np.isfinite(nxt), nxt, 0.15)
-        return a[:, None]
+    return core.snapshot(rows)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -318,13 +140,13 @@ def _collect(env_id: str, n: int, seed: int, ctrl: Any = None, p_zero: float = 0
 
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
     venv.reset(seed=seed)
-    core = _core(venv)
+    core = plant_for_fvi(venv)
     if ctrl is not None:
         ctrl.attach(venv)
     rng = np.random.default_rng([seed, 5])
     snaps = []
     for _ in range(int(gym.spec(env_id).max_episode_steps)):
-        snaps.append(_snapshot(core))
+        snaps.append(core.snapshot())
         if ctrl is None:
             a = rng.uniform(-1, 1, (n, 1))
             a[rng.random(n) < p_zero] = 0.0
@@ -345,12 +167,12 @@ def _near_orbit(env_id: str, xs: np.ndarray, n: int, seed: int) -> dict[str, np.
     st = np.column_stack([np.maximum(X[:, 0], 0.0), X[:, 1], X[:, 2], np.zeros(n), X[:, 3]])
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
     venv.reset(seed=seed, options={"state": st, "warmup": 0.0})
-    snap = _snapshot(_core(venv))
+    snap = plant_for_fvi(venv).snapshot()
     venv.close()
     return snap
 
 
-def _fit(net: Any, rew: _Reward, X: np.ndarray, Xn: np.ndarray, ok: np.ndarray,
+def _fit(net: Any, rew: OrbitReward, X: np.ndarray, Xn: np.ndarray, ok: np.ndarray,
          cfg: FVIConfig, iters: int, gen: Any) -> float:
     import torch
 
@@ -360,7 +182,7 @@ def _fit(net: Any, rew: _Reward, X: np.ndarray, Xn: np.ndarray, ok: np.ndarray,
     F = torch.from_numpy(rew.features(X))
     loss = torch.tensor(0.0)
     for _ in range(iters):
-        Q = np.where(ok, R + cfg.gamma * _predict(net, rew, Xn), -1.0)
+        Q = np.where(ok, R + cfg.gamma * predict_value(net, rew, Xn), -1.0)
         y = torch.from_numpy(np.clip(Q.max(axis=1), 0.0, vmax).astype(np.float32))
         for _ in range(cfg.epochs):
             perm = torch.randperm(len(F), generator=gen)
@@ -385,8 +207,6 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
     import torch
     from tqdm import tqdm
 
-    from .train import git_commit
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     cpath, mpath = out / "config.json", out / "meta.json"
@@ -400,14 +220,13 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
         return json.loads(mpath.read_text())  # nothing to add: leave the run as it is
     cpath.write_text(json.dumps(asdict(cfg), indent=2))
     venv = gym.make_vec(cfg.env_id, num_envs=1, vectorization_mode="vector_entry_point")
-    _check_cycle_env(_core(venv), cfg.env_id)
-    settings = _core(venv).settings
+    check_cycle_env(plant_for_fvi(venv), cfg.env_id)
+    settings = plant_for_fvi(venv).settings
     venv.close()
     #: wall_seconds_total counts every invocation from start to end (data, fits, evaluations)
     meta: dict[str, Any] = json.loads(mpath.read_text()) if mpath.is_file() else {
         "algo": "fvi", "env_id": cfg.env_id, "rounds": [], "wall_seconds_total": 0.0,
-        "package_version": lce_jump_env.__version__, "git_commit": git_commit(),
-        "python": platform.python_version(), "torch": torch.__version__}
+        **provenance(torch=torch.__version__)}
     meta.setdefault("commands", []).append(command or "agents.fvi.train")
     torch.manual_seed(cfg.seed)
     gen = torch.Generator().manual_seed(cfg.seed)
@@ -420,7 +239,7 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
         model = json.loads(mfile.read_text())
         d = np.load(dfile)
         X, Xn, ok = d["X"], d["Xn"], d["ok"]
-        net = _value_net(cfg.hidden)
+        net = value_net(cfg.hidden)
         net.load_state_dict(torch.load(out / "value.pt", weights_only=True))
     else:
         model = {**lqr_cost(cfg.env_id), "gamma": cfg.gamma, "n_candidates": cfg.n_candidates,
@@ -430,11 +249,11 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
             snaps.append(_near_orbit(cfg.env_id, np.asarray(model["x_star"]), cfg.n_near,
                                      cfg.seed * 1000 + 2))
         snap = {k: np.concatenate([s[k] for s in snaps]) for k in snaps[0]}
-        X = snap["S"][:, _SEC].copy()
+        X = snap["S"][:, SECTION_IDX].copy()
         model["scale"] = X.std(axis=0).tolist()
         Xn, ok = beat(snap)
-        net = _value_net(cfg.hidden)
-    rew = _Reward(model)
+        net = value_net(cfg.hidden)
+    rew = OrbitReward(model)
     mfile.write_text(json.dumps(model, indent=2))
     best = max((r["eval_success"] for r in meta["rounds"]), default=-1.0)
     bar = tqdm(total=cfg.rounds, initial=min(done, cfg.rounds), desc="fvi rounds",
@@ -447,7 +266,7 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
                 ctrl = FVIController(net, model, explore_eps=cfg.explore_eps, seed=cfg.seed + rnd)
                 snap = _collect(cfg.env_id, cfg.n_policy_envs, cfg.seed * 1000 + 100 + rnd, ctrl)
                 Xn2, ok2 = beat(snap)
-                X = np.concatenate([X, snap["S"][:, _SEC]])
+                X = np.concatenate([X, snap["S"][:, SECTION_IDX]])
                 Xn, ok = np.concatenate([Xn, Xn2]), np.concatenate([ok, ok2])
             loss = _fit(net, rew, X, Xn, ok, cfg, cfg.iters_first if rnd == 0 else cfg.iters, gen)
             net.eval()

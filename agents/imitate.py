@@ -25,7 +25,6 @@ command skips the rounds on disk (Ctrl-C loses at most the round in progress).
 from __future__ import annotations
 
 import argparse
-import platform
 import shlex
 import sys
 import time
@@ -34,13 +33,12 @@ from typing import Any
 
 import numpy as np
 
-import lce_jump_env
-
 from .config import ConfigError, dump_yaml, load_config
+from .lib.provenance import provenance
+from .lib.tasks import task_of
 from .metrics import strict_json
-from .mpc import PERIODIC_TARGET, MPCController
+from .mpc import PERIODIC_TARGET, MPCController, expert_for  # noqa: F401 - also their old place
 from .normalizer import NPZ_NAME, save_vecnormalize
-from .train import git_commit, task_of, task_targets
 
 #: first seed of the DAgger rollouts (apart from training 0.., evaluation 10000.., benchmark 20000..)
 DAGGER_SEED = 30_000
@@ -96,28 +94,12 @@ def _height_or_none(s: str) -> float | None:
         raise argparse.ArgumentTypeError(f"expected a height or 'none', got {s!r}") from None
 
 
-def expert_for(env_id: str, env_kwargs: dict[str, Any], h_target: float | None, candidates: int,
-               horizon: int = 8, w_pair: float = 1.0, **extra: Any) -> MPCController:
-    """The MPC expert of ``env_id``: one plan per beating cycle (7 decisions of 0.5, or one
-    decision of the cycle variant), ``horizon`` cycles ahead."""
-    import gymnasium as gym
-
-    kw = {**(gym.spec(env_id).kwargs or {}), **env_kwargs}
-    task = task_of(env_id, env_kwargs)
-    period, _, _ = task_targets(task)
-    common = dict(n_candidates=candidates, horizon=horizon, h_target=h_target, lag=period,
-                  w_pair=w_pair, **extra)
-    if kw.get("decision", "fixed") == "cycle":
-        return MPCController(hold=1, tail=4, **common)
-    return MPCController(**common)
-
-
 class FVIExpert:
     """The one-step lookahead of an :mod:`agents.fvi` value as a batch expert: deterministic
     labels from the chaos to the orbit (cycle variant)."""
 
     def __init__(self, folder: str | Path):
-        from .fvi import FVIController
+        from .lib.lookahead import FVIController
 
         self.ctrl = FVIController.load(folder)
         self.cfg = f"FVIController({Path(folder).name}, {self.ctrl.cands.size} actions)"
@@ -271,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
            "config_file": args.config}
     starts = None
     if args.curriculum:
-        from .curriculum import StartSampler
+        from .lib.starts import StartSampler
 
         try:
             starts = StartSampler.load(args.curriculum, max_depth=args.curriculum_depth,
@@ -310,8 +292,7 @@ def main(argv: list[str] | None = None) -> int:
         a, _ = model.predict(vn.normalize_obs(obs), deterministic=True)
         return np.asarray(a)
 
-    meta: dict[str, Any] = {"package_version": lce_jump_env.__version__, "git_commit": git_commit(),
-                            "python": platform.python_version(), "algo": "ppo", "env_id": cfg.env_id,
+    meta: dict[str, Any] = {**provenance(), "algo": "ppo", "env_id": cfg.env_id,
                             "task": task.name, "seed": args.seed, "segments": [],
                             "dagger": {"rounds": [], "expert": str(expert.cfg)}}
     data: list[dict[str, np.ndarray]] = []

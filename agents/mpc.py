@@ -2,7 +2,7 @@
 
 ``MPCController`` is the benchmark's model-based reference. Before each of its decisions it
 copies the exact state of every env of the batch (state, modes, step proposal, apex history,
-counters) into ``n_candidates`` rows of a private :class:`lce_jump_env.env.BatchCore`, runs the
+counters) into ``n_candidates`` rows of a private :class:`lce_jump_env.plant.BalloonBatch`, runs the
 cross-entropy method (CEM) over piecewise-constant action sequences (``horizon`` blocks of
 ``hold`` decisions each, then ``tail`` decisions holding the last block) on those copies, and
 applies the first block of the best sequence found. The model is exact: it is the env's own
@@ -30,10 +30,11 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from lce_jump_env import physics as K
-from lce_jump_env.env import _HIST, STATE_ARRAYS, BatchCore
+from lce_jump_env.plant import HIST_LEN, STATE_ARRAYS, BalloonBatch, plant_of
 
-__all__ = ["MPCConfig", "MPCController", "PhiObserver", "PERIODIC_TARGET"]
+from .lib.tasks import task_of, task_targets
+
+__all__ = ["MPCConfig", "MPCController", "PhiObserver", "PERIODIC_TARGET", "expert_for"]
 
 #: Apex height of the period-1 jumping orbit the MPC targets by default in ``LCEBalloonJump-v0``:
 #: one jump per beat, h = 2.505 at I = 0.51 (2.49 at I = 0.46 to 2.52 at I = 0.56), Floquet
@@ -43,7 +44,7 @@ __all__ = ["MPCConfig", "MPCController", "PhiObserver", "PERIODIC_TARGET"]
 #: orbit h = 5.89 (|multiplier| 2.1), where the others fell into a trap of small hops (h ~ 1.5).
 PERIODIC_TARGET = 2.505
 
-# every array of the core that defines an env's future (not the outputs OBS, REW, ...)
+# the former name of lce_jump_env.plant.STATE_ARRAYS here
 _STATE_ARRAYS = STATE_ARRAYS
 
 
@@ -86,8 +87,8 @@ class MPCConfig:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"MPCConfig.{name} must be a positive number, got {v!r}")
-        if self.n_score_apexes > _HIST:
-            raise ValueError(f"MPCConfig.n_score_apexes must be <= {_HIST}, got {self.n_score_apexes}")
+        if self.n_score_apexes > HIST_LEN:
+            raise ValueError(f"MPCConfig.n_score_apexes must be <= {HIST_LEN}, got {self.n_score_apexes}")
 
     @property
     def length(self) -> int:
@@ -98,7 +99,7 @@ class MPCConfig:
 class PhiObserver:
     """A planner's estimate of the cis fraction ``phi`` when the env does not observe it
     (``observe_phi=False``): the nominal model's prediction. After each decision the sensed
-    state, with the current estimate of ``phi``, is stepped on a private core under the
+    state, with the current estimate of ``phi``, is stepped on a private batch under the
     action just taken, and the ``phi`` it ends with is the next estimate. ``phi`` relaxes
     (its equation is linear and contracting), and the rest of the state is re-read from the
     sensor every decision, so the estimate's error dies out within a few time units of a
@@ -106,9 +107,9 @@ class PhiObserver:
 
     PHI0 = 0.15
 
-    def __init__(self, core: BatchCore):
+    def __init__(self, core: BalloonBatch):
         self.core = core
-        self.sim = BatchCore(core.n, core.settings, parallel=False)
+        self.sim = BalloonBatch(core.n, core.settings, parallel=False)
         self.reset()
 
     def reset(self) -> None:
@@ -118,15 +119,14 @@ class PhiObserver:
         """Advance the estimate over the decision that ``actions`` (n, d) start now."""
         sim = self.sim
         sim.restore(self.core.snapshot(sensed=True, phi=self.phi), slice(None))
-        sim.JOB[:] = K.STEP
-        sim.A[:] = np.asarray(actions, np.float32).reshape(sim.A.shape)
-        sim.run()
-        ok = (sim.DIAG[:, K.D_STATUS] == K.OK) & np.isfinite(sim.S[:, 4])
-        self.phi = np.where(ok, sim.S[:, 4], self.PHI0)
+        sim.step(np.asarray(actions, np.float32).reshape(sim.n, -1))
+        phi = sim.phi
+        ok = sim.ok & np.isfinite(phi)
+        self.phi = np.where(ok, phi, self.PHI0)
 
 
 class MPCController:
-    """CEM model-predictive control on copies of a vector env's core (batch controller).
+    """CEM model-predictive control on copies of a vector env's batch (batch controller).
 
     Use with :func:`agents.controllers.rollout`, which calls :meth:`attach` with the vector
     env before the first decision. ``act_batch`` ignores the observations: the plan is made on
@@ -137,23 +137,20 @@ class MPCController:
         self.cfg = config if config is not None else MPCConfig(**kw)
         if config is not None and kw:
             raise TypeError("pass either config= or keyword settings, not both")
-        self.core: BatchCore | None = None
-        self.sim: BatchCore | None = None
+        self.core: BalloonBatch | None = None
+        self.sim: BalloonBatch | None = None
         self.n_planned = 0
 
     # ----------------------------------------------------------------- batch protocol
     def attach(self, venv: Any) -> None:
         """Plan for the envs of ``venv`` (an ``LCEBalloonJumpVectorEnv``)."""
-        core = getattr(getattr(venv, "unwrapped", venv), "core", None)
-        if not isinstance(core, BatchCore):
-            raise TypeError("MPCController needs an LCEBalloonJump env (gym.make) or its vector env "
-                            "(gym.make_vec(..., vectorization_mode='vector_entry_point')) to plan on")
+        core = plant_of(venv, "MPCController")
         if core.settings.act_dim != 1:
             raise ValueError("MPCController plans one action dimension; this env has "
                              f"{core.settings.act_dim}")
         self.core = core
         n, c = core.n, self.cfg.n_candidates
-        self.sim = BatchCore(n * c, core.settings, parallel=True)
+        self.sim = BalloonBatch(n * c, core.settings, parallel=True)
         self.phi_obs = None if core.settings.observe_phi else PhiObserver(core)
 
     def reset(self, seeds: Sequence[int]) -> None:
@@ -224,18 +221,15 @@ class MPCController:
         acts = acts.astype(np.float32).astype(np.float64)
         snap = core.snapshot(rows, sensed=True, phi=self._phi_estimate(rows))
         sim.restore(snap, slice(0, m), np.repeat(np.arange(rows.size), c))
-        sim.JOB[:] = K.SKIP
-        sim.JOB[:m] = K.STEP
-        n0 = sim.CNT[:m, K.K_NHIST].copy()
+        n0 = sim.apex_count(slice(0, m))
         score = np.zeros(m)
         alive = np.ones(m, bool)
         for k in range(cfg.length):
-            sim.A[:m, 0] = acts[:, min(k // cfg.hold, cfg.horizon - 1)]
-            sim.run()
-            ok = sim.DIAG[:m, K.D_STATUS] == K.OK
-            score += np.where(alive & ok, sim.REW[:m], 0.0)
+            live = np.flatnonzero(alive)  # a failed candidate is not stepped again
+            sim.step(acts[live, min(k // cfg.hold, cfg.horizon - 1)], live)
+            ok = sim.ok[:m]
+            score += np.where(alive & ok, sim.reward[:m], 0.0)
             alive &= ok
-            sim.JOB[:m] = np.where(alive, K.STEP, K.SKIP)
         score *= cfg.w_env
         score += self._apex_score(sim, m, n0)
         if cfg.w_effort:  # minimal intervention: the same score with less control wins
@@ -243,14 +237,13 @@ class MPCController:
         score[~alive] = -np.inf  # a numerical failure is never the plan
         return score
 
-    def _apex_score(self, sim: BatchCore, m: int, n0: np.ndarray) -> np.ndarray:
+    def _apex_score(self, sim: BalloonBatch, m: int, n0: np.ndarray) -> np.ndarray:
         cfg = self.cfg
         if cfg.h_target is None and cfg.w_pair == 0:
             return np.zeros(m)
         q = cfg.n_score_apexes
-        nh = sim.CNT[:m, K.K_NHIST]
-        idx = (nh[:, None] - q + np.arange(q)[None, :]) % _HIST
-        h = np.take_along_axis(sim.HIST[:m], idx, axis=1)
+        nh = sim.apex_count(slice(0, m))
+        h = sim.recent_apexes(q, slice(0, m))
         new = np.arange(q)[None, :] >= q - np.minimum(nh - n0, q)[:, None]
         have = nh[:, None] - q + np.arange(q)[None, :] >= 0
         out = np.zeros(m)
@@ -265,3 +258,19 @@ class MPCController:
                 g *= np.exp(-np.abs(h[:, L:] - cfg.h_target) / cfg.sigma_target)
             out += cfg.w_pair * g.sum(1)
         return out
+
+
+def expert_for(env_id: str, env_kwargs: dict[str, Any], h_target: float | None, candidates: int,
+               horizon: int = 8, w_pair: float = 1.0, **extra: Any) -> MPCController:
+    """The MPC expert of ``env_id``: one plan per beating cycle (7 decisions of 0.5, or one
+    decision of the cycle variant), ``horizon`` cycles ahead."""
+    import gymnasium as gym
+
+    kw = {**(gym.spec(env_id).kwargs or {}), **env_kwargs}
+    task = task_of(env_id, env_kwargs)
+    period, _, _ = task_targets(task)
+    common = dict(n_candidates=candidates, horizon=horizon, h_target=h_target, lag=period,
+                  w_pair=w_pair, **extra)
+    if kw.get("decision", "fixed") == "cycle":
+        return MPCController(hold=1, tail=4, **common)
+    return MPCController(**common)

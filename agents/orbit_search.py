@@ -241,7 +241,7 @@ def ogy_reach(o: Orbit, seeds: int = 20, seed: int = 20_000) -> dict[str, float]
     lu, w = float(abs(lam[i])), W[:, i].real
     reach = sum(abs(float(w @ b)) for b in Bs) * BAND / (lu - 1.0)
     env = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=seeds, vectorization_mode="vector_entry_point")
-    from lce_jump_env.env import OBS_CENTER, OBS_SCALE
+    from lce_jump_env.plant import OBS_CENTER, OBS_SCALE
 
     obs, _ = env.reset(seed=seed)
     closest, n_pts = math.inf, 0

@@ -344,7 +344,7 @@ def load_policy(path: str | Path, *, trust_pickle: bool = False) -> Policy:
     if (d / "model.zip").is_file():
         return SB3Policy(d, trust_pickle=trust_pickle)
     if (d / "model.json").is_file():
-        from .fvi import FVIController
+        from .lib.lookahead import FVIController
 
         model = json.loads((d / "model.json").read_text())
         env_id = model.get("env_id", "LCEBalloonJumpCycle-v0")

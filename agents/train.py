@@ -26,57 +26,22 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import shlex
 import shutil
-import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
-import lce_jump_env
-from lce_jump_env.tasks import make_task
-
 from .config import ALGOS, ConfigError, TrainConfig, algo_class, dump_yaml, load_config, read_yaml
+from .lib.provenance import git_commit, provenance  # noqa: F401 - git_commit: also its old place
+from .lib.tasks import task_of, task_targets
 from .metrics import strict_json
 from .normalizer import NPZ_NAME, PKL_NAME, NormalizerError, load_vecnormalize, save_vecnormalize
 from .runlock import RunLock, RunLockedError
 
 #: first seed of the evaluation episodes (training envs use ``seed .. seed + n_envs - 1``)
 EVAL_SEED = 10_000
-
-
-def task_of(env_id: str, env_kwargs: dict[str, Any]):
-    """The :class:`~lce_jump_env.tasks.Task` an env id with ``env_kwargs`` builds."""
-    import gymnasium as gym
-
-    try:
-        spec = gym.spec(env_id)
-    except gym.error.Error as e:
-        raise ConfigError(f"unknown env id {env_id!r}: {e}") from None
-    kw = {**(spec.kwargs or {}), **env_kwargs}
-    return make_task(kw.get("task", "periodic"), kw.get("task_kwargs"))
-
-
-def task_targets(task) -> tuple[int, float, int]:
-    """``(period, tol, window)`` the chaos metrics of ``task`` use."""
-    return int(getattr(task, "period", 1)), float(getattr(task, "tol", 0.05)), \
-        int(getattr(task, "window", 10))
-
-
-def git_commit() -> str:
-    root = Path(lce_jump_env.__file__).resolve().parent.parent
-    try:
-        out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
-                             text=True, timeout=10)
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=10)
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    if out.returncode != 0:
-        return "unknown"
-    return out.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
 
 
 def make_envs(cfg: TrainConfig, seed: int, n_eval_envs: int, run: Path, resuming: bool = False,
@@ -301,15 +266,15 @@ def _build(args: argparse.Namespace, cfg: TrainConfig, run: Path, rec: dict[str,
         raise _SetupError(str(e)) from None
     extra_callbacks = []
     if rec.get("curriculum"):
-        from lce_jump_env.vector import _sb3_class
+        from lce_jump_env.vector import SB3VecEnv
 
         from .callbacks import find_wrapper
-        from .curriculum import StartSampler, make_callback
+        from .lib.starts import StartSampler, make_callback
 
         cur = rec["curriculum"]
         sampler = StartSampler.load(cur["pool"], max_depth=int(cur["max_depth"]),
                                     p_default=float(cur["p_default"]), seed=seed)
-        find_wrapper(venv, _sb3_class()).reset_options_fn = sampler
+        find_wrapper(venv, SB3VecEnv).reset_options_fn = sampler
         extra_callbacks.append(make_callback(sampler, cfg.n_timesteps))
     if resuming:
         if not (run / "model.zip").is_file():
@@ -365,9 +330,8 @@ def _train(args: argparse.Namespace, argv: list[str] | None, cfg: TrainConfig, r
     import gymnasium
     import stable_baselines3
 
-    meta.update({"package_version": lce_jump_env.__version__, "git_commit": git_commit(),
-                 "python": platform.python_version(), "stable_baselines3": stable_baselines3.__version__,
-                 "torch": torch.__version__, "gymnasium": gymnasium.__version__,
+    meta.update({**provenance(stable_baselines3=stable_baselines3.__version__,
+                              torch=torch.__version__, gymnasium=gymnasium.__version__),
                  "algo": cfg.algo, "env_id": cfg.env_id, "task": rec["task"], "seed": seed})
     start_steps = int(model.num_timesteps)
     remaining = cfg.n_timesteps - start_steps

@@ -1,15 +1,18 @@
 """lce_jump_env: the light-driven self-jumping LCE balloon of Sun, Dai, Li & Xu (Polymers 2023).
 
 A numba simulator of the paper's model (:func:`simulate`), its analysis, and Gymnasium
-environments for controlling it.
+environments for controlling it; :class:`BalloonBatch` is the plant model of a batch of envs
+that every controller and planner steps and copies (:func:`plant_of` gives an env's).
 """
 
 from .params import DEFAULT_STATE0, PARAM_NAMES, STATE_NAMES, BalloonParams, from_si
+from .plant import BalloonBatch, plant_of
 from .simulate import SimulationError, Trajectory, simulate
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "BalloonBatch",
     "BalloonParams",
     "DEFAULT_STATE0",
     "PARAM_NAMES",
@@ -17,6 +20,7 @@ __all__ = [
     "SimulationError",
     "Trajectory",
     "from_si",
+    "plant_of",
     "simulate",
     "__version__",
 ]

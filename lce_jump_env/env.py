@@ -209,6 +209,18 @@ class EnvSettings:
         s.task_array = t.as_array()
         return s
 
+    def check_nominal(self, p: BalloonParams) -> BalloonParams:
+        """``p`` if the action band keeps the controls physical around it as nominal set (``I``
+        stays >= 0, ``R_p`` > 0), else a ``ValueError``: the check of every nominal set that
+        an env takes after its construction (``set_params``, per-env ``params``)."""
+        if self.control != "painting_radius" and p.I - self.intensity_band < 0:
+            raise ValueError(f"intensity_band = {self.intensity_band:g} would make I negative "
+                             f"(I = {p.I:g})")
+        if self.control != "intensity" and p.R_p - self.radius_band <= 0:
+            raise ValueError(f"radius_band = {self.radius_band:g} would make R_p <= 0 "
+                             f"(R_p = {p.R_p:g})")
+        return p
+
     @property
     def act_dim(self) -> int:
         return 2 if self.control == "both" else 1
@@ -485,9 +497,12 @@ class LCEBalloonJumpEnv(gym.Env):
     def set_params(self, params: BalloonParams | Mapping[str, float]) -> None:
         """Set the nominal parameters used from the next reset on (for ``env_method``).
 
-        A mapping replaces the given fields of the current nominal set.
+        A mapping replaces the given fields of the current nominal set. The set must keep the
+        controls physical over the action band (as for the vector envs): a ``ValueError``
+        otherwise, and the nominal set stays as it was.
         """
-        self._nominal = params if isinstance(params, BalloonParams) else self._nominal.replace(**dict(params))
+        p = params if isinstance(params, BalloonParams) else self._nominal.replace(**dict(params))
+        self._nominal = self.settings.check_nominal(p)
 
     @property
     def params(self) -> BalloonParams:

@@ -74,12 +74,7 @@ class _Batch:
         raise TypeError(f"a parameter set must be a BalloonParams or a mapping, got {p!r}")
 
     def _check_nominal(self, p: BalloonParams) -> BalloonParams:
-        s = self.settings
-        if s.control != "painting_radius" and p.I - s.intensity_band < 0:
-            raise ValueError(f"intensity_band = {s.intensity_band:g} would make I negative (I = {p.I:g})")
-        if s.control != "intensity" and p.R_p - s.radius_band <= 0:
-            raise ValueError(f"radius_band = {s.radius_band:g} would make R_p <= 0 (R_p = {p.R_p:g})")
-        return p
+        return self.settings.check_nominal(p)
 
     def set_params(self, params: Any, indices: Iterable[int] | None = None) -> None:
         """Set the nominal parameters of some envs from their next reset on."""

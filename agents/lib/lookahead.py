@@ -1,0 +1,197 @@
+"""One-step lookahead on the env's exact one-beat model, with a fitted value (the controller
+that :mod:`agents.fvi` trains).
+
+The state is the section state ``x = (y, ydot, r, phi)`` at a maximum of ``r``, where the
+one-decision-per-cycle env acts; :class:`OneBeat` simulates ``x' = F(x, a)`` for every candidate
+action on copies of the env's :class:`~lce_jump_env.plant.BalloonBatch`; the reward
+(:class:`OrbitReward`) is ``exp(-q(x'))``, ``q`` the scaled LQR cost-to-go of the deviation from
+the orbit (:func:`lqr_cost`), and :class:`FVIController` takes the best ``r + gamma V``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from lce_jump_env.plant import BalloonBatch, plant_of
+
+from ..controllers import section_model
+from .lqr import dlqr
+
+__all__ = ["lqr_cost", "OrbitReward", "OneBeat", "value_net", "predict_value", "check_cycle_env",
+           "FVIController"]
+
+
+def lqr_cost(env_id: str) -> dict[str, Any]:
+    """The orbit ``x*``, the LQR cost-to-go matrix ``P`` (``Q = I``, ``R = 1e-4``) and ``rho``,
+    the ``q = d P d`` at which ``|K d| = 1`` first happens (the band's edge)."""
+    mdl = section_model(env_id)
+    _, P = dlqr(mdl.A, mdl.B, np.eye(4), np.array([[1e-4]]))
+    K = mdl.K
+    rho = 1.0 / float(K @ np.linalg.solve(P, K))
+    return {"x_star": mdl.x_star.tolist(), "P": P.tolist(), "rho": rho, "K": K.tolist(),
+            "section_residual": mdl.residual}
+
+
+
+class OrbitReward:
+    """The reward ``exp(-q(x))`` of section states ``x``, ``q = d P d / rho`` the scaled LQR
+    cost-to-go of the deviation ``d = x - x*`` (:func:`lqr_cost`), and the features of the
+    value net (the scaled deviation and ``log q``)."""
+
+    def __init__(self, model: dict[str, Any]):
+        self.xs = np.asarray(model["x_star"], float)
+        self.P = np.asarray(model["P"], float)
+        self.rho = float(model["rho"])
+        self.scale = np.asarray(model["scale"], float) if "scale" in model else np.ones(4)
+
+    def q(self, X: np.ndarray) -> np.ndarray:
+        d = X - self.xs
+        return np.einsum("...i,ij,...j->...", d, self.P, d) / self.rho
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        return np.exp(-self.q(X))
+
+    def features(self, X: np.ndarray) -> np.ndarray:
+        z = (X - self.xs) / self.scale
+        lq = np.log(self.q(X) + 1e-6)[..., None] / 5.0
+        return np.concatenate([z, lq], axis=-1).astype(np.float32)
+
+
+
+class OneBeat:
+    """Next section states ``F(x, a)`` of many env snapshots for each candidate action, on
+    copies of the env's batch (float32 actions, as the env receives them)."""
+
+    def __init__(self, settings: Any, cands: np.ndarray, rows: int = 256):
+        self.cands = np.asarray(cands, np.float32)
+        self.per = max(1, rows)
+        self.sim = BalloonBatch(self.per * self.cands.size, settings, parallel=True)
+
+    def __call__(self, snap: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """``(x', ok)``, (n, C, 4) and (n, C), of the ``n`` rows of a
+        :meth:`~lce_jump_env.plant.BalloonBatch.snapshot` under each of the C candidates."""
+        C, sim = self.cands.size, self.sim
+        n = len(snap["S"])
+        out, ok = np.empty((n, C, 4)), np.empty((n, C), bool)
+        for i0 in range(0, n, self.per):
+            rows = np.arange(i0, min(n, i0 + self.per))
+            m = rows.size * C
+            sim.restore(snap, slice(0, m), np.repeat(rows, C))
+            sim.step(np.tile(self.cands, rows.size), slice(0, m))
+            out[rows] = sim.section_state(slice(0, m)).reshape(rows.size, C, 4)
+            ok[rows] = sim.ok[:m].reshape(rows.size, C)
+        return out, ok
+
+
+def value_net(hidden: int):
+    """The value network of a section state's features (5 inputs, three SiLU layers)."""
+    import torch
+
+    return torch.nn.Sequential(torch.nn.Linear(5, hidden), torch.nn.SiLU(),
+                               torch.nn.Linear(hidden, hidden), torch.nn.SiLU(),
+                               torch.nn.Linear(hidden, hidden), torch.nn.SiLU(),
+                               torch.nn.Linear(hidden, 1))
+
+
+def predict_value(net: Any, rew: OrbitReward, X: np.ndarray) -> np.ndarray:
+    """The value of section states ``X`` (..., 4) by the torch net (float32; for fitting)."""
+    import torch
+
+    F = torch.from_numpy(rew.features(X.reshape(-1, 4)))
+    with torch.no_grad():
+        v = np.concatenate([net(F[i:i + 200_000]).squeeze(-1).numpy()
+                            for i in range(0, len(F), 200_000)]) if len(F) else np.zeros(0)
+    return v.reshape(X.shape[:-1])
+
+
+def check_cycle_env(plant: BalloonBatch, env_id: str) -> None:
+    """Raise a ``ValueError`` unless ``plant`` decides once per cycle on one action."""
+    if plant.settings.decision != "cycle":
+        raise ValueError(f"{env_id}: fitted value iteration needs decision='cycle' (one decision "
+                         "per maximum of r, e.g. LCEBalloonJumpCycle-v0)")
+    if plant.settings.act_dim != 1:
+        raise ValueError(f"{env_id}: one action dimension needed, this env has "
+                         f"{plant.settings.act_dim}")
+
+
+def plant_for_fvi(venv: Any) -> BalloonBatch:
+    """The plant of ``venv`` with the error message of this module."""
+    return plant_of(venv, "fitted value iteration")
+
+
+class FVIController:
+    """One-step lookahead with a learned value (batch controller for
+    :func:`agents.controllers.rollout`): at each decision the candidate actions are simulated
+    for one beat on copies of the env's core and the best ``r + gamma V`` is taken."""
+
+    def __init__(self, net: Any, model: dict[str, Any], explore_eps: float = 0.0, seed: int = 0):
+        self.net, self.model = net, model
+        self.rew = OrbitReward(model)
+        self.gamma = float(model["gamma"])
+        self.cands = np.linspace(-1, 1, int(model["n_candidates"])).astype(np.float32)
+        self.explore_eps = float(explore_eps)
+        self.rng = np.random.default_rng([seed, 17])
+        self.core = self.beat = None
+        self._layers = None
+
+    def value(self, X: np.ndarray) -> np.ndarray:
+        """The learned value of section states ``X`` (..., 4), row by row in float64
+        (:func:`agents.policies.mlp_forward`): a decision does not depend on the batch."""
+        from ..policies import mlp_forward, torch_layers
+
+        if self._layers is None:
+            self._layers = torch_layers(self.net)
+        F = self.rew.features(X.reshape(-1, 4))
+        return mlp_forward(F, self._layers).reshape(X.shape[:-1])
+
+    @classmethod
+    def load(cls, folder: str | Path, best: bool = True) -> "FVIController":
+        """The controller of a run or model folder (``model.json`` + ``best_value.pt``)."""
+        import torch
+
+        d = Path(folder)
+        mj = d / "model.json"
+        if not mj.is_file():
+            raise FileNotFoundError(f"{mj} is missing: not an agents.fvi run folder (train one "
+                                    f"with python -m agents.fvi --out {d})")
+        model = json.loads(mj.read_text())
+        wf = d / ("best_value.pt" if best and (d / "best_value.pt").is_file() else "value.pt")
+        if not wf.is_file():
+            raise FileNotFoundError(f"{wf} is missing: the run has no finished round")
+        net = value_net(int(model["hidden"]))
+        net.load_state_dict(torch.load(wf, weights_only=True))
+        net.eval()
+        return cls(net, model)
+
+    def attach(self, venv: Any) -> None:
+        self.core = plant_for_fvi(venv)
+        check_cycle_env(self.core, self.model.get("env_id", "env"))
+        self.beat = OneBeat(self.core.settings, self.cands, rows=self.core.n)
+        self.phi_hat = None if self.core.settings.observe_phi else np.full(self.core.n, 0.15)
+
+    def reset(self, seeds: Sequence[int]) -> None:
+        if getattr(self, "phi_hat", None) is not None:
+            self.phi_hat[:] = 0.15
+
+    def act_batch(self, obs: np.ndarray, infos: Any = None) -> np.ndarray:
+        if self.core is None:
+            raise RuntimeError("FVIController.attach(venv) must be called before act_batch")
+        # the sensed state (noise, nominal model); without phi, the model's own prediction
+        Xn, ok = self.beat(self.core.snapshot(sensed=True, phi=self.phi_hat))
+        Q = self.rew(Xn) + self.gamma * self.value(Xn)
+        Q[~ok] = -np.inf
+        best = np.argmax(Q, axis=1)
+        a = self.cands[best].astype(float)
+        if self.explore_eps:
+            r = self.rng.random(a.size) < self.explore_eps
+            a[r] = self.rng.uniform(-1, 1, int(r.sum()))
+        if self.phi_hat is not None:  # phi at the next section, as the model predicts it
+            k = np.abs(self.cands[None, :] - a[:, None]).argmin(1)
+            nxt = Xn[np.arange(a.size), k, 3]
+            self.phi_hat = np.where(ok[np.arange(a.size), k] & np.isfinite(nxt), nxt, 0.15)
+        return a[:, None]
+
