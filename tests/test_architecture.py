@@ -14,11 +14,7 @@ PACKAGES = ("lce_jump_env", "agents")
 
 #: cycles that remain, each with the reason; a new cycle fails the test, and so does a listed
 #: one that is gone (remove it here then)
-KNOWN_CYCLES: dict[frozenset[str], str] = {
-    frozenset({"agents.lib.lookahead", "agents.policies"}):
-        "policies loads FVIController, which evaluates its value by policies.mlp_forward: the "
-        "batch-invariant forward pass belongs below both (agents.lib)",
-}
+KNOWN_CYCLES: dict[frozenset[str], str] = {}
 
 
 def _modules() -> dict[str, Path]:

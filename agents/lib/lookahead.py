@@ -141,7 +141,7 @@ class FVIController:
     def value(self, X: np.ndarray) -> np.ndarray:
         """The learned value of section states ``X`` (..., 4), row by row in float64
         (:func:`agents.policies.mlp_forward`): a decision does not depend on the batch."""
-        from ..policies import mlp_forward, torch_layers
+        from .mlp import mlp_forward, torch_layers
 
         if self._layers is None:
             self._layers = torch_layers(self.net)
