@@ -11,7 +11,10 @@ Scripts (each ``python -m agents.<name> --help``):
   (``agents.train --curriculum``);
 - :mod:`agents.orbit_search`: periodic jumping orbits and their Floquet multipliers.
 
-Library modules: :mod:`agents.config` (typed RL Zoo style configs), :mod:`agents.callbacks`
+What the scripts share is in :mod:`agents.lib` (tasks, provenance, the LQR, the one-step
+lookahead controller, curriculum starts, the batch-invariant MLP forward pass); every
+controller and planner steps the physics through :class:`lce_jump_env.BalloonBatch` only.
+Other library modules: :mod:`agents.config` (typed RL Zoo style configs), :mod:`agents.callbacks`
 (chaos metrics in TensorBoard), :mod:`agents.controllers` (classical controllers, the
 full-section-map OGY and the SB3 policy adapter), :mod:`agents.mpc` (model-predictive
 targeting on copies of the env), :mod:`agents.features` (orbit-deviation observations),
