@@ -300,7 +300,7 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path
     if name == "mpc":
         if task not in MPC_TASKS:
             return None, f"only on {', '.join(MPC_TASKS)}", ""
-        from .imitate import expert_for
+        from .mpc import expert_for
 
         h, w_pair, cand = MPC_TASKS[task]
         probe = expert_for(env_id, kw, h, cand, w_pair=w_pair)

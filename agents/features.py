@@ -17,7 +17,7 @@ In a training config (RL Zoo layout)::
     vec_env_wrapper:
       - agents.features.OrbitFeaturesVecEnv: {scale: 0.005}
 
-``agents.train`` wraps the training and evaluation envs; ``PolicyController`` (the benchmark,
+``agents.train`` wraps the training and evaluation envs; ``agents.load_policy`` (the benchmark,
 ``agents.evaluate``) applies the same transform from the run's ``config.yaml``. The wrapper's
 ``w_lqr`` (default 0) adds ``w_lqr * exp(-q / rho)``, the dense reward :mod:`agents.fvi` trains on
 (``q`` the section LQR's cost-to-go of the deviation), and
@@ -31,15 +31,16 @@ from typing import Any
 
 import numpy as np
 
-from lce_jump_env.env import OBS_CENTER, OBS_SCALE
+from lce_jump_env.plant import OBS_CENTER, OBS_SCALE, SECTION_IDX
+from lce_jump_env.tasks import ORBIT_2505
 
 __all__ = ["OrbitFeatures", "OrbitFeaturesVecEnv", "WRAPPERS", "wrapper_transform"]
 
 #: the h = 2.505 period-1 orbit at I = 0.51 (one jump per beat): (y, ydot, r, phi) at the
 #: maximum of r, the fixed point of the env's section map at a = 0 (Newton on exact copies of
 #: the env's core, finite-difference Jacobian; residual 4e-14)
-ORBIT_STATE = (1.4134855461311024, 1.3583321852160082, 1.405539986274484, 0.2304215431741128)
-SECTION_IDX = [0, 1, 2, 4]  # y, ydot, r, phi in the observation (rdot = 0 at the section)
+ORBIT_STATE = tuple(ORBIT_2505[:3] + ORBIT_2505[4:])
+# SECTION_IDX: y, ydot, r, phi in the observation as in the state (rdot = 0 at the section)
 
 
 class OrbitFeatures:
@@ -61,7 +62,7 @@ class OrbitFeatures:
             raise ValueError(f"OrbitFeatures: lqr_feature must be true or false, got {lqr_feature!r}")
         self.K = None
         if lqr_feature:  # the section LQR's action -K (x - x*) as one more feature
-            from .controllers import section_model
+            from .lib.section import section_model
 
             self.K = section_model("LCEBalloonJumpCycle-v0").K
         self.n_extra = 5 if lqr_feature else 4
@@ -92,7 +93,7 @@ def _vec_wrapper_class() -> type:
             self.w_distance, self.w_lqr = float(w_distance), float(w_lqr)
             self.lqr = None
             if self.w_lqr:  # the section LQR's cost-to-go of the h = 2.505 orbit (agents.fvi)
-                from .fvi import lqr_cost
+                from .lib.lookahead import lqr_cost
 
                 self.lqr = lqr_cost("LCEBalloonJumpCycle-v0")
             lo, hi = venv.observation_space.low, venv.observation_space.high

@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+import agents
 import lce_jump_env  # noqa: F401
 from agents.controllers import DelayedFeedback
 from agents.episodes import hold_steps_for, run_episodes, run_single
@@ -34,7 +35,7 @@ def _same(a, b):
 def test_sb3_policy_batched_equals_one_env_per_seed():
     """The seeds of the issue where a torch batch pass flipped outcomes: batched and one
     gym.make env per seed agree seed by seed, including 240 beats past the limit."""
-    pol = load_policy(MODELS / "ppo_period2_cycle")
+    pol = agents.load_policy(MODELS / "ppo_period2_cycle")
     seeds = list(range(20000, 20006))
     hold = hold_steps_for(pol.env_id, pol.env_kwargs)
     batched = run_episodes(pol, seeds, hold_steps=hold)
