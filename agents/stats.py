@@ -16,18 +16,9 @@ from typing import Sequence
 
 import numpy as np
 
+from .metrics import wilson_ci
+
 __all__ = ["McNemar", "PairedDiff", "mcnemar", "paired_bootstrap", "wilson_ci"]
-
-
-def wilson_ci(k: int, n: int, z: float = 1.959964) -> tuple[float, float, float]:
-    """``(rate, low, high)``: the Wilson score interval of ``k`` successes in ``n``."""
-    if n <= 0:
-        return math.nan, math.nan, math.nan
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return p, max(0.0, c - h), min(1.0, c + h)
 
 
 @dataclass(frozen=True)
