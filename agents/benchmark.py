@@ -86,8 +86,8 @@ CONTROLLERS = CLASSICAL + ("ppo", "sac") + PLANNERS
 MPC_TASKS: dict[str, tuple[float | None, float, int]] = {
     "period1_cycle": (2.505, 1.0, 128), "period2_cycle": (None, 1.0, 64),
     "height_cycle": (None, 0.0, 64)}
-#: the tasks where the sampling planner also runs the robustness conditions (its CPU cost)
-MPC_ROBUSTNESS = ("period1_cycle",)
+#: the tasks where the planners also run the robustness conditions (their CPU cost)
+PLANNER_ROBUSTNESS = ("period1_cycle",)
 ONLY_ON = {"apex_constant": ("height", "height_cycle"),
            "ogy_section": ("period1_cycle", "hold", "capture")}
 ONE_D = ("delayed_feedback", "ogy", "ogy_section", "mpc")  # controllers of one action
@@ -795,8 +795,8 @@ def main(argv: list[str] | None = None) -> int:
                     continue
                 sd = pseeds if name == "mpc" else seeds
                 for cond in args.conditions:
-                    if name == "mpc" and cond != "nominal" and task not in MPC_ROBUSTNESS:
-                        continue  # the sampling planner's robustness: on its main task only
+                    if league == "planner" and cond != "nominal" and task not in PLANNER_ROBUSTNESS:
+                        continue  # the planners' robustness (their CPU cost): on their main task
                     key = f"v{CACHE_VERSION}/{task}/{name}/{cond}/{fp}"
                     cell = cache.get(key)
                     if cell is not None and not _valid_cell(cell, sd):
