@@ -384,6 +384,16 @@ STOPPED = 7  # stopped at the requested event kind (stop_kind)
 STATUS_NAMES = STATUS_NAMES + ("stopped at event",)
 ALL_EVENTS = (1 << len(EVENT_NAMES)) - 1  # record_mask recording every kind
 
+# The step memory of event_integrate_resumable, one float64 row per run (see fresh_memory).
+(MEM_H_FLIGHT, MEM_H_ONSET, MEM_ONSET_PENDING, MEM_AIMED, MEM_D_MAX, MEM_T_A, MEM_PHI_A,
+ MEM_T_FRESH, MEM_VALID) = range(9)
+N_MEM = 9
+
+
+def fresh_memory(n: int | None = None) -> np.ndarray:
+    """An unset step memory for :func:`event_integrate_resumable` (``n`` rows for a batch)."""
+    return np.zeros(N_MEM) if n is None else np.zeros((n, N_MEM))
+
 
 @jit
 def _f4(x, z, p, t_a, phi_a, lit, contact, sig, t_base, K, m):
@@ -791,7 +801,53 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
     Returns
     -------
     (status, t, n_accepted, n_rejected, n_out, n_ev, h_next, out_k)
+
+    Every call starts with a fresh step memory (the flight and contact-onset step proposals,
+    the light piece's anchor of phi): a run split into calls takes other steps than one long
+    run. :func:`event_integrate_resumable` carries that memory, for runs that must not depend
+    on where they are split.
     """
+    return _event_core(s, mode, np.empty(N_MEM), False, t0, t_end, p, rtol, atol, h0, h_max, out_t0,
+                       dt_out, out_k, out, ev, record_from, record_mask, max_steps, stop_kind)
+
+
+@jit
+def event_integrate_resumable(s, mode, mem, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out,
+                              out_k, out, ev, record_from, record_mask, max_steps, stop_kind):
+    """:func:`event_integrate` with its step memory carried in ``mem``: exact resumes.
+
+    ``mem`` (float64[:data:`N_MEM`]) holds what :func:`event_integrate` forgets between calls:
+    the flight step to restore at take-off, the first step of the last contact, the pending
+    onset and aimed-take-off flags, the deepest indentation of the current contact, the anchor
+    ``(t_a, phi_a)`` of phi's closed form on the current light piece and the time before which
+    a stopped-at event is not recorded again. Start a run with ``mem[MEM_VALID] = 0`` (see
+    :func:`fresh_memory`); the call then initialises it from ``s`` and ``t0``, and every call
+    leaves it valid for the next. Reset it after changing the state or the parameters.
+
+    Two more differences make the run independent of where it is split:
+
+    * the last step is not shortened to end on ``t_end``: the call stops after the first
+      accepted step that reaches ``t_end``, and returns that step's end as ``t`` (>= ``t_end``);
+      its events are recorded up to there. ``t_end`` is a request to stop, not a grid point.
+    * the contact boundary layers are not cut short at ``t_end``, and a call stops (status
+      ``EV_FULL``) while the event buffer still has room for every record a step and its
+      boundary layers can write, so the buffer's size never changes a step.
+
+    A run from ``t0`` to ``t2`` and the same run split at any ``t1`` (resumed with the returned
+    ``s``, ``mode``, ``mem``, ``t`` and ``h_next``) then take the same steps and give the same
+    states and events bit for bit, provided no output grid is requested (``dt_out <= 0``; an
+    output buffer's room limits the steps) and the step budget is not spent. The step floor
+    that reports ``STEP_UNDERFLOW`` scales with ``t_end``: it decides failures only.
+    """
+    return _event_core(s, mode, mem, True, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out,
+                       out_k, out, ev, record_from, record_mask, max_steps, stop_kind)
+
+
+@jit
+def _event_core(s, mode, mem, resumable, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out,
+                out_k, out, ev, record_from, record_mask, max_steps, stop_kind):
+    """The integrator of :func:`event_integrate`; ``resumable`` selects the variant of
+    :func:`event_integrate_resumable` (``mem`` read and written) over the per-call one."""
     K = np.empty((16, 5))
     F = np.empty((7, 5))
     z = np.empty(5)
@@ -818,6 +874,22 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
     want_rmax = (record_mask & (1 << R_MAX)) != 0
     # an apex or r maximum this close to the start is the one a previous call stopped at
     t_fresh = t0 + 1e-6
+    # room kept in the event buffer at the top of each step: enough, when resumable, for every
+    # record of the step and of its boundary layers (whose own room checks then always pass)
+    ev_room = _EV_ROOM
+    t_limit = t_end  # a boundary layer never passes this
+    if resumable:
+        ev_room = 3 * _EV_ROOM
+        t_limit = np.inf
+        if mem[MEM_VALID] != 0.0:
+            h_mem_flight = mem[MEM_H_FLIGHT]
+            h_onset = mem[MEM_H_ONSET]
+            onset_pending = mem[MEM_ONSET_PENDING] != 0.0
+            aimed = mem[MEM_AIMED] != 0.0
+            d_max = mem[MEM_D_MAX]
+            t_a = mem[MEM_T_A]
+            phi_a = mem[MEM_PHI_A]
+            t_fresh = mem[MEM_T_FRESH]
     v_min = 1e-3  # boundary layers in sigma only for transversal contacts (|d'| above this)
     # the sigma layers take few steps, so they are run tighter than the rest: their errors
     # then stay below the time steps' at every tolerance
@@ -836,7 +908,7 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
         if n_acc + n_rej >= max_steps:
             status = MAX_STEPS
             break
-        if n_ev + _EV_ROOM > n_ev_max:
+        if n_ev + ev_room > n_ev_max:
             status = EV_FULL
             break
         last = False
@@ -848,7 +920,7 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
                 status = OUT_FULL
                 break
             hs = min(hs, (room - 1) * dt_out)
-        if t + hs >= t_end:
+        if t + hs >= t_end and not resumable:
             hs = t_end - t
             last = True
         err = _dop853_step(t, z, hs, p, t_a, phi_a, lit, contact, False, 0.0, 4, K, tmp, znew,
@@ -950,7 +1022,7 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
                       and n_ev + _EV_ROOM <= n_ev_max):
                     # cross the take-off boundary layer in sigma, down to sigma = 0 exactly
                     tau, n_out, n_ev, out_k, n_sig = _sigma_phase(
-                        z, t, math.sqrt(d), 0.0, t_end, p, t_a, phi_a, lit, sig_rtol, sig_atol, K, F,
+                        z, t, math.sqrt(d), 0.0, t_limit, p, t_a, phi_a, lit, sig_rtol, sig_atol, K, F,
                         tmp, znew, out, n_out, out_t0, dt_out, out_k, ev, n_ev, record_from,
                         record_mask, stop_kind == R_MAX)
                     n_acc += n_sig
@@ -1001,7 +1073,7 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
                 if v > v_min and n_ev + _EV_ROOM <= n_ev_max:
                     d_est = (15.0 * v * v / (16.0 * p[E_] * math.sqrt(z[2]))) ** 0.4
                     tau, n_out, n_ev, out_k, n_sig = _sigma_phase(
-                        z, t, 0.0, math.sqrt(0.5 * d_est), t_end, p, t_a, phi_a, lit, sig_rtol, sig_atol,
+                        z, t, 0.0, math.sqrt(0.5 * d_est), t_limit, p, t_a, phi_a, lit, sig_rtol, sig_atol,
                         K, F, tmp, znew, out, n_out, out_t0, dt_out, out_k, ev, n_ev,
                         record_from, record_mask, stop_kind == R_MAX)
                     n_acc += n_sig
@@ -1026,6 +1098,17 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
     s[4] = phi_exact(t - t_a, phi_a, lit, I)
     mode[0] = 1 if lit else 0
     mode[1] = 1 if contact else 0
+    if resumable:
+        mem[MEM_H_FLIGHT] = h_mem_flight
+        mem[MEM_H_ONSET] = h_onset
+        mem[MEM_ONSET_PENDING] = 1.0 if onset_pending else 0.0
+        mem[MEM_AIMED] = 1.0 if aimed else 0.0
+        mem[MEM_D_MAX] = d_max
+        mem[MEM_T_A] = t_a
+        mem[MEM_PHI_A] = phi_a
+        # after a stop at an event, the next call must not record or stop at it again
+        mem[MEM_T_FRESH] = t + 1e-6 if status == STOPPED else t_fresh
+        mem[MEM_VALID] = 1.0
     return status, t, n_acc, n_rej, n_out, n_ev, h, out_k
 
 
@@ -1080,6 +1163,28 @@ def batch_integrate(S, M, T, T_END, H, P, rtol, atol, h_max, EV, N_EV, STATUS, R
         res = event_integrate(S[k], M[k], T[k], T_END[k], P[k], rtol, atol, H[k], h_max, 0.0,
                               0.0, 0, out, EV[k], RECORD_FROM[k], record_mask, max_steps,
                               stop_kind)
+        STATUS[k] = res[0]
+        T[k] = res[1]
+        N_EV[k] = res[5]
+        H[k] = res[6]
+
+
+@pjit
+def batch_integrate_resumable(S, M, MEM, T, T_END, H, P, rtol, atol, h_max, EV, N_EV, STATUS,
+                              RECORD_FROM, record_mask, max_steps):
+    """:func:`batch_integrate` with exact resumes: :func:`event_integrate_resumable` per row.
+
+    ``MEM[k]`` (:data:`N_MEM`) is row ``k``'s step memory (start with :func:`fresh_memory`),
+    advanced in place with the rest; ``T[k]`` returns the end of the row's last step, at or
+    just past ``T_END[k]``. A row's states and events do not depend on how its run is split
+    into calls, nor on the size of ``EV``.
+    """
+    n = S.shape[0]
+    for k in prange(n):
+        out = np.empty((0, N_OUT_COLS))
+        res = event_integrate_resumable(S[k], M[k], MEM[k], T[k], T_END[k], P[k], rtol, atol,
+                                        H[k], h_max, 0.0, 0.0, 0, out, EV[k], RECORD_FROM[k],
+                                        record_mask, max_steps, -1)
         STATUS[k] = res[0]
         T[k] = res[1]
         N_EV[k] = res[5]
