@@ -92,3 +92,90 @@ def test_batch_resumable_equals_serial_resumable_runs():
         np.testing.assert_array_equal(EV[k, :N[k]], ev)
         np.testing.assert_array_equal(MEM[k], mem)
         assert T[k] == t and H[k] == h
+
+
+# --------------------------------------------------------------------------------------------
+# The survival analysis
+# --------------------------------------------------------------------------------------------
+from lce_jump_env.transients import (LongSettings, escape_rate, long_runs, settle_time,  # noqa: E402
+                                     survival_curve)
+
+
+@pytest.mark.nojit
+def test_escape_rate_recovers_a_known_rate_from_censored_exponential_lifetimes():
+    rng = np.random.default_rng(3)
+    kappa = 1.0 / 4000.0
+    hits = 0
+    for rep in range(40):
+        x = rng.exponential(1.0 / kappa, 64)
+        fit = escape_rate(x, 5000.0, n_boot=0)  # about 30% censored
+        assert fit.n == 64 and fit.n_events == int(np.sum(x <= 5000.0))
+        hits += fit.lo <= kappa <= fit.hi
+    assert hits >= 34  # a 95% interval covers the true rate in about 38 of 40 repetitions
+    big = escape_rate(rng.exponential(1.0 / kappa, 4000), 5000.0, n_boot=200)
+    assert abs(big.kappa / kappa - 1) < 0.06 and big.ks_p > 0.01
+    assert big.lifetime_interval[0] < 4000.0 < big.lifetime_interval[1]
+    # memoryless: the tail after t0 has the same rate
+    tail = escape_rate(rng.exponential(1.0 / kappa, 4000), 8000.0, t0=3000.0, n_boot=0)
+    assert tail.lo <= kappa <= tail.hi and tail.n < 4000
+
+
+@pytest.mark.nojit
+def test_escape_rate_of_the_open_tent_map_is_ln_of_half_its_slope():
+    # x -> 3 min(x, 1 - x) on [0, 1]: the middle third escapes each step, and the fraction of
+    # uniform starts still inside after n steps is (2/3)^n exactly: kappa = ln 1.5 per step
+    rng = np.random.default_rng(0)
+    x = rng.random(20000)
+    life = np.zeros(x.size)
+    alive = np.ones(x.size, dtype=bool)
+    for _ in range(30):
+        x = np.where(alive, 3.0 * np.minimum(x, 1.0 - x), x)
+        alive &= (x >= 0.0) & (x <= 1.0)
+        life += alive
+    fit = escape_rate(life, 12.0, dt=1.0, n_boot=200)  # the few alive past 12 are censored
+    assert fit.lo <= np.log(1.5) <= fit.hi and abs(fit.kappa - np.log(1.5)) < 0.01
+    assert fit.ks_p > 0.01
+    np.testing.assert_allclose(survival_curve(life, [0.5, 1.5, 2.5]), (2 / 3) ** np.arange(1, 4),
+                               atol=0.01)
+
+
+@pytest.mark.nojit
+def test_escape_rate_flags_a_tail_that_is_not_exponential_and_bounds_persistent_chaos():
+    rng = np.random.default_rng(1)
+    mix = np.concatenate([rng.exponential(200.0, 250), rng.exponential(3000.0, 250)])
+    assert escape_rate(mix, 1500.0, n_boot=300).ks_p < 0.01
+    never = escape_rate(np.full(32, np.inf), 50000.0)  # no start settles: only a bound
+    assert never.kappa == 0.0 and never.lo == 0.0 and never.lifetime == np.inf
+    assert never.hi == pytest.approx(-np.log(0.025) / (32 * 50000.0), rel=1e-6)
+
+
+@pytest.mark.nojit
+def test_settle_time_is_the_start_of_the_first_cycle_every_later_cycle_repeats():
+    t = np.arange(40.0)
+    yv = np.tile([[1.0, 0.1], [2.0, 0.2]], (20, 1))
+    yv[:15] += np.linspace(0.5, 0.01, 15)[:, None]  # a transient, then period 2
+    sec = np.column_stack([t, yv])
+    ts, bound = settle_time(sec, 2)
+    assert ts == 15.0 and not bound  # points 15, 16 are the first cycle every later one repeats
+    ts, bound = settle_time(sec[20:], 2)
+    assert ts == 20.0 and bound
+
+
+def test_long_runs_settle_at_i047_and_read_the_regime_at_any_horizon():
+    p = L.BalloonParams(I=0.47).as_array()
+    S = np.tile(np.array(L.DEFAULT_STATE0), (2, 1))
+    S[1, 0] += 3e-9
+    st = LongSettings(horizon=6000.0, checkpoints=(3000.0, 6000.0))
+    runs = long_runs(np.tile(p, (2, 1)), S, st)
+    for r in runs:
+        assert r.settled and r.final.kind == "periodic" and r.t_stop <= 6000.0
+        assert r.at[6000.0].label == r.final.label
+        assert r.kind_at(6000.0, st) == "periodic"
+        # the lock is at most one window before the classification first reads periodic
+        first = next(t for t in st.horizons if r.kind_at(t, st) == "periodic")
+        assert r.settle_time < first
+    # the same rows split into other segments give the same runs
+    again = long_runs(np.tile(p, (2, 1)), S, LongSettings(horizon=6000.0, seg=750.0,
+                                                          checkpoints=(3000.0, 6000.0)))
+    for a, b in zip(runs, again):
+        assert a.settle_time == b.settle_time and a.final.label == b.final.label
