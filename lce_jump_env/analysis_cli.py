@@ -479,6 +479,7 @@ class _Reproduction:
         self.rk4: dict[str, Any] = {}
         self.standalone: list[tuple[str, float, float]] = []
         self.figures: list[str] = []
+        self.transients: dict[str, Any] | None = None  # the long-horizon stage (--transients)
 
     # -- helpers ------------------------------------------------------------------------
     @contextlib.contextmanager
@@ -895,6 +896,14 @@ class _Reproduction:
         w(f"{len(verdicts)} statements of the paper checked: **{n_agree} agree, {n_partly} agree "
           f"in part, {n_diff} differ**. The verdict rules are in [How to read the tables]"
           "(#how-the-numbers-are-made).")
+        if self.transients is not None:
+            from .transients_report import verdicts as long_verdicts
+
+            lv = long_verdicts(self.transients)
+            H = self.transients["settings"].horizon
+            w(f"Judged at t = {H:g} instead ([the long horizon](#the-long-horizon-transient-"
+              f"chaos-t--{H:g})): {len(lv)} statements, {lv.count('agrees')} agree, "
+              f"{lv.count('partly')} agree in part, {lv.count('differs')} differ.")
         w("")
         self._summary_bullets(w)
         w("")
@@ -956,6 +965,13 @@ class _Reproduction:
             d = self.diagrams[fig]
             w(f"![Fig. {fig}]({self._link(d['figure'])})")
         w("")
+        if self.transients is not None:
+            from .transients_report import write_section
+
+            write_section(w, self.transients, self._link,
+                          {(r[1], r[2]): r[5] for r in ex_rows},
+                          command=f"lce-jump reproduce --transients --horizon "
+                                  f"{self.transients['settings'].horizon:g}")
         self._beyond_section(w)
         self._rk4_section(w)
         self._why_section(w)
@@ -1466,6 +1482,10 @@ class _Reproduction:
             for key, d in self.energy.items() if isinstance(key, tuple) for I, tag in [key]}
         data = dict(config=dataclasses.asdict(self.cfg), examples=ex_out, claims=claims,
                     energy=energy, timings=self.timings, standalone=self.standalone)
+        if self.transients is not None:
+            from .transients_report import to_json
+
+            data["transients"] = to_json(self.transients, runs=False)
         path.write_text(json.dumps(data, default=_json_default, indent=1))
 
 
@@ -1496,6 +1516,15 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         if cfg.rk4:
             with rep._stage("the paper's RK4 at h = 1e-4"):
                 rep.run_rk4()
+        if args.transients:
+            from .transients_report import run_stage
+
+            with rep._stage(f"long horizon: every example point and Figs. 7, 15, 23 to "
+                            f"t = {args.horizon:g} (--transients)"):
+                rep.transients = run_stage(
+                    out, horizon=args.horizon, starts=cfg.starts, eps=cfg.eps, num=cfg.num,
+                    rtol=cfg.rtol, progress=not args.no_progress)
+                rep.figures += rep.transients["figures"]
     except KeyboardInterrupt:
         print("lce-jump reproduce: interrupted; finished sweeps are cached: rerun with --resume "
               "to continue", file=sys.stderr)
@@ -1602,4 +1631,9 @@ def register(subparsers) -> None:
     sp.add_argument("--no-cache", action="store_true", help="keep no cache on disk")
     sp.add_argument("--resume", action="store_true", help="reuse finished sweeps from the cache")
     sp.add_argument("--no-progress", action="store_true", help="no progress bars")
+    sp.add_argument("--transients", action="store_true",
+                    help="add the long-horizon stage (every example point and Figs. 7, 15, 23 "
+                         "run until settled or --horizon; about 3-4 more minutes on two cores)")
+    sp.add_argument("--horizon", type=float, default=50000.0,
+                    help="horizon of --transients (default 50000)")
     sp.set_defaults(func=cmd_reproduce)

@@ -17,7 +17,8 @@ import numpy as np
 from .params import PARAM_NAMES, STATE_NAMES, BalloonParams
 
 # Modules contributing subcommands (each defines register(subparsers)).
-_SUBCOMMAND_MODULES = ("lce_jump_env.bench", "lce_jump_env.analysis_cli")
+_SUBCOMMAND_MODULES = ("lce_jump_env.bench", "lce_jump_env.analysis_cli",
+                       "lce_jump_env.transients_report")
 
 
 class CLIError(Exception):

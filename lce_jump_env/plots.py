@@ -34,6 +34,8 @@ __all__ = [
     "plot_regime_map",
     "plot_lyapunov_curve",
     "plot_window_work",
+    "plot_survival",
+    "plot_transient_diagram",
     "PARAM_LABELS",
 ]
 
@@ -447,5 +449,93 @@ def plot_window_work(hertz, damping, paper_points: Sequence[tuple[float, float, 
     ax.legend(fontsize=7)
     if title:
         ax.set_title(title, fontsize=8)
+    fig.tight_layout()
+    return _finish(fig, path)
+
+
+def plot_survival(curves: Sequence[dict[str, Any]], horizon: float, path: str | Path | None = None,
+                  *, mark: float | None = None, title: str = ""):
+    """Survival curves of transient chaos: the fraction of starts not yet settled against t.
+
+    Each entry of ``curves``: ``label``, ``times`` (settle times, inf = not settled by the
+    horizon) and optionally ``fit`` (an :class:`~.transients.EscapeFit`, drawn as its
+    exponential from its ``t0``). ``mark`` draws a vertical line (e.g. the paper's t = 5000).
+    """
+    plt = _pyplot()
+    from .transients import survival_curve
+
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    t = np.linspace(0.0, horizon, 801)
+    never = [c["label"] for c in curves if not np.any(np.isfinite(c["times"]))]
+    if never:  # one line for every point none of whose starts ever settled
+        ax.plot([0, horizon], [1, 1], color="0.3", lw=2.5, alpha=0.5,
+                label="none settled:\n" + "\n".join(", ".join(never[i:i + 3])
+                                                      for i in range(0, len(never), 3)))
+    shown = [c for c in curves if np.any(np.isfinite(c["times"]))]
+    for i, c in enumerate(shown):
+        x = np.asarray(c["times"], float)
+        s = survival_curve(x, t)
+        col = f"C{i % 10}"
+        ax.step(t, np.maximum(s, 0.5 / x.size), where="post", color=col, lw=1.2,
+                ls="-" if i < 10 else "--", label=c["label"])
+        fit = c.get("fit")
+        if fit is not None and fit.kappa > 0 and fit.n_events >= 3:
+            tt = t[t >= fit.t0]
+            s0 = survival_curve(x, [fit.t0])[0]
+            ax.plot(tt, s0 * np.exp(-fit.kappa * (tt - fit.t0)), ls=":", color=col, lw=1)
+    if mark is not None:
+        ax.axvline(mark, color="0.5", lw=0.8, ls="--")
+    ax.set_yscale("log")
+    ax.set_ylim(0.5 / max(len(c["times"]) for c in curves) * 0.9, 1.1)
+    ax.set_xlim(0, horizon)
+    ax.set_xlabel("t")
+    ax.set_ylabel("fraction of starts not yet settled")
+    ax.legend(fontsize=6, ncol=2, loc="lower left")
+    ax.set_title(title, fontsize=8)
+    fig.tight_layout()
+    return _finish(fig, path)
+
+
+def plot_transient_diagram(param: str, values, runs, t_short: float, t_long: float,
+                           path: str | Path | None = None, *, points: int = 150, title: str = ""):
+    """A bifurcation diagram at the long horizon from :class:`~.transients.LongRun` s (one per
+    value), with the values whose regime changed since ``t_short`` marked: chaotic at
+    ``t_short`` and settled by ``t_long`` (green, below the axis), or periodic at ``t_short``
+    and not at ``t_long`` (red)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    values = np.asarray(values, float)
+    for per in (False, True):
+        xs, ys = [], []
+        for v, r in zip(values, runs):
+            if (r.at[t_long].kind == "periodic") != per:
+                continue
+            h = r.apex_tail_at[t_long][-points:]
+            xs.append(np.full(h.size, v))
+            ys.append(h)
+        if xs:
+            ax.scatter(np.concatenate(xs), np.concatenate(ys), s=1.5 if per else 0.6,
+                       c=["C0" if per else "k"], alpha=1.0 if per else 0.8, linewidths=0,
+                       rasterized=True)
+    short = np.array([r.at[t_short].kind for r in runs])
+    long_ = np.array([r.at[t_long].kind for r in runs])
+    settled = (short == "chaotic") & (long_ != "chaotic")
+    lost = (short == "periodic") & (long_ != "periodic")
+    top = max([float(np.max(r.apex_tail_at[t_long])) for r in runs if r.apex_tail_at[t_long].size]
+              + [1.0])
+    if settled.any():
+        ax.plot(values[settled], np.full(settled.sum(), -0.04 * top), "^", color="C2", ms=4,
+                label=f"chaotic at t = {t_short:g}, settled by {t_long:g} ({settled.sum()})")
+    if lost.any():
+        ax.plot(values[lost], np.full(lost.sum(), -0.04 * top), "v", color="C3", ms=4,
+                label=f"periodic at t = {t_short:g}, not at {t_long:g} ({lost.sum()})")
+    if settled.any() or lost.any():
+        ax.legend(loc="upper left", fontsize=7)
+    ax.set_xlabel(PARAM_LABELS.get(param, param))
+    ax.set_ylabel(r"apex height $\bar y$")
+    ax.set_xlim(values.min(), values.max())
+    ax.set_ylim(bottom=-0.08 * top)
+    ax.set_title((title + "\n" if title else "") + f"one start per value; the last {points} apexes "
+                 f"before t = {t_long:g} (blue: periodic there, black: not)", fontsize=8)
     fig.tight_layout()
     return _finish(fig, path)

@@ -39,6 +39,9 @@ __all__ = [
     "EscapeFit",
     "escape_rate",
     "survival_curve",
+    "PointTransients",
+    "point_transients",
+    "as_bifurcation",
 ]
 
 _MASK = (1 << ph.APEX) | (1 << ph.R_MAX) | (1 << ph.LIGHT_ON)
@@ -106,6 +109,7 @@ class LongRun:
     status: int = 0
     apex_tail: np.ndarray = field(default_factory=lambda: np.empty(0))  # last apexes at the horizon
     apex_tail_at: dict[float, np.ndarray] = field(default_factory=dict)
+    final_state: np.ndarray = field(default_factory=lambda: np.full(5, np.nan))
 
     @property
     def settled(self) -> bool:
@@ -279,7 +283,7 @@ def long_runs(P: np.ndarray, S0: np.ndarray, settings: LongSettings | None = Non
     for k in range(n):
         out.append(LongRun(float(settle[k]), float(t_stop[k]), final[k], kinds[k], at[k],
                            bool(bound[k]), int(status_out[k]), tails[k][float(ends[-1])],
-                           tails[k]))
+                           tails[k], S[k].copy()))
     return out
 
 
@@ -409,3 +413,82 @@ def _ks(x: np.ndarray, cens: np.ndarray, kappa: float, dt: float) -> float:
     lag = dt if dt > 0 else 0.0  # on a lattice P(T > n dt) = q^(n + 1)
     return float(max(np.max(np.abs(after - np.exp(-kappa * (ends + lag)))),
                      np.max(np.abs(before - np.exp(-kappa * ends)))))
+
+
+# --------------------------------------------------------------------------------------------
+# Ensembles at parameter points and along a parameter
+# --------------------------------------------------------------------------------------------
+@dataclass
+class PointTransients:
+    """The long runs of ``starts`` nearby starts at one parameter point."""
+
+    param: str
+    value: float
+    runs: list[LongRun]
+    settings: LongSettings
+
+    @property
+    def settle_times(self) -> np.ndarray:
+        return np.array([r.settle_time for r in self.runs])
+
+    def kind_fractions(self, t: float) -> dict[str, float]:
+        """Fractions of the starts in each regime kind on the window ending at ``t``."""
+        ks = [r.kind_at(t, self.settings) for r in self.runs]
+        return {k: ks.count(k) / len(ks) for k in REGIME_KINDS if k in ks}
+
+    def regimes(self, t: float) -> list[Regime]:
+        """The full regimes at checkpoint ``t``."""
+        return [r.at[float(t)] for r in self.runs]
+
+    def unsettled(self, t: float) -> float:
+        """Fraction of the starts not settled by ``t``."""
+        return float(survival_curve(self.settle_times, [t])[0])
+
+    def fit(self, t0: float, **kw) -> EscapeFit:
+        """Escape rate of the starts still unsettled at ``t0``."""
+        return escape_rate(self.settle_times, self.settings.horizon, t0=t0, **kw)
+
+
+def point_transients(points: Sequence[tuple[str, float]], *, base=None, starts: int = 32,
+                     eps: float = 1e-9, seed: int = 0, state0=None,
+                     settings: LongSettings | None = None, block_rows: int = 128,
+                     progress: bool = False) -> list[PointTransients]:
+    """Long runs of the default start and ``starts - 1`` perturbations of it
+    (:func:`~.sweeps.perturbed_starts`, the t = 5000 ensembles' starts) at every point
+    ``(param, value)``, in parallel blocks of about ``block_rows`` rows."""
+    from .sweeps import _progress_bar, perturbed_starts
+
+    st = settings or LongSettings()
+    b = as_params(base)
+    S0 = perturbed_starts(starts, state0, eps, seed)
+    rows = [(i, j) for i in range(len(points)) for j in range(starts)]
+    P_all = [b.replace(**{param: float(v)}).as_array() for param, v in points]
+    got: dict[tuple[int, int], LongRun] = {}
+    bar = _progress_bar(len(rows), "long runs", progress)
+    per_block = max(1, block_rows // starts) * starts
+    try:
+        for a in range(0, len(rows), per_block):
+            blk = rows[a:a + per_block]
+            P = np.array([P_all[i] for i, _ in blk])
+            S = np.array([S0[j] for _, j in blk])
+            res = long_runs(P, S, st, progress=None if bar is None else bar.update)
+            got.update(zip(blk, res))
+    finally:
+        if bar is not None:
+            bar.close()
+    return [PointTransients(param, float(v), [got[(i, j)] for j in range(starts)], st)
+            for i, (param, v) in enumerate(points)]
+
+
+def as_bifurcation(param: str, values: Sequence[float], runs: Sequence[LongRun], t: float,
+                   base=None):
+    """The regimes of one long run per value at checkpoint ``t`` as a
+    :class:`~.sweeps.BifurcationResult` (for its interval summaries and plots)."""
+    from .sweeps import BifurcationResult, RunSummary, SweepSettings
+
+    rows = [[RunSummary(r.at[float(t)], r.final_state, np.empty((0, 2)),
+                        r.apex_tail_at[float(t)])] for r in runs]
+    sw = SweepSettings(t_end=float(t), transient=float(t) - 2000.0 if t > 2000 else 0.0,
+                       stop_converged=False)
+    return BifurcationResult(param, np.asarray(values, float), rows, as_params(base), sw, 1, 0.0,
+                             False)
