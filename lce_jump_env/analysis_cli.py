@@ -897,13 +897,9 @@ class _Reproduction:
           f"in part, {n_diff} differ**. The verdict rules are in [How to read the tables]"
           "(#how-the-numbers-are-made).")
         if self.transients is not None:
-            from .transients_report import verdicts as long_verdicts
+            from .transients_report import summary_text
 
-            lv = long_verdicts(self.transients)
-            H = self.transients["settings"].horizon
-            w(f"Judged at t = {H:g} instead ([the long horizon](#the-long-horizon-transient-"
-              f"chaos-t--{H:g})): {len(lv)} statements, {lv.count('agrees')} agree, "
-              f"{lv.count('partly')} agree in part, {lv.count('differs')} differ.")
+            w(summary_text(self.transients))
         w("")
         self._summary_bullets(w)
         w("")

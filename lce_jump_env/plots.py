@@ -464,7 +464,7 @@ def plot_survival(curves: Sequence[dict[str, Any]], horizon: float, path: str | 
     plt = _pyplot()
     from .transients import survival_curve
 
-    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    fig, ax = plt.subplots(figsize=(7.6, 3.8))
     t = np.linspace(0.0, horizon, 801)
     never = [c["label"] for c in curves if not np.any(np.isfinite(c["times"]))]
     if never:  # one line for every point none of whose starts ever settled
@@ -476,8 +476,11 @@ def plot_survival(curves: Sequence[dict[str, Any]], horizon: float, path: str | 
         x = np.asarray(c["times"], float)
         s = survival_curve(x, t)
         col = f"C{i % 10}"
-        ax.step(t, np.maximum(s, 0.5 / x.size), where="post", color=col, lw=1.2,
+        # drawn while some start is unsettled; a dot where the last one settles
+        ax.step(t, np.where(s > 0, s, np.nan), where="post", color=col, lw=1.2,
                 ls="-" if i < 10 else "--", label=c["label"])
+        if not np.any(np.isinf(x)):
+            ax.plot([x.max()], [1.0 / x.size], "o", color=col, ms=3)
         fit = c.get("fit")
         if fit is not None and fit.kappa > 0 and fit.n_events >= 3:
             tt = t[t >= fit.t0]
@@ -486,11 +489,11 @@ def plot_survival(curves: Sequence[dict[str, Any]], horizon: float, path: str | 
     if mark is not None:
         ax.axvline(mark, color="0.5", lw=0.8, ls="--")
     ax.set_yscale("log")
-    ax.set_ylim(0.5 / max(len(c["times"]) for c in curves) * 0.9, 1.1)
+    ax.set_ylim(0.8 / max(len(c["times"]) for c in curves), 1.1)
     ax.set_xlim(0, horizon)
     ax.set_xlabel("t")
     ax.set_ylabel("fraction of starts not yet settled")
-    ax.legend(fontsize=6, ncol=2, loc="lower left")
+    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     ax.set_title(title, fontsize=8)
     fig.tight_layout()
     return _finish(fig, path)

@@ -184,6 +184,41 @@ def verdicts(data: dict[str, Any]) -> list[str]:
     return out
 
 
+def summary_text(data: dict[str, Any]) -> str:
+    """One paragraph for the report's summary: the verdicts at the long horizon and what
+    changed since t = 5000."""
+    H = data["settings"].horizon
+    v = verdicts(data)
+    text = (f"Judged at t = {H:g} instead ([the long horizon](#the-long-horizon-transient-"
+            f"chaos-t--{H:g}), 29 of the statements): {v.count('agrees')} agree, "
+            f"{v.count('partly')} agree in part, {v.count('differs')} differ.")
+    if len(v) != 29:
+        text = text.replace("29 of the statements", f"{len(v)} of the statements")
+    trans = [r for r in data["examples"] if r["why"].startswith("transient")]
+    if trans:
+        parts = []
+        for r in trans:
+            f = r["fit"]
+            lo, hi = f.lifetime_interval
+            parts.append(f"{r['param']} = {r['value']:g} (chaotic {_pct(r['frac_short'])} at "
+                         f"t = 5000, {_pct(r['frac_long'])} at {H:g}; mean lifetime "
+                         f"{f.lifetime:.0f} [{lo:.0f}, {hi:.0f}])")
+        text += (f" The chaos the paper reports holds only as a transient at "
+                 f"{', '.join(parts)}.")
+    flips = [(fig, c) for fig, d in data["diagrams"].items() for c in d["claims"]
+             if c["short"]["verdict"] != c["long"]["verdict"]]
+    for fig, c in flips:
+        text += (f" Fig. {fig} ({c['words']}): {c['short']['verdict']} at t = 5000, "
+                 f"{c['long']['verdict']} at t = {H:g} (chaotic {_pct(c['short']['chaotic'])} "
+                 f"-> {_pct(c['long']['chaotic'])} of the values).")
+    persistent = [f"{r['param']} = {r['value']:g}" for r in data["examples"]
+                  if r["expect"] == "chaotic" and r["fit"].n > 0 and r["fit"].n_events == 0]
+    if persistent:
+        text += (f" No start settles after t = 5000 at {', '.join(persistent)}: chaos "
+                 f"persistent on this horizon.")
+    return text
+
+
 def write_section(w: Callable[[str], None], data: dict[str, Any], link: Callable[[str], str],
                   short_verdicts: dict[tuple[str, float], str] | None = None,
                   command: str = "lce-jump reproduce --transients") -> None:
@@ -344,8 +379,14 @@ def cmd_transients(args: argparse.Namespace) -> int:
     bad = [f for f in diagrams if f not in known]
     if bad:
         raise CLIError(f"unknown diagram {', '.join(bad)}; the paper's: {', '.join(known)}")
-    if not args.horizon >= 2 * SHORT:
-        raise CLIError(f"--horizon must be at least {2 * SHORT:g}, got {args.horizon:g}")
+    if not args.horizon > SHORT:
+        raise CLIError(f"--horizon must exceed t = {SHORT:g}, got {args.horizon:g}")
+    try:
+        LongSettings(horizon=args.horizon, checkpoints=(SHORT, args.horizon))
+    except ValueError as e:
+        raise CLIError(f"--horizon: {e}") from None
+    if args.starts < 1 or args.num < 2:
+        raise CLIError("--starts must be >= 1 and --num >= 2")
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()

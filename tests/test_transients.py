@@ -179,3 +179,58 @@ def test_long_runs_settle_at_i047_and_read_the_regime_at_any_horizon():
                                                           checkpoints=(3000.0, 6000.0)))
     for a, b in zip(runs, again):
         assert a.settle_time == b.settle_time and a.final.label == b.final.label
+
+
+# --------------------------------------------------------------------------------------------
+# The command
+# --------------------------------------------------------------------------------------------
+def test_transients_command_writes_every_example_point_and_the_diagram(tmp_path, capsys):
+    import json
+    import re
+
+    from lce_jump_env.analysis_cli import PAPER_EXAMPLES
+    from lce_jump_env.cli import main
+
+    out = tmp_path / "figs"
+    rc = main(["transients", "--horizon", "6000", "--starts", "2", "--diagrams", "7", "--num", "3",
+               "-o", str(out), "--report", str(tmp_path / "t.md"), "--json",
+               str(tmp_path / "t.json"), "--no-progress"])
+    assert rc == 0
+    text = (tmp_path / "t.md").read_text()
+    for fig, param, vp, vc, _ in PAPER_EXAMPLES:
+        for v in (vp, vc):
+            assert f"| {fig} | {param} = {v:g} |" in text
+    assert "| 7 | I 0.45-0.5 |" in text and "statements judged at t = 6000" in text
+    for link in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text):
+        assert (tmp_path / link).is_file()
+    assert "/tmp/" not in text and "/work/" not in text
+    data = json.loads((tmp_path / "t.json").read_text())
+    assert len(data["examples"]) == 24 and len(data["examples"][0]["runs"]) == 2
+    assert data["diagrams"]["7"]["kinds"]["6000"][0] in ("periodic", "chaotic")
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["--diagrams", "8"], "unknown diagram"),
+    (["--horizon", "4000"], "--horizon"),
+])
+def test_transients_command_rejects_bad_settings(argv, msg, capsys):
+    from lce_jump_env.cli import main
+
+    assert main(["transients"] + argv) == 2
+    assert msg in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_reproduce_quick_with_the_long_horizon_stage(tmp_path):
+    import json
+
+    from lce_jump_env.cli import main
+
+    out = tmp_path / "figs"
+    assert main(["reproduce", "--quick", "--transients", "--horizon", "6000", "-o", str(out),
+                 "--report", str(tmp_path / "r.md"), "--no-cache", "--no-progress"]) == 0
+    text = (tmp_path / "r.md").read_text()
+    assert "## The long horizon: transient chaos (t = 6000)" in text
+    assert "Judged at t = 6000 instead" in text and "(--transients)" in text
+    data = json.loads((out / "reproduction.json").read_text())
+    assert len(data["transients"]["examples"]) == 24
