@@ -408,8 +408,9 @@ def _ks(x: np.ndarray, cens: np.ndarray, kappa: float, dt: float) -> float:
     ends = np.unique(x[~cens])
     if ends.size == 0:
         return 0.0
-    after = np.mean(x[None, :] > ends[:, None], axis=1)  # P(T > end), empirical
-    before = np.mean(x[None, :] >= ends[:, None], axis=1)  # P(T >= end)
+    xs = np.sort(x)
+    after = 1.0 - np.searchsorted(xs, ends, side="right") / x.size  # P(T > end), empirical
+    before = 1.0 - np.searchsorted(xs, ends, side="left") / x.size  # P(T >= end)
     lag = dt if dt > 0 else 0.0  # on a lattice P(T > n dt) = q^(n + 1)
     return float(max(np.max(np.abs(after - np.exp(-kappa * (ends + lag)))),
                      np.max(np.abs(before - np.exp(-kappa * ends)))))
