@@ -274,6 +274,9 @@ def write_section(w: Callable[[str], None], data: dict[str, Any], link: Callable
         times = (f"{np.median(fin):.0f}, {fin.max():.0f}" if fin.size else "-")
         if fin.size < ts.size:
             times += f" ({ts.size - fin.size} never)"
+        n_bound = sum(x.settle_bound for x in pt.runs)
+        if n_bound:
+            times += f" ({n_bound} upper bounds)"
         cells = [str(r["fig"]), f"{r['param']} = {r['value']:g}", paper]
         if short_verdicts:
             cells.append(short_verdicts.get((r["param"], r["value"]), "-"))
