@@ -211,11 +211,16 @@ def summary_text(data: dict[str, Any]) -> str:
         text += (f" Fig. {fig} ({c['words']}): {c['short']['verdict']} at t = 5000, "
                  f"{c['long']['verdict']} at t = {H:g} (chaotic {_pct(c['short']['chaotic'])} "
                  f"-> {_pct(c['long']['chaotic'])} of the values).")
-    persistent = [f"{r['param']} = {r['value']:g}" for r in data["examples"]
-                  if r["expect"] == "chaotic" and r["fit"].n > 0 and r["fit"].n_events == 0]
+    persistent = []
+    for r in data["examples"]:
+        f = r["fit"]
+        if f.n > 0 and f.n_events == 0:
+            share = r["point"].unsettled(H)
+            persistent.append(f"{r['param']} = {r['value']:g}"
+                              + ("" if share == 1 else f" ({_pct(share)} of the starts)"))
     if persistent:
-        text += (f" No start settles after t = 5000 at {', '.join(persistent)}: chaos "
-                 f"persistent on this horizon.")
+        text += (f" No start unsettled at t = 5000 settles by t = {H:g} at "
+                 f"{', '.join(persistent)}: chaos persistent on this horizon.")
     return text
 
 
