@@ -1633,8 +1633,8 @@ def register(subparsers) -> None:
     sp.add_argument("--no-progress", action="store_true", help="no progress bars")
     sp.add_argument("--transients", action="store_true",
                     help="add the long-horizon stage (every example point and Figs. 7, 15, 23 "
-                         "run until settled or --horizon): about 170 CPU seconds more, 266 s "
-                         "of wall time measured on the 2-core machine at a load average of 6")
+                         "run until settled or --horizon): 161 s more, measured on the 2-core "
+                         "machine at a load average of 3.7 (160 CPU seconds)")
     sp.add_argument("--horizon", type=float, default=50000.0,
                     help="horizon of --transients (default 50000)")
     sp.set_defaults(func=cmd_reproduce)

@@ -433,7 +433,7 @@ def register(subparsers) -> None:
         description="Run the paper's example points (32 starts each) and Figs. 7, 15, 23 (one "
                     "start per value) until every run has settled on a periodic orbit or "
                     "reached the horizon; report settle times, survival curves, escape rates "
-                    "and the paper's statements at t = 5000 and at the horizon. About 170 "
+                    "and the paper's statements at t = 5000 and at the horizon. About 160 "
                     "CPU seconds at the defaults (see the Speed section of docs/reproduction.md).")
     sp.add_argument("--horizon", type=float, default=50000.0, help="longest run (default 50000)")
     sp.add_argument("--starts", type=int, default=32, help="starts per example point (default 32)")
