@@ -21,7 +21,6 @@ mean lifetime ``1/kappa`` with an interval from censored lifetimes.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Sequence
 
