@@ -798,6 +798,8 @@ def main(argv: list[str] | None = None) -> int:
                     if league == "planner" and cond != "nominal" and task not in PLANNER_ROBUSTNESS:
                         continue  # the planners' robustness (their CPU cost): on their main task
                     key = f"v{CACHE_VERSION}/{task}/{name}/{cond}/{fp}"
+                    if task_spec(task)["metric"] == "success":
+                        key += "/beating"  # success needs a beating balloon (agents.episodes)
                     cell = cache.get(key)
                     if cell is not None and not _valid_cell(cell, sd):
                         print(f"benchmark: cached cell {key} does not match these seeds or is "

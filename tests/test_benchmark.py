@@ -348,3 +348,19 @@ def test_lqr_reward_of_the_orbit_features_wrapper():
     assert t(np.zeros((1, 10), np.float32)).shape == (1, 14)
     with pytest.raises(ValueError, match="w_lqr"):
         OrbitFeaturesVecEnv(make_sb3_vec_env("LCEBalloonJumpCycle-v0", n_envs=1), w_lqr=-1.0)
+
+
+def test_a_plant_at_rest_is_no_success():
+    """Seed 20001 with +-2 % parameters: the beating dies (R_p above the lit equilibrium), the
+    balloon rests with equal rest heights and the env says is_success; the benchmark does not."""
+    from agents.benchmark import ConstantPolicy
+
+    env = gym.make("LCEBalloonJumpCycle-v0", param_jitter=0.02)
+    env.reset(seed=20001)
+    for _ in range(120):
+        *_, info = env.step(np.zeros(1, np.float32))
+    assert info["is_success"] and not info["lit"]  # the env's criterion alone is met
+    pol = ConstantPolicy("u", "LCEBalloonJumpCycle-v0", {}, [0.0], "")
+    out = run_episodes(pol, [20001], env_kwargs={"param_jitter": 0.02})
+    assert out[0].success is False
+    assert _same(out[0], run_single(pol, [20001], env_kwargs={"param_jitter": 0.02})[0])
