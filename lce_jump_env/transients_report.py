@@ -20,7 +20,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .analysis_cli import PAPER_CLAIMS, PAPER_DIAGRAMS, PAPER_EXAMPLES, _pct, _short
+from .paper import PAPER_CLAIMS, PAPER_DIAGRAMS, PAPER_EXAMPLES, _pct, _short, claim_verdict
 from .transients import LongSettings, as_bifurcation, point_transients
 
 #: Diagrams re-run to the long horizon by default.
@@ -97,9 +97,7 @@ def run_stage(out: Path, *, horizon: float = 50000.0, starts: int = 32, eps: flo
 
 
 def _claim(res, kind, a, b):
-    from .analysis_cli import _Reproduction
-
-    return _Reproduction._claim(res, kind, a, b)
+    return claim_verdict(res, kind, a, b)
 
 
 def _verdict(pt, expect: str, npts, horizon: float, fit) -> dict[str, Any]:
