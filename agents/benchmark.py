@@ -692,6 +692,8 @@ def plots(res: dict[str, Any], out: Path) -> list[str]:
         ax.bar(x, vals, yerr=[lo, hi], color=col, capsize=3)
         ax.set_xticks(x, names, rotation=20, fontsize=8)
         ax.set_ylabel({"success": "success", "apex_mean": "mean apex", "episode_return": "return"}[metric])
+        if metric == "success":
+            ax.set_ylim(0, 1.05)
         ax.set_title(f"{task} (blue: policies, orange: planners; 95 % intervals)", fontsize=9)
     fig.tight_layout()
     name = "benchmark_overview.png"
