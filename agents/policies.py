@@ -140,7 +140,9 @@ class _SB3Batch:
 
 class SB3Policy(Policy):
     """The deterministic action of a trained SB3 PPO or SAC model (MLP policy), evaluated
-    with :func:`mlp_forward` from its weights and ``vecnormalize.npz``."""
+    with :func:`mlp_forward` from its weights and ``vecnormalize.npz``. A PPO model of a
+    ``Discrete`` action (trained with the env option ``action_levels``) takes its most likely
+    level and returns the normalised action of that level."""
 
     def __init__(self, folder: str | Path, trust_pickle: bool = False):
         import torch
@@ -186,7 +188,13 @@ class SB3Policy(Policy):
         else:
             raise ValueError(f"{cfg_p}: algo {algo!r} not supported (ppo or sac)")
         self.layers = hidden + head
-        self.discrete = algo == "ppo" and bool((block.get("env_kwargs") or {}).get("n_levels"))
+        levels = int((block.get("env_kwargs") or {}).get("action_levels") or 0)
+        if levels and algo != "ppo":
+            raise ValueError(f"{cfg_p}: a discrete action (action_levels) needs ppo, not {algo}")
+        #: the band's levels of a categorical policy (trained with ``action_levels``), which it
+        #: returns as the normalised actions they stand for (None: a continuous policy)
+        self.levels = np.linspace(-1.0, 1.0, levels).astype(np.float32).astype(np.float64) \
+            if levels else None
         from .features import wrapper_transform
 
         self.transform = wrapper_transform(block.get("vec_env_wrapper"))
@@ -198,7 +206,10 @@ class SB3Policy(Policy):
                                     f"'normalize'), but vecnormalize.npz is missing")
         self.name, self.algo, self.folder = f"{algo}", algo, d
         self.env_id = env_id
-        self.env_kwargs = dict(block.get("env_kwargs") or {})
+        # a categorical policy acts with the levels' values on the continuous-action env (the
+        # same plant steps, bit for bit), so it runs wherever a continuous policy runs
+        self.env_kwargs = {k: v for k, v in (block.get("env_kwargs") or {}).items()
+                           if k != "action_levels"}
         meta_p = d / "meta.json"
         meta = json.loads(meta_p.read_text()) if meta_p.is_file() else {}
         self.meta = meta
@@ -212,8 +223,8 @@ class SB3Policy(Policy):
             o = self.transform(o)
         x = self.norm(o) if self.norm is not None else np.asarray(o, np.float64)
         out = mlp_forward(x, self.layers)
-        if self.discrete:
-            return out.argmax(axis=1)[:, None].astype(np.float64)
+        if self.levels is not None:
+            return self.levels[out.argmax(axis=1)][:, None]
         return np.tanh(out) if self.squash else np.clip(out, -1.0, 1.0)
 
     def batch(self, n: int) -> _SB3Batch:

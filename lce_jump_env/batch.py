@@ -102,7 +102,7 @@ class VecBatch:
         if not np.isfinite(a).all():
             bad = np.flatnonzero(~np.isfinite(a).all(axis=1)).tolist()
             raise ValueError(f"actions must be finite; envs {bad} got NaN or inf")
-        return a
+        return self.settings.action_values(a, "actions")
 
     def run(self, reset_idx: Sequence[int]) -> None:
         self.core.run()

@@ -19,7 +19,8 @@ import numpy as np
 from gymnasium import spaces
 
 from . import physics as K
-from .params import DEFAULT_STATE0, PARAM_NAMES, BalloonParams, as_options, as_real_array, as_state
+from .params import (DEFAULT_STATE0, PARAM_NAMES, BalloonParams, as_options, as_real_array, as_state,
+                     check_number)
 from .plant import (EV_ROWS, HIST_LEN, OBS_CENTER, OBS_CLIP, OBS_NAMES, OBS_SCALE, PERIOD_MAX,
                     STATE_ARRAYS, BalloonBatch)
 from .simulate import SimulationError  # noqa: F401 - re-exported (was defined for this module)
@@ -106,6 +107,7 @@ class EnvSettings:
     param_jitter: float = 0.0
     start_state: np.ndarray | None = None
     start_noise: float = 0.0
+    action_levels: int = 0
     cfg: np.ndarray = field(repr=False, default=None)
     icfg: np.ndarray = field(repr=False, default=None)
     task_array: np.ndarray = field(repr=False, default=None)
@@ -143,6 +145,7 @@ class EnvSettings:
         param_jitter: float = 0.0,
         start_state: Sequence[float] | None = None,
         start_noise: float = 0.0,
+        action_levels: int = 0,
     ) -> "EnvSettings":
         t = make_task(task, task_kwargs)
         if control not in CONTROLS:
@@ -188,6 +191,10 @@ class EnvSettings:
         s_noise = _pos("start_noise", start_noise, strict=False)
         if s_noise > 0 and s0 is None:
             raise ValueError("start_noise perturbs start_state: pass start_state too")
+        levels = check_number("action_levels", action_levels, integer=True, low=0)
+        if levels == 1:
+            raise ValueError("action_levels must be 0 (a continuous Box action) or >= 2 (a "
+                             "Discrete action over that many evenly spaced levels of the band)")
         if t.lag >= HIST_LEN:
             raise ValueError(f"the task looks back {t.lag} returns; at most {HIST_LEN - 1} are kept")
         s = cls(
@@ -198,7 +205,7 @@ class EnvSettings:
             n_obs_apexes=int(n_obs_apexes), max_cycle_time=_pos("max_cycle_time", max_cycle_time),
             rtol=_pos("rtol", rtol), atol=_pos("atol", atol),
             obs_noise=_pos("obs_noise", obs_noise, strict=False), observe_phi=bool(observe_phi),
-            param_jitter=jit, start_state=s0, start_noise=s_noise)
+            param_jitter=jit, start_state=s0, start_noise=s_noise, action_levels=levels)
         s.cfg = np.zeros(K.N_CFG)
         s.cfg[K.C_DT] = s.control_dt
         s.cfg[K.C_MAX_CYCLE] = s.max_cycle_time
@@ -243,11 +250,37 @@ class EnvSettings:
     def period_tol(self) -> float:
         return float(self.cfg[K.C_PERIOD_ATOL])
 
-    def single_spaces(self) -> tuple[spaces.Box, spaces.Box]:
-        """``(observation_space, action_space)`` of one env."""
+    def single_spaces(self) -> tuple[spaces.Box, spaces.Space]:
+        """``(observation_space, action_space)`` of one env: a ``Box(-1, 1)`` action, or with
+        ``action_levels = n`` a ``Discrete(n)`` (``MultiDiscrete([n, n])`` for ``control =
+        'both'``)."""
         obs = spaces.Box(-OBS_CLIP, OBS_CLIP, (self.obs_dim,), np.float32)
-        act = spaces.Box(-1.0, 1.0, (self.act_dim,), np.float32)
-        return obs, act
+        n = self.action_levels
+        if not n:
+            return obs, spaces.Box(-1.0, 1.0, (self.act_dim,), np.float32)
+        if self.act_dim == 1:
+            return obs, spaces.Discrete(n)
+        return obs, spaces.MultiDiscrete([n] * self.act_dim)
+
+    @property
+    def levels(self) -> np.ndarray:
+        """The band's levels of a discrete action, ``-1 + 2 k / (n - 1)``: the float32 values
+        ``np.linspace(-1, 1, n)`` as a continuous-action env receives them, so level ``k`` and
+        the action ``levels[k]`` step the plant alike, bit for bit."""
+        return np.linspace(-1.0, 1.0, self.action_levels).astype(np.float32).astype(np.float64)
+
+    def action_values(self, a: np.ndarray, name: str = "action") -> np.ndarray:
+        """The normalised actions (in [-1, 1]) of checked finite actions ``a``: ``a`` itself,
+        or with ``action_levels`` the levels of integer indices (an error names a bad one)."""
+        n = self.action_levels
+        if not n:
+            return a
+        k = np.rint(a)
+        if np.any(k != a) or np.any(k < 0) or np.any(k >= n):
+            bad = a[(k != a) | (k < 0) | (k >= n)]
+            raise ValueError(f"{name} must be integer levels in [0, {n - 1}] (action_levels = "
+                             f"{n}), got {bad.tolist()}")
+        return self.levels[k.astype(np.int64)]
 
     def draw_start(self, rng: np.random.Generator, options: Mapping[str, Any] | None,
                    params: BalloonParams | None = None
@@ -419,6 +452,11 @@ class LCEBalloonJumpEnv(gym.Env):
       ``tol``, ``window``, ``w_main``, ``w_ctrl``, ``w_light``, ``lags``, ``target``).
     - ``control`` (``"intensity"``), ``intensity_band`` (0.05), ``radius_band`` (0.05).
     - ``decision`` (``"fixed"``), ``control_dt`` (0.5), ``max_cycle_time`` (20).
+    - ``action_levels`` (0): 0 for the ``Box(-1, 1)`` action; ``n >= 2`` for a ``Discrete(n)``
+      action (``MultiDiscrete([n, n])`` with ``control="both"``) whose level ``k`` is the
+      normalised action ``-1 + 2 k / (n - 1)`` (for categorical policies, DQN, and the
+      candidate levels of the planners: level ``k`` steps exactly like the float32 action
+      ``np.linspace(-1, 1, n)[k]``).
     - ``params``: a mapping of :class:`~lce_jump_env.params.BalloonParams` fields over the
       task's nominal set; ``param_ranges``: ``{name: (low, high)}`` for domain randomisation.
     - ``init_noise`` (0.01), ``warmup`` (task default), ``n_obs_apexes``.
@@ -456,7 +494,7 @@ class LCEBalloonJumpEnv(gym.Env):
         EnvSettings.check_names(kwargs, type(self).__name__)
         self.settings = EnvSettings.from_kwargs(**kwargs)
         self.observation_space, self.action_space = self.settings.single_spaces()
-        self._act_shape = self.action_space.shape
+        self._act_shape = (self.settings.act_dim,)
         self._core = BalloonBatch(1, self.settings)
         self._nominal = self.settings.params
         self._has_reset = False
@@ -484,6 +522,7 @@ class LCEBalloonJumpEnv(gym.Env):
             a = a.reshape(self._act_shape)
         if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {a.tolist()}")
+        a = self.settings.action_values(a)
         core = self._core
         core.A[0] = a
         core.JOB[0] = K.STEP

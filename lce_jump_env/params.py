@@ -25,6 +25,7 @@ __all__ = [
     "equilibrium_radius",
     "from_si",
     "as_real_array",
+    "check_number",
     "as_options",
 ]
 
@@ -218,6 +219,24 @@ def as_real_array(x: Any, name: str = "action") -> np.ndarray:
         what = {"c": "complex numbers", "U": "strings", "S": "bytes"}.get(a.dtype.kind, f"{a.dtype}")
         raise TypeError(f"{name} must be real numbers, got {what}: {x!r}")
     return a.astype(np.float64, copy=False)
+
+
+def check_number(name: str, value: Any, *, integer: bool = False, low: float | None = None,
+                 high: float | None = None, strict: bool = False) -> float | int:
+    """``value`` as a float (an int with ``integer``), or an error that names ``name``: a
+    ``TypeError`` for a non-number (``bool`` included), a ``ValueError`` for NaN, infinity or a
+    value below ``low`` (at or below it with ``strict``) or above ``high``."""
+    kinds = (int, np.integer) if integer else (int, float, np.integer, np.floating)
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, kinds):
+        raise TypeError(f"{name} must be {'an integer' if integer else 'a number'}, got {value!r}")
+    x = int(value) if integer else float(value)
+    if not math.isfinite(x):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if low is not None and (x <= low if strict else x < low):
+        raise ValueError(f"{name} must be {'>' if strict else '>='} {low:g}, got {value!r}")
+    if high is not None and x > high:
+        raise ValueError(f"{name} must be <= {high:g}, got {value!r}")
+    return x
 
 
 def as_options(options: Any) -> dict[str, Any]:
