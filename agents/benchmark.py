@@ -79,7 +79,10 @@ CONDITION_LABELS = {"nominal": "nominal", "noise_1e-4": "noise 1e-4", "noise_1e-
                     "no_phi": "phi unobserved", "mismatch": "+-2 % plant"}
 CLASSICAL = ("uncontrolled", "random", "best_constant", "apex_constant", "delayed_feedback", "ogy",
              "ogy_section")
-PLANNERS = ("fvi", "mpc")
+PLANNERS = ("fvi", "fvi_lqr", "mpc")
+#: ``fvi_lqr``: ``fvi`` that hands over to the section LQR where the sensed state's scaled
+#: cost-to-go ``q`` is below this (``q < 1``: the LQR's action lies inside the band)
+FVI_HOLD_Q = 1.0
 CONTROLLERS = CLASSICAL + ("ppo", "sac") + PLANNERS
 #: the sampling planner per task: (apex height it targets, weight of repeating returns, candidates)
 #: (on the cycle variants only: about 27 s of CPU per episode with the 240-beat extension)
@@ -313,6 +316,18 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path
                               lambda n: expert_for(env_id, kw, h, cand, w_pair=w_pair), s), s, s)
     own, of = model_folders(models, task), MODELS_OF.get(task, task)
     alias = model_folders(models, of) if of != task else {}
+    if name == "fvi_lqr":  # the fvi model of the task, handing over to the LQR near the orbit
+        if "fvi" not in own and "fvi" not in alias:
+            return None, f"no fvi model ({models}/fvi_{of} missing)", ""
+        from .lib.lookahead import FVIController
+
+        d = own.get("fvi", alias.get("fvi"))
+        base = load_policy(d)
+        s = (f"{base.description}; the section LQR where the sensed q < {FVI_HOLD_Q:g} "
+             f"(K = [{', '.join(f'{k:.0f}' for k in FVIController.load(d).K)}])")
+        return (PlannerPolicy("fvi_lqr", base.env_id, base.env_kwargs,
+                              lambda n: FVIController.load(d, hold_q=FVI_HOLD_Q), s),
+                s, _files_hash(list(d.iterdir())) + f"/hold{FVI_HOLD_Q:g}")
     if name in own:
         d, (base_env, base_kw) = own[name], env_of(task)
     elif name in alias:

@@ -89,6 +89,30 @@ def test_lookahead_on_the_reward_holds_the_orbit_nearby_and_not_far():
 
 
 @pytest.mark.skipif(not (MODEL / "model.json").is_file(), reason="no shipped fvi model")
+def test_hold_q_hands_over_to_the_section_lqr_near_the_orbit():
+    """With ``hold_q`` the controller acts with the clipped LQR ``-K (x - x*)`` of the sensed
+    section state where its scaled cost-to-go is below ``hold_q``, and with the lookahead
+    elsewhere (the same actions as without it)."""
+    from lce_jump_env.plant import SECTION_IDX, plant_of
+
+    venv = gym.make_vec("LCEBalloonJumpCapture-v0", num_envs=16,
+                        vectorization_mode="vector_entry_point", obs_noise=1e-4)
+    obs, _ = venv.reset(seed=3)
+    plain, hyb = fvi.FVIController.load(MODEL), fvi.FVIController.load(MODEL, hold_q=1.0)
+    plain.attach(venv)
+    hyb.attach(venv)
+    a0, a1 = plain.act_batch(obs)[:, 0], hyb.act_batch(obs)[:, 0]
+    x = plant_of(venv).sensor_state()[:, SECTION_IDX]
+    near = hyb.rew.q(x) < 1.0
+    assert near.any() and (~near).any()  # the capture starts lie on both sides
+    assert np.array_equal(a1[~near], a0[~near])
+    lqr = np.clip(-(x - hyb.rew.xs) @ hyb.K, -1, 1)
+    assert np.array_equal(a1[near], lqr[near]) and not np.array_equal(a1[near], a0[near])
+    with pytest.raises(ValueError, match="hold_q"):
+        fvi.FVIController.load(MODEL, hold_q=-1.0)
+
+
+@pytest.mark.skipif(not (MODEL / "model.json").is_file(), reason="no shipped fvi model")
 def test_shipped_value_stabilises_period_one_from_chaos():
     """The benchmark's claim (docs/benchmark.md, period1_cycle/fvi) on its first 4 seeds."""
     meta = json.loads((MODEL / "meta.json").read_text())

@@ -16,7 +16,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from lce_jump_env.plant import BalloonBatch, plant_of
+from lce_jump_env.plant import SECTION_IDX, BalloonBatch, plant_of
 
 from .section import section_model
 from .lqr import dlqr
@@ -128,9 +128,17 @@ class FVIController:
     :func:`agents.controllers.rollout`): at each decision the candidate actions are simulated
     for one beat on copies of the env's core and the best ``r + gamma V`` is taken."""
 
-    def __init__(self, net: Any, model: dict[str, Any], explore_eps: float = 0.0, seed: int = 0):
+    def __init__(self, net: Any, model: dict[str, Any], explore_eps: float = 0.0, seed: int = 0,
+                 hold_q: float = 0.0):
         self.net, self.model = net, model
         self.rew = OrbitReward(model)
+        #: near the orbit (the sensed state's scaled LQR cost-to-go ``q < hold_q``; ``q < 1``
+        #: keeps the LQR's action inside the band) act with the section LQR ``-K (x - x*)``
+        #: instead of the lookahead, whose greedy choice amplifies sensor noise (0: never)
+        self.hold_q = float(hold_q)
+        if not (np.isfinite(self.hold_q) and self.hold_q >= 0):
+            raise ValueError(f"FVIController: hold_q must be a number >= 0, got {hold_q!r}")
+        self.K = np.asarray(model["K"], float)
         self.gamma = float(model["gamma"])
         self.cands = np.linspace(-1, 1, int(model["n_candidates"])).astype(np.float32)
         self.explore_eps = float(explore_eps)
@@ -149,7 +157,7 @@ class FVIController:
         return mlp_forward(F, self._layers).reshape(X.shape[:-1])
 
     @classmethod
-    def load(cls, folder: str | Path, best: bool = True) -> "FVIController":
+    def load(cls, folder: str | Path, best: bool = True, hold_q: float = 0.0) -> "FVIController":
         """The controller of a run or model folder (``model.json`` + ``best_value.pt``)."""
         import torch
 
@@ -165,7 +173,7 @@ class FVIController:
         net = value_net(int(model["hidden"]))
         net.load_state_dict(torch.load(wf, weights_only=True))
         net.eval()
-        return cls(net, model)
+        return cls(net, model, hold_q=hold_q)
 
     def attach(self, venv: Any) -> None:
         self.core = plant_for_fvi(venv)
@@ -181,11 +189,16 @@ class FVIController:
         if self.core is None:
             raise RuntimeError("FVIController.attach(venv) must be called before act_batch")
         # the sensed state (noise, nominal model); without phi, the model's own prediction
-        Xn, ok = self.beat(self.core.snapshot(sensed=True, phi=self.phi_hat))
+        snap = self.core.snapshot(sensed=True, phi=self.phi_hat)
+        Xn, ok = self.beat(snap)
         Q = self.rew(Xn) + self.gamma * self.value(Xn)
         Q[~ok] = -np.inf
         best = np.argmax(Q, axis=1)
         a = self.cands[best].astype(float)
+        if self.hold_q > 0:  # near the orbit: the section LQR on the sensed section state
+            x = snap["S"][:, SECTION_IDX]
+            near = self.rew.q(x) < self.hold_q
+            a = np.where(near, np.clip(-(x - self.rew.xs) @ self.K, -1.0, 1.0), a)
         if self.explore_eps:
             r = self.rng.random(a.size) < self.explore_eps
             a[r] = self.rng.uniform(-1, 1, int(r.sum()))
