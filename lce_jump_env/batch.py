@@ -49,6 +49,8 @@ class VecBatch:
         self.rngs: list[np.random.Generator | None] = [None] * n
         self.steps = np.zeros(n, dtype=np.int64)
         self.has_reset = np.zeros(n, dtype=bool)
+        #: whether every env has been reset once (``has_reset.all()``)
+        self.all_reset = False
 
     def _as_nominal(self, p: Any) -> BalloonParams:
         if isinstance(p, BalloonParams):
@@ -91,6 +93,17 @@ class VecBatch:
             core.JOB[i] = K.RESET
             self.steps[i] = 0
             self.has_reset[i] = True
+        self.all_reset = bool(self.has_reset.all())
+
+    def set_actions(self, actions: Any) -> None:
+        """Check ``actions`` (:meth:`check_actions`) and put them into the core's ``A``."""
+        A = self.core.A
+        if (type(actions) is np.ndarray and actions.shape == A.shape
+                and actions.dtype.char in "fd"):
+            # the common case in one kernel call: copy (to float64) and check finiteness
+            if K.copy_actions(actions, A):
+                return
+        A[:] = self.check_actions(actions)
 
     def check_actions(self, actions: Any) -> np.ndarray:
         a = as_real_array(actions, "actions")

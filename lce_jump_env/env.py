@@ -41,6 +41,8 @@ _HIST = HIST_LEN
 _EV_ROWS = EV_ROWS
 _PERIOD_MAX = PERIOD_MAX
 
+STEP = K.STEP
+
 #: the batch of envs under its former name
 BatchCore = BalloonBatch
 #: relative sizes of ``start_noise`` on ``(y, ydot, r, rdot, phi)`` (``rdot`` stays on the section)
@@ -458,8 +460,16 @@ class LCEBalloonJumpEnv(gym.Env):
         self.observation_space, self.action_space = self.settings.single_spaces()
         self._act_shape = self.action_space.shape
         self._core = BalloonBatch(1, self.settings)
+        self._A0 = self._core.A[0]  # views of the one row
+        self._OBS0 = self._core.OBS[0]
         self._nominal = self.settings.params
         self._has_reset = False
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # a pickle copies the views of the core's row: take them anew
+        self.__dict__.update(state)
+        self._A0 = self._core.A[0]
+        self._OBS0 = self._core.OBS[0]
 
     # -------------------------------------------------------------- Gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -477,22 +487,31 @@ class LCEBalloonJumpEnv(gym.Env):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if not self._has_reset:
             raise RuntimeError("call reset() before step()")
-        a = as_real_array(action, "action")
-        if a.shape != self._act_shape:
-            if a.size != self._act_shape[0]:
-                raise ValueError(f"action must have shape {self._act_shape}, got {a.shape}")
-            a = a.reshape(self._act_shape)
-        if not np.isfinite(a).all():
-            raise ValueError(f"action must be finite, got {a.tolist()}")
         core = self._core
-        core.A[0] = a
-        core.JOB[0] = K.STEP
+        if (type(action) is np.ndarray and action.shape == self._act_shape
+                and action.dtype.char in "fd"):
+            # the common case (an array from the action space): no conversion needed
+            vals = action.tolist()
+            for x in vals:
+                if not math.isfinite(x):
+                    raise ValueError(f"action must be finite, got {vals}")
+            self._A0[:] = action
+        else:
+            a = as_real_array(action, "action")
+            if a.shape != self._act_shape:
+                if a.size != self._act_shape[0]:
+                    raise ValueError(f"action must have shape {self._act_shape}, got {a.shape}")
+                a = a.reshape(self._act_shape)
+            if not np.isfinite(a).all():
+                raise ValueError(f"action must be finite, got {a.tolist()}")
+            self._A0[:] = a
+        core.JOB[0] = STEP
         core.run()
         info = core.step_info(0)
         terminated = "sim_failed" in info
         if terminated:
             self._has_reset = False
-        return core.OBS[0].copy(), float(core.REW[0]), terminated, False, info
+        return self._OBS0.copy(), core.REW.item(0), terminated, False, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:

@@ -1556,6 +1556,115 @@ def serial_run(JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS
 
 
 # --------------------------------------------------------------------------------------------
+# The vector env's bookkeeping around a step: one call instead of a few dozen NumPy operations
+# --------------------------------------------------------------------------------------------
+# Rows of the blocks that vector_post fills. Float block: the reward, then the float info values.
+VP_REWARD, VP_T, VP_INTENSITY, VP_RP, VP_TERM0, VP_TERM1, VP_TERM2, VP_APEX, VP_ERR, \
+    VP_MEAN_H = range(10)
+N_VP_F = 10
+# int block: the int info values
+VP_NAPEX, VP_NEP, VP_PERIOD = range(3)
+N_VP_I = 3
+# bool block: terminated, truncated, done, the bool info values, then one mask row per info key
+VP_TERMINATED, VP_TRUNCATED, VP_DONE, VP_CONTACT, VP_LIT, VP_SUCCESS, VP_FAILED = range(7)
+(VP_M_T, VP_M_CONTACT, VP_M_LIT, VP_M_INTENSITY, VP_M_RP, VP_M_NAPEX, VP_M_TERM0, VP_M_TERM1,
+ VP_M_TERM2, VP_M_APEX, VP_M_ERR, VP_M_SUCCESS, VP_M_MEAN_H, VP_M_NEP, VP_M_PERIOD,
+ VP_M_FAILED) = range(7, 23)
+N_VP_B = 23
+# the counts vector_post returns
+VP_N_SOME, VP_N_STEPPED, VP_N_APEX, VP_N_ERR, VP_N_FAILED, VP_N_DONE = range(6)
+
+
+@jit
+def copy_actions(src, dst):
+    """``dst[:] = src`` (2-d, cast to float64); returns whether every value is finite."""
+    ok = True
+    for k in range(dst.shape[0]):
+        for j in range(dst.shape[1]):
+            v = np.float64(src[k, j])
+            dst[k, j] = v
+            if not math.isfinite(v):
+                ok = False
+    return ok
+
+
+@jit
+def vector_post(DIAG, TERMS, CNT, ACC, REW, STEPS, max_steps, stepped, reset, FB, IB, BB):
+    """After a batch call: episode steps, ``terminated`` / ``truncated``, rewards and the
+    values and masks of the vector env's info arrays, into the fresh blocks ``FB`` (float64,
+    :data:`N_VP_F` rows), ``IB`` (int64, :data:`N_VP_I`) and ``BB`` (bool, :data:`N_VP_B`).
+
+    Env ``k`` was stepped (``stepped[k]``, its ``STEPS[k]`` counted) or reset (``reset[k]``)
+    in the call. Where an info key does not apply to an env its value is 0 (False) and its
+    mask False, as ``SyncVectorEnv`` leaves it. ``max_steps < 0``: no truncation. Returns the
+    counts (envs with the reset keys, stepped, with an apex, with a return error, failed,
+    done).
+    """
+    n = DIAG.shape[0]
+    n_some = 0
+    n_st = 0
+    n_had = 0
+    n_err = 0
+    n_fail = 0
+    n_done = 0
+    for k in range(n):
+        d = DIAG[k]
+        st = stepped[k]
+        some = st or reset[k]
+        if some:
+            n_some += 1
+        if st:
+            n_st += 1
+            STEPS[k] += 1
+        term = st and d[D_STATUS] != OK
+        trunc = st and not term and max_steps >= 0 and STEPS[k] >= max_steps
+        BB[VP_TERMINATED, k] = term
+        BB[VP_TRUNCATED, k] = trunc
+        BB[VP_DONE, k] = term or trunc
+        if term or trunc:
+            n_done += 1
+        FB[VP_REWARD, k] = REW[k] if st else 0.0
+        # the keys of a reset and of a step
+        FB[VP_T, k] = d[D_T] if some else 0.0
+        FB[VP_INTENSITY, k] = d[D_I] if some else 0.0
+        FB[VP_RP, k] = d[D_RP] if some else 0.0
+        BB[VP_CONTACT, k] = some and d[D_CONTACT] != 0.0
+        BB[VP_LIT, k] = some and d[D_LIT] != 0.0
+        for m in (VP_M_T, VP_M_CONTACT, VP_M_LIT, VP_M_INTENSITY, VP_M_RP):
+            BB[m, k] = some
+        # the keys of a step
+        napex = np.int64(d[D_NAPEX]) if st else 0
+        IB[VP_NAPEX, k] = napex
+        FB[VP_TERM0, k] = TERMS[k, 0] if st else 0.0
+        FB[VP_TERM1, k] = TERMS[k, 1] if st else 0.0
+        FB[VP_TERM2, k] = TERMS[k, 2] if st else 0.0
+        had = st and napex > 0
+        err = d[D_ERR]
+        has_err = had and not math.isnan(err)
+        if had:
+            n_had += 1
+        if has_err:
+            n_err += 1
+        FB[VP_APEX, k] = d[D_APEX] if had else 0.0
+        FB[VP_ERR, k] = err if has_err else 0.0
+        BB[VP_M_APEX, k] = had
+        BB[VP_M_ERR, k] = has_err
+        BB[VP_SUCCESS, k] = st and d[D_SUCCESS] == 1.0
+        nep = CNT[k, K_NEP] if st else 0
+        IB[VP_NEP, k] = nep
+        IB[VP_PERIOD, k] = CNT[k, K_PERIOD] if st else 0
+        FB[VP_MEAN_H, k] = ACC[k, A_SUM_H] / max(nep, 1) if st else 0.0
+        for m in (VP_M_NAPEX, VP_M_TERM0, VP_M_TERM1, VP_M_TERM2, VP_M_SUCCESS, VP_M_MEAN_H,
+                  VP_M_NEP, VP_M_PERIOD):
+            BB[m, k] = st
+        BB[VP_FAILED, k] = term
+        BB[VP_M_FAILED, k] = term
+        if term:
+            n_fail += 1
+    return n_some, n_st, n_had, n_err, n_fail, n_done
+
+
+# --------------------------------------------------------------------------------------------
 # Analysis kernels
 # --------------------------------------------------------------------------------------------
 # The two-trajectory conditional Lyapunov exponent, for many pairs in one parallel call (a

@@ -57,6 +57,11 @@ OK = K.OK
 #: the name of every status code (``STATUS_NAMES[batch.status[i]]``)
 STATUS_NAMES = K.STATUS_NAMES
 
+# the kernel's layout constants read at every step (module globals: no attribute look-ups)
+D_T, D_NAPEX, D_CONTACT, D_LIT, D_I, D_RP = K.D_T, K.D_NAPEX, K.D_CONTACT, K.D_LIT, K.D_I, K.D_RP
+D_APEX, D_ERR, D_SUCCESS, D_STATUS = K.D_APEX, K.D_ERR, K.D_SUCCESS, K.D_STATUS
+K_NEP, K_PERIOD, A_SUM_H = K.K_NEP, K.K_PERIOD, K.A_SUM_H
+
 Rows = Any  # an index array, a boolean mask or a slice of the rows; None: all
 
 
@@ -129,11 +134,16 @@ class BalloonBatch:
                       self.HIST, self.CNT, self.ACC, self.EV, self.OBS, self.REW, self.TERMS,
                       self.DIAG, settings.cfg, settings.icfg, settings.task_array,
                       OBS_CENTER, OBS_SCALE)
+        self._kernel = K.batch_run if self.parallel else K.serial_run
+        self._disturbed = settings.disturbed
+        #: the ``info`` keys of the task's three reward terms, and whether it has ``is_success``
+        self.term_names = settings.task.term_names
+        self.has_success = settings.task.has_success
 
     def run(self) -> None:
         """Run the job in ``JOB`` (skip, step with ``A``, reset) of every env in one call."""
-        (K.batch_run if self.parallel else K.serial_run)(*self._args)
-        if self.settings.disturbed:
+        self._kernel(*self._args)
+        if self._disturbed:
             self._sense()
 
     def _sense(self) -> None:
@@ -221,39 +231,40 @@ class BalloonBatch:
     def step_info(self, k: int) -> dict[str, Any]:
         """The ``info`` dict of env ``k`` after a step."""
         d = self.DIAG[k].tolist()
-        names = self.settings.task.term_names
         tr = self.TERMS[k].tolist()
+        names = self.term_names
         info: dict[str, Any] = {
-            "t": d[K.D_T],
-            "n_apexes": int(d[K.D_NAPEX]),
-            "in_contact": bool(d[K.D_CONTACT]),
-            "lit": bool(d[K.D_LIT]),
-            "intensity": d[K.D_I],
-            "painting_radius": d[K.D_RP],
+            "t": d[D_T],
+            "n_apexes": int(d[D_NAPEX]),
+            "in_contact": bool(d[D_CONTACT]),
+            "lit": bool(d[D_LIT]),
+            "intensity": d[D_I],
+            "painting_radius": d[D_RP],
             names[0]: tr[0],
             names[1]: tr[1],
             names[2]: tr[2],
         }
-        if d[K.D_NAPEX] > 0:
-            info["apex_height"] = d[K.D_APEX]
-            if d[K.D_ERR] == d[K.D_ERR]:
-                info["return_error"] = d[K.D_ERR]
-        if self.settings.task.has_success:
-            info["is_success"] = d[K.D_SUCCESS] == 1.0
-        mean_h, n, period = self.episode_values(k)
-        info["episode_mean_apex_height"] = mean_h
+        if d[D_NAPEX] > 0:
+            info["apex_height"] = d[D_APEX]
+            if d[D_ERR] == d[D_ERR]:
+                info["return_error"] = d[D_ERR]
+        if self.has_success:
+            info["is_success"] = d[D_SUCCESS] == 1.0
+        c = self.CNT[k].tolist()
+        n = c[K_NEP]
+        info["episode_mean_apex_height"] = self.ACC[k, A_SUM_H].item() / n if n else 0.0
         info["episode_n_apexes"] = n
-        info["episode_period"] = period
-        if d[K.D_STATUS] != K.OK:
+        info["episode_period"] = c[K_PERIOD]
+        if d[D_STATUS] != OK:
             info["sim_failed"] = True
-            info["sim_status"] = K.STATUS_NAMES[int(d[K.D_STATUS])]
+            info["sim_status"] = K.STATUS_NAMES[int(d[D_STATUS])]
         return info
 
     def reset_info(self, k: int) -> dict[str, Any]:
         """The ``info`` dict of env ``k`` after a reset."""
         d = self.DIAG[k].tolist()
-        return {"t": d[K.D_T], "in_contact": bool(d[K.D_CONTACT]), "lit": bool(d[K.D_LIT]),
-                "intensity": d[K.D_I], "painting_radius": d[K.D_RP]}
+        return {"t": d[D_T], "in_contact": bool(d[D_CONTACT]), "lit": bool(d[D_LIT]),
+                "intensity": d[D_I], "painting_radius": d[D_RP]}
 
     def apex_history(self, k: int, episode_only: bool = True) -> np.ndarray:
         """The kept apex heights of env ``k``, oldest first (at most the last 96)."""

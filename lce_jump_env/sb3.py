@@ -91,7 +91,7 @@ class SB3VecEnv(VecEnv):
         b = self._b
         if self._actions is None:
             raise RuntimeError("step_async() must come before step_wait()")
-        if not b.has_reset.all():
+        if not b.all_reset:
             raise RuntimeError("call reset() before step()")
         core = b.core
         core.A[:] = self._actions

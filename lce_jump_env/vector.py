@@ -33,63 +33,73 @@ from .plant import BalloonBatch
 __all__ = ["LCEBalloonJumpVectorEnv", "make_sb3_vec_env", "SB3VecEnv"]
 
 
-def _info_arrays(core: BalloonBatch, stepped: np.ndarray, reset: np.ndarray,
-                 failed: np.ndarray) -> dict[str, Any]:
-    """The Gymnasium vector info: the single envs' info keys as arrays with ``_key`` masks.
+def _post(core: BalloonBatch, steps: np.ndarray, max_steps: int | None, stepped: np.ndarray,
+          reset: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                      dict[str, Any]]:
+    """The bookkeeping after a batch call, in one kernel call (:func:`physics.vector_post`):
+    counts the steps of the ``stepped`` envs and returns ``(rewards, terminated, truncated,
+    done, info)``.
 
-    Entries an env does not have are 0 (None for strings) and masked out, as ``SyncVectorEnv``
-    leaves them; keys no env has are left out. Every array is new (rows of fresh blocks).
+    ``info`` is the Gymnasium vector info: the single envs' info keys as arrays with ``_key``
+    masks, as ``SyncVectorEnv`` builds it. Entries an env does not have are 0 (None for
+    strings) and masked out; keys no env has are left out. Every array is new (rows of fresh
+    blocks).
     """
     n = core.n
-    Dt = core.DIAG.T.copy()  # one fresh block; its rows become the info arrays
+    FB = np.empty((K.N_VP_F, n))
+    IB = np.empty((K.N_VP_I, n), dtype=np.int64)
+    BB = np.empty((K.N_VP_B, n), dtype=bool)
+    n_some, n_st, n_had, n_err, n_fail, _ = K.vector_post(
+        core.DIAG, core.TERMS, core.CNT, core.ACC, core.REW, steps,
+        -1 if max_steps is None else max_steps, stepped, reset, FB, IB, BB)
+    (rew, t, intensity, rp, term0, term1, term2, apex, err, mean_h) = FB
+    napex, nep, period = IB
+    (terminated, truncated, done, contact, lit, success, failed, m_t, m_contact, m_lit,
+     m_intensity, m_rp, m_napex, m_term0, m_term1, m_term2, m_apex, m_err, m_success, m_mean_h,
+     m_nep, m_period, m_failed) = BB
     info: dict[str, Any] = {}
-    some = stepped | reset
-    every = bool(some.all())
-    all_stepped = bool(stepped.all())
-    ones = np.ones((16, n), dtype=bool)
-    used = [0]
+    if n_some:
+        info.update(t=t, _t=m_t, in_contact=contact, _in_contact=m_contact, lit=lit,
+                    _lit=m_lit, intensity=intensity, _intensity=m_intensity,
+                    painting_radius=rp, _painting_radius=m_rp)
+    if n_st:
+        names = core.term_names
+        info["n_apexes"] = napex
+        info["_n_apexes"] = m_napex
+        info[names[0]] = term0
+        info["_" + names[0]] = m_term0
+        info[names[1]] = term1
+        info["_" + names[1]] = m_term1
+        info[names[2]] = term2
+        info["_" + names[2]] = m_term2
+        if n_had:
+            info["apex_height"] = apex
+            info["_apex_height"] = m_apex
+        if n_err:
+            info["return_error"] = err
+            info["_return_error"] = m_err
+        if core.has_success:
+            info["is_success"] = success
+            info["_is_success"] = m_success
+        info.update(episode_mean_apex_height=mean_h, _episode_mean_apex_height=m_mean_h,
+                    episode_n_apexes=nep, _episode_n_apexes=m_nep, episode_period=period,
+                    _episode_period=m_period)
+        if n_fail:
+            info["sim_failed"] = failed
+            info["_sim_failed"] = m_failed
+            status = np.full(n, None, dtype=object)
+            for i in np.flatnonzero(failed):
+                status[i] = K.STATUS_NAMES[int(core.DIAG[i, K.D_STATUS])]
+            info["sim_status"] = status
+            info["_sim_status"] = failed.copy()
+    return rew, terminated, truncated, done, info
 
-    def put(key: str, values: np.ndarray, mask: np.ndarray, full: bool) -> None:
-        if full:  # the common case: every env has the key
-            info[key] = values
-            info["_" + key] = ones[used[0]]
-            used[0] += 1
-        elif mask.any():
-            info[key] = _masked(values, mask)
-            info["_" + key] = mask.copy()
 
-    put("t", Dt[K.D_T], some, every)
-    put("in_contact", Dt[K.D_CONTACT] != 0, some, every)
-    put("lit", Dt[K.D_LIT] != 0, some, every)
-    put("intensity", Dt[K.D_I], some, every)
-    put("painting_radius", Dt[K.D_RP], some, every)
-    if not stepped.any():
-        return info
-    napex = Dt[K.D_NAPEX].astype(np.int64)
-    put("n_apexes", napex, stepped, all_stepped)
-    Tt = core.TERMS.T.copy()
-    for j, name in enumerate(core.settings.task.term_names):
-        put(name, Tt[j], stepped, all_stepped)
-    had = stepped & (napex > 0)
-    put("apex_height", Dt[K.D_APEX], had, False)
-    err = Dt[K.D_ERR]
-    put("return_error", err, had & ~np.isnan(err), False)
-    if core.settings.task.has_success:
-        put("is_success", Dt[K.D_SUCCESS] == 1.0, stepped, all_stepped)
-    Ct = core.CNT.T.copy()
-    nep = Ct[K.K_NEP]
-    mean_h = core.ACC[:, K.A_SUM_H] / np.maximum(nep, 1)
-    put("episode_mean_apex_height", mean_h, stepped, all_stepped)
-    put("episode_n_apexes", nep, stepped, all_stepped)
-    put("episode_period", Ct[K.K_PERIOD], stepped, all_stepped)
-    if failed.any():
-        put("sim_failed", failed.copy(), failed, False)
-        status = np.full(n, None, dtype=object)
-        for i in np.flatnonzero(failed):
-            status[i] = K.STATUS_NAMES[int(Dt[K.D_STATUS, i])]
-        info["sim_status"] = status
-        info["_sim_status"] = failed.copy()
-    return info
+def _info_arrays(core: BalloonBatch, stepped: np.ndarray, reset: np.ndarray,
+                 failed: np.ndarray) -> dict[str, Any]:
+    """The info arrays of a reset (``stepped`` all False): see :func:`_post`."""
+    assert not stepped.any() and not failed.any()
+    return _post(core, np.zeros(core.n, dtype=np.int64), None, stepped, reset)[4]
 
 
 def _masked(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -176,6 +186,10 @@ class LCEBalloonJumpVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._prev_done = np.zeros(self.num_envs, dtype=bool)
+        self._any_done = False
+        # constant masks (never written): no env, every env
+        self._none = np.zeros(self.num_envs, dtype=bool)
+        self._all = np.ones(self.num_envs, dtype=bool)
 
     @property
     def settings(self) -> EnvSettings:
@@ -214,7 +228,8 @@ class LCEBalloonJumpVectorEnv(VectorEnv):
         b.stage_resets(idx, [self._env_options(opts, i) for i in idx])
         b.run(idx)
         self._prev_done[mask] = False
-        info = _info_arrays(b.core, np.zeros(n, dtype=bool), mask, np.zeros(n, dtype=bool))
+        self._any_done = bool(self._prev_done.any())
+        info = _info_arrays(b.core, self._none, mask, self._none)
         return b.core.OBS.copy(), info
 
     def _env_options(self, opts: Mapping[str, Any], i: int) -> dict[str, Any]:
@@ -231,34 +246,34 @@ class LCEBalloonJumpVectorEnv(VectorEnv):
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                           dict[str, Any]]:
         b = self._b
-        if not b.has_reset.all():
+        if not b.all_reset:
             raise RuntimeError("call reset() before step()")
-        a = b.check_actions(actions)
         core = b.core
-        core.A[:] = a
+        b.set_actions(actions)
         mode = self.autoreset_mode
-        if mode == AutoresetMode.NEXT_STEP:
-            reset = self._prev_done.copy()
+        if mode is AutoresetMode.NEXT_STEP and self._any_done:
+            reset = self._prev_done
+            stepped = ~reset
+            idx = np.flatnonzero(reset).tolist()
+            core.JOB[:] = K.STEP
+            b.stage_resets(idx, [None] * len(idx))
+            b.run(idx)
         else:
-            if mode == AutoresetMode.DISABLED and self._prev_done.any():
+            if mode is AutoresetMode.DISABLED and self._any_done:
                 raise RuntimeError(f"envs {np.flatnonzero(self._prev_done).tolist()} have ended; "
                                    f"reset them with options={{'reset_mask': mask}} first")
-            reset = np.zeros(self.num_envs, dtype=bool)
-        stepped = ~reset
-        core.JOB[:] = K.STEP
-        idx = np.flatnonzero(reset).tolist()
-        if idx:
-            b.stage_resets(idx, [None] * len(idx))
-        b.run(idx)
-        terminated, truncated = b.outcome(stepped)
+            reset = self._none
+            stepped = self._all
+            core.JOB[:] = K.STEP
+            core.run()
         obs = core.OBS.copy()
-        rewards = np.where(stepped, core.REW, 0.0)
-        info = _info_arrays(core, stepped, reset, terminated)
-        done = terminated | truncated
-        if b.episode_k01 and done.any():
+        rewards, terminated, truncated, done, info = _post(core, b.steps, b.max_episode_steps,
+                                                           stepped, reset)
+        any_done = bool(done.any())
+        if b.episode_k01 and any_done:
             info["episode_K"] = b.k01(np.flatnonzero(done))
             info["_episode_K"] = done.copy()
-        if mode == AutoresetMode.SAME_STEP and done.any():
+        if mode is AutoresetMode.SAME_STEP and any_done:
             final_obs = np.full(self.num_envs, None, dtype=object)
             for i in np.flatnonzero(done):
                 final_obs[i] = obs[i].copy()
@@ -267,7 +282,7 @@ class LCEBalloonJumpVectorEnv(VectorEnv):
             b.stage_resets(di, [None] * len(di))
             b.run(di)
             obs[done] = core.OBS[done]
-            reset_info = _info_arrays(core, np.zeros_like(done), done, np.zeros_like(done))
+            reset_info = _info_arrays(core, self._none, done, self._none)
             final_info = {k: _masked(v, info["_" + k] & done)
                           for k, v in info.items() if not k.startswith("_")}
             final_info.update({"_" + k: info["_" + k] & done for k in list(final_info)})
@@ -277,6 +292,7 @@ class LCEBalloonJumpVectorEnv(VectorEnv):
             info["final_info"] = final_info
             info["_final_info"] = done.copy()
         self._prev_done = done
+        self._any_done = any_done
         return obs, rewards, terminated, truncated, info
 
     def render(self) -> tuple[np.ndarray, ...] | None:
