@@ -317,3 +317,46 @@ def test_stop_at_each_beating_maximum_advances_one_cycle_per_call():
     assert np.diff(stops).min() > 3.0  # never re-stops at the maximum it started from
     one = L.simulate(L.BalloonParams(I=0.51), stops[-1] + 1.0, events_only=True)
     np.testing.assert_allclose(one.rmax_times[:20], stops, atol=1e-8)
+
+
+@pytest.mark.parametrize("lit", [False, True])
+@pytest.mark.parametrize("mode", ["time", "time_contact", "sigma"])
+def test_unrolled_dop853_gives_the_bits_of_the_generic_loops(mode, lit):
+    """The hot path (``_dop853_step_t/_s``, ``_dop853_dense_t/_s``, written out from the
+    tableau) reproduces the generic loops ``_dop853_step``/``_dop853_dense`` bit for bit."""
+    rng = np.random.default_rng(0)
+    p = L.BalloonParams(I=0.51).as_array()
+    sig = mode == "sigma"
+    contact = mode != "time"
+    n = 5 if sig else 4
+    for _ in range(200):
+        z = np.array([rng.uniform(0.5, 2.0), rng.normal(), rng.uniform(0.9, 1.6), rng.normal(),
+                      rng.uniform(0.0, 0.5)])
+        if sig:
+            z[1] = z[3] - abs(rng.normal()) - 0.1  # d' > 0: a contact onset
+        t = rng.uniform(-5, 50)
+        t_a = t - rng.uniform(0, 3)
+        x = rng.uniform(0, 0.3) if sig else t
+        phi_a = rng.uniform(0, 0.4)
+        h = 10.0 ** rng.uniform(-6, -0.5)
+        tol = 10.0 ** rng.uniform(-12, -6)
+        out = []
+        for unrolled in (False, True):
+            K = np.zeros((16, 5))
+            zn = np.zeros(5)
+            F = np.zeros((7, 5))
+            ph._f4(x, z, p, t_a, phi_a, lit, contact, sig, t, K, 0)
+            if unrolled and sig:
+                err = ph._dop853_step_s(x, z, h, p, t_a, phi_a, lit, t, K, zn, tol, tol)
+                ph._dop853_dense_s(x, z, h, zn, p, t_a, phi_a, lit, t, K, F)
+            elif unrolled:
+                err = ph._dop853_step_t(x, z, h, p, t_a, phi_a, lit, contact, K, zn, tol, tol)
+                ph._dop853_dense_t(x, z, h, zn, p, t_a, phi_a, lit, contact, K, F)
+            else:
+                tmp = np.zeros(5)
+                err = ph._dop853_step(x, z, h, p, t_a, phi_a, lit, contact, sig, t, n, K, tmp,
+                                      zn, tol, tol)
+                ph._dop853_dense(x, z, h, zn, p, t_a, phi_a, lit, contact, sig, t, n, K, tmp, F)
+            out.append((np.float64(err).tobytes(), K[:, :n].tobytes(), zn[:n].tobytes(),
+                        F[:, :n].tobytes()))
+        assert out[0] == out[1]
