@@ -2205,6 +2205,71 @@ def serial_run(JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS
                  icfg, task, obs_c, obs_s)
 
 
+# The same kernels on the arrays packed in a few blocks (what BalloonBatch holds): a call with
+# six arguments instead of 22 (numba's dispatch costs about 0.1 us per argument, a large part
+# of a single env's step). Columns of the float block FB, one row per env; the action columns
+# come last (their number depends on the control).
+FB_S = 0  # state, 5
+FB_T = 5
+FB_H = 6
+FB_P = 7  # parameters, 11
+FB_PB = 18  # nominal parameters, 11
+FB_W = 29
+FB_ACC = 30  # N_ACC
+FB_REW = 32
+FB_TERMS = 33  # N_TERMS
+FB_DIAG = 36  # N_DIAG
+FB_HIST = 47  # the apex history, its length set by the caller
+# columns of the int block IB
+IB_JOB = 0
+IB_M = 1  # 2
+IB_CNT = 3  # N_CNT
+N_IB = 8
+# the constant float vector CF: cfg, task, obs_c, obs_s
+CF_CFG = 0
+CF_TASK = N_CFG
+CF_OBS_C = CF_TASK + 11
+CF_OBS_S = CF_OBS_C + 7
+N_CF = CF_OBS_S + 7
+
+
+@jit
+def _unpack(IB, FB, n_hist):
+    """The views of the packed blocks that :func:`_run_one` takes."""
+    h1 = FB_HIST + n_hist
+    return (IB[:, IB_JOB], FB[:, h1:], FB[:, FB_S:FB_S + 5], IB[:, IB_M:IB_M + 2],
+            FB[:, FB_T], FB[:, FB_H], FB[:, FB_P:FB_P + 11], FB[:, FB_PB:FB_PB + 11],
+            FB[:, FB_W], FB[:, FB_HIST:h1], IB[:, IB_CNT:IB_CNT + N_CNT],
+            FB[:, FB_ACC:FB_ACC + N_ACC], FB[:, FB_REW], FB[:, FB_TERMS:FB_TERMS + N_TERMS],
+            FB[:, FB_DIAG:FB_DIAG + N_DIAG])
+
+
+@pjit
+def batch_run_blocks(IB, FB, EV, OBS, CF, icfg, n_hist):
+    """:func:`batch_run` on the packed blocks (columns ``FB_*``, ``IB_*``, ``CF_*``)."""
+    JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, REW, TERMS, DIAG = _unpack(IB, FB, n_hist)
+    cfg = CF[CF_CFG:CF_CFG + N_CFG]
+    task = CF[CF_TASK:CF_OBS_C]
+    obs_c = CF[CF_OBS_C:CF_OBS_S]
+    obs_s = CF[CF_OBS_S:N_CF]
+    for k in prange(JOB.shape[0]):
+        _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS, DIAG, cfg,
+                 icfg, task, obs_c, obs_s)
+
+
+@jit
+def serial_run_blocks(IB, FB, EV, OBS, CF, icfg, n_hist):
+    """:func:`serial_run` on the packed blocks (the single env; small batches)."""
+    JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, REW, TERMS, DIAG = _unpack(IB, FB, n_hist)
+    cfg = CF[CF_CFG:CF_CFG + N_CFG]
+    task = CF[CF_TASK:CF_OBS_C]
+    obs_c = CF[CF_OBS_C:CF_OBS_S]
+    obs_s = CF[CF_OBS_S:N_CF]
+    for k in range(JOB.shape[0]):
+        _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS, DIAG, cfg,
+                 icfg, task, obs_c, obs_s)
+
+
 # --------------------------------------------------------------------------------------------
 # The vector env's bookkeeping around a step: one call instead of a few dozen NumPy operations
 # --------------------------------------------------------------------------------------------

@@ -62,6 +62,10 @@ D_T, D_NAPEX, D_CONTACT, D_LIT, D_I, D_RP = K.D_T, K.D_NAPEX, K.D_CONTACT, K.D_L
 D_APEX, D_ERR, D_SUCCESS, D_STATUS = K.D_APEX, K.D_ERR, K.D_SUCCESS, K.D_STATUS
 K_NEP, K_PERIOD, A_SUM_H = K.K_NEP, K.K_PERIOD, K.A_SUM_H
 
+#: the attributes of BalloonBatch that are views of its blocks
+_VIEWS = ("JOB", "M", "CNT", "S", "T", "H", "P", "PB", "W", "ACC", "REW", "TERMS", "DIAG", "HIST",
+          "A")
+
 Rows = Any  # an index array, a boolean mask or a slice of the rows; None: all
 
 
@@ -108,41 +112,62 @@ class BalloonBatch:
         self.settings = settings
         self.parallel = n >= 8 if parallel is None else bool(parallel)
         act = settings.act_dim
-        self.JOB = np.zeros(n, dtype=np.int64)
-        self.A = np.zeros((n, act))
-        self.S = np.tile(np.array(DEFAULT_STATE0, dtype=np.float64), (n, 1))
-        self.M = np.zeros((n, 2), dtype=np.int64)
-        self.T = np.zeros(n)
-        self.H = np.full(n, 1e-3)
+        # the per-env arrays are views of two blocks (and the constants of one vector), which
+        # the kernel takes in one call of a few arguments (physics.serial_run_blocks)
+        self._FB = np.zeros((n, K.FB_HIST + HIST_LEN + act))
+        self._IB = np.zeros((n, K.N_IB), dtype=np.int64)
+        cf = np.concatenate([settings.cfg, settings.task_array, OBS_CENTER, OBS_SCALE])
+        assert cf.shape == (K.N_CF,)
+        self._CF = cf
+        self._icfg = settings.icfg
+        self._bind()
+        self.S[:] = np.array(DEFAULT_STATE0, dtype=np.float64)
+        self.H[:] = 1e-3
         pa = settings.params.as_array()
-        self.P = np.tile(pa, (n, 1))
-        self.PB = np.tile(pa, (n, 1))
-        self.W = np.zeros(n)
-        self.HIST = np.zeros((n, HIST_LEN))
-        self.CNT = np.zeros((n, K.N_CNT), dtype=np.int64)
-        self.ACC = np.zeros((n, K.N_ACC))
+        self.P[:] = pa
+        self.PB[:] = pa
         self.EV = np.zeros((n, EV_ROWS, K.N_EV_COLS))
         self.OBS = np.zeros((n, settings.obs_dim), dtype=np.float32)
-        self.REW = np.zeros(n)
-        self.TERMS = np.zeros((n, K.N_TERMS))
-        self.DIAG = np.zeros((n, K.N_DIAG))
         # sensor: the noise on the observed state (physical units) and its generators
         self.NOISE = np.zeros((n, 5))
         self.sensor_rngs: list[np.random.Generator | None] = [None] * n
         self._noisy = np.zeros(n, dtype=bool)
-        self._args = (self.JOB, self.A, self.S, self.M, self.T, self.H, self.P, self.PB, self.W,
-                      self.HIST, self.CNT, self.ACC, self.EV, self.OBS, self.REW, self.TERMS,
-                      self.DIAG, settings.cfg, settings.icfg, settings.task_array,
-                      OBS_CENTER, OBS_SCALE)
-        self._kernel = K.batch_run if self.parallel else K.serial_run
+        self._kernel = K.batch_run_blocks if self.parallel else K.serial_run_blocks
         self._disturbed = settings.disturbed
         #: the ``info`` keys of the task's three reward terms, and whether it has ``is_success``
         self.term_names = settings.task.term_names
         self.has_success = settings.task.has_success
 
+    def _bind(self) -> None:
+        """The named views of the blocks (after a construction or an unpickling)."""
+        FB, IB = self._FB, self._IB
+        h1 = K.FB_HIST + HIST_LEN
+        self.JOB = IB[:, K.IB_JOB]
+        self.M = IB[:, K.IB_M:K.IB_M + 2]
+        self.CNT = IB[:, K.IB_CNT:K.IB_CNT + K.N_CNT]
+        self.S = FB[:, K.FB_S:K.FB_S + 5]
+        self.T = FB[:, K.FB_T]
+        self.H = FB[:, K.FB_H]
+        self.P = FB[:, K.FB_P:K.FB_P + 11]
+        self.PB = FB[:, K.FB_PB:K.FB_PB + 11]
+        self.W = FB[:, K.FB_W]
+        self.ACC = FB[:, K.FB_ACC:K.FB_ACC + K.N_ACC]
+        self.REW = FB[:, K.FB_REW]
+        self.TERMS = FB[:, K.FB_TERMS:K.FB_TERMS + K.N_TERMS]
+        self.DIAG = FB[:, K.FB_DIAG:K.FB_DIAG + K.N_DIAG]
+        self.HIST = FB[:, K.FB_HIST:h1]
+        self.A = FB[:, h1:]
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k not in _VIEWS}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind()
+
     def run(self) -> None:
         """Run the job in ``JOB`` (skip, step with ``A``, reset) of every env in one call."""
-        self._kernel(*self._args)
+        self._kernel(self._IB, self._FB, self.EV, self.OBS, self._CF, self._icfg, HIST_LEN)
         if self._disturbed:
             self._sense()
 
