@@ -1420,6 +1420,26 @@ def _sigma_phase(z, t, sig0, sig1, t_limit, p, t_a, phi_a, lit, rtol, atol, K, F
     return w[4], n_out, n_ev, out_k, n_steps
 
 
+# Rows of the scratch space of the event integrator (one allocation per call instead of five):
+# the stages K, the dense output F, the state, the trial state, a temporary, a memory row for the
+# non-resumable runs (never read), and two rows for the env's step kernel
+W_K = 0
+W_F = 16
+W_Z = 23
+W_ZNEW = 24
+W_TMP = 25
+W_MEM = 26
+W_OUT = 27
+W_PREV = 28
+N_W = 29
+
+
+@jit
+def work_space():
+    """Scratch space for :func:`_event_core` (``N_W`` rows of ``N_MEM`` columns)."""
+    return np.empty((N_W, N_MEM))
+
+
 @jit
 def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out, out_k, out, ev,
                     record_from, record_mask, max_steps, stop_kind):
@@ -1459,8 +1479,9 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
     run. :func:`event_integrate_resumable` carries that memory, for runs that must not depend
     on where they are split.
     """
-    return _event_core(s, mode, np.empty(N_MEM), False, t0, t_end, p, rtol, atol, h0, h_max, out_t0,
-                       dt_out, out_k, out, ev, record_from, record_mask, max_steps, stop_kind)
+    W = work_space()
+    return _event_core(s, mode, W[W_MEM], False, t0, t_end, p, rtol, atol, h0, h_max, out_t0,
+                       dt_out, out_k, out, ev, record_from, record_mask, max_steps, stop_kind, W)
 
 
 @jit
@@ -1492,19 +1513,20 @@ def event_integrate_resumable(s, mode, mem, t0, t_end, p, rtol, atol, h0, h_max,
     that reports ``STEP_UNDERFLOW`` scales with ``t_end``: it decides failures only.
     """
     return _event_core(s, mode, mem, True, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out,
-                       out_k, out, ev, record_from, record_mask, max_steps, stop_kind)
+                       out_k, out, ev, record_from, record_mask, max_steps, stop_kind, work_space())
 
 
 @jit
 def _event_core(s, mode, mem, resumable, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out,
-                out_k, out, ev, record_from, record_mask, max_steps, stop_kind):
+                out_k, out, ev, record_from, record_mask, max_steps, stop_kind, W):
     """The integrator of :func:`event_integrate`; ``resumable`` selects the variant of
-    :func:`event_integrate_resumable` (``mem`` read and written) over the per-call one."""
-    K = np.empty((16, 5))
-    F = np.empty((7, 5))
-    z = np.empty(5)
-    znew = np.empty(5)
-    tmp = np.empty(5)
+    :func:`event_integrate_resumable` (``mem`` read and written) over the per-call one.
+    ``W`` is the scratch space (:func:`work_space`; its contents are not read)."""
+    K = W[W_K:W_K + 16]
+    F = W[W_F:W_F + 7]
+    z = W[W_Z]
+    znew = W[W_ZNEW]
+    tmp = W[W_TMP]
     for i in range(4):
         z[i] = s[i]
     phi_a = s[4]
@@ -1997,11 +2019,12 @@ def _return_reward(task, hist, n):
 
 @jit
 def _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, t_end, stop_kind, episode, task, cfg, icfg,
-             out):
+             out, Wk):
     """Integrate env k to ``t_end`` (or the stop event); digest apexes and light switches.
 
     ``out`` (float64[6]) receives: main reward, number of apexes, last apex height, last return
     error, time lit, last return's success flag. Returns the integrator status mapped to OK.
+    ``Wk`` is the integrator's scratch space (:func:`work_space`).
     """
     s = S[k]
     mode = M[k]
@@ -2009,7 +2032,7 @@ def _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, t_end, stop_kind, episode, ta
     ev = EV[k]
     hist = HIST[k]
     L = hist.shape[0]
-    no_out = np.empty((0, N_OUT_COLS))
+    no_out = Wk[0:0]  # no output grid
     t_start = T[k]
     lit = mode[0] != 0
     t_mark = t_start
@@ -2022,9 +2045,9 @@ def _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, t_end, stop_kind, episode, ta
     kmax = icfg[I_PERIOD_MAX]
     status = OK
     while True:
-        res = event_integrate(s, mode, T[k], t_end, p, cfg[C_RTOL], cfg[C_ATOL], H[k],
-                                 cfg[C_HMAX], 0.0, 0.0, 0, no_out, ev, T[k], _RECORD,
-                                 icfg[I_MAX_STEPS], stop_kind)
+        res = _event_core(s, mode, Wk[W_MEM], False, T[k], t_end, p, cfg[C_RTOL], cfg[C_ATOL],
+                          H[k], cfg[C_HMAX], 0.0, 0.0, 0, no_out, ev, T[k], _RECORD,
+                          icfg[I_MAX_STEPS], stop_kind, Wk)
         st = res[0]
         T[k] = res[1]
         n_ev = res[5]
@@ -2108,8 +2131,9 @@ def _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERM
     job = JOB[k]
     if job == SKIP:
         return
-    out = np.empty(6)
-    s_prev = np.empty(5)
+    Wk = work_space()
+    out = Wk[W_OUT]
+    s_prev = Wk[W_PREV]
     for i in range(5):
         s_prev[i] = S[k, i]
     m_prev0 = M[k, 0]
@@ -2128,11 +2152,11 @@ def _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERM
         H[k] = 1e-3
         if W[k] > 0.0:
             status = _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, 0.0, -1, False, task, cfg,
-                              icfg, out)
+                              icfg, out, Wk)
         if status == OK and icfg[I_DECISION] == DEC_CYCLE:
             # one decision per beating cycle: start the episode on the Poincare section too
             status = _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, T[k] + cfg[C_MAX_CYCLE],
-                              R_MAX, False, task, cfg, icfg, out)
+                              R_MAX, False, task, cfg, icfg, out, Wk)
         T[k] = 0.0
         REW[k] = 0.0
         for i in range(TERMS.shape[1]):
@@ -2148,10 +2172,10 @@ def _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERM
         t0 = T[k]
         if icfg[I_DECISION] == DEC_CYCLE:
             status = _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, t0 + cfg[C_MAX_CYCLE],
-                              R_MAX, True, task, cfg, icfg, out)
+                              R_MAX, True, task, cfg, icfg, out, Wk)
         else:
             status = _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, t0 + cfg[C_DT], -1, True,
-                              task, cfg, icfg, out)
+                              task, cfg, icfg, out, Wk)
         dt = T[k] - t0
         r_main = out[0]
         r_ctrl = 0.0 - task[T_W_CTRL] * sq * dt  # 0.0 - x: no negative zero

@@ -61,6 +61,12 @@ STATUS_NAMES = K.STATUS_NAMES
 D_T, D_NAPEX, D_CONTACT, D_LIT, D_I, D_RP = K.D_T, K.D_NAPEX, K.D_CONTACT, K.D_LIT, K.D_I, K.D_RP
 D_APEX, D_ERR, D_SUCCESS, D_STATUS = K.D_APEX, K.D_ERR, K.D_SUCCESS, K.D_STATUS
 K_NEP, K_PERIOD, A_SUM_H = K.K_NEP, K.K_PERIOD, K.A_SUM_H
+# offsets in the list of a row's columns FB_ACC:FB_HIST (step_info) and of its int block
+_TR = K.FB_TERMS - K.FB_ACC
+_D = K.FB_DIAG - K.FB_ACC
+_C_NEP = K.IB_CNT + K_NEP
+_C_PERIOD = K.IB_CNT + K_PERIOD
+assert K.FB_ACC + A_SUM_H == K.FB_ACC and K.FB_DIAG + K.N_DIAG == K.FB_HIST
 
 #: the attributes of BalloonBatch that are views of its blocks
 _VIEWS = ("JOB", "M", "CNT", "S", "T", "H", "P", "PB", "W", "ACC", "REW", "TERMS", "DIAG", "HIST",
@@ -255,34 +261,37 @@ class BalloonBatch:
 
     def step_info(self, k: int) -> dict[str, Any]:
         """The ``info`` dict of env ``k`` after a step."""
-        d = self.DIAG[k].tolist()
-        tr = self.TERMS[k].tolist()
+        # one list of the row's ACC, REW, TERMS and DIAG columns, one of its counters
+        v = self._FB[k, K.FB_ACC:K.FB_HIST].tolist()
         names = self.term_names
+        napex = v[_D + D_NAPEX]
         info: dict[str, Any] = {
-            "t": d[D_T],
-            "n_apexes": int(d[D_NAPEX]),
-            "in_contact": bool(d[D_CONTACT]),
-            "lit": bool(d[D_LIT]),
-            "intensity": d[D_I],
-            "painting_radius": d[D_RP],
-            names[0]: tr[0],
-            names[1]: tr[1],
-            names[2]: tr[2],
+            "t": v[_D + D_T],
+            "n_apexes": int(napex),
+            "in_contact": bool(v[_D + D_CONTACT]),
+            "lit": bool(v[_D + D_LIT]),
+            "intensity": v[_D + D_I],
+            "painting_radius": v[_D + D_RP],
+            names[0]: v[_TR],
+            names[1]: v[_TR + 1],
+            names[2]: v[_TR + 2],
         }
-        if d[D_NAPEX] > 0:
-            info["apex_height"] = d[D_APEX]
-            if d[D_ERR] == d[D_ERR]:
-                info["return_error"] = d[D_ERR]
+        if napex > 0:
+            info["apex_height"] = v[_D + D_APEX]
+            err = v[_D + D_ERR]
+            if err == err:
+                info["return_error"] = err
         if self.has_success:
-            info["is_success"] = d[D_SUCCESS] == 1.0
-        c = self.CNT[k].tolist()
-        n = c[K_NEP]
-        info["episode_mean_apex_height"] = self.ACC[k, A_SUM_H].item() / n if n else 0.0
+            info["is_success"] = v[_D + D_SUCCESS] == 1.0
+        c = self._IB[k].tolist()
+        n = c[_C_NEP]
+        info["episode_mean_apex_height"] = v[A_SUM_H] / n if n else 0.0
         info["episode_n_apexes"] = n
-        info["episode_period"] = c[K_PERIOD]
-        if d[D_STATUS] != OK:
+        info["episode_period"] = c[_C_PERIOD]
+        status = v[_D + D_STATUS]
+        if status != OK:
             info["sim_failed"] = True
-            info["sim_status"] = K.STATUS_NAMES[int(d[D_STATUS])]
+            info["sim_status"] = K.STATUS_NAMES[int(status)]
         return info
 
     def reset_info(self, k: int) -> dict[str, Any]:
