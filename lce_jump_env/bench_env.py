@@ -6,7 +6,8 @@ so its synchronised autoreset is in the average), JIT compilation excluded and r
 the median of ``--repeats`` runs. Rows: the single env from ``gymnasium.make`` (with its
 checker, order and time-limit wrappers) and unwrapped; the numba-batched ``VectorEnv`` and the
 SB3 ``VecEnv`` adapter with ``--num-envs`` envs; ``SyncVectorEnv`` of as many single envs as
-the baseline of the speed-up. ``--ppo`` adds Stable-Baselines3 PPO's training throughput on
+the baseline of the speed-up. A time split follows: per step, the time in the kernel (the
+numba call) and outside it (actions, observations, rewards, infos, autoreset). ``--ppo`` adds Stable-Baselines3 PPO's training throughput on
 the adapter next to the env's own.
 """
 
@@ -27,6 +28,8 @@ ENV_ID = "LCEBalloonJump-v0"
 
 
 STAT: Callable[[list[float]], float] = statistics.median
+#: the same statistic for times (``--stat best``: the shortest)
+STAT_TIME: Callable[[list[float]], float] = statistics.median
 
 
 def _median_rate(run: Callable[[], int], repeats: int) -> tuple[float, float]:
@@ -72,6 +75,57 @@ def bench_vector(num_envs: int, batch_steps: int, repeats: int) -> tuple[float, 
         return batch_steps * num_envs
 
     return _median_rate(run, repeats)
+
+
+def _timed_kernel(core) -> list[float]:
+    """Make ``core.run`` (the numba call of a step) add its wall time to the returned cell."""
+    spent = [0.0]
+    run = core.run
+
+    def timed() -> None:
+        t0 = time.perf_counter()
+        run()
+        spent[0] += time.perf_counter() - t0
+
+    core.run = timed
+    return spent
+
+
+def split_single(steps: int, repeats: int) -> tuple[float, float]:
+    """(us per step, us of it in the kernel) of the unwrapped single env (median of runs)."""
+    env = gym.make(ENV_ID).unwrapped
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, 1)).astype(np.float32)
+    env.reset(seed=0)
+    limit = gym.spec(ENV_ID).max_episode_steps
+    spent = _timed_kernel(env.core)
+    totals, kernels = [], []
+    for _ in range(repeats):
+        spent[0] = 0.0
+        t0 = time.perf_counter()
+        for k, a in enumerate(actions, 1):
+            _, _, term, _, _ = env.step(a)
+            if term or k % limit == 0:
+                env.reset()
+        totals.append((time.perf_counter() - t0) / steps * 1e6)
+        kernels.append(spent[0] / steps * 1e6)
+    return STAT_TIME(totals), STAT_TIME(kernels)
+
+
+def split_vector(num_envs: int, batch_steps: int, repeats: int) -> tuple[float, float]:
+    """(us per vector step, us of it in the kernel) of the numba ``VectorEnv``."""
+    venv = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    actions = np.random.default_rng(0).uniform(-1, 1, (batch_steps, num_envs, 1)).astype(np.float32)
+    venv.reset(seed=0)
+    spent = _timed_kernel(venv.core)
+    totals, kernels = [], []
+    for _ in range(repeats):
+        spent[0] = 0.0
+        t0 = time.perf_counter()
+        for a in actions:
+            venv.step(a)
+        totals.append((time.perf_counter() - t0) / batch_steps * 1e6)
+        kernels.append(spent[0] / batch_steps * 1e6)
+    return STAT_TIME(totals), STAT_TIME(kernels)
 
 
 def bench_sb3(num_envs: int, batch_steps: int, repeats: int) -> tuple[float, float]:
@@ -153,8 +207,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--ppo", action="store_true", help="also time SB3 PPO training on the adapter")
     ap.add_argument("--ppo-timesteps", type=int, default=100_000)
     args = ap.parse_args(argv)
-    global STAT
+    global STAT, STAT_TIME
     STAT = statistics.median if args.stat == "median" else max
+    STAT_TIME = statistics.median if args.stat == "median" else min
 
     dt = gym.spec(ENV_ID).kwargs.get("control_dt", 0.5)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
@@ -174,6 +229,9 @@ def main(argv: list[str] | None = None) -> None:
                  bench_single(args.single_steps, args.repeats, unwrapped=True)))
     vec = bench_vector(args.num_envs, args.batch_steps, args.repeats)
     rows.append((f"VectorEnv (numba batch), {args.num_envs} envs", vec))
+    if args.num_envs != 1:
+        rows.append(("VectorEnv (numba batch), 1 env",
+                     bench_vector(1, args.single_steps, args.repeats)))
     rows.append((f"SB3 VecEnv adapter, {args.num_envs} envs",
                  bench_sb3(args.num_envs, args.batch_steps, args.repeats)))
     sync = bench_sync(args.num_envs, args.sync_batch_steps, max(1, args.repeats // 2))
@@ -194,6 +252,16 @@ def main(argv: list[str] | None = None) -> None:
           f"(wall), {vec[1] / sync[1]:.1f}x (CPU)")
     print("steps per CPU s counts the CPU time of all this process's threads: on a busy "
           "machine it shows the cost that the wall-clock rate hides")
+    print("\ntime split of a step (kernel: the numba call BalloonBatch.run; outside: action checks, "
+          "observations, rewards, infos, autoreset staging):")
+    splits = [("single env, unwrapped", split_single(args.single_steps, args.repeats), "step")]
+    for n in sorted({1, args.num_envs}):
+        splits.append((f"VectorEnv, {n} env{'s' if n > 1 else ''}",
+                       split_vector(n, args.single_steps if n == 1 else args.batch_steps,
+                                    args.repeats), "vector step"))
+    for name, (total, kern), unit in splits:
+        print(f"  {name:<22} {total:9.1f} us per {unit}: kernel {kern:8.1f} us, outside "
+              f"{total - kern:7.1f} us ({100 * (total - kern) / total:.1f} %)")
     if args.ppo:
         fps, share = bench_ppo(16, args.ppo_timesteps)
         print(f"SB3 PPO (MlpPolicy, 16 envs, CPU): {fps:,.0f} training steps/s, "

@@ -34,11 +34,11 @@ __all__ = ["LCEBalloonJumpVectorEnv", "make_sb3_vec_env", "SB3VecEnv"]
 
 
 def _post(core: BalloonBatch, steps: np.ndarray, max_steps: int | None, stepped: np.ndarray,
-          reset: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+          reset: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None,
                                       dict[str, Any]]:
     """The bookkeeping after a batch call, in one kernel call (:func:`physics.vector_post`):
     counts the steps of the ``stepped`` envs and returns ``(rewards, terminated, truncated,
-    done, info)``.
+    done, info)``, ``done`` None when no env is done.
 
     ``info`` is the Gymnasium vector info: the single envs' info keys as arrays with ``_key``
     masks, as ``SyncVectorEnv`` builds it. Entries an env does not have are 0 (None for
@@ -49,7 +49,7 @@ def _post(core: BalloonBatch, steps: np.ndarray, max_steps: int | None, stepped:
     FB = np.empty((K.N_VP_F, n))
     IB = np.empty((K.N_VP_I, n), dtype=np.int64)
     BB = np.empty((K.N_VP_B, n), dtype=bool)
-    n_some, n_st, n_had, n_err, n_fail, _ = K.vector_post(
+    n_some, n_st, n_had, n_err, n_fail, n_done = K.vector_post(
         core.DIAG, core.TERMS, core.CNT, core.ACC, core.REW, steps,
         -1 if max_steps is None else max_steps, stepped, reset, FB, IB, BB)
     (rew, t, intensity, rp, term0, term1, term2, apex, err, mean_h) = FB
@@ -92,7 +92,7 @@ def _post(core: BalloonBatch, steps: np.ndarray, max_steps: int | None, stepped:
                 status[i] = K.STATUS_NAMES[int(core.DIAG[i, K.D_STATUS])]
             info["sim_status"] = status
             info["_sim_status"] = failed.copy()
-    return rew, terminated, truncated, done, info
+    return rew, terminated, truncated, done if n_done else None, info
 
 
 def _info_arrays(core: BalloonBatch, stepped: np.ndarray, reset: np.ndarray,
@@ -227,7 +227,7 @@ class LCEBalloonJumpVectorEnv(VectorEnv):
         b.core.JOB[:] = K.SKIP
         b.stage_resets(idx, [self._env_options(opts, i) for i in idx])
         b.run(idx)
-        self._prev_done[mask] = False
+        self._prev_done = self._prev_done & ~mask
         self._any_done = bool(self._prev_done.any())
         info = _info_arrays(b.core, self._none, mask, self._none)
         return b.core.OBS.copy(), info
@@ -269,7 +269,9 @@ class LCEBalloonJumpVectorEnv(VectorEnv):
         obs = core.OBS.copy()
         rewards, terminated, truncated, done, info = _post(core, b.steps, b.max_episode_steps,
                                                            stepped, reset)
-        any_done = bool(done.any())
+        any_done = done is not None
+        if not any_done:
+            done = self._none
         if b.episode_k01 and any_done:
             info["episode_K"] = b.k01(np.flatnonzero(done))
             info["_episode_K"] = done.copy()
