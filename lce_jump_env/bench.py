@@ -20,7 +20,7 @@ import numpy as np
 from . import physics as ph
 from .orbits import find_periodic_orbit
 from .params import DEFAULT_STATE0, BalloonParams
-from .simulate import EVENT_RTOL, H_MAX, simulate
+from .simulate import EVENT_RTOL, EVENT_RTOL_FAST, H_MAX, simulate
 
 _REF_TOL = 1e-13
 
@@ -85,7 +85,9 @@ def run_bench(quick: bool = False, repeats: int = 5) -> dict:
     methods = [("rk4", dict(method="rk4", dt=1e-4), "rk4 h=1e-4 (paper)"),
                ("rk4_1e-5", dict(method="rk4", dt=1e-5), "rk4 h=1e-5"),
                ("rk4_loc", dict(method="rk4", dt=1e-4, locate_switch=True), "rk4 h=1e-4, switch located"),
-               ("event", dict(method="event"), f"event rtol={EVENT_RTOL:g} (default)")]
+               ("event", dict(method="event"), f"event rtol={EVENT_RTOL:g} (default)"),
+               ("event_fast", dict(method="event", rtol=EVENT_RTOL_FAST, atol=EVENT_RTOL_FAST),
+                f"event rtol={EVENT_RTOL_FAST:g} (fast setting)")]
     for key, kw, label in methods:
         t_span = t_long if not key.startswith("rk4_1e-5") else t_long / 10
         wall = _median_time(lambda: simulate(p47, t_span, events_only=True, **kw),
@@ -106,6 +108,7 @@ def run_bench(quick: bool = False, repeats: int = 5) -> dict:
     ev_ = res["event"]
     rk_ = res["rk4"]
     res["event_speedup_vs_rk4"] = rk_["wall_per_unit"] / ev_["wall_per_unit"]
+    res["event_fast_speedup_vs_rk4"] = rk_["wall_per_unit"] / res["event_fast"]["wall_per_unit"]
     res["event_accuracy_gain_orbit"] = rk_["err_orbit_apex"] / max(ev_["err_orbit_apex"], 1e-300)
 
     # 3. Speed-accuracy curve of the event integrator
@@ -164,7 +167,9 @@ def run_bench(quick: bool = False, repeats: int = 5) -> dict:
                    f"{t_par / n_traj / t_b * 1e6:.2f}", f"{t_ser / t_par:.2f}"]]))
     print(f"\nevent (default) vs rk4 h=1e-4: {res['event_speedup_vs_rk4']:.0f}x faster, "
           f"{res['event_accuracy_gain_orbit']:.0f}x more accurate on the orbit's apex heights; "
-          f"state error at t=50: {ev_['err_t50']:.1e} (rk4: {rk_['err_t50']:.1e})")
+          f"state error at t=50: {ev_['err_t50']:.1e} (rk4: {rk_['err_t50']:.1e}); fast setting "
+          f"rtol={EVENT_RTOL_FAST:g}: {res['event_fast_speedup_vs_rk4']:.0f}x faster, state error "
+          f"at t=50: {res['event_fast']['err_t50']:.1e}")
     return res
 
 

@@ -12,12 +12,21 @@ import numpy as np
 from . import physics as ph
 from .params import BalloonParams, as_params, as_state
 
-__all__ = ["simulate", "Trajectory", "SimulationError", "EVENT_RTOL", "EVENT_ATOL", "H_MAX"]
+__all__ = ["simulate", "Trajectory", "SimulationError", "EVENT_RTOL", "EVENT_ATOL",
+           "EVENT_RTOL_FAST", "H_MAX"]
 
 #: Default tolerances of the event integrator (see ``lce-jump bench`` for the speed-accuracy
 #: curve behind this choice).
 EVENT_RTOL = 1e-10
 EVENT_ATOL = 1e-10
+#: A faster setting of the tolerances (``simulate(..., rtol=EVENT_RTOL_FAST,
+#: atol=EVENT_RTOL_FAST)``, nothing else changes): about 1.5x fewer step attempts than the
+#: default and, in ``lce-jump bench`` (I = 0.47, default start), a state error at t = 50 of
+#: 5e-7 against the 1.1e-8 of the default (the paper's RK4 at h = 1e-4: 4e-3). Chaos
+#: amplifies any error over longer runs, and the error does not fall monotonically with the
+#: tolerance (5e-9 gives 8e-6 there, 1e-8 gives 1.4e-5); the defaults stay what every result of
+#: this package was computed with.
+EVENT_RTOL_FAST = 3e-9
 #: Largest step of the event integrator; a beating cycle lasts about 3.7 time units.
 H_MAX = 0.5
 

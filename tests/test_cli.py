@@ -63,3 +63,5 @@ def test_bench_quick_prints_its_tables(capsys, tmp_path):
     d = json.loads(j.read_text())
     assert d["rk4"]["err_t50"] > 1e-3 > 1e-5 > d["event"]["err_t50"]
     assert len(d["tolerance_curve"]) == 7
+    # the documented fast setting (simulate.EVENT_RTOL_FAST) stays within the 1e-5 target
+    assert d["rk4"]["err_t50"] > 1e-5 > d["event_fast"]["err_t50"]
