@@ -490,12 +490,10 @@ class LCEBalloonJumpEnv(gym.Env):
         core = self._core
         if (type(action) is np.ndarray and action.shape == self._act_shape
                 and action.dtype.char in "fd"):
-            # the common case (an array from the action space): no conversion needed
-            vals = action.tolist()
-            for x in vals:
-                if not math.isfinite(x):
-                    raise ValueError(f"action must be finite, got {vals}")
-            self._A0[:] = action
+            # the common case (an array from the action space): checked, copied and stepped
+            # in one kernel call
+            if not core.step_row0(action):
+                raise ValueError(f"action must be finite, got {action.tolist()}")
         else:
             a = as_real_array(action, "action")
             if a.shape != self._act_shape:
@@ -505,8 +503,8 @@ class LCEBalloonJumpEnv(gym.Env):
             if not np.isfinite(a).all():
                 raise ValueError(f"action must be finite, got {a.tolist()}")
             self._A0[:] = a
-        core.JOB[0] = STEP
-        core.run()
+            core.JOB[0] = STEP
+            core.run()
         info = core.step_info(0)
         terminated = "sim_failed" in info
         if terminated:

@@ -2294,6 +2294,22 @@ def serial_run_blocks(IB, FB, EV, OBS, CF, icfg, n_hist):
                  icfg, task, obs_c, obs_s)
 
 
+@jit
+def step_row0(IB, FB, EV, OBS, CF, icfg, n_hist, a):
+    """Step row 0 of a batch of one (the single env) under the action ``a`` (1-d): put it into
+    the row's action columns, set its job to ``STEP`` and run :func:`serial_run_blocks`.
+    Returns False, having changed nothing, if an entry of ``a`` is not finite."""
+    for j in range(a.shape[0]):
+        if not math.isfinite(a[j]):
+            return False
+    h1 = FB_HIST + n_hist
+    for j in range(a.shape[0]):
+        FB[0, h1 + j] = np.float64(a[j])
+    IB[0, IB_JOB] = STEP
+    serial_run_blocks(IB, FB, EV, OBS, CF, icfg, n_hist)
+    return True
+
+
 # --------------------------------------------------------------------------------------------
 # The vector env's bookkeeping around a step: one call instead of a few dozen NumPy operations
 # --------------------------------------------------------------------------------------------

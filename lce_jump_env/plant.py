@@ -177,6 +177,17 @@ class BalloonBatch:
         if self._disturbed:
             self._sense()
 
+    def step_row0(self, action: np.ndarray) -> bool:
+        """Step row 0 of a batch of one under ``action`` (a 1-d float array of ``act_dim``
+        entries) in one kernel call: the single env's step. False (nothing done) if an entry is
+        not finite."""
+        if not K.step_row0(self._IB, self._FB, self.EV, self.OBS, self._CF, self._icfg,
+                           HIST_LEN, action):
+            return False
+        if self._disturbed:
+            self._sense()
+        return True
+
     def _sense(self) -> None:
         """Disturb the observations of the envs just run: Gaussian noise of ``obs_noise``
         observation scales on ``(y, ydot, r, rdot, phi)``, and ``phi`` read as 0 (its scaled
