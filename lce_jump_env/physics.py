@@ -2344,17 +2344,23 @@ def copy_actions(src, dst):
 
 
 @jit
-def vector_post(DIAG, TERMS, CNT, ACC, REW, STEPS, max_steps, stepped, reset, FB, IB, BB):
+def vector_post(CF_, CI_, STEPS, max_steps, stepped, reset, FB, IB, BB):
     """After a batch call: episode steps, ``terminated`` / ``truncated``, rewards and the
     values and masks of the vector env's info arrays, into the fresh blocks ``FB`` (float64,
     :data:`N_VP_F` rows), ``IB`` (int64, :data:`N_VP_I`) and ``BB`` (bool, :data:`N_VP_B`).
 
+    ``CF_``, ``CI_`` are the float and int blocks of the batch (columns ``FB_*``, ``IB_*``).
     Env ``k`` was stepped (``stepped[k]``, its ``STEPS[k]`` counted) or reset (``reset[k]``)
     in the call. Where an info key does not apply to an env its value is 0 (False) and its
     mask False, as ``SyncVectorEnv`` leaves it. ``max_steps < 0``: no truncation. Returns the
     counts (envs with the reset keys, stepped, with an apex, with a return error, failed,
     done).
     """
+    DIAG = CF_[:, FB_DIAG:FB_DIAG + N_DIAG]
+    TERMS = CF_[:, FB_TERMS:FB_TERMS + N_TERMS]
+    ACC = CF_[:, FB_ACC:FB_ACC + N_ACC]
+    REW = CF_[:, FB_REW]
+    CNT = CI_[:, IB_CNT:IB_CNT + N_CNT]
     n = DIAG.shape[0]
     n_some = 0
     n_st = 0

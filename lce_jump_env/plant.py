@@ -144,6 +144,12 @@ class BalloonBatch:
         self.term_names = settings.task.term_names
         self.has_success = settings.task.has_success
 
+    @property
+    def blocks(self) -> tuple[np.ndarray, np.ndarray]:
+        """The float and int blocks whose views the per-env arrays are (columns
+        ``physics.FB_*`` and ``physics.IB_*``), for the package's kernels."""
+        return self._FB, self._IB
+
     def _bind(self) -> None:
         """The named views of the blocks (after a construction or an unpickling)."""
         FB, IB = self._FB, self._IB

@@ -50,20 +50,33 @@ def _post(core: BalloonBatch, steps: np.ndarray, max_steps: int | None, stepped:
     IB = np.empty((K.N_VP_I, n), dtype=np.int64)
     BB = np.empty((K.N_VP_B, n), dtype=bool)
     n_some, n_st, n_had, n_err, n_fail, n_done = K.vector_post(
-        core.DIAG, core.TERMS, core.CNT, core.ACC, core.REW, steps,
-        -1 if max_steps is None else max_steps, stepped, reset, FB, IB, BB)
+        core.blocks[0], core.blocks[1], steps, -1 if max_steps is None else max_steps, stepped,
+        reset, FB, IB, BB)
     (rew, t, intensity, rp, term0, term1, term2, apex, err, mean_h) = FB
     napex, nep, period = IB
     (terminated, truncated, done, contact, lit, success, failed, m_t, m_contact, m_lit,
      m_intensity, m_rp, m_napex, m_term0, m_term1, m_term2, m_apex, m_err, m_success, m_mean_h,
      m_nep, m_period, m_failed) = BB
+    names = core.term_names
+    if n_st == n and n_some == n and not (n_had or n_err or n_fail):
+        # the common case, every env stepped, no apex: the whole dict at once
+        if core.has_success:
+            return rew, terminated, truncated, done if n_done else None, {
+                "t": t, "_t": m_t, "in_contact": contact, "_in_contact": m_contact, "lit": lit,
+                "_lit": m_lit, "intensity": intensity, "_intensity": m_intensity,
+                "painting_radius": rp, "_painting_radius": m_rp, "n_apexes": napex,
+                "_n_apexes": m_napex, names[0]: term0, "_" + names[0]: m_term0,
+                names[1]: term1, "_" + names[1]: m_term1, names[2]: term2,
+                "_" + names[2]: m_term2, "is_success": success, "_is_success": m_success,
+                "episode_mean_apex_height": mean_h, "_episode_mean_apex_height": m_mean_h,
+                "episode_n_apexes": nep, "_episode_n_apexes": m_nep, "episode_period": period,
+                "_episode_period": m_period}
     info: dict[str, Any] = {}
     if n_some:
         info.update(t=t, _t=m_t, in_contact=contact, _in_contact=m_contact, lit=lit,
                     _lit=m_lit, intensity=intensity, _intensity=m_intensity,
                     painting_radius=rp, _painting_radius=m_rp)
     if n_st:
-        names = core.term_names
         info["n_apexes"] = napex
         info["_n_apexes"] = m_napex
         info[names[0]] = term0
