@@ -78,16 +78,24 @@ def bench_vector(num_envs: int, batch_steps: int, repeats: int) -> tuple[float, 
 
 
 def _timed_kernel(core) -> list[float]:
-    """Make ``core.run`` (the numba call of a step) add its wall time to the returned cell."""
+    """Make the kernel calls of ``core`` (``run``; ``step_row0``, the single env's step) add
+    their wall time to the returned cell."""
     spent = [0.0]
-    run = core.run
+    run, step_row0 = core.run, core.step_row0
 
-    def timed() -> None:
+    def timed_run() -> None:
         t0 = time.perf_counter()
         run()
         spent[0] += time.perf_counter() - t0
 
-    core.run = timed
+    def timed_step(action: np.ndarray) -> bool:
+        t0 = time.perf_counter()
+        ok = step_row0(action)
+        spent[0] += time.perf_counter() - t0
+        return ok
+
+    core.run = timed_run
+    core.step_row0 = timed_step
     return spent
 
 
@@ -252,8 +260,8 @@ def main(argv: list[str] | None = None) -> None:
           f"(wall), {vec[1] / sync[1]:.1f}x (CPU)")
     print("steps per CPU s counts the CPU time of all this process's threads: on a busy "
           "machine it shows the cost that the wall-clock rate hides")
-    print("\ntime split of a step (kernel: the numba call BalloonBatch.run; outside: action checks, "
-          "observations, rewards, infos, autoreset staging):")
+    print("\ntime split of a step (kernel: the numba call, BalloonBatch.run or .step_row0; outside: "
+          "action checks, observations, rewards, infos, autoreset staging):")
     splits = [("single env, unwrapped", split_single(args.single_steps, args.repeats), "step")]
     for n in sorted({1, args.num_envs}):
         splits.append((f"VectorEnv, {n} env{'s' if n > 1 else ''}",

@@ -20,9 +20,11 @@ __all__ = ["simulate", "Trajectory", "SimulationError", "EVENT_RTOL", "EVENT_ATO
 EVENT_RTOL = 1e-10
 EVENT_ATOL = 1e-10
 #: A faster setting of the tolerances (``simulate(..., rtol=EVENT_RTOL_FAST,
-#: atol=EVENT_RTOL_FAST)``, nothing else changes): about 1.5x fewer step attempts than the
-#: default and, in ``lce-jump bench`` (I = 0.47, default start), a state error at t = 50 of
-#: 5e-7 against the 1.1e-8 of the default (the paper's RK4 at h = 1e-4: 4e-3). Chaos
+#: atol=EVENT_RTOL_FAST)``, nothing else changes). In ``lce-jump bench`` (I = 0.47, default
+#: start) it takes 1.5x fewer step attempts than the default over the first 50 time units and
+#: 1.2x fewer over the 1000-unit run (this I is multistable: the run's attractor, and so its
+#: cost, depends on the tolerance), with a state error at t = 50 of 5e-7 against the 1.1e-8 of
+#: the default (the paper's RK4 at h = 1e-4: 4e-3). Chaos
 #: amplifies any error over longer runs, and the error does not fall monotonically with the
 #: tolerance (5e-9 gives 8e-6 there, 1e-8 gives 1.4e-5); the defaults stay what every result of
 #: this package was computed with.
