@@ -57,6 +57,21 @@ OK = K.OK
 #: the name of every status code (``STATUS_NAMES[batch.status[i]]``)
 STATUS_NAMES = K.STATUS_NAMES
 
+# the kernel's layout constants read at every step (module globals: no attribute look-ups)
+D_T, D_NAPEX, D_CONTACT, D_LIT, D_I, D_RP = K.D_T, K.D_NAPEX, K.D_CONTACT, K.D_LIT, K.D_I, K.D_RP
+D_APEX, D_ERR, D_SUCCESS, D_STATUS = K.D_APEX, K.D_ERR, K.D_SUCCESS, K.D_STATUS
+K_NEP, K_PERIOD, A_SUM_H = K.K_NEP, K.K_PERIOD, K.A_SUM_H
+# offsets in the list of a row's columns FB_ACC:FB_HIST (step_info) and of its int block
+_TR = K.FB_TERMS - K.FB_ACC
+_D = K.FB_DIAG - K.FB_ACC
+_C_NEP = K.IB_CNT + K_NEP
+_C_PERIOD = K.IB_CNT + K_PERIOD
+assert K.FB_ACC + A_SUM_H == K.FB_ACC and K.FB_DIAG + K.N_DIAG == K.FB_HIST
+
+#: the attributes of BalloonBatch that are views of its blocks
+_VIEWS = ("JOB", "M", "CNT", "S", "T", "H", "P", "PB", "W", "ACC", "REW", "TERMS", "DIAG", "HIST",
+          "A")
+
 Rows = Any  # an index array, a boolean mask or a slice of the rows; None: all
 
 
@@ -103,38 +118,81 @@ class BalloonBatch:
         self.settings = settings
         self.parallel = n >= 8 if parallel is None else bool(parallel)
         act = settings.act_dim
-        self.JOB = np.zeros(n, dtype=np.int64)
-        self.A = np.zeros((n, act))
-        self.S = np.tile(np.array(DEFAULT_STATE0, dtype=np.float64), (n, 1))
-        self.M = np.zeros((n, 2), dtype=np.int64)
-        self.T = np.zeros(n)
-        self.H = np.full(n, 1e-3)
+        # the per-env arrays are views of two blocks (and the constants of one vector), which
+        # the kernel takes in one call of a few arguments (physics.serial_run_blocks)
+        self._FB = np.zeros((n, K.FB_HIST + HIST_LEN + act))
+        self._IB = np.zeros((n, K.N_IB), dtype=np.int64)
+        cf = np.concatenate([settings.cfg, settings.task_array, OBS_CENTER, OBS_SCALE])
+        assert cf.shape == (K.N_CF,)
+        self._CF = cf
+        self._icfg = settings.icfg
+        self._bind()
+        self.S[:] = np.array(DEFAULT_STATE0, dtype=np.float64)
+        self.H[:] = 1e-3
         pa = settings.params.as_array()
-        self.P = np.tile(pa, (n, 1))
-        self.PB = np.tile(pa, (n, 1))
-        self.W = np.zeros(n)
-        self.HIST = np.zeros((n, HIST_LEN))
-        self.CNT = np.zeros((n, K.N_CNT), dtype=np.int64)
-        self.ACC = np.zeros((n, K.N_ACC))
+        self.P[:] = pa
+        self.PB[:] = pa
         self.EV = np.zeros((n, EV_ROWS, K.N_EV_COLS))
         self.OBS = np.zeros((n, settings.obs_dim), dtype=np.float32)
-        self.REW = np.zeros(n)
-        self.TERMS = np.zeros((n, K.N_TERMS))
-        self.DIAG = np.zeros((n, K.N_DIAG))
         # sensor: the noise on the observed state (physical units) and its generators
         self.NOISE = np.zeros((n, 5))
         self.sensor_rngs: list[np.random.Generator | None] = [None] * n
         self._noisy = np.zeros(n, dtype=bool)
-        self._args = (self.JOB, self.A, self.S, self.M, self.T, self.H, self.P, self.PB, self.W,
-                      self.HIST, self.CNT, self.ACC, self.EV, self.OBS, self.REW, self.TERMS,
-                      self.DIAG, settings.cfg, settings.icfg, settings.task_array,
-                      OBS_CENTER, OBS_SCALE)
+        self._kernel = K.batch_run_blocks if self.parallel else K.serial_run_blocks
+        self._disturbed = settings.disturbed
+        #: the ``info`` keys of the task's three reward terms, and whether it has ``is_success``
+        self.term_names = settings.task.term_names
+        self.has_success = settings.task.has_success
+
+    @property
+    def blocks(self) -> tuple[np.ndarray, np.ndarray]:
+        """The float and int blocks whose views the per-env arrays are (columns
+        ``physics.FB_*`` and ``physics.IB_*``), for the package's kernels."""
+        return self._FB, self._IB
+
+    def _bind(self) -> None:
+        """The named views of the blocks (after a construction or an unpickling)."""
+        FB, IB = self._FB, self._IB
+        h1 = K.FB_HIST + HIST_LEN
+        self.JOB = IB[:, K.IB_JOB]
+        self.M = IB[:, K.IB_M:K.IB_M + 2]
+        self.CNT = IB[:, K.IB_CNT:K.IB_CNT + K.N_CNT]
+        self.S = FB[:, K.FB_S:K.FB_S + 5]
+        self.T = FB[:, K.FB_T]
+        self.H = FB[:, K.FB_H]
+        self.P = FB[:, K.FB_P:K.FB_P + 11]
+        self.PB = FB[:, K.FB_PB:K.FB_PB + 11]
+        self.W = FB[:, K.FB_W]
+        self.ACC = FB[:, K.FB_ACC:K.FB_ACC + K.N_ACC]
+        self.REW = FB[:, K.FB_REW]
+        self.TERMS = FB[:, K.FB_TERMS:K.FB_TERMS + K.N_TERMS]
+        self.DIAG = FB[:, K.FB_DIAG:K.FB_DIAG + K.N_DIAG]
+        self.HIST = FB[:, K.FB_HIST:h1]
+        self.A = FB[:, h1:]
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k not in _VIEWS}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind()
 
     def run(self) -> None:
         """Run the job in ``JOB`` (skip, step with ``A``, reset) of every env in one call."""
-        (K.batch_run if self.parallel else K.serial_run)(*self._args)
-        if self.settings.disturbed:
+        self._kernel(self._IB, self._FB, self.EV, self.OBS, self._CF, self._icfg, HIST_LEN)
+        if self._disturbed:
             self._sense()
+
+    def step_row0(self, action: np.ndarray) -> bool:
+        """Step row 0 of a batch of one under ``action`` (a 1-d float array of ``act_dim``
+        entries) in one kernel call: the single env's step. False (nothing done) if an entry is
+        not finite."""
+        if not K.step_row0(self._IB, self._FB, self.EV, self.OBS, self._CF, self._icfg,
+                           HIST_LEN, action):
+            return False
+        if self._disturbed:
+            self._sense()
+        return True
 
     def _sense(self) -> None:
         """Disturb the observations of the envs just run: Gaussian noise of ``obs_noise``
@@ -220,40 +278,44 @@ class BalloonBatch:
 
     def step_info(self, k: int) -> dict[str, Any]:
         """The ``info`` dict of env ``k`` after a step."""
-        d = self.DIAG[k].tolist()
-        names = self.settings.task.term_names
-        tr = self.TERMS[k].tolist()
+        # one list of the row's ACC, REW, TERMS and DIAG columns, one of its counters
+        v = self._FB[k, K.FB_ACC:K.FB_HIST].tolist()
+        names = self.term_names
+        napex = v[_D + D_NAPEX]
         info: dict[str, Any] = {
-            "t": d[K.D_T],
-            "n_apexes": int(d[K.D_NAPEX]),
-            "in_contact": bool(d[K.D_CONTACT]),
-            "lit": bool(d[K.D_LIT]),
-            "intensity": d[K.D_I],
-            "painting_radius": d[K.D_RP],
-            names[0]: tr[0],
-            names[1]: tr[1],
-            names[2]: tr[2],
+            "t": v[_D + D_T],
+            "n_apexes": int(napex),
+            "in_contact": bool(v[_D + D_CONTACT]),
+            "lit": bool(v[_D + D_LIT]),
+            "intensity": v[_D + D_I],
+            "painting_radius": v[_D + D_RP],
+            names[0]: v[_TR],
+            names[1]: v[_TR + 1],
+            names[2]: v[_TR + 2],
         }
-        if d[K.D_NAPEX] > 0:
-            info["apex_height"] = d[K.D_APEX]
-            if d[K.D_ERR] == d[K.D_ERR]:
-                info["return_error"] = d[K.D_ERR]
-        if self.settings.task.has_success:
-            info["is_success"] = d[K.D_SUCCESS] == 1.0
-        mean_h, n, period = self.episode_values(k)
-        info["episode_mean_apex_height"] = mean_h
+        if napex > 0:
+            info["apex_height"] = v[_D + D_APEX]
+            err = v[_D + D_ERR]
+            if err == err:
+                info["return_error"] = err
+        if self.has_success:
+            info["is_success"] = v[_D + D_SUCCESS] == 1.0
+        c = self._IB[k].tolist()
+        n = c[_C_NEP]
+        info["episode_mean_apex_height"] = v[A_SUM_H] / n if n else 0.0
         info["episode_n_apexes"] = n
-        info["episode_period"] = period
-        if d[K.D_STATUS] != K.OK:
+        info["episode_period"] = c[_C_PERIOD]
+        status = v[_D + D_STATUS]
+        if status != OK:
             info["sim_failed"] = True
-            info["sim_status"] = K.STATUS_NAMES[int(d[K.D_STATUS])]
+            info["sim_status"] = K.STATUS_NAMES[int(status)]
         return info
 
     def reset_info(self, k: int) -> dict[str, Any]:
         """The ``info`` dict of env ``k`` after a reset."""
         d = self.DIAG[k].tolist()
-        return {"t": d[K.D_T], "in_contact": bool(d[K.D_CONTACT]), "lit": bool(d[K.D_LIT]),
-                "intensity": d[K.D_I], "painting_radius": d[K.D_RP]}
+        return {"t": d[D_T], "in_contact": bool(d[D_CONTACT]), "lit": bool(d[D_LIT]),
+                "intensity": d[D_I], "painting_radius": d[D_RP]}
 
     def apex_history(self, k: int, episode_only: bool = True) -> np.ndarray:
         """The kept apex heights of env ``k``, oldest first (at most the last 96)."""

@@ -131,3 +131,20 @@ def test_exported_student_loads_as_a_policy(tmp_path):
     seeds = [20000, 20001, 20002]
     for x, y in zip(run_episodes(pol, seeds, steps=30), run_single(pol, seeds, steps=30)):
         assert x.actions_hash == y.actions_hash and x.episode_return == y.episode_return
+
+
+def test_float_level_arrays_take_the_checked_path():
+    """Float arrays of the action's shape (the fast path of continuous envs) are levels too."""
+    env = gym.make("LCEBalloonJumpCycle-v0", action_levels=21).unwrapped
+    ref = gym.make("LCEBalloonJumpCycle-v0").unwrapped
+    env.reset(seed=1)
+    ref.reset(seed=1)
+    a, b = env.step(np.array([20.0])), ref.step(LEVELS[20:21])
+    assert np.array_equal(a[0], b[0])
+    with pytest.raises(ValueError, match="integer levels"):
+        env.step(np.array([0.5]))
+    v = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                     action_levels=21)
+    v.reset(seed=0)
+    with pytest.raises(ValueError, match="integer levels"):
+        v.step(np.array([[0.5], [1.0]]))
