@@ -1169,6 +1169,24 @@ def batch_integrate(S, M, T, T_END, H, P, rtol, atol, h_max, EV, N_EV, STATUS, R
         H[k] = res[6]
 
 
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def batch_integrate_nogil(S, M, T, T_END, H, P, rtol, atol, h_max, EV, N_EV, STATUS, RECORD_FROM,
+                          record_mask, max_steps, stop_kind):
+    """:func:`batch_integrate` on one thread with the GIL released: the same rows, the same
+    results bit for bit (each row runs the same :func:`event_integrate`). Several Python
+    threads each calling it on small slices of rows schedule the rows dynamically (an idle
+    thread takes the next slice), where ``prange`` splits them statically."""
+    for k in range(S.shape[0]):
+        out = np.empty((0, N_OUT_COLS))
+        res = event_integrate(S[k], M[k], T[k], T_END[k], P[k], rtol, atol, H[k], h_max, 0.0,
+                              0.0, 0, out, EV[k], RECORD_FROM[k], record_mask, max_steps,
+                              stop_kind)
+        STATUS[k] = res[0]
+        T[k] = res[1]
+        N_EV[k] = res[5]
+        H[k] = res[6]
+
+
 @pjit
 def batch_integrate_resumable(S, M, MEM, T, T_END, H, P, rtol, atol, h_max, EV, N_EV, STATUS,
                               RECORD_FROM, record_mask, max_steps):

@@ -20,14 +20,17 @@ import json
 import math
 import time
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+import numba
 import numpy as np
 
 from . import physics as ph
 from .analysis import MAX_PERIOD, PERIOD_TOL, REGIME_KINDS, Regime, classify, same_attractor
+from .distributed import current_executor
 from .params import PARAM_NAMES, BalloonParams, as_params, as_state
 
 __all__ = [
@@ -175,14 +178,12 @@ def _integrate_rows(P: np.ndarray, S0: np.ndarray, st: SweepSettings) -> list[Ru
         t_seg = min(t_seg + seg, st.t_end)
         busy = running.copy()
         while busy.any():
-            # only the rows still integrating go to the kernel, in a scattered order: the
-            # kernel splits its rows statically between the cores, and neighbouring rows (one
-            # parameter value, or one end of a sweep) cost alike
+            # only the rows still integrating go to the kernel, in a scattered order (the
+            # slices of _advance then mix rows of every cost)
             idx = _spread(np.flatnonzero(busy))
             s, mo, t, h = S[idx], M[idx], T[idx], H[idx]
-            ph.batch_integrate(s, mo, t, np.full(idx.size, t_seg), h, P[idx], st.rtol, st.atol,
-                               st.h_max, EV[:idx.size], N_EV[:idx.size], STATUS[:idx.size],
-                               REC[idx], _MASK, max_steps, -1)
+            _advance(s, mo, t, np.full(idx.size, t_seg), h, P[idx], st, EV[:idx.size],
+                     N_EV[:idx.size], STATUS[:idx.size], REC[idx], max_steps)
             S[idx], M[idx], T[idx], H[idx] = s, mo, t, h
             status = STATUS[:idx.size]
             for j, k in enumerate(idx):
@@ -213,6 +214,35 @@ def _integrate_rows(P: np.ndarray, S0: np.ndarray, st: SweepSettings) -> list[Ru
             ev = ev[ev[:, 1] >= st.transient]
         out.append(_summarise(ev, int(final_status[k]), S[k], st))
     return out
+
+
+def _advance(S, M, T, T_END, H, P, st: SweepSettings, EV, N_EV, STATUS, REC,
+             max_steps: int) -> None:
+    """:func:`~.physics.batch_integrate` on these rows, scheduled dynamically: the rows go in
+    small slices through a queue that numba's thread count of Python threads drain, each
+    running :func:`~.physics.batch_integrate_nogil` (the same per-row kernel, the GIL
+    released) on the next slice; a thread done with cheap rows takes more, where ``prange``
+    would give each core a fixed half. The results do not depend on the slicing (each row is
+    integrated alone)."""
+    n = S.shape[0]
+    threads = min(numba.get_num_threads(), n)
+    args = (st.rtol, st.atol, st.h_max)
+
+    def run(a: int, b: int) -> None:
+        ph.batch_integrate_nogil(S[a:b], M[a:b], T[a:b], T_END[a:b], H[a:b], P[a:b], *args,
+                                 EV[a:b], N_EV[a:b], STATUS[a:b], REC[a:b], _MASK, max_steps,
+                                 -1)
+
+    if threads <= 1:
+        run(0, n)
+        return
+    size = max(1, n // (4 * threads))
+    pool = ThreadPoolExecutor(threads, thread_name_prefix="lce_jump_rows")
+    try:
+        for f in [pool.submit(run, a, min(a + size, n)) for a in range(0, n, size)]:
+            f.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _spread(idx: np.ndarray) -> np.ndarray:
@@ -272,20 +302,55 @@ def _repeat_cycle(ev: np.ndarray, cyc: np.ndarray, t_a: float, t_b: float,
 
 
 def run_many(P: np.ndarray, S0: np.ndarray, settings: SweepSettings | None = None, *,
-             block: int = 64, progress: Callable[[int], None] | None = None) -> list[RunSummary]:
+             block: int = 64, progress: Callable[[int], None] | None = None,
+             executor=None) -> list[RunSummary]:
     """Run rows ``(P[k], S0[k])`` in parallel blocks of ``block`` rows; ``progress(n)`` is called
-    after each block with the number of rows it finished."""
+    after each block with the number of rows it finished.
+
+    The blocks go to ``executor`` (default :func:`~.distributed.current_executor`: here, or
+    the Ray cluster of an enclosing :func:`~.distributed.ray_session`, which cuts them smaller);
+    each row's result is the same wherever and with whichever rows it runs."""
     st = settings or SweepSettings()
     P = np.atleast_2d(np.asarray(P, dtype=float))
     S0 = np.atleast_2d(np.asarray(S0, dtype=float))
     if P.shape[0] != S0.shape[0]:
         raise ValueError(f"P has {P.shape[0]} rows but S0 has {S0.shape[0]}")
-    out: list[RunSummary] = []
-    for a in range(0, P.shape[0], block):
-        out.extend(_integrate_rows(P[a:a + block], S0[a:a + block], st))
+    ex = executor or current_executor()
+    n = P.shape[0]
+    size = ex.chunk_rows(n, block)
+    starts = list(range(0, n, size))
+    out: list[list[RunSummary] | None] = [None] * len(starts)
+    for k, res in ex.imap(_integrate_rows, ((P[a:a + size], S0[a:a + size]) for a in starts),
+                          st):
+        out[k] = res
         if progress is not None:
-            progress(min(block, P.shape[0] - a))
-    return out
+            progress(len(res))
+    return [r for chunk in out for r in chunk]
+
+
+def _run_units(units: Sequence[tuple[np.ndarray, np.ndarray]], st: SweepSettings, block: int,
+               on_unit: Callable[[int, list[RunSummary]], None], bar, executor=None) -> None:
+    """Run the rows of every unit (a parameter value with its starts, a grid row: rows ``P``,
+    starts ``S``) in chunks of at most ``block`` rows through the executor; ``on_unit(u,
+    runs)`` as soon as unit ``u`` is complete (the sweep caches it there), the progress bar
+    advanced by every finished chunk."""
+    ex = executor or current_executor()
+    rows = [(u, j) for u, (P, _) in enumerate(units) for j in range(P.shape[0])]
+    if not rows:
+        return
+    size = ex.chunk_rows(len(rows), block)
+    chunks = [rows[a:a + size] for a in range(0, len(rows), size)]
+    args = ((np.array([units[u][0][j] for u, j in c]), np.array([units[u][1][j] for u, j in c]))
+            for c in chunks)
+    pending: dict[int, list[RunSummary | None]] = {}
+    for k, res in ex.imap(_integrate_rows, args, st):
+        for (u, j), r in zip(chunks[k], res):
+            got = pending.setdefault(u, [None] * units[u][0].shape[0])
+            got[j] = r
+            if all(x is not None for x in got):
+                on_unit(u, pending.pop(u))
+        if bar is not None:
+            bar.update(len(chunks[k]))
 
 
 # --------------------------------------------------------------------------------------------
@@ -505,7 +570,8 @@ def bifurcation(param: str, values: Sequence[float], *, base: BalloonParams | No
                 starts: int = 1, eps: float = 1e-9, seed: int = 0, state0=None,
                 continuation: bool = False, settings: SweepSettings | None = None,
                 cache_dir: str | Path | None = None, resume: bool = False,
-                progress: bool = True, block_rows: int = 64) -> BifurcationResult:
+                progress: bool = True, block_rows: int = 64,
+                executor=None) -> BifurcationResult:
     """Sweep ``param`` over ``values``, ``starts`` runs per value.
 
     Without ``continuation`` every value starts from ``state0`` (default: the default initial
@@ -513,8 +579,12 @@ def bifurcation(param: str, values: Sequence[float], *, base: BalloonParams | No
     go to both cores together. With ``continuation`` each start carries its final state on to
     the next value, as an experiment sweeping a knob would; the values then run in order (the
     starts of one value in parallel).
+
+    The blocks run on ``executor`` (default: :func:`~.distributed.current_executor`); every
+    value is cached as soon as its last start finishes, wherever its rows ran.
     """
     _check_param(param)
+    ex = executor or current_executor()
     st = settings or SweepSettings()
     b = as_params(base)
     vals = np.asarray(values, dtype=float).ravel()
@@ -547,27 +617,21 @@ def bifurcation(param: str, values: Sequence[float], *, base: BalloonParams | No
             for i, v in enumerate(vals):
                 if runs[i] is None:
                     P = np.repeat(P_all[i][None], starts, axis=0)
-                    runs[i] = _integrate_rows(P, S, st)
+                    runs[i] = run_many(P, S, st, block=starts, executor=ex)
                     cache.save(_value_name(v), runs[i])
                     if bar is not None:
                         bar.update(starts)
                 S = np.array([r.final_state for r in runs[i]])
         else:
-            todo = [(i, j) for i in range(vals.size) if runs[i] is None for j in range(starts)]
+            todo = [i for i in range(vals.size) if runs[i] is None]
             per_block = max(1, block_rows // starts) * starts
-            pending: dict[int, list[RunSummary | None]] = {}
-            for a in range(0, len(todo), per_block):
-                blk = todo[a:a + per_block]
-                P = np.array([P_all[i] for i, _ in blk])
-                S = np.array([S_base[j] for _, j in blk])
-                res = _integrate_rows(P, S, st)
-                for (i, j), r in zip(blk, res):
-                    pending.setdefault(i, [None] * starts)[j] = r
-                    if all(x is not None for x in pending[i]):
-                        runs[i] = pending.pop(i)
-                        cache.save(_value_name(vals[i]), runs[i])
-                if bar is not None:
-                    bar.update(len(blk))
+            units = [(np.repeat(P_all[i][None], starts, axis=0), S_base) for i in todo]
+
+            def finished(u: int, got: list[RunSummary]) -> None:
+                runs[todo[u]] = got
+                cache.save(_value_name(vals[todo[u]]), got)
+
+            _run_units(units, st, per_block, finished, bar, ex)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -637,13 +701,15 @@ class EnsembleResult:
 
 
 def ensemble(params: BalloonParams | None = None, *, starts: int = 32, eps: float = 1e-9,
-             seed: int = 0, state0=None, settings: SweepSettings | None = None) -> EnsembleResult:
-    """``starts`` runs from :func:`perturbed_starts` at one parameter set, run in parallel."""
+             seed: int = 0, state0=None, settings: SweepSettings | None = None,
+             executor=None) -> EnsembleResult:
+    """``starts`` runs from :func:`perturbed_starts` at one parameter set, run in parallel
+    (on ``executor``, default :func:`~.distributed.current_executor`)."""
     st = settings or SweepSettings()
     p = as_params(params)
     S = perturbed_starts(starts, state0, eps, seed)
     P = np.repeat(p.as_array()[None], starts, axis=0)
-    runs = run_many(P, S, st, block=max(starts, 1))
+    runs = run_many(P, S, st, block=max(starts, 1), executor=executor)
     cat = AttractorCatalogue()
     which = np.array([cat.index(r.regime) for r in runs])
     return EnsembleResult(p, st, eps, runs, cat, which)
@@ -669,7 +735,7 @@ class BasinResult:
 def basin_map(params: BalloonParams | None = None, y0: Sequence[float] | None = None,
               r0: Sequence[float] | None = None, *, settings: SweepSettings | None = None,
               cache_dir: str | Path | None = None, resume: bool = False,
-              progress: bool = True) -> BasinResult:
+              progress: bool = True, executor=None) -> BasinResult:
     """Which attractor each initial ``(y0, r0)`` reaches, the balloon released from rest with
     ``phi0 = 0``. Rows of the grid (one ``y0`` each) are cached and resumable."""
     st = settings or SweepSettings(t_end=4000.0, transient=2500.0, keep=50)
@@ -686,29 +752,31 @@ def basin_map(params: BalloonParams | None = None, y0: Sequence[float] | None = 
     pa = p.as_array()
     # rows of several y0 per block keep both cores busy
     rows_per_block = max(1, 64 // max(r0.size, 1))
+    results: dict[int, list[RunSummary]] = {}
+    for i in range(y0.size):
+        c = cache.load(f"row_{i}", r0.size)
+        if c is not None and len(c) == r0.size:
+            results[i] = c
+    if bar is not None:
+        bar.update(len(results) * r0.size)
+    need = [i for i in range(y0.size) if i not in results]
+    units = [(np.repeat(pa[None], r0.size, axis=0),
+              np.array([[y0[i], 0.0, rr, 0.0, 0.0] for rr in r0])) for i in need]
+
+    def finished(u: int, got: list[RunSummary]) -> None:
+        results[need[u]] = got
+        cache.save(f"row_{need[u]}", got)
+
     try:
-        for a in range(0, y0.size, rows_per_block):
-            idx = list(range(a, min(a + rows_per_block, y0.size)))
-            names = [f"row_{i}" for i in idx]
-            cached = [cache.load(nm, r0.size) for nm in names]
-            need = [i for i, c in zip(idx, cached) if c is None or len(c) != r0.size]
-            results = {i: c for i, c in zip(idx, cached) if c is not None and len(c) == r0.size}
-            if need:
-                S = np.array([[y0[i], 0.0, rr, 0.0, 0.0] for i in need for rr in r0])
-                P = np.repeat(pa[None], S.shape[0], axis=0)
-                res = run_many(P, S, st, block=S.shape[0])
-                for n, i in enumerate(need):
-                    results[i] = res[n * r0.size:(n + 1) * r0.size]
-                    cache.save(f"row_{i}", results[i])
-            for i in idx:
-                which[i] = [cat.index(r.regime) for r in results[i]]
-            if bar is not None:
-                bar.update(len(idx) * r0.size)
+        _run_units(units, st, rows_per_block * r0.size, finished, bar, executor)
     except KeyboardInterrupt:
         interrupted = True
     finally:
         if bar is not None:
             bar.close()
+    # the catalogue in row order, whatever order the rows finished in
+    for i in sorted(results):
+        which[i] = [cat.index(r.regime) for r in results[i]]
     return BasinResult(p, y0, r0, which, cat, st, time.perf_counter() - t_wall, interrupted)
 
 
@@ -733,7 +801,7 @@ class RegimeMapResult:
 def regime_map(x_name: str, xs: Sequence[float], y_name: str, ys: Sequence[float], *,
                base: BalloonParams | None = None, state0=None,
                settings: SweepSettings | None = None, cache_dir: str | Path | None = None,
-               resume: bool = False, progress: bool = True) -> RegimeMapResult:
+               resume: bool = False, progress: bool = True, executor=None) -> RegimeMapResult:
     """The regime from ``state0`` at every ``(x, y)`` of a grid of two parameters, in parallel
     blocks of grid rows (cached and resumable per row)."""
     _check_param(x_name)
@@ -755,30 +823,32 @@ def regime_map(x_name: str, xs: Sequence[float], y_name: str, ys: Sequence[float
     t_wall = time.perf_counter()
     interrupted = False
     rows_per_block = max(1, 64 // max(xs.size, 1))
+    done: dict[int, list[RunSummary]] = {}
+    for i in range(ys.size):
+        c = cache.load(f"row_{i}", xs.size)
+        if c is not None and len(c) == xs.size:
+            done[i] = c
+    if bar is not None:
+        bar.update(len(done) * xs.size)
+    need = [i for i in range(ys.size) if i not in done]
+    units = [(np.array([b.replace(**{x_name: float(x), y_name: float(ys[i])}).as_array()
+                        for x in xs]), np.repeat(s0[None], xs.size, axis=0)) for i in need]
+
+    def finished(u: int, got: list[RunSummary]) -> None:
+        done[need[u]] = got
+        cache.save(f"row_{need[u]}", got)
+
     try:
-        for a in range(0, ys.size, rows_per_block):
-            idx = list(range(a, min(a + rows_per_block, ys.size)))
-            cached = {i: cache.load(f"row_{i}", xs.size) for i in idx}
-            need = [i for i in idx if cached[i] is None or len(cached[i]) != xs.size]
-            if need:
-                P = np.array([b.replace(**{x_name: float(x), y_name: float(ys[i])}).as_array()
-                              for i in need for x in xs])
-                S = np.repeat(s0[None], P.shape[0], axis=0)
-                res = run_many(P, S, st, block=P.shape[0])
-                for n, i in enumerate(need):
-                    cached[i] = res[n * xs.size:(n + 1) * xs.size]
-                    cache.save(f"row_{i}", cached[i])
-            for i in idx:
-                for j, r in enumerate(cached[i]):
-                    kind[i, j] = r.regime.kind
-                    period[i, j] = r.regime.period
-                    jumps[i, j] = r.regime.jumps
-            if bar is not None:
-                bar.update(len(idx) * xs.size)
+        _run_units(units, st, rows_per_block * xs.size, finished, bar, executor)
     except KeyboardInterrupt:
         interrupted = True
     finally:
         if bar is not None:
             bar.close()
+    for i, row in done.items():
+        for j, r in enumerate(row):
+            kind[i, j] = r.regime.kind
+            period[i, j] = r.regime.period
+            jumps[i, j] = r.regime.jumps
     return RegimeMapResult(b, x_name, xs, y_name, ys, kind, period, jumps, st,
                            time.perf_counter() - t_wall, interrupted)
