@@ -27,7 +27,7 @@ from .cli import (CLIError, _json_default, add_model_args, check_writable, param
 from .analysis import lit_equilibrium_radius, same_attractor
 from .params import PARAM_NAMES, dark_equilibrium_radius
 
-__all__ = ["register", "default_cache_dir"]
+__all__ = ["register", "default_cache_dir", "add_ray_arg", "ray_for"]
 
 
 def default_cache_dir() -> Path:
@@ -54,6 +54,33 @@ def _add_sweep_args(p: argparse.ArgumentParser, t_end: float, transient: float) 
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--allow-failures", action="store_true",
                    help="exit 0 even when some integrations failed (they are reported as 'failed')")
+    add_ray_arg(p)
+
+
+def add_ray_arg(p: argparse.ArgumentParser) -> None:
+    """``--ray ADDRESS``: the sweep's chunks as Ray tasks (``local``: a Ray started for the run)."""
+    p.add_argument("--ray", metavar="ADDRESS", default=None,
+                   help="run the chunks of rows as Ray tasks on the cluster at ADDRESS (its head's "
+                        "host:port, ray://host:port, or 'local' for a Ray started for this run); "
+                        "results equal the local run's bit for bit (default: $LCE_RAY_ADDRESS, "
+                        "else here; needs pip install -e '.[ray]')")
+
+
+@contextlib.contextmanager
+def ray_for(args: argparse.Namespace):
+    """The executor of ``--ray`` / ``$LCE_RAY_ADDRESS`` for the block (local without either); a
+    missing Ray or an unreachable cluster becomes a :class:`CLIError`."""
+    from .distributed import DistributedError, maybe_ray, ray_address
+
+    address = ray_address(getattr(args, "ray", None))
+    try:
+        with maybe_ray(address) as ex:
+            if address is not None:
+                print(f"  on Ray ({address}): {ex.cpus} CPU(s), chunks of rows as tasks",
+                      file=sys.stderr, flush=True)
+            yield ex
+    except DistributedError as e:
+        raise CLIError(str(e)) from None
 
 
 #: exit code of a sweep that finished but had failed integrations (without --allow-failures)
@@ -157,10 +184,11 @@ def cmd_bifurcation(args: argparse.Namespace) -> int:
     check_writable(args.json, "--json")
     t0 = time.perf_counter()
     try:
-        res = bifurcation(args.param, values, base=base, starts=args.starts, eps=args.eps,
-                          seed=args.seed, state0=state0, continuation=args.continuation,
-                          settings=st, cache_dir=_cache_dir(args), resume=args.resume,
-                          progress=not args.no_progress)
+        with ray_for(args):
+            res = bifurcation(args.param, values, base=base, starts=args.starts, eps=args.eps,
+                              seed=args.seed, state0=state0, continuation=args.continuation,
+                              settings=st, cache_dir=_cache_dir(args), resume=args.resume,
+                              progress=not args.no_progress)
     except ValueError as e:
         raise CLIError(str(e)) from None
     wall = time.perf_counter() - t0
@@ -285,7 +313,8 @@ def cmd_chaos(args: argparse.Namespace) -> int:
                                zero_one_K=K, lyapunov=lam.to_dict())
     regimes = [reg]
     if args.starts > 1:
-        ens = ensemble(p, starts=args.starts, eps=args.eps, state0=state0, settings=st)
+        with ray_for(args):
+            ens = ensemble(p, starts=args.starts, eps=args.eps, state0=state0, settings=st)
         out["ensemble"] = [dict(attractor=n, fraction=f) for n, f, r in ens.fractions()
                            if r.kind != "failed"]
         out["failed"] = [dict(note=r.note, fraction=f) for _, f, r in ens.fractions()
@@ -334,8 +363,10 @@ def cmd_basin(args: argparse.Namespace) -> int:
     check_writable(args.output, "-o/--output")
     check_writable(args.json, "--json")
     t0 = time.perf_counter()
-    res = basin_map(p, y0, r0, settings=st, cache_dir=_cache_dir(args), resume=args.resume,
-                    progress=not args.no_progress)
+    cache = _cache_dir(args)
+    with ray_for(args):
+        res = basin_map(p, y0, r0, settings=st, cache_dir=cache, resume=args.resume,
+                        progress=not args.no_progress)
     print(f"lce-jump basin: {y0.size} x {r0.size} starts in {time.perf_counter() - t0:.2f} s; "
           f"{st.describe()}")
     n = max(1, int(np.sum(res.which >= 0)))
@@ -379,9 +410,11 @@ def cmd_regime_map(args: argparse.Namespace) -> int:
     check_writable(args.output, "-o/--output")
     check_writable(args.json, "--json")
     t0 = time.perf_counter()
-    res = regime_map(args.x[0], xs, args.y[0], ys, base=base, state0=parse_state(args.state0),
-                     settings=st, cache_dir=_cache_dir(args), resume=args.resume,
-                     progress=not args.no_progress)
+    state0 = parse_state(args.state0)
+    cache = _cache_dir(args)
+    with ray_for(args):
+        res = regime_map(args.x[0], xs, args.y[0], ys, base=base, state0=state0, settings=st,
+                         cache_dir=cache, resume=args.resume, progress=not args.no_progress)
     print(f"lce-jump regime-map: {xs.size} x {ys.size} cells in {time.perf_counter() - t0:.2f} s; "
           f"{st.describe()}")
     kinds = res.kind.ravel().tolist()
@@ -1502,26 +1535,27 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
           f"{'' if cache is None else ', cache ' + str(cache)}")
     t0 = time.perf_counter()
     try:
-        with rep._stage("examples: Figs. 3, 6, 8, ..., 26 (ensembles, both tolerances, Lyapunov)"):
-            rep.run_examples()
-        with rep._stage("energy balance: Figs. 4-5 and every orbit at I = 0.47"):
-            rep.run_energy()
-        with rep._stage("bifurcation diagrams: Figs. 7, 9, ..., 27 (+ tolerance check, ensemble, continuation)"):
-            rep.run_diagrams()
-        with rep._stage("beyond the paper: basin map, regime map, chaos measures along Fig. 7"):
-            rep.run_beyond()
-        if cfg.rk4:
-            with rep._stage("the paper's RK4 at h = 1e-4"):
-                rep.run_rk4()
-        if args.transients:
-            from .transients_report import run_stage
+        with ray_for(args):
+            with rep._stage("examples: Figs. 3, 6, 8, ..., 26 (ensembles, both tolerances, Lyapunov)"):
+                rep.run_examples()
+            with rep._stage("energy balance: Figs. 4-5 and every orbit at I = 0.47"):
+                rep.run_energy()
+            with rep._stage("bifurcation diagrams: Figs. 7, 9, ..., 27 (+ tolerance check, ensemble, continuation)"):
+                rep.run_diagrams()
+            with rep._stage("beyond the paper: basin map, regime map, chaos measures along Fig. 7"):
+                rep.run_beyond()
+            if cfg.rk4:
+                with rep._stage("the paper's RK4 at h = 1e-4"):
+                    rep.run_rk4()
+            if args.transients:
+                from .transients_report import run_stage
 
-            with rep._stage(f"long horizon: every example point and Figs. 7, 15, 23 to "
-                            f"t = {args.horizon:g} (--transients)"):
-                rep.transients = run_stage(
-                    out, horizon=args.horizon, starts=cfg.starts, eps=cfg.eps, num=cfg.num,
-                    rtol=cfg.rtol, progress=not args.no_progress)
-                rep.figures += rep.transients["figures"]
+                with rep._stage(f"long horizon: every example point and Figs. 7, 15, 23 to "
+                                f"t = {args.horizon:g} (--transients)"):
+                    rep.transients = run_stage(
+                        out, horizon=args.horizon, starts=cfg.starts, eps=cfg.eps, num=cfg.num,
+                        rtol=cfg.rtol, progress=not args.no_progress)
+                    rep.figures += rep.transients["figures"]
     except KeyboardInterrupt:
         print("lce-jump reproduce: interrupted; finished sweeps are cached: rerun with --resume "
               "to continue", file=sys.stderr)
@@ -1634,4 +1668,5 @@ def register(subparsers) -> None:
                          "machine at a load average of 3.7 (160 CPU seconds)")
     sp.add_argument("--horizon", type=float, default=50000.0,
                     help="horizon of --transients (default 50000)")
+    add_ray_arg(sp)
     sp.set_defaults(func=cmd_reproduce)

@@ -209,7 +209,7 @@ def ray_session(address: str, *, num_cpus: int | None = None, max_retries: int =
         kw: dict[str, Any] = dict(include_dashboard=False, log_to_driver=False,
                                   configure_logging=True, logging_level="warning")
         if address == "local":
-            ray.init(num_cpus=num_cpus, **kw)
+            ray.init(address="local", num_cpus=num_cpus, **kw)  # a new one, never another's
         else:
             _check_reachable(address)
             try:

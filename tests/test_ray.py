@@ -1,0 +1,374 @@
+"""Sweeps, the benchmark and training searches on Ray: the results of a cluster equal the local
+run bit for bit, a dead worker node costs only its chunks, and every Ray process talks over
+loopback only.
+
+Network rule: a Ray process here may talk only over loopback, and Ray binds to the machine's
+interface address whatever ``--node-ip-address`` says. So the tests that start Ray run in a
+network namespace with only ``lo`` (``unshare -n``; there Ray falls back to 127.0.0.1):
+:func:`test_ray_tests_in_a_loopback_only_namespace` re-runs this file inside one with
+``LCE_RAY_NETNS=1``, where the ``inside`` tests run and check that every node's address is
+127.0.0.1. Where ``unshare`` is not permitted, or Ray is not installed, they are skipped with
+the reason. The tests without Ray (errors, chunking) run everywhere.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lce_jump_env import sweeps as sw
+from lce_jump_env.distributed import (ENV_VAR, DistributedError, LocalExecutor, ray_address,
+                                      require_ray)
+
+ROOT = Path(__file__).resolve().parent.parent
+INSIDE = os.environ.get("LCE_RAY_NETNS") == "1"
+HAVE_RAY = importlib.util.find_spec("ray") is not None
+inside = pytest.mark.skipif(not INSIDE, reason="starts Ray: runs only inside the loopback-only "
+                            "namespace (test_ray_tests_in_a_loopback_only_namespace)")
+ST = sw.SweepSettings(t_end=1500.0, transient=900.0, keep=40)
+VALUES = np.linspace(0.45, 0.55, 8)
+
+
+def _encoded(runs) -> dict[str, np.ndarray]:
+    return sw._encode([r for row in runs for r in row] if runs and isinstance(runs[0], list)
+                      else runs)
+
+
+def assert_bitwise_equal(a, b) -> None:
+    ea, eb = _encoded(a), _encoded(b)
+    assert ea.keys() == eb.keys()
+    for k in ea:
+        assert ea[k].dtype == eb[k].dtype and ea[k].shape == eb[k].shape, k
+        if ea[k].dtype.kind == "f":  # NaN padding equal, everything else bit for bit
+            assert np.array_equal(ea[k].view(np.uint64), eb[k].view(np.uint64)), k
+        else:
+            assert np.array_equal(ea[k], eb[k]), k
+
+
+@pytest.fixture(scope="module")
+def local_bifurcation():
+    return sw.bifurcation("I", VALUES, starts=3, settings=ST, progress=False,
+                          executor=LocalExecutor())
+
+
+# ---------------------------------------------------------------------------- without Ray
+def test_chunking_does_not_change_a_row():
+    P = np.repeat(np.array([sw.as_params(None).replace(I=v).as_array() for v in VALUES[:4]]), 2,
+                  axis=0)
+    S = sw.perturbed_starts(P.shape[0], eps=1e-9)
+    calls = []
+    whole = sw.run_many(P, S, ST, block=64)
+    small = sw.run_many(P, S, ST, block=3, progress=calls.append)
+    assert calls == [3, 3, 2]  # the progress bar advances by finished chunk
+    assert_bitwise_equal(whole, small)
+    assert len({r.regime.label for r in whole}) > 1  # rows of different costs and regimes
+
+
+def test_ray_address_from_the_flag_or_the_environment(monkeypatch):
+    monkeypatch.delenv(ENV_VAR, raising=False)
+    assert ray_address(None) is None
+    assert ray_address("local") == "local"
+    monkeypatch.setenv(ENV_VAR, "10.1.2.3:6379")
+    assert ray_address(None) == "10.1.2.3:6379"
+    assert ray_address("local") == "local"  # the flag wins
+    monkeypatch.setenv(ENV_VAR, " ")
+    assert ray_address(None) is None
+
+
+def test_missing_ray_names_the_extra(monkeypatch, capsys):
+    from lce_jump_env.cli import main
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    with pytest.raises(DistributedError, match=r"pip install -e '\.\[ray\]'"):
+        require_ray()
+    argv = ["bifurcation", "--param", "I", "--start", "0.45", "--stop", "0.5", "--num", "2",
+            "--t-end", "1000", "--transient", "500", "--no-cache", "--no-progress"]
+    assert main(argv + ["--ray", "local"]) == 2
+    assert "install the extra: pip install -e '.[ray]'" in capsys.readouterr().err
+    monkeypatch.setenv(ENV_VAR, "local")  # the environment variable does the same
+    assert main(argv) == 2
+    assert "install the extra" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not HAVE_RAY, reason="ray is not installed (pip install -e '.[ray]')")
+def test_unreachable_cluster_is_a_clear_error(capsys):
+    from lce_jump_env.cli import main
+
+    with socket.socket() as s:  # a port nothing listens on (checked before Ray is started)
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    assert main(["regime-map", "--x", "I", "0.45", "0.55", "2", "--y", "C0", "0.35", "0.45", "2",
+                 "--t-end", "1000", "--transient", "500", "--no-cache", "--no-progress",
+                 "--ray", f"127.0.0.1:{port}"]) == 2
+    err = capsys.readouterr().err
+    assert f"cannot reach a Ray cluster at '127.0.0.1:{port}'" in err
+
+
+# ---------------------------------------------------------------------------- the namespace
+def _unshare_works() -> str | None:
+    """None if ``unshare -n`` with ``lo`` up works here, else why not."""
+    try:
+        r = subprocess.run(["unshare", "-n", "sh", "-c", "ip link set lo up"],
+                           capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired) as e:
+        return f"unshare cannot run: {e}"
+    if r.returncode != 0:
+        return f"unshare -n is not permitted here ({r.stderr.strip() or r.returncode})"
+    return None
+
+
+@pytest.mark.skipif(INSIDE, reason="this is the runner of the namespace")
+def test_ray_tests_in_a_loopback_only_namespace(request):
+    if not HAVE_RAY:
+        pytest.skip("ray is not installed (pip install -e '.[ray]'): the Ray tests need it")
+    why = _unshare_works()
+    if why:
+        pytest.skip(f"{why}: the Ray tests run only in a loopback-only network namespace")
+    markexpr = request.config.getoption("markexpr") or ""
+    inner = (f"ip link set lo up && exec {sys.executable} -m pytest {Path(__file__)} -q "
+             f"-p no:cacheprovider -rA" + (f" -m '{markexpr}'" if markexpr else ""))
+    env = dict(os.environ, LCE_RAY_NETNS="1",
+               PYTHONPATH=os.pathsep.join([str(ROOT)] + [p for p in os.environ.get(
+                   "PYTHONPATH", "").split(os.pathsep) if p]))
+    env.pop(ENV_VAR, None)
+    r = subprocess.run(["unshare", "-n", "sh", "-c", inner], cwd=ROOT, env=env,
+                       capture_output=True, text=True, timeout=900)
+    print(r.stdout[-6000:])
+    assert r.returncode == 0, r.stdout[-6000:] + r.stderr[-3000:]
+    assert " passed" in r.stdout and "SKIPPED" not in r.stdout.split("short test summary")[-1]
+
+
+# ---------------------------------------------------------------------------- inside: Ray local
+@inside
+def test_loopback_only_namespace():
+    names = sorted(name for _, name in socket.if_nameindex())
+    assert names == ["lo"], names
+
+
+@inside
+def test_ray_local_bifurcation_equals_local_and_stops(tmp_path, local_bifurcation):
+    import ray
+
+    from lce_jump_env.distributed import ray_session
+
+    with ray_session("local", num_cpus=2) as ex:
+        assert {n["NodeManagerAddress"] for n in ray.nodes() if n["Alive"]} == {"127.0.0.1"}
+        assert ex.cpus == 2
+        res = sw.bifurcation("I", VALUES, starts=3, settings=ST, progress=False)
+    assert not ray.is_initialized()  # shut down at the end of the run
+    assert_bitwise_equal(res.runs, local_bifurcation.runs)
+
+
+@inside
+def test_ray_local_benchmark_equals_local(tmp_path):
+    import json
+
+    from agents.benchmark import main
+
+    import ray
+
+    def run(extra, name):
+        out, cache = tmp_path / name, tmp_path / f"{name}.json"
+        argv = ["--tasks", "period1_cycle", "--controllers", "uncontrolled", "best_constant",
+                "delayed_feedback", "--seeds", "3", "--conditions", "nominal", "noise_1e-3",
+                "--out", str(out), "--cache", str(cache)] + extra
+        assert main(argv) == 0
+        cells = json.loads(cache.read_text())
+        return {k: v["episodes"] for k, v in cells.items() if k.startswith("v")}, out
+
+    here, out_a = run([], "local")
+    there, out_b = run(["--ray", "local"], "ray")
+    assert not ray.is_initialized()
+    assert len(here) == 6 and here == there  # every episode of every cell, field by field
+    assert (out_a / "benchmark.csv").read_text() == (out_b / "benchmark.csv").read_text()
+
+
+# ---------------------------------------------------------------------------- inside: 2 nodes
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (from /proc)."""
+    children: dict[int, list[int]] = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                ppid = int(open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            children.setdefault(ppid, []).append(int(d))
+    out, todo = [], [pid]
+    while todo:
+        for c in children.get(todo.pop(), []):
+            out.append(c)
+            todo.append(c)
+    return out
+
+
+def _comm(pid: int) -> str:
+    try:
+        return open(f"/proc/{pid}/comm").read().strip()
+    except OSError:
+        return ""
+
+
+class _Cluster:
+    """A head and a worker node on 127.0.0.1, one CPU each, started with ``ray start --block``
+    in their own sessions and stopped by their process ids."""
+
+    def __init__(self):
+        self.port = _free_port()
+        self.address = f"127.0.0.1:{self.port}"
+        self.nodes: list[subprocess.Popen] = []
+        self.pids: set[int] = set()
+        # a dead node is noticed within a few seconds (defaults: about 15 s)
+        env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0", RAY_health_check_period_ms="1000",
+                   RAY_health_check_timeout_ms="1000", RAY_health_check_failure_threshold="3")
+        common = ["--num-cpus=1", "--block", "--disable-usage-stats"]
+        self._start(["ray", "start", "--head", f"--port={self.port}", "--include-dashboard=false",
+                     *common], env)
+        self._wait_port()
+        self._start(["ray", "start", f"--address={self.address}", *common], env)
+
+    def _start(self, cmd, env):
+        p = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                             start_new_session=True)
+        self.nodes.append(p)
+        self.pids.add(p.pid)
+
+    def _wait_port(self, timeout=60.0):
+        t0 = time.time()
+        while time.time() - t0 < timeout:
+            try:
+                socket.create_connection(("127.0.0.1", self.port), 1.0).close()
+                return
+            except OSError:
+                time.sleep(0.2)
+        raise RuntimeError("the head node did not open its port")
+
+    def track(self):
+        for p in self.nodes:
+            self.pids |= set(_descendants(p.pid))
+
+    def worker_raylet(self) -> int:
+        pids = [c for c in _descendants(self.nodes[1].pid) if _comm(c) == "raylet"]
+        assert len(pids) == 1, pids
+        return pids[0]
+
+    def stop(self):
+        self.track()
+        for p in self.nodes:
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for p in self.nodes:
+            try:
+                p.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                pass
+        for pid in self.pids:  # whatever is left of what these nodes started
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    if not INSIDE:
+        pytest.skip("starts Ray: only inside the loopback-only namespace")
+    import ray
+
+    c = _Cluster()
+    try:
+        ray.init(address=c.address, include_dashboard=False, log_to_driver=False)
+        t0 = time.time()
+        while sum(n["Alive"] for n in ray.nodes()) < 2:
+            assert time.time() - t0 < 60, "the worker node did not join"
+            time.sleep(0.3)
+        c.track()
+        yield c
+    finally:
+        ray.shutdown()
+        c.stop()
+
+
+@inside
+def test_two_nodes_on_loopback_only(cluster):
+    import ray
+
+    alive = [n for n in ray.nodes() if n["Alive"]]
+    assert len(alive) == 2
+    assert [n["NodeManagerAddress"] for n in alive] == ["127.0.0.1", "127.0.0.1"]
+    assert ray.cluster_resources()["CPU"] == 2
+
+
+@inside
+def test_bifurcation_on_two_nodes_equals_local(cluster, local_bifurcation, tmp_path):
+    import ray
+
+    from lce_jump_env.distributed import RayExecutor
+
+    ex = RayExecutor()
+    assert ex.chunk_rows(24, 64) == 2  # small chunks: ~8 per CPU
+    res = sw.bifurcation("I", VALUES, starts=3, settings=ST, progress=False, executor=ex,
+                         cache_dir=tmp_path)
+    assert_bitwise_equal(res.runs, local_bifurcation.runs)
+    nodes = {n["NodeID"] for n in ray.nodes() if n["Alive"]}
+    assert len(nodes) == 2
+    files = sorted(p.name for p in next(tmp_path.iterdir()).glob("v_*.npz"))
+    assert len(files) == VALUES.size  # every value cached as it finished
+    again = sw.bifurcation("I", VALUES, starts=3, settings=ST, progress=False, cache_dir=tmp_path,
+                           resume=True)  # the same cache, read back locally
+    assert again.n_cached == VALUES.size
+    assert_bitwise_equal(again.runs, local_bifurcation.runs)
+
+
+@inside
+def test_a_dead_worker_node_costs_only_its_chunks(cluster, local_bifurcation, tmp_path):
+    """Last in the file: the worker node does not come back."""
+    import ray
+
+    from lce_jump_env.distributed import RayExecutor
+
+    ex = RayExecutor(max_retries=3)
+    raylet = cluster.worker_raylet()
+    done: list[int] = []
+
+    class Bar:  # the sweep's progress bar: kill the worker node after the first chunk
+        def update(self, n):
+            if n:
+                done.append(n)
+            if len(done) == 1 and n:
+                os.kill(raylet, signal.SIGKILL)
+
+        def close(self):
+            pass
+
+    orig = sw._progress_bar
+    sw._progress_bar = lambda *a, **k: Bar()
+    t0 = time.time()
+    try:
+        res = sw.bifurcation("I", VALUES, starts=3, settings=ST, executor=ex, cache_dir=tmp_path)
+    finally:
+        sw._progress_bar = orig
+    wall = time.time() - t0
+    assert not res.interrupted and sum(done) == VALUES.size * 3
+    assert_bitwise_equal(res.runs, local_bifurcation.runs)
+    t1 = time.time()
+    while sum(n["Alive"] for n in ray.nodes()) != 1 and time.time() - t1 < 30:
+        time.sleep(0.5)
+    assert sum(n["Alive"] for n in ray.nodes()) == 1  # the worker node is really gone
+    assert len(list(next(tmp_path.iterdir()).glob("v_*.npz"))) == VALUES.size
+    print(f"sweep with a killed worker node: {wall:.1f} s")
