@@ -40,6 +40,8 @@ from typing import Any, Callable
 
 import numpy as np
 
+from lce_jump_env.distributed import DistributedError, maybe_ray, ray_address
+
 from .controllers import (Constant, DelayedFeedback, OGYController, RandomController, ReturnMap,
                           collect_returns, fit_return_map)
 from .episodes import hold_steps_for, run_episodes
@@ -391,6 +393,19 @@ def run_cell(pol: Policy, task: str, cond: str, seeds: list[int]) -> dict[str, A
     wall = time.perf_counter() - t0
     return {"episodes": [{k: _none_nan(v) for k, v in o.as_dict().items()} for o in outs],
             "wall_s": wall, "hold_steps": hold}
+
+
+def remote_cell(name: str, task: str, tuned: dict[str, Any], models: str, cond: str,
+                seeds: list[int]) -> dict[str, Any]:
+    """:func:`run_cell` of controller ``name`` on a Ray worker: the policy rebuilt there (its
+    model folder read from ``models``, a path every worker sees) and its outcomes the same as
+    here, episode by episode."""
+    import lce_jump_env  # noqa: F401 - registers the env ids on the worker
+
+    pol, setting, _ = controller_for(name, task, tuned, Path(models))
+    if pol is None:
+        raise RuntimeError(f"{name} on {task}: {setting} (on the worker)")
+    return run_cell(pol, task, cond, seeds)
 
 
 def _vals(cell: dict[str, Any], key: str) -> np.ndarray:
@@ -746,6 +761,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="docs")
     ap.add_argument("--cache", default="runs/benchmark_cache.json")
     ap.add_argument("--fresh", action="store_true", help="ignore the cache")
+    ap.add_argument("--ray", metavar="ADDRESS", default=None,
+                    help="run the cells as Ray tasks on the cluster at ADDRESS ('local': a Ray "
+                         "started for this run; default $LCE_RAY_ADDRESS, else here); the same "
+                         "outcomes, episode by episode (needs pip install -e '.[ray]')")
     ap.add_argument("--scaling", action="store_true",
                     help="only print how a cell's wall time grows with its seeds, and exit")
     args = ap.parse_args(argv)
@@ -786,43 +805,61 @@ def main(argv: list[str] | None = None) -> int:
     res: dict[str, Any] = {"tasks": {}}
     bar = tqdm(desc="benchmark cells", unit="cell")
     try:
-        for task in args.tasks:
-            tuned = tune(task, cache, save)
-            names = list(args.controllers or CONTROLLERS)
-            if args.controllers is None:
-                found = {**model_folders(models, MODELS_OF.get(task, task)),
-                         **model_folders(models, task)}
-                names += [n for n in found if n not in names]
-            tr = {"tuned": tuned, "controllers": {}}
-            res["tasks"][task] = tr
-            for name in names:
-                pol, setting, fp = controller_for(name, task, tuned, models)
-                league = "planner" if (pol is not None and pol.needs_simulator) or name in PLANNERS \
-                    else "policy"
-                cr = {"setting": setting, "league": league, "cells": {}}
-                tr["controllers"][name] = cr
-                if pol is None:
-                    continue
-                sd = pseeds if name == "mpc" else seeds
-                for cond in args.conditions:
-                    if league == "planner" and cond != "nominal" and task not in PLANNER_ROBUSTNESS:
-                        continue  # the planners' robustness (their CPU cost): on their main task
-                    key = f"v{CACHE_VERSION}/{task}/{name}/{cond}/{fp}"
-                    if task_spec(task)["metric"] == "success":
-                        key += "/beating"  # success needs a beating balloon (agents.episodes)
-                    cell = cache.get(key)
-                    if cell is not None and not _valid_cell(cell, sd):
-                        print(f"benchmark: cached cell {key} does not match these seeds or is "
-                              f"malformed; recomputing", file=sys.stderr)
-                        cell = None
-                    if cell is None:
-                        bar.set_description(f"{task}/{name}/{cond}")
-                        cell = run_cell(pol, task, cond, sd)
-                        cell["setting"] = setting
-                        cache[key] = cell
-                        save()
-                    bar.update()
-                    cr["cells"][cond] = cell
+        with maybe_ray(ray_address(args.ray)) as ex:
+            if ex.name != "local":
+                print(f"benchmark: on Ray ({ray_address(args.ray)}): {ex.cpus} CPU(s), one task "
+                      f"per cell", file=sys.stderr)
+            jobs: list[tuple] = []  # key, its cells, condition, setting, label, arguments
+            for task in args.tasks:
+                tuned = tune(task, cache, save)
+                names = list(args.controllers or CONTROLLERS)
+                if args.controllers is None:
+                    found = {**model_folders(models, MODELS_OF.get(task, task)),
+                             **model_folders(models, task)}
+                    names += [n for n in found if n not in names]
+                tr = {"tuned": tuned, "controllers": {}}
+                res["tasks"][task] = tr
+                for name in names:
+                    pol, setting, fp = controller_for(name, task, tuned, models)
+                    league = "planner" if (pol is not None and pol.needs_simulator) \
+                        or name in PLANNERS else "policy"
+                    cr = {"setting": setting, "league": league, "cells": {}}
+                    tr["controllers"][name] = cr
+                    if pol is None:
+                        continue
+                    sd = pseeds if name == "mpc" else seeds
+                    for cond in args.conditions:
+                        if league == "planner" and cond != "nominal" \
+                                and task not in PLANNER_ROBUSTNESS:
+                            continue  # the planners' robustness (their CPU cost): main task only
+                        key = f"v{CACHE_VERSION}/{task}/{name}/{cond}/{fp}"
+                        if task_spec(task)["metric"] == "success":
+                            key += "/beating"  # success needs a beating balloon (agents.episodes)
+                        cell = cache.get(key)
+                        if cell is not None and not _valid_cell(cell, sd):
+                            print(f"benchmark: cached cell {key} does not match these seeds or "
+                                  f"is malformed; recomputing", file=sys.stderr)
+                            cell = None
+                        cr["cells"][cond] = cell
+                        if cell is None:
+                            # here the policy itself; on Ray what rebuilds it on the worker
+                            job = (pol, task, cond, sd) if ex.name == "local" else \
+                                (name, task, tuned, str(models.resolve()), cond, sd)
+                            jobs.append((key, cr["cells"], cond, setting,
+                                         f"{task}/{name}/{cond}", job))
+                        else:
+                            bar.update()
+            # the cells not cached: in order here, as Ray tasks (any order) on a cluster
+            fn = run_cell if ex.name == "local" else remote_cell
+            for k, cell in ex.imap(fn, (j[-1] for j in jobs)):
+                key, cells, cond, setting, label, _ = jobs[k]
+                cell["setting"] = setting
+                cache[key] = cell
+                cells[cond] = cell
+                save()
+                bar.set_description(label)
+                bar.update()
+        for task, tr in res["tasks"].items():
             # paired comparisons against the best constant (its cells cover every seed)
             base = tr["controllers"].get("best_constant", {}).get("cells", {})
             metric = task_spec(task)["metric"]
@@ -831,6 +868,10 @@ def main(argv: list[str] | None = None) -> int:
                     continue
                 cr["vs_best_constant"] = {c: compare(cell, base[c], metric)
                                           for c, cell in cr["cells"].items() if c in base}
+    except DistributedError as e:
+        bar.close()
+        print(f"benchmark: error: {e}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         save()
         print("\nbenchmark: interrupted; finished cells are in the cache, rerun to resume",

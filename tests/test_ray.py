@@ -178,18 +178,29 @@ def test_ray_local_benchmark_equals_local(tmp_path):
 
     def run(extra, name):
         out, cache = tmp_path / name, tmp_path / f"{name}.json"
+        if (tmp_path / "local.json").is_file():  # the tuning (done here) but no cell: recomputed
+            kept = {k: v for k, v in json.loads((tmp_path / "local.json").read_text()).items()
+                    if not (isinstance(v, dict) and "episodes" in v)}
+            cache.write_text(json.dumps(kept))
         argv = ["--tasks", "period1_cycle", "--controllers", "uncontrolled", "best_constant",
                 "delayed_feedback", "--seeds", "3", "--conditions", "nominal", "noise_1e-3",
                 "--out", str(out), "--cache", str(cache)] + extra
         assert main(argv) == 0
         cells = json.loads(cache.read_text())
-        return {k: v["episodes"] for k, v in cells.items() if k.startswith("v")}, out
+        return {k: v["episodes"] for k, v in cells.items()
+                if isinstance(v, dict) and "episodes" in v}, out
 
     here, out_a = run([], "local")
     there, out_b = run(["--ray", "local"], "ray")
     assert not ray.is_initialized()
     assert len(here) == 6 and here == there  # every episode of every cell, field by field
-    assert (out_a / "benchmark.csv").read_text() == (out_b / "benchmark.csv").read_text()
+    import csv
+
+    def table(out):  # every column but the wall time
+        return [{k: v for k, v in r.items() if k != "wall_s"}
+                for r in csv.DictReader(open(out / "benchmark.csv"))]
+
+    assert table(out_a) == table(out_b) and len(table(out_a)) == 6
 
 
 # ---------------------------------------------------------------------------- inside: 2 nodes
