@@ -347,6 +347,91 @@ def test_bifurcation_on_two_nodes_equals_local(cluster, local_bifurcation, tmp_p
 
 
 @inside
+def test_ctrl_c_on_the_driver_keeps_every_finished_chunk(cluster, local_bifurcation, tmp_path):
+    from lce_jump_env.distributed import RayExecutor
+
+    class Bar:  # Ctrl-C as soon as a chunk has come back that completes a value
+        def update(self, k):
+            if k and list(tmp_path.glob("*/v_*.npz")):
+                raise KeyboardInterrupt
+
+        def close(self):
+            pass
+
+    orig = sw._progress_bar
+    sw._progress_bar = lambda *a, **k: Bar()
+    try:
+        res = sw.bifurcation("I", VALUES, starts=3, settings=ST, executor=RayExecutor(),
+                             cache_dir=tmp_path)
+    finally:
+        sw._progress_bar = orig
+    assert res.interrupted and 0 < res.values.size < VALUES.size
+    cached = len(list(next(tmp_path.iterdir()).glob("v_*.npz")))
+    assert cached == res.values.size  # every finished value is on disk
+    again = sw.bifurcation("I", VALUES, starts=3, settings=ST, progress=False,
+                           executor=RayExecutor(), cache_dir=tmp_path, resume=True)
+    assert again.n_cached == cached and not again.interrupted
+    assert_bitwise_equal(again.runs, local_bifurcation.runs)
+
+
+# ---------------------------------------------------------------------------- inside: training
+TINY = ["--algo", "ppo", "--env", "LCEBalloonJump-v0", "--timesteps", "512", "--n-envs", "2",
+        "--eval-freq", "256", "--eval-episodes", "2", "--n-eval-envs", "2"]
+
+
+@inside
+def test_tune_search_two_trials_writes_its_block_and_resumes(cluster, tmp_path):
+    """On the two nodes (one trial each at a time)."""
+    import json
+
+    import ray
+
+    from agents.config import load_config, read_yaml
+    from agents.tune import SPACES, main
+
+    out, best = tmp_path / "search", tmp_path / "ppo_tuned.yaml"
+    argv = ["search", *TINY, "--trials", "2", "--out", str(out), "--yaml", str(best),
+            "--ray", cluster.address]
+    assert main(argv) == 0
+    assert ray.is_initialized()  # the caller's connection, left as it was
+    runs = sorted(p for p in (out / "runs").iterdir() if p.is_dir())
+    assert len(runs) == 2 and all((r / "model.zip").is_file() for r in runs)  # own run folders
+    summary = json.loads((out / "search.json").read_text())
+    scores = [t["mean_reward"] for t in summary["trials"]]
+    assert summary["best"]["mean_reward"] == max(scores)
+    cfg = load_config(best, "ppo", "LCEBalloonJump-v0")  # a Zoo block agents.train reads
+    for k in SPACES["ppo"]:
+        assert cfg.algo_kwargs[k] == summary["best"][k]
+    assert cfg.n_timesteps == 300_000  # the base block's, not the search's 512
+    assert read_yaml(best)["LCEBalloonJump-v0"]["batch_size"] == 512
+    assert main(argv) == 2  # the search exists: continue it with --resume, never overwrite
+    stamps = {r: (r / "model.zip").stat().st_mtime_ns for r in runs}
+    text = best.read_text()
+    assert main(argv + ["--resume"]) == 0  # restored: both trials kept, nothing retrained
+    assert {r: (r / "model.zip").stat().st_mtime_ns for r in runs} == stamps
+    assert best.read_text().split("# Made by")[0] == text.split("# Made by")[0]
+
+
+@inside
+@pytest.mark.slow
+def test_seeds_as_ray_tasks(cluster, tmp_path):
+    import json
+
+    from agents.tune import main
+
+    out = tmp_path / "seeds"
+    assert main(["seeds", *TINY, "--seeds", "3..4", "--out", str(out), "--ray",
+                 cluster.address]) == 0
+    runs = json.loads((out / "seeds.json").read_text())["runs"]
+    assert [r["seed"] for r in runs] == [3, 4]
+    for r in runs:
+        meta = json.loads((Path(r["run"]) / "meta.json").read_text())
+        assert meta["seed"] == r["seed"] and meta["status"] == "completed"
+        assert np.isfinite(r["mean_reward"])
+    assert main(["seeds", *TINY, "--seeds", "4..3"]) == 2
+
+
+@inside
 def test_a_dead_worker_node_costs_only_its_chunks(cluster, local_bifurcation, tmp_path):
     """Last in the file: the worker node does not come back."""
     import ray
@@ -383,3 +468,4 @@ def test_a_dead_worker_node_costs_only_its_chunks(cluster, local_bifurcation, tm
     assert sum(n["Alive"] for n in ray.nodes()) == 1  # the worker node is really gone
     assert len(list(next(tmp_path.iterdir()).glob("v_*.npz"))) == VALUES.size
     print(f"sweep with a killed worker node: {wall:.1f} s")
+
