@@ -119,6 +119,7 @@ def run(repeats: int = 3, showcase_starts: int = 16, showcase: bool = True) -> l
         P, S, st, _ = _rows("cheap")
         fine = RayExecutor(chunks_per_cpu=64)
         n_fine = math.ceil(P.shape[0] / fine.chunk_rows(P.shape[0], 64))
+        fine_rows = fine.chunk_rows(P.shape[0], 64)
         t_fine, out = _median(lambda: sw.run_many(P, S, st, executor=fine), repeats)
         res["cheap"]["same"].append(_same(res["cheap"]["ref"], out))
         cluster.add_node(num_cpus=1)
@@ -151,7 +152,7 @@ def run(repeats: int = 3, showcase_starts: int = 16, showcase: bool = True) -> l
         lines.append(f"per-task overhead on one node: the cheap sweep in {c['tasks']} tasks "
                      f"({c['ray1']:.3f} - {c['local1']:.3f}) s / {c['tasks']} = "
                      f"{1e3 * (c['ray1'] - c['local1']) / c['tasks']:.1f} ms; in {n_fine} tasks "
-                     f"of {P.shape[0] // n_fine} rows {t_fine:.3f} s: ({t_fine:.3f} - "
+                     f"of {fine_rows} rows {t_fine:.3f} s: ({t_fine:.3f} - "
                      f"{c['local1']:.3f}) s / {n_fine} = "
                      f"{1e3 * (t_fine - c['local1']) / n_fine:.1f} ms; empty tasks: "
                      f"{1e3 * t_noop / 200:.2f} ms each (200 round trips, {ex.window} in flight)")

@@ -198,3 +198,39 @@ def test_stopping_converged_runs_changes_no_result():
             assert a.apex_tail.size == b.apex_tail.size
             assert a.regime.cycle_time == pytest.approx(b.regime.cycle_time, rel=1e-9)
     assert on[3].regime.kind == "rest"
+
+
+def test_dynamic_row_scheduling_equals_the_prange_kernel():
+    """The local path's threads draining slices of rows (batch_integrate_nogil) give what the
+    prange kernel gives, bit for bit, whatever the number of threads."""
+    import numba
+
+    from lce_jump_env import physics as ph
+    from lce_jump_env.params import BalloonParams
+    from lce_jump_env.sweeps import _MASK, SweepSettings, _advance
+
+    st = SweepSettings(t_end=400.0, transient=0.0)
+    P = np.array([BalloonParams(I=v).as_array() for v in np.linspace(0.45, 0.55, 13)])
+    S0 = np.repeat(np.array([[1.5, 0.0, 1.0, 0.0, 0.0]]), 13, axis=0)
+    S0[:, 0] += np.linspace(0, 0.3, 13)
+
+    def run(kernel):
+        S = S0.copy()
+        M, T, H = ph.initial_modes(S, P), np.zeros(13), np.full(13, 1e-3)
+        EV, N, STATUS = np.zeros((13, 700, ph.N_EV_COLS)), np.zeros(13, np.int64), np.zeros(13, np.int64)
+        kernel(S, M, T, np.full(13, 400.0), H, P, EV, N, STATUS, np.zeros(13))
+        return S, T, H, EV, N, STATUS
+
+    ref = run(lambda S, M, T, TE, H, P, EV, N, ST, R: ph.batch_integrate(
+        S, M, T, TE, H, P, st.rtol, st.atol, st.h_max, EV, N, ST, R, _MASK, 10**7, -1))
+    old = numba.get_num_threads()
+    try:
+        for threads in sorted({1, old}):
+            numba.set_num_threads(threads)
+            got = run(lambda S, M, T, TE, H, P, EV, N, ST, R: _advance(
+                S, M, T, TE, H, P, st, EV, N, ST, R, 10**7))
+            for a, b in zip(ref, got):
+                assert np.array_equal(a, b)
+    finally:
+        numba.set_num_threads(old)
+    assert ref[4].min() > 0  # every row recorded events
