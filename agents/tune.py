@@ -193,6 +193,10 @@ def cmd_search(args: argparse.Namespace, spec: dict[str, Any]) -> int:
         grid = tuner.fit()
     errors = [r for r in grid if r.error is not None]
     ok = [r for r in grid if r.error is None and r.metrics and METRIC in r.metrics]
+    if len(ok) + len(errors) < args.trials:  # Ctrl-C: Tune saved its state and returned
+        print(f"tune: interrupted after {len(ok)} of {args.trials} trial(s); the finished ones "
+              f"are kept: continue with the same command and --resume", file=sys.stderr)
+        return 130
     if not ok:
         print(f"error: no trial finished ({len(errors)} failed): {errors[:1]}", file=sys.stderr)
         return 1

@@ -414,6 +414,40 @@ def test_tune_search_two_trials_writes_its_block_and_resumes(cluster, tmp_path):
 
 @inside
 @pytest.mark.slow
+def test_tune_search_resumes_after_ctrl_c(tmp_path):
+    import json
+
+    from agents.tune import main
+
+    out, best = tmp_path / "search", tmp_path / "ppo_tuned.yaml"
+    argv = ["search", *TINY, "--trials", "2", "--concurrent", "1", "--out", str(out), "--yaml",
+            str(best), "--ray", "local"]
+    p = subprocess.Popen([sys.executable, "-m", "agents.tune", *argv], cwd=ROOT,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        t0 = time.time()
+        done = []
+        while not done and time.time() - t0 < 300 and p.poll() is None:
+            time.sleep(0.5)
+            done = [m.parent for m in out.glob("runs/*/meta.json")
+                    if json.loads(m.read_text()).get("status") == "completed"]
+        assert done, "no trial finished"
+        p.send_signal(signal.SIGINT)  # Ctrl-C on the driver, after the first trial
+        assert p.wait(timeout=120) == 130, p.stderr.read()[-3000:]
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert not best.exists()  # no block from half a search
+    stamp = (done[0] / "model.zip").stat().st_mtime_ns
+    assert main(argv + ["--resume"]) == 0
+    trials = json.loads((out / "search.json").read_text())["trials"]
+    assert len(trials) == 2 and str(done[0]) in {t["run"] for t in trials}
+    assert (done[0] / "model.zip").stat().st_mtime_ns == stamp  # the finished trial is kept
+    assert best.is_file()
+
+
+@inside
+@pytest.mark.slow
 def test_seeds_as_ray_tasks(cluster, tmp_path):
     import json
 
