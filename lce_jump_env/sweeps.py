@@ -1,9 +1,11 @@
 """Drivers for many runs: bifurcation diagrams, ensembles of nearby starts, basin and regime maps.
 
-All runs go through :func:`lce_jump_env.physics.batch_integrate` (events only, both cores) in
-blocks; each run is reduced at once to a :class:`RunSummary` (its :class:`~.analysis.Regime`
-and short tails of its Poincare section and apex heights), so memory stays small however many
-runs a sweep has.
+All runs go through the batch kernel of :func:`lce_jump_env.physics.batch_integrate` (events
+only, the rows shared dynamically between the cores) in blocks; each run is reduced at once to a
+:class:`RunSummary` (its :class:`~.analysis.Regime` and short tails of its Poincare section and
+apex heights), so memory stays small however many runs a sweep has. The blocks go to an executor
+(:mod:`lce_jump_env.distributed`): here by default, or as Ray tasks on a cluster, with the same
+results bit for bit (a row's result depends on the row alone).
 
 Long sweeps are resumable: with a ``cache_dir`` every finished parameter value (or grid row) is
 written to its own ``.npz`` file under a key made of every setting that affects the result, and

@@ -134,8 +134,10 @@ def test_ray_tests_in_a_loopback_only_namespace(request):
     if why:
         pytest.skip(f"{why}: the Ray tests run only in a loopback-only network namespace")
     markexpr = request.config.getoption("markexpr") or ""
-    inner = (f"ip link set lo up && exec {sys.executable} -m pytest {Path(__file__)} -q "
-             f"-p no:cacheprovider -rA" + (f" -m '{markexpr}'" if markexpr else ""))
+    me = Path(__file__).relative_to(ROOT).as_posix()  # node ids are relative to the root
+    inner = (f"ip link set lo up && exec {sys.executable} -m pytest {me} -q -p no:cacheprovider "
+             f"--rootdir {ROOT} -rA --deselect {me}::{request.node.name}"
+             + (f" -m '{markexpr}'" if markexpr else ""))
     env = dict(os.environ, LCE_RAY_NETNS="1",
                PYTHONPATH=os.pathsep.join([str(ROOT)] + [p for p in os.environ.get(
                    "PYTHONPATH", "").split(os.pathsep) if p]))
@@ -144,7 +146,8 @@ def test_ray_tests_in_a_loopback_only_namespace(request):
                        capture_output=True, text=True, timeout=900)
     print(r.stdout[-6000:])
     assert r.returncode == 0, r.stdout[-6000:] + r.stderr[-3000:]
-    assert " passed" in r.stdout and "SKIPPED" not in r.stdout.split("short test summary")[-1]
+    summary = r.stdout.split("short test summary")[-1]
+    assert " passed" in summary and "SKIPPED" not in summary  # inside, every Ray test ran
 
 
 # ---------------------------------------------------------------------------- inside: Ray local
