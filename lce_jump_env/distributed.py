@@ -83,13 +83,17 @@ class RayExecutor:
     flight (default four per CPU of the cluster), each retried ``max_retries`` times if its
     worker dies. Chunks are small (:meth:`chunk_rows`: about eight per CPU) so that uneven
     rows, runs that settle early against runs that stay chaotic, do not leave CPUs idle: an
-    idle worker takes the next chunk.
+    idle worker takes the next chunk. Tasks are placed with Ray's ``SPREAD`` strategy: with
+    the default (``DEFAULT``, which packs tasks on the driver's node first) a sweep on two
+    one-CPU nodes ran most of its tasks on the head (measured: 14 of 16 tasks, 4.3 s where
+    SPREAD takes 2.5 s).
     """
 
     name = "ray"
 
     def __init__(self, *, cpus_per_task: int = 1, max_retries: int = 3,
-                 window: int | None = None, chunks_per_cpu: int = 8):
+                 window: int | None = None, chunks_per_cpu: int = 8,
+                 scheduling_strategy: str = "SPREAD"):
         ray = require_ray()
         if not ray.is_initialized():
             raise DistributedError("RayExecutor needs a connected Ray (ray.init, or "
@@ -101,7 +105,8 @@ class RayExecutor:
         self.window = window or 4 * max(1, self.cpus // self.cpus_per_task)
         self.chunks_per_cpu = chunks_per_cpu
         self._remote = ray.remote(_run_task).options(
-            num_cpus=self.cpus_per_task, max_retries=self.max_retries, retry_exceptions=False)
+            num_cpus=self.cpus_per_task, max_retries=self.max_retries, retry_exceptions=False,
+            scheduling_strategy=scheduling_strategy)
 
     def chunk_rows(self, n: int, block: int) -> int:
         """Rows per chunk: at most ``block``, and small enough for about ``chunks_per_cpu``

@@ -276,6 +276,19 @@ class _Cluster:
         for p in self.nodes:
             self.pids |= set(_descendants(p.pid))
 
+    def busy_workers(self, node: int) -> list[int]:
+        """Worker processes of node ``node`` running a chunk now (Ray titles a worker by its
+        task, ``ray::_run_task``; idle ones ``ray::IDLE``)."""
+        out = []
+        for c in _descendants(self.nodes[node].pid):
+            try:
+                cmd = open(f"/proc/{c}/cmdline").read()
+            except OSError:
+                continue
+            if cmd.startswith("ray::_run_task"):
+                out.append(c)
+        return out
+
     def worker_raylet(self) -> int:
         pids = [c for c in _descendants(self.nodes[1].pid) if _comm(c) == "raylet"]
         assert len(pids) == 1, pids
@@ -478,12 +491,18 @@ def test_a_dead_worker_node_costs_only_its_chunks(cluster, local_bifurcation, tm
     ex = RayExecutor(max_retries=3)
     raylet = cluster.worker_raylet()
     done: list[int] = []
+    busy: list[int] = []
 
-    class Bar:  # the sweep's progress bar: kill the worker node after the first chunk
+    class Bar:  # the sweep's progress bar: kill the worker node after the first chunk, while
+        # it runs one
         def update(self, n):
             if n:
                 done.append(n)
             if len(done) == 1 and n:
+                t0 = time.time()  # wait for a chunk in the middle of its run there, then kill
+                while not busy and time.time() - t0 < 30:
+                    busy.extend(cluster.busy_workers(1))
+                    time.sleep(0.05)
                 os.kill(raylet, signal.SIGKILL)
 
         def close(self):
@@ -497,6 +516,7 @@ def test_a_dead_worker_node_costs_only_its_chunks(cluster, local_bifurcation, tm
     finally:
         sw._progress_bar = orig
     wall = time.time() - t0
+    assert busy, "no task was running on the worker node when it was killed"
     assert not res.interrupted and sum(done) == VALUES.size * 3
     assert_bitwise_equal(res.runs, local_bifurcation.runs)
     t1 = time.time()
