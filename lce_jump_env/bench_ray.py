@@ -13,7 +13,8 @@ each the median of ``--repeats`` runs after a warm-up run (which starts the work
 the compiled kernels), with every ratio against the local one-thread baseline measured in the
 same process, and a check that every result equals the local one bit for bit. The per-task
 overhead is ``(Ray on one node - local on one thread) / tasks``, and the round trip of empty
-tasks. The showcase runs the paper's 24 example points with ``--showcase-starts`` starts each
+tasks. Tasks that sleep (holding a CPU slot, using no CPU, so the load of the machine does not
+matter) show how Ray's placement strategies share work between the two nodes. The showcase runs the paper's 24 example points with ``--showcase-starts`` starts each
 to ``t = 20000`` (converged periodic runs stop early) on both nodes, and projects the full size
 (256 starts) to N machines.
 
@@ -41,6 +42,35 @@ from .params import BalloonParams
 
 def _noop(x: int) -> int:
     return x
+
+
+def _sleep(i: int, uneven: bool) -> str:
+    """A task that holds its CPU slot without using the CPU (robust to the machine's load):
+    0.3 s, or 0.6 s and 0.05 s alternately; returns its node."""
+    import ray
+
+    time.sleep((0.6 if i % 2 == 0 else 0.05) if uneven else 0.3)
+    return ray.get_runtime_context().get_node_id()
+
+
+def _placement(lines: list[str], repeats: int) -> None:
+    """How Ray's placement strategies share 16 tasks between the two one-CPU nodes."""
+    rows = []
+    for uneven, ideal in ((False, 16 * 0.3 / 2), (True, 8 * 0.65 / 2)):
+        for strat in ("SPREAD", "DEFAULT"):
+            ex = RayExecutor(scheduling_strategy=strat)
+            got: list[list[str]] = []
+
+            def go():
+                out = [n for _, n in ex.imap(_sleep, ((i, uneven) for i in range(16)))]
+                got.append(out)
+
+            t, _ = _median(go, repeats)
+            counts = sorted((got[-1].count(n) for n in set(got[-1])), reverse=True)
+            rows.append(["0.6 s / 0.05 s alternately" if uneven else "0.3 s each", strat,
+                         f"{t:.2f}", f"{ideal:.2f}", " + ".join(map(str, counts))])
+    lines += _table(["16 tasks", "strategy", "wall (s)", "ideal on 2 nodes (s)",
+                     "tasks per node (last run)"], rows)
 
 
 def _rows(kind: str) -> tuple[np.ndarray, np.ndarray, sw.SweepSettings, str]:
@@ -156,6 +186,8 @@ def run(repeats: int = 3, showcase_starts: int = 16, showcase: bool = True) -> l
                      f"{c['local1']:.3f}) s / {n_fine} = "
                      f"{1e3 * (t_fine - c['local1']) / n_fine:.1f} ms; empty tasks: "
                      f"{1e3 * t_noop / 200:.2f} ms each (200 round trips, {ex.window} in flight)")
+        lines.append("")
+        _placement(lines, repeats)
         if showcase:
             lines.append("")
             lines += _showcase(ex2, showcase_starts, nodes=len(nodes))
