@@ -500,7 +500,7 @@ def test_a_dead_worker_node_costs_only_its_chunks(cluster, local_bifurcation, tm
                 done.append(n)
             if len(done) == 1 and n:
                 t0 = time.time()  # wait for a chunk in the middle of its run there, then kill
-                while not busy and time.time() - t0 < 30:
+                while not busy and time.time() - t0 < 90:  # a fresh worker starts slowly
                     busy.extend(cluster.busy_workers(1))
                     time.sleep(0.05)
                 os.kill(raylet, signal.SIGKILL)
@@ -517,12 +517,13 @@ def test_a_dead_worker_node_costs_only_its_chunks(cluster, local_bifurcation, tm
         sw._progress_bar = orig
     wall = time.time() - t0
     assert busy, "no task was running on the worker node when it was killed"
-    assert not res.interrupted and sum(done) == VALUES.size * 3
+    assert not res.interrupted and sum(done) == VALUES.size * 3, (res.interrupted, done)
     assert_bitwise_equal(res.runs, local_bifurcation.runs)
     t1 = time.time()
-    while sum(n["Alive"] for n in ray.nodes()) != 1 and time.time() - t1 < 30:
+    while sum(n["Alive"] for n in ray.nodes()) != 1 and time.time() - t1 < 60:
         time.sleep(0.5)
-    assert sum(n["Alive"] for n in ray.nodes()) == 1  # the worker node is really gone
+    alive = sum(n["Alive"] for n in ray.nodes())
+    assert alive == 1, f"{alive} nodes alive"  # the worker node is really gone
     assert len(list(next(tmp_path.iterdir()).glob("v_*.npz"))) == VALUES.size
     print(f"sweep with a killed worker node: {wall:.1f} s")
 
