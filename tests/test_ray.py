@@ -490,6 +490,14 @@ def test_a_dead_worker_node_costs_only_its_chunks(cluster, local_bifurcation, tm
 
     ex = RayExecutor(max_retries=3)
     raylet = cluster.worker_raylet()
+    # a warm worker on the worker node first (a fresh one imports numba and the kernels)
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    head = ray.get_runtime_context().get_node_id()
+    other = next(n["NodeID"] for n in ray.nodes() if n["Alive"] and n["NodeID"] != head)
+    warm = ray.remote(sw.run_many).options(
+        num_cpus=1, scheduling_strategy=NodeAffinitySchedulingStrategy(other, soft=False))
+    ray.get(warm.remote(sw.as_params(None).as_array()[None], sw.perturbed_starts(1), ST))
     done: list[int] = []
     busy: list[int] = []
 
@@ -516,7 +524,10 @@ def test_a_dead_worker_node_costs_only_its_chunks(cluster, local_bifurcation, tm
     finally:
         sw._progress_bar = orig
     wall = time.time() - t0
-    assert busy, "no task was running on the worker node when it was killed"
+    assert busy, ("no task was running on the worker node when it was killed; its processes: "
+                  + "; ".join(open(f"/proc/{c}/cmdline").read()[:50].replace("\0", " ")
+                              for c in _descendants(cluster.nodes[1].pid)
+                              if os.path.exists(f"/proc/{c}")))
     assert not res.interrupted and sum(done) == VALUES.size * 3, (res.interrupted, done)
     assert_bitwise_equal(res.runs, local_bifurcation.runs)
     t1 = time.time()
