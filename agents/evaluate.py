@@ -116,9 +116,10 @@ def check_spaces(policy: Any) -> None:
     if policy.transform is not None:
         obs = policy.transform(obs[None])[0]
     n_in, n_out = layers[0][0].shape[1], layers[-1][0].shape[0]
-    want_out = 1 if policy.discrete else env.action_space.shape[0]
+    levels = getattr(policy, "levels", None)  # a categorical policy: one logit per level
+    want_out = env.action_space.shape[0] if levels is None else len(levels)
     env.close()
-    if n_in != obs.shape[0] or (not policy.discrete and n_out != want_out):
+    if n_in != obs.shape[0] or n_out != want_out:
         raise ValueError(f"{policy.folder}: the network takes {n_in} inputs and gives {n_out} "
                          f"actions, but {policy.env_id} {policy.env_kwargs or ''} observes "
                          f"{obs.shape[0]} values and takes {want_out} actions: the model was "

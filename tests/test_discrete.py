@@ -148,3 +148,20 @@ def test_float_level_arrays_take_the_checked_path():
     v.reset(seed=0)
     with pytest.raises(ValueError, match="integer levels"):
         v.step(np.array([[0.5], [1.0]]))
+
+
+def test_evaluate_checks_a_categorical_policy(tmp_path):
+    """agents.evaluate's space check accepts a categorical model (one logit per level)."""
+    import agents
+    from agents.distill import DistillConfig, _Student, export_sb3
+    from agents.evaluate import check_spaces
+
+    cfg = DistillConfig()
+    ppo = cfg.ppo()
+    st = _Student(ppo, 10 + 9, 21)
+    export_sb3(st, ppo, cfg, tmp_path)
+    pol = agents.load_policy(tmp_path)
+    check_spaces(pol)
+    pol.layers[-1] = (pol.layers[-1][0][:20], pol.layers[-1][1][:20], pol.layers[-1][2])
+    with pytest.raises(ValueError, match="actions"):
+        check_spaces(pol)
