@@ -191,6 +191,8 @@ def run(repeats: int = 3, showcase_starts: int = 16, showcase: bool = True) -> l
         if showcase:
             lines.append("")
             lines += _showcase(ex2, showcase_starts, nodes=len(nodes))
+            lines.append("")
+            lines += _regime_showcase(ex2, nodes=len(nodes))
     finally:
         ray.shutdown()
         cluster.shutdown()
@@ -225,6 +227,38 @@ def _showcase(ex, starts: int, nodes: int) -> list[str]:
     out.append("")
     out += _table([f"one-CPU nodes (256 starts = {full:g} x this run)", "projected wall time"],
                   rows)
+    return out
+
+
+def _regime_showcase(ex, nodes: int, cells: int = 8, starts: int = 8) -> list[str]:
+    """The I x C0 regime map (I 0.45 .. 0.55, C0 0.35 .. 0.45, the settings of
+    :func:`~lce_jump_env.sweeps.regime_map`) on a ``cells x cells`` grid with ``starts``
+    perturbed starts per cell, as one batch of runs on the cluster; cells whose starts end in
+    different regimes are multistable."""
+    b = BalloonParams()
+    I, C0 = np.linspace(0.45, 0.55, cells), np.linspace(0.35, 0.45, cells)
+    st = sw.SweepSettings(t_end=4000.0, transient=2500.0, keep=20)
+    grid = [b.replace(I=float(i), C0=float(c)).as_array() for c in C0 for i in I]
+    P = np.repeat(np.array(grid), starts, axis=0)
+    S = np.tile(sw.perturbed_starts(starts, eps=1e-9), (len(grid), 1))
+    t0 = time.perf_counter()
+    runs = sw.run_many(P, S, st, executor=ex)
+    wall = time.perf_counter() - t0
+    labels = np.array([r.regime.label for r in runs]).reshape(len(grid), starts)
+    multi = float(np.mean([len(set(row)) > 1 for row in labels]))
+    full = 41 * 41 / len(grid)
+    cpu_s = wall * nodes
+    out = [f"regime map: I x C0 on {cells} x {cells} cells x {starts} starts per cell (t = 4000, "
+           f"transient 2500) = {P.shape[0]} runs on {nodes} nodes: {wall:.1f} s wall; "
+           f"{multi:.0%} of the cells multistable (their starts end in regimes of different labels: "
+           f"kind, period, jumps)"]
+    rows = []
+    for n in (1, 2, 8, 32, 128):
+        t = cpu_s * full / n
+        rows.append([str(n), f"{t / 60:.1f} min" if t < 3600 else f"{t / 3600:.1f} h"])
+    out.append("")
+    out += _table([f"one-CPU nodes (the 41 x 41 grid, 8 starts = {full:.1f} x this run)",
+                   "projected wall time"], rows)
     return out
 
 
