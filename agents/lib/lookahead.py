@@ -138,7 +138,10 @@ class FVIController:
         self.hold_q = float(hold_q)
         if not (np.isfinite(self.hold_q) and self.hold_q >= 0):
             raise ValueError(f"FVIController: hold_q must be a number >= 0, got {hold_q!r}")
-        self.K = np.asarray(model["K"], float)
+        self.K = np.asarray(model["K"], float) if "K" in model else None
+        if self.hold_q > 0 and self.K is None:
+            raise ValueError("FVIController: hold_q needs the section LQR's gain 'K' in the "
+                             "model (agents.fvi writes it to model.json)")
         self.gamma = float(model["gamma"])
         self.cands = np.linspace(-1, 1, int(model["n_candidates"])).astype(np.float32)
         self.explore_eps = float(explore_eps)
