@@ -23,10 +23,12 @@ learns the planner's whole vector of action values, not only its choice:
 
 The student is saved as a Stable-Baselines3 PPO model on the env with ``action_levels = C``
 (a ``Discrete(C)`` action space; level ``k`` is ``-1 + 2 k / (C - 1)``, the expert's
-candidates): ``agents.load_policy`` loads it, ``agents.train --init-from`` can fine-tune it with
-PPO, and it needs no simulator. The run folder keeps ``config.yaml`` (the Zoo block),
-``model.zip`` (the best round's student), ``meta.json`` (rounds, their evaluations, the wall time,
-the command, the version and commit) and ``data.npz`` (features and expert values, to resume). A
+candidates): ``agents.load_policy`` loads it, ``agents.train --resume DIR`` fine-tunes it with
+PPO (the config's PPO keys), and it needs no simulator. The run folder keeps ``config.yaml``
+(the Zoo block), ``model.zip`` (the best round's student), ``meta.json`` (the rounds under
+``distill``: their evaluations, the wall time, the commands; the version and commit),
+``distill.json`` (these settings), ``student.pt`` (the last round's student) and
+``distill_data.npz`` (features and expert values of every round, to resume). A
 rerun of the same command continues after the last finished round; Ctrl-C keeps every finished
 round.
 """

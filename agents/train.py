@@ -369,9 +369,11 @@ def _train(args: argparse.Namespace, argv: list[str] | None, cfg: TrainConfig, r
                              "wall_seconds": round(wall, 1), "status": status,
                              "finished": time.strftime("%Y-%m-%dT%H:%M:%S")})
     meta["num_timesteps"] = int(model.num_timesteps)
-    # a run distilled by agents.imitate first also counts the time of its DAgger rounds
+    # a run distilled by agents.imitate or agents.distill first also counts the time of its
+    # DAgger rounds
     meta["wall_seconds_total"] = round(sum(s["wall_seconds"] for s in meta["segments"])
-                                       + meta.get("dagger", {}).get("wall_seconds", 0.0), 1)
+                                       + meta.get("dagger", {}).get("wall_seconds", 0.0)
+                                       + meta.get("distill", {}).get("wall_seconds", 0.0), 1)
     meta["status"] = status
     if chaos.last:
         meta["last_eval"] = chaos.last
