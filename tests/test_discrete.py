@@ -165,3 +165,20 @@ def test_evaluate_checks_a_categorical_policy(tmp_path):
     pol.layers[-1] = (pol.layers[-1][0][:20], pol.layers[-1][1][:20], pol.layers[-1][2])
     with pytest.raises(ValueError, match="actions"):
         check_spaces(pol)
+
+
+def test_exported_student_fine_tunes_with_ppo(tmp_path):
+    """``agents.train --resume`` continues an exported student with PPO (one rollout)."""
+    import json
+
+    from agents.distill import DistillConfig, _Student, export_sb3
+    from agents.train import main
+
+    cfg = DistillConfig()
+    export_sb3(_Student(cfg.ppo(), 19, 21), cfg.ppo(), cfg, tmp_path)
+    (tmp_path / "meta.json").write_text(json.dumps(
+        {"segments": [], "num_timesteps": 0, "distill": {"rounds": [], "wall_seconds": 5.0}}))
+    assert main(["--resume", str(tmp_path), "--total-timesteps", "4096",
+                 "--no-progress-bar"]) == 0
+    meta = json.loads((tmp_path / "meta.json").read_text())
+    assert meta["num_timesteps"] >= 4096 and meta["wall_seconds_total"] >= 5.0
