@@ -413,20 +413,29 @@ def cmd_regime_map(args: argparse.Namespace) -> int:
     state0 = parse_state(args.state0)
     cache = _cache_dir(args)
     with ray_for(args):
-        res = regime_map(args.x[0], xs, args.y[0], ys, base=base, state0=state0, settings=st,
-                         cache_dir=cache, resume=args.resume, progress=not args.no_progress)
-    print(f"lce-jump regime-map: {xs.size} x {ys.size} cells in {time.perf_counter() - t0:.2f} s; "
-          f"{st.describe()}")
+        try:
+            res = regime_map(args.x[0], xs, args.y[0], ys, base=base, state0=state0, settings=st,
+                             cache_dir=cache, resume=args.resume, progress=not args.no_progress,
+                             starts=args.starts, eps=args.eps)
+        except (TypeError, ValueError) as e:
+            raise CLIError(f"--starts/--eps: {e}") from None
+    print(f"lce-jump regime-map: {xs.size} x {ys.size} cells x {args.starts} start(s) in "
+          f"{time.perf_counter() - t0:.2f} s; {st.describe()}")
     kinds = res.kind.ravel().tolist()
     for k in sorted(set(kinds)):
         print(f"  {kinds.count(k) / len(kinds):6.1%}  {k or 'not computed'}")
+    if args.starts > 1:
+        print(f"  {res.multistable.mean():6.1%}  multistable (the {args.starts} starts of the "
+              f"cell end in regimes of different kind, period or jumps)")
     if args.output:
         plot_regime_map(res, args.output, title="regime map")
         print(f"  wrote {args.output}")
     if args.json:
         _write_json(args.json, dict(base=base._asdict(), x=args.x[0], xs=xs, y=args.y[0], ys=ys,
                                     kind=res.kind.tolist(), period=res.period,
-                                    jumps=res.jumps))
+                                    jumps=res.jumps, starts=args.starts,
+                                    multistable=res.multistable.tolist(),
+                                    labels=res.labels.tolist()))
     if res.interrupted:
         _interrupted_note(int(np.sum(np.all(res.kind != "", axis=1))), ys.size, "rows")
         return 130
@@ -1644,6 +1653,10 @@ def register(subparsers) -> None:
                     metavar=("NAME", "A", "B", "N"), help="y parameter grid (default C0 0.35 0.45 41)")
     sp.add_argument("-o", "--output", metavar="FIG.png", help="write the map")
     sp.add_argument("--json", metavar="OUT.json", help="write the grid of regimes")
+    sp.add_argument("--starts", type=int, default=1,
+                    help="starts per cell: state0 and N-1 perturbed by --eps in y; cells whose "
+                         "starts disagree are reported multistable (default 1)")
+    sp.add_argument("--eps", type=float, default=1e-9, help="perturbation of the extra starts")
     _add_sweep_args(sp, 4000.0, 2500.0)
     sp.set_defaults(func=cmd_regime_map)
 

@@ -798,14 +798,27 @@ class RegimeMapResult:
     settings: SweepSettings
     wall_time: float = 0.0
     interrupted: bool = False
+    #: ``(ny, nx)``: the cell's starts ended in regimes of different labels (kind, period,
+    #: jumps); all False with one start per cell
+    multistable: np.ndarray | None = None
+    #: ``(ny, nx, starts)`` regime labels of every start ("" where not computed)
+    labels: np.ndarray | None = None
 
 
 def regime_map(x_name: str, xs: Sequence[float], y_name: str, ys: Sequence[float], *,
                base: BalloonParams | None = None, state0=None,
                settings: SweepSettings | None = None, cache_dir: str | Path | None = None,
-               resume: bool = False, progress: bool = True, executor=None) -> RegimeMapResult:
+               resume: bool = False, progress: bool = True, executor=None, starts: int = 1,
+               eps: float = 1e-9) -> RegimeMapResult:
     """The regime from ``state0`` at every ``(x, y)`` of a grid of two parameters, in parallel
-    blocks of grid rows (cached and resumable per row)."""
+    blocks of grid rows (cached and resumable per row). With ``starts > 1`` every cell also
+    runs ``starts - 1`` perturbed starts (:func:`perturbed_starts`, ``eps``): ``kind``,
+    ``period`` and ``jumps`` stay those of ``state0`` itself, ``multistable`` marks the cells
+    whose starts disagree and ``labels`` holds every start's regime."""
+    from .params import check_number
+
+    starts = int(check_number("starts", starts, integer=True, low=1))
+    eps = float(check_number("eps", eps, low=0))
     _check_param(x_name)
     _check_param(y_name)
     if x_name == y_name:
@@ -815,42 +828,51 @@ def regime_map(x_name: str, xs: Sequence[float], y_name: str, ys: Sequence[float
     xs = np.asarray(xs, float)
     ys = np.asarray(ys, float)
     s0 = as_state(state0)
-    cache = _Cache(cache_dir, dict(kind="regime_map", base=b._asdict(), settings=asdict(st),
-                                   x=x_name, xs=xs.tolist(), y=y_name, ys=ys.tolist(),
-                                   state0=s0.tolist()), resume)
+    key = dict(kind="regime_map", base=b._asdict(), settings=asdict(st), x=x_name,
+               xs=xs.tolist(), y=y_name, ys=ys.tolist(), state0=s0.tolist())
+    if starts > 1:  # (one start keeps the key, and so the caches, of before)
+        key.update(starts=starts, eps=eps)
+    cache = _Cache(cache_dir, key, resume)
     kind = np.full((ys.size, xs.size), "", dtype=object)
     period = np.zeros((ys.size, xs.size), dtype=np.int64)
     jumps = np.zeros((ys.size, xs.size))
-    bar = _progress_bar(xs.size * ys.size, "regime map", progress)
+    labels = np.full((ys.size, xs.size, starts), "", dtype=object)
+    n_row = xs.size * starts
+    bar = _progress_bar(n_row * ys.size, "regime map", progress)
     t_wall = time.perf_counter()
     interrupted = False
-    rows_per_block = max(1, 64 // max(xs.size, 1))
+    rows_per_block = max(1, 64 // max(n_row, 1))
     done: dict[int, list[RunSummary]] = {}
     for i in range(ys.size):
-        c = cache.load(f"row_{i}", xs.size)
-        if c is not None and len(c) == xs.size:
+        c = cache.load(f"row_{i}", n_row)
+        if c is not None and len(c) == n_row:
             done[i] = c
     if bar is not None:
-        bar.update(len(done) * xs.size)
+        bar.update(len(done) * n_row)
     need = [i for i in range(ys.size) if i not in done]
-    units = [(np.array([b.replace(**{x_name: float(x), y_name: float(ys[i])}).as_array()
-                        for x in xs]), np.repeat(s0[None], xs.size, axis=0)) for i in need]
+    S0 = np.tile(perturbed_starts(starts, s0, eps), (xs.size, 1))  # cell-major, then start
+    units = [(np.repeat(np.array([b.replace(**{x_name: float(x), y_name: float(ys[i])}).as_array()
+                                  for x in xs]), starts, axis=0), S0) for i in need]
 
     def finished(u: int, got: list[RunSummary]) -> None:
         done[need[u]] = got
         cache.save(f"row_{need[u]}", got)
 
     try:
-        _run_units(units, st, rows_per_block * xs.size, finished, bar, executor)
+        _run_units(units, st, rows_per_block * n_row, finished, bar, executor)
     except KeyboardInterrupt:
         interrupted = True
     finally:
         if bar is not None:
             bar.close()
     for i, row in done.items():
-        for j, r in enumerate(row):
+        for j in range(xs.size):
+            r = row[j * starts]  # the cell's own start, state0
             kind[i, j] = r.regime.kind
             period[i, j] = r.regime.period
             jumps[i, j] = r.regime.jumps
+            labels[i, j] = [q.regime.label for q in row[j * starts:(j + 1) * starts]]
+    multistable = np.array([[len(set(labels[i, j])) > 1 and "" not in labels[i, j]
+                             for j in range(xs.size)] for i in range(ys.size)], dtype=bool)
     return RegimeMapResult(b, x_name, xs, y_name, ys, kind, period, jumps, st,
-                           time.perf_counter() - t_wall, interrupted)
+                           time.perf_counter() - t_wall, interrupted, multistable, labels)

@@ -132,6 +132,29 @@ def test_basin_and_regime_maps(tmp_path):
         sw.regime_map("I", [0.5], "I", [0.5])
 
 
+def test_regime_map_with_starts_per_cell(tmp_path):
+    """Several starts per cell: the first is the one-start map's run (same kind, period,
+    jumps), every start equals run_many on the same perturbed starts, and the cells whose
+    starts disagree are the multistable ones; the cache resumes it."""
+    st = sw.SweepSettings(t_end=600.0, transient=300.0, keep=10)
+    one = sw.regime_map("I", [0.46, 0.52], "C0", [0.38, 0.42], settings=st, progress=False)
+    m = sw.regime_map("I", [0.46, 0.52], "C0", [0.38, 0.42], settings=st, progress=False,
+                      starts=3, eps=1e-3, cache_dir=tmp_path)
+    assert np.array_equal(m.kind, one.kind) and np.array_equal(m.period, one.period)
+    assert not one.multistable.any() and m.labels.shape == (2, 2, 3)
+    b = L.BalloonParams()
+    P = np.array([b.replace(I=0.52, C0=0.42).as_array()] * 3)
+    runs = sw.run_many(P, sw.perturbed_starts(3, None, 1e-3), st)
+    assert list(m.labels[1, 1]) == [r.regime.label for r in runs]
+    assert np.array_equal(m.multistable, [[len(set(c)) > 1 for c in row] for row in m.labels])
+    again = sw.regime_map("I", [0.46, 0.52], "C0", [0.38, 0.42], settings=st, progress=False,
+                          starts=3, eps=1e-3, cache_dir=tmp_path, resume=True)
+    assert np.array_equal(again.labels, m.labels)
+    for bad in (0, 1.5):
+        with pytest.raises((ValueError, TypeError), match="starts"):
+            sw.regime_map("I", [0.5], "C0", [0.4], starts=bad)
+
+
 # ---------------------------------------------------------------------------------------------
 # the commands
 # ---------------------------------------------------------------------------------------------
@@ -145,6 +168,8 @@ def test_basin_and_regime_maps(tmp_path):
     (["energy", "--window", "10", "5"], "--window"),
     (["energy", "--window", "-1", "5"], "--window"),
     (["regime-map", "--x", "I", "0.4", "0.5", "2", "--y", "I", "0.4", "0.5", "2"], "different"),
+    (["regime-map", "--x", "I", "0.4", "0.5", "2", "--y", "C0", "0.4", "0.5", "2", "--starts", "0"],
+     "starts"),
     (["basin", "--y0", "2", "1", "3"], "--y0"),
 ])
 def test_command_errors(argv, needle, capsys):
