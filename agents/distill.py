@@ -40,7 +40,7 @@ import json
 import shlex
 import sys
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -52,6 +52,7 @@ from .config import dump_yaml, load_config
 from .features import wrapper_transform
 from .lib.lookahead import FVIController
 from .lib.provenance import provenance
+from .lib.settings import settings_from_dict
 from .metrics import strict_json
 
 __all__ = ["DistillConfig", "train", "soft_targets", "expert_values"]
@@ -91,14 +92,7 @@ class DistillConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "DistillConfig":
-        known = {f.name for f in fields(cls)}
-        bad = sorted(set(d) - known)
-        if bad:
-            raise ValueError(f"unknown DistillConfig keys {bad}; valid: {sorted(known)}")
-        d = dict(d)
-        if "betas" in d:
-            d["betas"] = tuple(d["betas"])
-        return cls(**d)
+        return settings_from_dict(cls, d)
 
     def beta(self, k: int) -> float:
         """The expert's share of the decisions in round ``k`` (the last value repeats)."""

@@ -37,7 +37,7 @@ import json
 import shlex
 import sys
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -49,6 +49,7 @@ from .controllers import rollout, section_model
 from .lib.lookahead import (FVIController, OneBeat, OrbitReward, check_cycle_env, lqr_cost,
                             plant_for_fvi, predict_value, value_net)
 from .lib.provenance import provenance
+from .lib.settings import settings_from_dict
 
 __all__ = ["FVIConfig", "FVIController", "train", "export", "hold_window", "lqr_cost"]
 
@@ -107,11 +108,7 @@ class FVIConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "FVIConfig":
-        known = {f.name for f in fields(cls)}
-        bad = sorted(set(d) - known)
-        if bad:
-            raise ValueError(f"unknown FVIConfig keys {bad}; valid: {sorted(known)}")
-        return cls(**d)
+        return settings_from_dict(cls, d)
 
 
 # ----------------------------------------------------------------------------------------------

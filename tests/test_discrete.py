@@ -182,3 +182,19 @@ def test_exported_student_fine_tunes_with_ppo(tmp_path):
                  "--no-progress-bar"]) == 0
     meta = json.loads((tmp_path / "meta.json").read_text())
     assert meta["num_timesteps"] >= 4096 and meta["wall_seconds_total"] >= 5.0
+
+
+def test_distill_settings_read_back_from_json():
+    """A run's distill.json reads back to the same settings (tuples included); unknown keys
+    are named."""
+    import json
+    from dataclasses import asdict
+
+    from agents.distill import DistillConfig
+
+    c = DistillConfig(betas=(1.0, 0.3), obs_noise=1e-4)
+    assert DistillConfig.from_dict(json.loads(json.dumps(asdict(c)))) == c
+    with pytest.raises(ValueError, match="unknown DistillConfig keys \\['nope'\\]"):
+        DistillConfig.from_dict({"nope": 1})
+    with pytest.raises(ValueError, match="betas"):
+        DistillConfig(betas=(1.5,))
