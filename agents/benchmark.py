@@ -111,7 +111,7 @@ def task_spec(task: str) -> dict[str, Any]:
     """The task's kind, period, tolerance and primary metric."""
     import gymnasium as gym
 
-    from lce_jump_env.tasks import make_task
+    from lce_jump_env.envs.tasks import make_task
 
     env_id, kw = env_of(task)
     full = {**(gym.spec(env_id).kwargs or {}), **kw}

@@ -305,7 +305,7 @@ def export_sb3(student: _Student, ppo: Any, cfg: DistillConfig, out: Path) -> No
     import torch
     from stable_baselines3 import PPO
 
-    from lce_jump_env.vector import make_sb3_vec_env
+    from lce_jump_env.envs.vector import make_sb3_vec_env
 
     from .features import wrap_vec_env
 

@@ -239,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from lce_jump_env.vector import make_sb3_vec_env
+    from lce_jump_env.envs.vector import make_sb3_vec_env
 
     th.set_num_threads(1)
     th.manual_seed(args.seed)

@@ -54,7 +54,7 @@ def make_envs(cfg: TrainConfig, seed: int, n_eval_envs: int, run: Path, resuming
     from stable_baselines3.common.monitor import ResultsWriter
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from lce_jump_env.vector import make_sb3_vec_env
+    from lce_jump_env.envs.vector import make_sb3_vec_env
 
     from .callbacks import ChaosRecorder
 
@@ -266,7 +266,7 @@ def _build(args: argparse.Namespace, cfg: TrainConfig, run: Path, rec: dict[str,
         raise _SetupError(str(e)) from None
     extra_callbacks = []
     if rec.get("curriculum"):
-        from lce_jump_env.vector import SB3VecEnv
+        from lce_jump_env.envs.vector import SB3VecEnv
 
         from .callbacks import find_wrapper
         from .lib.starts import StartSampler, make_callback

@@ -32,15 +32,15 @@ __all__ = [
 def _register_envs() -> None:
     import gymnasium
 
-    from .tasks import VARIANTS
+    from .envs.tasks import VARIANTS
 
     for env_id, (kwargs, max_steps) in VARIANTS.items():
         if env_id in gymnasium.registry:
             continue
         gymnasium.register(
             id=env_id,
-            entry_point="lce_jump_env.env:LCEBalloonJumpEnv",
-            vector_entry_point="lce_jump_env.vector:LCEBalloonJumpVectorEnv",
+            entry_point="lce_jump_env.envs.env:LCEBalloonJumpEnv",
+            vector_entry_point="lce_jump_env.envs.vector:LCEBalloonJumpVectorEnv",
             max_episode_steps=max_steps,
             kwargs=dict(kwargs),
         )

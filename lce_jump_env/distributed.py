@@ -3,11 +3,11 @@ cluster.
 
 A sweep cuts its rows (one run each) into chunks and hands them to an *executor*; every chunk
 runs the same function on both paths (for the sweeps, the numba batch kernel of
-:func:`lce_jump_env.sweeps.run_many`), so a row's result does not depend on where it ran, nor
+:func:`lce_jump_env.analysis.runs.run_many`), so a row's result does not depend on where it ran, nor
 with which other rows: the results on a cluster are those of the local run, bit for bit.
 
 * :class:`LocalExecutor` runs the chunks in order in this process (the numba threads share the
-  rows of each chunk dynamically, see :func:`lce_jump_env.sweeps.run_many`).
+  rows of each chunk dynamically, see :func:`lce_jump_env.analysis.runs.run_many`).
 * :class:`RayExecutor` sends them to a Ray cluster as tasks, a bounded number in flight, and
   yields each as it finishes: the sweep caches it and advances its progress bar at once, so a
   Ctrl-C on the driver keeps every finished chunk. A task whose worker or node dies is retried

@@ -28,6 +28,7 @@ import numpy as np
 
 from . import physics as K
 from .params import DEFAULT_STATE0, PARAM_NAMES
+from .series import detect_period, zero_one_test
 from .simulate import SimulationError
 
 __all__ = ["BalloonBatch", "STATE_ARRAYS", "SECTION_IDX", "HIST_LEN", "OBS_CENTER", "OBS_SCALE",
@@ -92,7 +93,7 @@ class BalloonBatch:
     ----------
     n : int
         Rows (envs) of the batch.
-    settings : lce_jump_env.env.EnvSettings
+    settings : lce_jump_env.envs.env.EnvSettings
         The validated configuration shared by every row (``env.settings``).
     parallel : bool or None
         Spread the rows over the cores (default: when ``n >= 8``); results are the same.
@@ -464,17 +465,14 @@ class BalloonBatch:
     def episode_metrics(self, k: int) -> dict[str, Any]:
         """Metrics of row ``k``'s episode so far: mean apex height, apexes, detected period,
         the 0-1 test K and the summed reward (see ``LCEBalloonJumpEnv.episode_metrics``)."""
-        from . import analysis
-
         mean_h, n, _ = self.episode_values(k)
         h = self.apex_history(k)
-        period = analysis.detect_period(h, max_period=PERIOD_MAX, rtol=0.0,
-                                        atol=self.settings.period_tol) if h.size else None
+        period = detect_period(h, max_period=PERIOD_MAX, rtol=0.0,
+                               atol=self.settings.period_tol) if h.size else None
         K01 = math.nan
-        fn = getattr(analysis, "zero_one_test", None)
-        if fn is not None and h.size >= 50:
+        if h.size >= 50:
             try:
-                K01 = float(fn(h))
+                K01 = float(zero_one_test(h))
             except Exception:  # noqa: BLE001 - an analysis failure must not break an episode
                 K01 = math.nan
         return {"mean_apex_height": mean_h, "n_apexes": n, "period": period or 0, "K": K01,

@@ -24,7 +24,7 @@ def p47():
 
 @pytest.fixture(scope="session")
 def orbit47(p47):
-    from lce_jump_env.orbits import find_periodic_orbit
+    from lce_jump_env.analysis.orbits import find_periodic_orbit
 
     return find_periodic_orbit(p47, period=2)
 

@@ -180,7 +180,7 @@ def test_obs_noise_disturbs_the_sensor_not_the_plant():
     np.testing.assert_array_equal(o0[5:], o1[5:])  # lit flag and apex heights untouched
     # the planner's view: the true state plus the same noise, in physical units
     core = noisy.unwrapped.core
-    from lce_jump_env.env import OBS_SCALE
+    from lce_jump_env.envs.env import OBS_SCALE
 
     np.testing.assert_allclose((core.sensor_state()[0] - core.S[0]) / OBS_SCALE[:5],
                                d[-1], atol=1e-6)
@@ -291,7 +291,7 @@ def test_evaluate_refuses_a_model_of_another_env_and_a_truncated_zip(tmp_path, c
 
 
 def test_hold_and_capture_variants_start_near_the_orbit():
-    from lce_jump_env.tasks import ORBIT_2505
+    from lce_jump_env.envs.tasks import ORBIT_2505
 
     orbit = np.array(ORBIT_2505)
     for env_id, scale in (("LCEBalloonJumpHold-v0", 1e-3), ("LCEBalloonJumpCapture-v0", 1e-2)):
@@ -324,7 +324,7 @@ def test_lqr_reward_of_the_orbit_features_wrapper():
     """Training mode of configs/ppo_hold.yaml: the dense reward exp(-q/rho) is large near the
     orbit and vanishes on the chaos; the observation transform does not depend on it."""
     from agents.features import OrbitFeaturesVecEnv, wrapper_transform
-    from lce_jump_env.vector import make_sb3_vec_env
+    from lce_jump_env.envs.vector import make_sb3_vec_env
 
     def bonus(env_id):
         plain = make_sb3_vec_env(env_id, n_envs=4)

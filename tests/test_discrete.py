@@ -43,7 +43,7 @@ def test_level_steps_like_its_float32_action(env_id):
 
 
 def test_vector_env_and_sb3_adapter_take_levels():
-    from lce_jump_env.vector import make_sb3_vec_env
+    from lce_jump_env.envs.vector import make_sb3_vec_env
 
     kw = dict(num_envs=4, vectorization_mode="vector_entry_point")
     vd = gym.make_vec("LCEBalloonJumpCycle-v0", action_levels=21, **kw)

@@ -13,8 +13,8 @@ import pytest
 
 import lce_jump_env  # noqa: F401  (registers the envs)
 from lce_jump_env import physics as ph
-from lce_jump_env.env import OBS_CENTER, OBS_SCALE, LCEBalloonJumpEnv
-from lce_jump_env.tasks import reference_return_reward
+from lce_jump_env.envs.env import OBS_CENTER, OBS_SCALE, LCEBalloonJumpEnv
+from lce_jump_env.envs.tasks import reference_return_reward
 
 
 def rollout(env, seed: int, n: int, action_seed: int = 0):

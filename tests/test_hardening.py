@@ -177,7 +177,7 @@ def test_vecnormalize_npz_round_trip_is_data_only(tmp_path):
     from stable_baselines3.common.vec_env import VecNormalize
 
     from agents.normalizer import NPZ_KEYS, load_vecnormalize, read_stats, save_vecnormalize
-    from lce_jump_env.vector import make_sb3_vec_env
+    from lce_jump_env.envs.vector import make_sb3_vec_env
 
     vn = VecNormalize(make_sb3_vec_env("LCEBalloonJump-v0", n_envs=2), gamma=0.97, clip_obs=5.0)
     vn.reset()
@@ -235,7 +235,7 @@ def test_resume_reads_the_npz_not_the_pickle(tmp_path):
 
     from agents.normalizer import save_vecnormalize
     from agents.train import make_envs
-    from lce_jump_env.vector import make_sb3_vec_env
+    from lce_jump_env.envs.vector import make_sb3_vec_env
 
     vn = VecNormalize(make_sb3_vec_env("LCEBalloonJump-v0", n_envs=1))
     vn.obs_rms.mean[:] = 0.25
@@ -293,7 +293,8 @@ def test_chaos_metrics_jsonl_is_strict_json(tmp_path):
 
 # ---------------------------------------------------------------- sweep caches and failed runs
 import lce_jump_env as L  # noqa: E402
-from lce_jump_env import sweeps as sw  # noqa: E402
+from lce_jump_env.analysis import cache as sweep_cache  # noqa: E402
+from lce_jump_env.analysis import sweeps as sw  # noqa: E402
 from lce_jump_env.cli import main as cli  # noqa: E402
 
 TINY = sw.SweepSettings(t_end=60.0, transient=20.0, keep=5)
@@ -338,15 +339,15 @@ def test_corrupt_cache_file_is_recomputed_with_a_warning(tmp_path, damage):
 
 def test_cache_file_check_names_the_problem():
     runs = sw.run_many(L.BalloonParams().as_array()[None], np.array([L.DEFAULT_STATE0]), TINY)
-    d = sw._encode(runs)
-    sw._check_cache_arrays(d, 1)
+    d = sweep_cache._encode(runs)
+    sweep_cache._check_cache_arrays(d, 1)
     with pytest.raises(sw.CacheFileError, match="1 runs, expected 2"):
-        sw._check_cache_arrays(d, 2)
+        sweep_cache._check_cache_arrays(d, 2)
     bad = dict(d, kind=d["kind"].astype(float))
     with pytest.raises(sw.CacheFileError, match="kind has dtype float64"):
-        sw._check_cache_arrays(bad, 1)
+        sweep_cache._check_cache_arrays(bad, 1)
     with pytest.raises(sw.CacheFileError, match="regime kinds out of range"):
-        sw._check_cache_arrays(dict(d, kind=np.array([99])), 1)
+        sweep_cache._check_cache_arrays(dict(d, kind=np.array([99])), 1)
 
 
 def test_failed_integration_is_failed_not_rest():
@@ -456,14 +457,14 @@ def test_cli_bad_input_is_one_line(argv, match, capsys, tmp_path, monkeypatch):
 
 def test_make_sb3_vec_env_refuses_other_envs():
     pytest.importorskip("stable_baselines3")
-    from lce_jump_env.vector import make_sb3_vec_env
+    from lce_jump_env.envs.vector import make_sb3_vec_env
 
     with pytest.raises(ValueError, match="'CartPole-v1' is not a balloon env"):
         make_sb3_vec_env("CartPole-v1")
 
 
 def test_vector_set_params_out_of_range():
-    from lce_jump_env.vector import LCEBalloonJumpVectorEnv
+    from lce_jump_env.envs.vector import LCEBalloonJumpVectorEnv
 
     v = LCEBalloonJumpVectorEnv(num_envs=2)
     with pytest.raises(IndexError, match=r"env indices \[7\] out of range.*2 envs"):
@@ -481,7 +482,7 @@ def test_non_real_actions_are_refused(action, match):
     env.reset(seed=0)
     with pytest.raises(TypeError, match=match):
         env.step(action)
-    from lce_jump_env.vector import LCEBalloonJumpVectorEnv
+    from lce_jump_env.envs.vector import LCEBalloonJumpVectorEnv
 
     v = LCEBalloonJumpVectorEnv(num_envs=1)
     v.reset(seed=0)
@@ -493,7 +494,7 @@ def test_non_real_actions_are_refused(action, match):
 def test_non_dict_reset_options_are_refused(options):
     import gymnasium as gym
 
-    from lce_jump_env.vector import LCEBalloonJumpVectorEnv
+    from lce_jump_env.envs.vector import LCEBalloonJumpVectorEnv
 
     with pytest.raises(TypeError, match="reset options must be a dict"):
         gym.make("LCEBalloonJump-v0").unwrapped.reset(seed=0, options=options)
@@ -542,7 +543,7 @@ def test_gitignore_covers_what_the_commands_write():
 
 def test_main_job_plot_has_a_readable_window():
     pytest.importorskip("matplotlib")
-    from lce_jump_env.plots import plot_time_history
+    from lce_jump_env.analysis.plots import plot_time_history
 
     tr = L.simulate(dict(I=0.51), 200.0, dt_out=0.01)
     fig = plot_time_history(tr)

@@ -189,7 +189,7 @@ def test_training_with_a_curriculum_starts_from_the_pool(tmp_path):
 
 def test_orbit_features_are_the_scaled_clipped_deviation():
     from agents.features import ORBIT_STATE, OrbitFeatures, parse_wrappers, wrapper_transform
-    from lce_jump_env.env import OBS_CENTER, OBS_SCALE
+    from lce_jump_env.envs.env import OBS_CENTER, OBS_SCALE
 
     f = OrbitFeatures(scale=0.01, clip=5.0)
     x = np.array(ORBIT_STATE) + np.array([0.01, -0.02, 0.0, 1.0])
@@ -241,7 +241,7 @@ def test_section_ogy_dagger_labels_are_the_controllers_actions(tmp_path):
 def test_distance_shaping_adds_to_the_reward_only_in_training():
     pytest.importorskip("stable_baselines3")
     from agents.features import OrbitFeaturesVecEnv, parse_wrappers
-    from lce_jump_env.vector import make_sb3_vec_env
+    from lce_jump_env.envs.vector import make_sb3_vec_env
 
     plain = OrbitFeaturesVecEnv(make_sb3_vec_env("LCEBalloonJumpCycle-v0", n_envs=2))
     shaped = OrbitFeaturesVecEnv(make_sb3_vec_env("LCEBalloonJumpCycle-v0", n_envs=2), w_distance=2.0)

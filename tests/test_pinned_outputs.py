@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 import lce_jump_env  # noqa: F401  (registers the envs)
-from lce_jump_env.tasks import VARIANTS
-from lce_jump_env.vector import LCEBalloonJumpVectorEnv
+from lce_jump_env.envs.tasks import VARIANTS
+from lce_jump_env.envs.vector import LCEBalloonJumpVectorEnv
 
 DIGESTS = {
     'LCEBalloonJump-v0': '7472675eac428a30',

@@ -9,9 +9,9 @@ import pytest
 
 import lce_jump_env
 from lce_jump_env import BalloonBatch, plant_of
-from lce_jump_env.env import BatchCore, LCEBalloonJumpEnv
+from lce_jump_env.envs.env import BatchCore, LCEBalloonJumpEnv
 from lce_jump_env.plant import HIST_LEN, OK, SECTION_IDX, STATE_ARRAYS
-from lce_jump_env.vector import LCEBalloonJumpVectorEnv
+from lce_jump_env.envs.vector import LCEBalloonJumpVectorEnv
 
 
 def _venv(n: int = 3, env_id: str = "LCEBalloonJumpCycle-v0", **kw) -> LCEBalloonJumpVectorEnv:

@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lce_jump_env import sweeps as sw
+from lce_jump_env.analysis import sweeps as sw
+from lce_jump_env.analysis.cache import _encode
 from lce_jump_env.distributed import (ENV_VAR, DistributedError, LocalExecutor, ray_address,
                                       require_ray)
 
@@ -39,7 +40,7 @@ VALUES = np.linspace(0.45, 0.55, 8)
 
 
 def _encoded(runs) -> dict[str, np.ndarray]:
-    return sw._encode([r for row in runs for r in row] if runs and isinstance(runs[0], list)
+    return _encode([r for row in runs for r in row] if runs and isinstance(runs[0], list)
                       else runs)
 
 

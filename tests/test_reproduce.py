@@ -9,8 +9,8 @@ import pytest
 
 import lce_jump_env as L
 from lce_jump_env import analysis as an
-from lce_jump_env import analysis_cli as ac
-from lce_jump_env import sweeps as sw
+from lce_jump_env.report import reproduction as ac
+from lce_jump_env.analysis import sweeps as sw
 from lce_jump_env.cli import main
 
 #: A state on the period-2 orbit of I = 0.47 with apex heights 1.7557 / 3.2110 (at its upper

@@ -8,7 +8,8 @@ import pytest
 
 import lce_jump_env as L
 from lce_jump_env import analysis as an
-from lce_jump_env import sweeps as sw
+from lce_jump_env.analysis import runs as runs_mod
+from lce_jump_env.analysis import sweeps as sw
 from lce_jump_env.cli import main
 
 SHORT = sw.SweepSettings(t_end=800.0, transient=400.0, keep=50)
@@ -59,7 +60,7 @@ def test_bifurcation_cache_resume_and_interrupt(tmp_path, monkeypatch):
     assert [r[0].regime.label for r in again.runs] == [r[0].regime.label for r in res.runs]
     assert np.allclose(again.runs[2][0].apex_tail, res.runs[2][0].apex_tail)
     # an interruption after the first block keeps what was finished, and --resume completes it
-    real = sw._integrate_rows
+    real = runs_mod._integrate_rows
     calls = {"n": 0}
 
     def flaky(P, S, st):
@@ -69,11 +70,11 @@ def test_bifurcation_cache_resume_and_interrupt(tmp_path, monkeypatch):
         return real(P, S, st)
 
     other = tmp_path / "other"
-    monkeypatch.setattr(sw, "_integrate_rows", flaky)
+    monkeypatch.setattr(runs_mod, "_integrate_rows", flaky)
     part = sw.bifurcation("I", values, settings=SHORT, cache_dir=other, progress=False,
                           block_rows=2)
     assert part.interrupted and part.values.size == 2
-    monkeypatch.setattr(sw, "_integrate_rows", real)
+    monkeypatch.setattr(runs_mod, "_integrate_rows", real)
     done = sw.bifurcation("I", values, settings=SHORT, cache_dir=other, resume=True,
                           progress=False, block_rows=2)
     assert not done.interrupted and done.n_cached == 2 and done.values.size == 4
@@ -81,13 +82,13 @@ def test_bifurcation_cache_resume_and_interrupt(tmp_path, monkeypatch):
 
 def test_bifurcation_continuation_carries_state(monkeypatch):
     seen = []
-    real = sw._integrate_rows
+    real = runs_mod._integrate_rows
 
     def spy(P, S, st):
         seen.append(S.copy())
         return real(P, S, st)
 
-    monkeypatch.setattr(sw, "_integrate_rows", spy)
+    monkeypatch.setattr(runs_mod, "_integrate_rows", spy)
     res = sw.bifurcation("n1", [0.59, 0.58], continuation=True, settings=SHORT, progress=False)
     assert np.array_equal(seen[0][0], np.array(L.DEFAULT_STATE0))
     assert np.allclose(seen[1][0], res.runs[0][0].final_state)
@@ -232,7 +233,7 @@ def test_dynamic_row_scheduling_equals_the_prange_kernel():
 
     from lce_jump_env import physics as ph
     from lce_jump_env.params import BalloonParams
-    from lce_jump_env.sweeps import _MASK, SweepSettings, _advance
+    from lce_jump_env.analysis.runs import _MASK, SweepSettings, _advance
 
     st = SweepSettings(t_end=400.0, transient=0.0)
     P = np.array([BalloonParams(I=v).as_array() for v in np.linspace(0.45, 0.55, 13)])

@@ -12,7 +12,7 @@ import pytest
 import lce_jump_env  # noqa: F401  (registers the envs)
 from lce_jump_env import physics as K
 from lce_jump_env.analysis import detect_period
-from lce_jump_env.tasks import (
+from lce_jump_env.envs.tasks import (
     TASKS,
     VARIANTS,
     ChaoticTask,
@@ -120,8 +120,8 @@ def test_variants_are_json_able_and_registered_with_limits_and_vector_entry_poin
         json.dumps(kwargs)
         spec = gym.spec(env_id)
         assert spec.max_episode_steps == steps > 0
-        assert spec.vector_entry_point == "lce_jump_env.vector:LCEBalloonJumpVectorEnv"
-        assert spec.entry_point == "lce_jump_env.env:LCEBalloonJumpEnv"
+        assert spec.vector_entry_point == "lce_jump_env.envs.vector:LCEBalloonJumpVectorEnv"
+        assert spec.entry_point == "lce_jump_env.envs.env:LCEBalloonJumpEnv"
         spec.to_json()
 
 

@@ -97,7 +97,7 @@ def test_batch_resumable_equals_serial_resumable_runs():
 # --------------------------------------------------------------------------------------------
 # The survival analysis
 # --------------------------------------------------------------------------------------------
-from lce_jump_env.transients import (LongSettings, escape_rate, long_runs, settle_time,  # noqa: E402
+from lce_jump_env.analysis.transients import (LongSettings, escape_rate, long_runs, settle_time,  # noqa: E402
                                      survival_curve)
 
 
@@ -188,7 +188,7 @@ def test_transients_command_writes_every_example_point_and_the_diagram(tmp_path,
     import json
     import re
 
-    from lce_jump_env.analysis_cli import PAPER_EXAMPLES
+    from lce_jump_env.report.paper import PAPER_EXAMPLES
     from lce_jump_env.cli import main
 
     out = tmp_path / "figs"

@@ -13,7 +13,7 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import lce_jump_env  # noqa: F401  (registers the envs)
-from lce_jump_env.vector import LCEBalloonJumpVectorEnv, make_sb3_vec_env
+from lce_jump_env.envs.vector import LCEBalloonJumpVectorEnv, make_sb3_vec_env
 
 ENV_ID = "LCEBalloonJump-v0"
 
@@ -220,9 +220,9 @@ def test_vector_env_renders_one_frame_per_env():
 
 # ------------------------------------------------------------------------------ SB3 adapter
 def test_sb3_is_imported_lazily():
-    code = ("import sys, lce_jump_env, lce_jump_env.env, lce_jump_env.vector; "
+    code = ("import sys, lce_jump_env, lce_jump_env.envs.env, lce_jump_env.envs.vector; "
             "assert 'stable_baselines3' not in sys.modules; "
-            "lce_jump_env.vector.SB3VecEnv; assert 'stable_baselines3' in sys.modules")
+            "lce_jump_env.envs.vector.SB3VecEnv; assert 'stable_baselines3' in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
 
 

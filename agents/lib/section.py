@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lce_jump_env.plant import plant_of
-from lce_jump_env.tasks import ORBIT_2505
+from lce_jump_env.envs.tasks import ORBIT_2505
 
 from .lqr import dlqr
 

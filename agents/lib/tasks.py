@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from lce_jump_env.tasks import Task, make_task
+from lce_jump_env.envs.tasks import Task, make_task
 
 from ..config import ConfigError
 

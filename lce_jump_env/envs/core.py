@@ -1,0 +1,333 @@
+"""The env core: :class:`EnvSettings` validates the constructor kwargs of the envs once and
+turns them into the arrays the step kernel reads (shared by the single env of :mod:`.env`, the
+vector envs of :mod:`.vector` and the SB3 adapter of :mod:`.sb3`), and the env's constants.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from gymnasium import spaces
+
+from .. import physics as K
+from ..params import DEFAULT_STATE0, PARAM_NAMES, BalloonParams, as_options, as_state, check_number
+from ..plant import EV_ROWS, HIST_LEN, OBS_CLIP, PERIOD_MAX, BalloonBatch
+from .tasks import Task, make_task
+
+__all__ = ["EnvSettings", "CONTROLS", "DECISIONS", "ENV_RTOL", "ENV_ATOL", "START_NOISE_SCALE"]
+
+CONTROLS = {"intensity": K.CTRL_INTENSITY, "painting_radius": K.CTRL_RADIUS, "both": K.CTRL_BOTH}
+DECISIONS = {"fixed": K.DEC_FIXED, "cycle": K.DEC_CYCLE}
+
+#: Event-integrator tolerance of the env. Looser than simulate()'s 1e-10 (twice as fast);
+#: trajectories are deterministic at any tolerance, and the attractor statistics do not change.
+ENV_RTOL = 1e-8
+ENV_ATOL = 1e-8
+_H_MAX = 0.5
+# the former private names of the constants now public in lce_jump_env.plant
+_HIST = HIST_LEN
+_EV_ROWS = EV_ROWS
+_PERIOD_MAX = PERIOD_MAX
+
+STEP = K.STEP
+
+#: the batch of envs under its former name
+BatchCore = BalloonBatch
+#: relative sizes of ``start_noise`` on ``(y, ydot, r, rdot, phi)`` (``rdot`` stays on the section)
+START_NOISE_SCALE = np.array([1.0, 1.0, 0.3, 0.0, 0.15])
+
+
+def _pos(name: str, v: Any, *, strict: bool = True, allow_none: bool = False) -> float | None:
+    if v is None and allow_none:
+        return None
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number, got {v!r}")
+    x = float(v)
+    if not math.isfinite(x) or (x <= 0 if strict else x < 0):
+        raise ValueError(f"{name} must be a finite number {'>' if strict else '>='} 0, got {v!r}")
+    return x
+
+
+def _param_ranges(ranges: Mapping[str, Sequence[float]] | None) -> dict[str, tuple[float, float]]:
+    out: dict[str, tuple[float, float]] = {}
+    if ranges is None:
+        return out
+    if not isinstance(ranges, Mapping):
+        raise TypeError(f"param_ranges must be a mapping name -> (low, high), got {ranges!r}")
+    for name in sorted(ranges):
+        if name not in PARAM_NAMES:
+            raise ValueError(f"param_ranges: unknown parameter {name!r}; valid: {list(PARAM_NAMES)}")
+        try:
+            lo, hi = (float(x) for x in ranges[name])
+        except (TypeError, ValueError):
+            raise ValueError(f"param_ranges[{name!r}] must be (low, high), got {ranges[name]!r}") from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+            raise ValueError(f"param_ranges[{name!r}] needs finite low <= high, got {(lo, hi)}")
+        BalloonParams(**{name: lo})  # both ends must be physical
+        BalloonParams(**{name: hi})
+        out[name] = (lo, hi)
+    return out
+
+
+@dataclass
+class EnvSettings:
+    """The validated configuration of an env (shared by every env of a batch).
+
+    Built by :meth:`from_kwargs` from the constructor kwargs of :class:`LCEBalloonJumpEnv`;
+    see there for their meaning.
+    """
+
+    task: Task
+    control: str
+    decision: str
+    control_dt: float
+    params: BalloonParams
+    param_ranges: dict[str, tuple[float, float]]
+    intensity_band: float
+    radius_band: float
+    init_noise: float
+    warmup: float
+    n_obs_apexes: int
+    max_cycle_time: float
+    rtol: float
+    atol: float
+    obs_noise: float = 0.0
+    observe_phi: bool = True
+    param_jitter: float = 0.0
+    start_state: np.ndarray | None = None
+    start_noise: float = 0.0
+    action_levels: int = 0
+    cfg: np.ndarray = field(repr=False, default=None)
+    icfg: np.ndarray = field(repr=False, default=None)
+    task_array: np.ndarray = field(repr=False, default=None)
+
+    @classmethod
+    def check_names(cls, kwargs: Mapping[str, Any], owner: str) -> None:
+        """Raise a ``TypeError`` naming any keyword that is not a setting."""
+        import inspect
+
+        valid = [n for n in inspect.signature(cls.from_kwargs).parameters]
+        bad = sorted(set(kwargs) - set(valid))
+        if bad:
+            raise TypeError(f"{owner} got unknown argument(s) {bad}; valid settings: {valid}")
+
+    @classmethod
+    def from_kwargs(
+        cls,
+        task: str | Task = "periodic",
+        task_kwargs: Mapping[str, Any] | None = None,
+        control: str = "intensity",
+        decision: str = "fixed",
+        control_dt: float = 0.5,
+        params: BalloonParams | Mapping[str, float] | None = None,
+        param_ranges: Mapping[str, Sequence[float]] | None = None,
+        intensity_band: float = 0.05,
+        radius_band: float = 0.05,
+        init_noise: float = 0.01,
+        warmup: float | None = None,
+        n_obs_apexes: int | None = None,
+        max_cycle_time: float = 20.0,
+        rtol: float = ENV_RTOL,
+        atol: float = ENV_ATOL,
+        obs_noise: float = 0.0,
+        observe_phi: bool = True,
+        param_jitter: float = 0.0,
+        start_state: Sequence[float] | None = None,
+        start_noise: float = 0.0,
+        action_levels: int = 0,
+    ) -> "EnvSettings":
+        t = make_task(task, task_kwargs)
+        if control not in CONTROLS:
+            raise ValueError(f"unknown control {control!r}; expected one of {list(CONTROLS)}")
+        if decision not in DECISIONS:
+            raise ValueError(f"unknown decision {decision!r}; expected one of {list(DECISIONS)}")
+        base = BalloonParams(**t.default_params)
+        if params is not None:
+            if isinstance(params, BalloonParams):
+                p = params
+            elif isinstance(params, Mapping):
+                p = base.replace(**dict(params))
+            else:
+                raise TypeError(f"params must be a BalloonParams or a mapping, got {params!r}")
+        else:
+            p = base
+        ranges = _param_ranges(param_ranges)
+        ib = _pos("intensity_band", intensity_band, strict=False)
+        rb = _pos("radius_band", radius_band, strict=False)
+        lo_I = min([p.I] + [r[0] for n, r in ranges.items() if n == "I"])
+        lo_R = min([p.R_p] + [r[0] for n, r in ranges.items() if n == "R_p"])
+        if control in ("intensity", "both") and lo_I - ib < 0:
+            raise ValueError(f"intensity_band = {ib:g} would make the intensity negative "
+                             f"(nominal I = {lo_I:g})")
+        if control in ("painting_radius", "both") and lo_R - rb <= 0:
+            raise ValueError(f"radius_band = {rb:g} would make the painting radius <= 0 "
+                             f"(nominal R_p = {lo_R:g})")
+        if n_obs_apexes is None:
+            n_obs_apexes = max(4, 2 * t.lag) if t.lag <= 8 else 16
+        if isinstance(n_obs_apexes, bool) or not isinstance(n_obs_apexes, (int, np.integer)) \
+                or not 1 <= n_obs_apexes <= HIST_LEN:
+            raise ValueError(f"n_obs_apexes must be an integer in [1, {HIST_LEN}], got {n_obs_apexes!r}")
+        if not isinstance(observe_phi, (bool, np.bool_)):
+            raise TypeError(f"observe_phi must be True or False, got {observe_phi!r}")
+        jit = _pos("param_jitter", param_jitter, strict=False)
+        if jit >= 0.5:
+            raise ValueError(f"param_jitter is a relative half-width (0.02 = +-2 % of every "
+                             f"parameter); it must be < 0.5, got {param_jitter!r}")
+        if jit > 0:  # both ends of the jitter must be physical for every parameter
+            BalloonParams(*(p.as_array() * (1 - jit)).tolist())
+            BalloonParams(*(p.as_array() * (1 + jit)).tolist())
+        s0 = None if start_state is None else as_state(start_state)
+        s_noise = _pos("start_noise", start_noise, strict=False)
+        if s_noise > 0 and s0 is None:
+            raise ValueError("start_noise perturbs start_state: pass start_state too")
+        levels = check_number("action_levels", action_levels, integer=True, low=0)
+        if levels == 1:
+            raise ValueError("action_levels must be 0 (a continuous Box action) or >= 2 (a "
+                             "Discrete action over that many evenly spaced levels of the band)")
+        if t.lag >= HIST_LEN:
+            raise ValueError(f"the task looks back {t.lag} returns; at most {HIST_LEN - 1} are kept")
+        s = cls(
+            task=t, control=control, decision=decision,
+            control_dt=_pos("control_dt", control_dt), params=p, param_ranges=ranges,
+            intensity_band=ib, radius_band=rb, init_noise=_pos("init_noise", init_noise, strict=False),
+            warmup=_pos("warmup", t.default_warmup if warmup is None else warmup, strict=False),
+            n_obs_apexes=int(n_obs_apexes), max_cycle_time=_pos("max_cycle_time", max_cycle_time),
+            rtol=_pos("rtol", rtol), atol=_pos("atol", atol),
+            obs_noise=_pos("obs_noise", obs_noise, strict=False), observe_phi=bool(observe_phi),
+            param_jitter=jit, start_state=s0, start_noise=s_noise, action_levels=levels)
+        s.cfg = np.zeros(K.N_CFG)
+        s.cfg[K.C_DT] = s.control_dt
+        s.cfg[K.C_MAX_CYCLE] = s.max_cycle_time
+        s.cfg[K.C_MIN_CYCLE] = 0.5  # a beating cycle lasts ~3.4: a later maximum of r is the next one
+        s.cfg[K.C_RTOL] = s.rtol
+        s.cfg[K.C_ATOL] = s.atol
+        s.cfg[K.C_HMAX] = _H_MAX
+        s.cfg[K.C_I_BAND] = s.intensity_band
+        s.cfg[K.C_RP_BAND] = s.radius_band
+        s.cfg[K.C_OBS_CLIP] = OBS_CLIP
+        s.cfg[K.C_PERIOD_ATOL] = getattr(t, "tol", 0.02)
+        s.icfg = np.zeros(K.N_ICFG, dtype=np.int64)
+        s.icfg[K.I_CONTROL] = CONTROLS[control]
+        s.icfg[K.I_DECISION] = DECISIONS[decision]
+        s.icfg[K.I_MAX_STEPS] = 1_000_000
+        s.icfg[K.I_N_OBS_APEX] = s.n_obs_apexes
+        s.icfg[K.I_PERIOD_MAX] = PERIOD_MAX
+        s.task_array = t.as_array()
+        return s
+
+    def check_nominal(self, p: BalloonParams) -> BalloonParams:
+        """``p`` if the action band keeps the controls physical around it as nominal set (``I``
+        stays >= 0, ``R_p`` > 0), else a ``ValueError``: the check of every nominal set that
+        an env takes after its construction (``set_params``, per-env ``params``)."""
+        if self.control != "painting_radius" and p.I - self.intensity_band < 0:
+            raise ValueError(f"intensity_band = {self.intensity_band:g} would make I negative "
+                             f"(I = {p.I:g})")
+        if self.control != "intensity" and p.R_p - self.radius_band <= 0:
+            raise ValueError(f"radius_band = {self.radius_band:g} would make R_p <= 0 "
+                             f"(R_p = {p.R_p:g})")
+        return p
+
+    @property
+    def act_dim(self) -> int:
+        return 2 if self.control == "both" else 1
+
+    @property
+    def obs_dim(self) -> int:
+        return K.N_OBS_STATE + self.n_obs_apexes
+
+    @property
+    def period_tol(self) -> float:
+        return float(self.cfg[K.C_PERIOD_ATOL])
+
+    def single_spaces(self) -> tuple[spaces.Box, spaces.Space]:
+        """``(observation_space, action_space)`` of one env: a ``Box(-1, 1)`` action, or with
+        ``action_levels = n`` a ``Discrete(n)`` (``MultiDiscrete([n, n])`` for ``control =
+        'both'``)."""
+        obs = spaces.Box(-OBS_CLIP, OBS_CLIP, (self.obs_dim,), np.float32)
+        n = self.action_levels
+        if not n:
+            return obs, spaces.Box(-1.0, 1.0, (self.act_dim,), np.float32)
+        if self.act_dim == 1:
+            return obs, spaces.Discrete(n)
+        return obs, spaces.MultiDiscrete([n] * self.act_dim)
+
+    @property
+    def levels(self) -> np.ndarray:
+        """The band's levels of a discrete action, ``-1 + 2 k / (n - 1)``: the float32 values
+        ``np.linspace(-1, 1, n)`` as a continuous-action env receives them, so level ``k`` and
+        the action ``levels[k]`` step the plant alike, bit for bit."""
+        return np.linspace(-1.0, 1.0, self.action_levels).astype(np.float32).astype(np.float64)
+
+    def action_values(self, a: np.ndarray, name: str = "action") -> np.ndarray:
+        """The normalised actions (in [-1, 1]) of checked finite actions ``a``: ``a`` itself,
+        or with ``action_levels`` the levels of integer indices (an error names a bad one)."""
+        n = self.action_levels
+        if not n:
+            return a
+        k = np.rint(a)
+        if np.any(k != a) or np.any(k < 0) or np.any(k >= n):
+            bad = a[(k != a) | (k < 0) | (k >= n)]
+            raise ValueError(f"{name} must be integer levels in [0, {n - 1}] (action_levels = "
+                             f"{n}), got {bad.tolist()}")
+        return self.levels[k.astype(np.int64)]
+
+    def draw_start(self, rng: np.random.Generator, options: Mapping[str, Any] | None,
+                   params: BalloonParams | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, float]:
+        """Draw the start of an episode: ``(state, parameter array, warm-up)``.
+
+        ``params`` (default the settings' nominal set) is randomised over ``param_ranges``
+        (names in sorted order, one uniform draw each), then ``options["params"]`` set fields
+        exactly. The state is :data:`DEFAULT_STATE0` with ``(y, ydot, r, rdot)`` perturbed by
+        ``init_noise * U(-1, 1)``, or exactly ``options["state"]``. With ``param_jitter``, every
+        parameter is then multiplied by ``1 + param_jitter * U(-1, 1)`` (the plant differs from
+        the nominal model that controllers know).
+        """
+        opts = as_options(options)
+        unknown = sorted(set(opts) - {"state", "params", "warmup"})
+        if unknown:
+            raise ValueError(f"unknown reset options {unknown}; expected 'state', 'params', 'warmup'")
+        p = params if params is not None else self.params
+        if self.param_ranges:
+            draws = {n: float(rng.uniform(lo, hi)) for n, (lo, hi) in self.param_ranges.items()}
+            p = p.replace(**draws)
+        if opts.get("params") is not None:
+            over = opts["params"]
+            if isinstance(over, BalloonParams):
+                p = over
+            elif isinstance(over, Mapping):
+                p = p.replace(**dict(over))
+            else:
+                raise TypeError(f"options['params'] must be a mapping or BalloonParams, got {over!r}")
+        noise = rng.uniform(-1.0, 1.0, 4)
+        if self.param_jitter > 0:  # the plant differs from the nominal model (mismatch)
+            pa = p.as_array() * (1.0 + self.param_jitter * rng.uniform(-1.0, 1.0, len(PARAM_NAMES)))
+            p = BalloonParams(*pa.tolist())
+        if opts.get("state") is not None:
+            s = as_state(opts["state"])
+        elif self.start_state is not None:  # a given start, perturbed by start_noise
+            s = self.start_state.copy()
+            if self.start_noise > 0:
+                s += self.start_noise * START_NOISE_SCALE * rng.standard_normal(5)
+                s[0] = max(s[0], 0.0)
+        else:
+            s = np.array(DEFAULT_STATE0, dtype=np.float64)
+            s[:4] += self.init_noise * noise
+        w = self.warmup if opts.get("warmup") is None else _pos("options['warmup']", opts["warmup"],
+                                                                 strict=False)
+        return s, p.as_array(), w
+
+    @property
+    def disturbed(self) -> bool:
+        """Whether the observation is disturbed (sensor noise or an unobserved ``phi``)."""
+        return self.obs_noise > 0 or not self.observe_phi
+
+    def sensor_rng(self, rng: np.random.Generator) -> np.random.Generator | None:
+        """The generator of an episode's sensor noise, drawn from the env's ``rng`` after
+        :meth:`draw_start` (``None`` without noise, so noise-free episodes draw nothing)."""
+        if self.obs_noise <= 0:
+            return None
+        return np.random.default_rng(int(rng.integers(2**63)))

@@ -1,0 +1,305 @@
+"""``LCEBalloonJumpEnv``: the Gymnasium environment of the self-jumping LCE balloon.
+
+The env is thin: :class:`EnvSettings` validates the constructor kwargs once and turns them into
+the arrays the step kernel reads, and :class:`~lce_jump_env.plant.BalloonBatch` (the public
+plant model, :mod:`lce_jump_env.plant`) holds the state of a batch of envs and runs the kernel
+(:mod:`lce_jump_env.physics`). The single env is a batch of one; the vector envs of
+:mod:`lce_jump_env.envs.vector` are the same batch with more rows, so one env gives identical results
+alone or in a batch. ``BatchCore`` is the batch's former name (an alias). The settings and
+constants are in :mod:`.core`.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import gymnasium as gym
+import numpy as np
+
+from .. import physics as K
+from ..params import BalloonParams, as_real_array
+from ..plant import (OBS_CENTER, OBS_CLIP, OBS_NAMES, OBS_SCALE, STATE_ARRAYS,  # noqa: F401
+                     BalloonBatch)
+from ..simulate import SimulationError  # noqa: F401 - re-exported (was defined for this module)
+from .core import (_EV_ROWS, _H_MAX, _HIST, _PERIOD_MAX, CONTROLS, DECISIONS,  # noqa: F401
+                   ENV_ATOL, ENV_RTOL, START_NOISE_SCALE, STEP, BatchCore, EnvSettings, _param_ranges,
+                   _pos)
+
+__all__ = ["LCEBalloonJumpEnv", "EnvSettings", "BalloonBatch", "BatchCore", "CONTROLS", "DECISIONS",
+           "STATE_ARRAYS", "OBS_CENTER", "OBS_SCALE", "OBS_CLIP", "OBS_NAMES"]
+
+
+class LCEBalloonJumpEnv(gym.Env):
+    """## Description
+
+    A liquid crystal elastomer (LCE) balloon under steady light beats by itself: while its radius
+    ``r`` exceeds the painting radius ``R_p`` the opaque coating cracks open, light converts
+    trans isomers to cis (fraction ``phi``), the membrane contracts, the balloon shrinks, the
+    coating closes, the cis isomers relax and it swells again. Resting on an elastic substrate
+    (Hertz contact) the beating throws the balloon into the air. Depending on the light the
+    jumping is periodic or chaotic (Sun, Dai, Li & Xu, Polymers 15, 4651, 2023). The agent
+    modulates the light intensity ``I`` and/or the painting radius ``R_p`` (an actuated coating)
+    within a band around their nominal values to shape the sequence of jump heights: stabilise a
+    periodic orbit out of chaos (OGY-style), restore chaos, jump high, or hit a target height.
+
+    Time is dimensionless (unit: the cis-to-trans relaxation time); one beating cycle lasts about
+    3.4 units, a jump a few units, a contact about 0.065. The dynamics is integrated exactly
+    between decisions by the event integrator of :mod:`lce_jump_env.physics` (DOP853, every light
+    switch and contact located; tolerance 1e-8).
+
+    ## Action Space
+
+    ``Box(-1, 1, (d,), float32)``, ``d = 2`` for ``control="both"`` else 1, mapped to
+
+    | control             | component | physical control                                |
+    |---------------------|-----------|-------------------------------------------------|
+    | ``intensity``       | 0         | ``I = I_nom + intensity_band * a``              |
+    | ``painting_radius`` | 0         | ``R_p = R_p_nom + radius_band * a``             |
+    | ``both``            | 0, 1      | intensity, then painting radius                 |
+
+    Out-of-range actions are clipped to [-1, 1]; a NaN or infinite action raises ``ValueError``.
+    The action is held for ``control_dt`` (``decision="fixed"``) or until the next maximum of
+    ``r``, one beating cycle, one Poincare return (``decision="cycle"``; at most
+    ``max_cycle_time``; the episode then starts at the first maximum of ``r`` after the
+    warm-up, so every observation lies on the Poincare section).
+
+    ## Observation Space
+
+    ``Box(-10, 10, (6 + n_obs_apexes,), float32)``, a fresh array every step:
+
+    | index   | observation                     | scaling ``(x - c) / s``  |
+    |---------|---------------------------------|--------------------------|
+    | 0       | height of the centre ``y``      | c = 2.5, s = 2.5         |
+    | 1       | its velocity ``ydot``           | c = 0,   s = 3           |
+    | 2       | radius ``r``                    | c = 1.1, s = 0.3         |
+    | 3       | radial velocity ``rdot``        | c = 0,   s = 0.6         |
+    | 4       | cis fraction ``phi``            | c = 0.15, s = 0.15       |
+    | 5       | coating open (lit), 0 or 1      |                          |
+    | 6 + j   | apex height ``h_(n-j)``, newest first | c = 3, s = 2       |
+
+    The first six are the Markov state; the apex heights are the returns the periodic and
+    chaotic rewards compare (default ``n_obs_apexes = max(4, 2 k)``). Values are clipped to the
+    bounds (the attractors stay well inside); history slots not yet filled read 0.
+
+    ## Rewards
+
+    Set by ``task`` (see :mod:`lce_jump_env.envs.tasks`, where each formula is documented); always
+    three named terms, all in ``info``: ``reward_<main>`` summed over the apexes of the step,
+    ``reward_ctrl = -w_ctrl mean(a^2) dt`` and ``reward_light = -w_light I tau_lit``.
+
+    - ``"periodic"`` (default): ``exp(-|h_n - h_(n-k)| / sigma)`` per return; period ``k = 1``;
+    - ``"chaotic"``: ``min(1, min_j |h_n - h_(n-j)| / sigma)`` per return;
+    - ``"height"``: ``h_n`` per return, with the light cost ``w_light = 1``;
+    - ``"target_height"``: ``exp(-|h_n - target| / sigma)`` per return.
+
+    ``info["is_success"]`` (not for ``height``): the last ``window`` returns of the episode all
+    met the task's tolerance.
+
+    ## Starting State
+
+    The default state ``(y, ydot, r, rdot, phi) = (1.5, 0, 1, 0, 0)`` with ``(y, ydot, r, rdot)``
+    perturbed by ``init_noise * U(-1, 1)`` from ``np_random``, then a warm-up of ``warmup`` time
+    units at the nominal control (60 by default, enough for the beating to reach its limit
+    cycle; 500 for ``chaotic`` so that the jumping has settled on a periodic orbit). Parameters
+    are the task's nominal set (``I = 0.51``, chaotic jumping; ``I = 0.44``, period 2, for
+    ``chaotic``), uniformly randomised over ``param_ranges`` if given. ``reset(options=...)``
+    takes ``"state"`` (exact; pass ``"warmup": 0`` to start there), ``"params"`` (a mapping of
+    fields set exactly) and ``"warmup"``.
+
+    ## Episode End
+
+    Truncation by the time limit of the registration: ``max_episode_steps = 800`` at
+    ``control_dt = 0.5`` (400 time units, about 108 jumps; 120 cycles for the ``cycle``
+    variants). Pass a matching ``max_episode_steps`` to ``gymnasium.make`` when changing
+    ``control_dt``. A numerical failure (non-finite state, step underflow, ``r <= 0``) terminates
+    with ``info["sim_failed"] = True`` and ``info["sim_status"]``; the observation is then the
+    last finite state, never NaN.
+
+    ``info`` always has ``t``, ``n_apexes``, ``in_contact``, ``lit``, ``intensity``,
+    ``painting_radius``, the reward terms and the running episode metrics
+    ``episode_mean_apex_height``, ``episode_n_apexes``, ``episode_period`` (smallest period
+    <= 16 of the latest returns within the task tolerance, 0 if none), so the final info of any
+    episode carries them; ``apex_height`` and ``return_error`` when an apex occurred in the step.
+    :meth:`episode_metrics` adds the 0-1 test ``K`` when the analysis module provides it.
+
+    ## Arguments
+
+    ```python
+    >>> import gymnasium as gym
+    >>> import lce_jump_env
+    >>> env = gym.make("LCEBalloonJump-v0", control="both", task="periodic",
+    ...                task_kwargs={"period": 2}, control_dt=0.5)
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape, obs.dtype
+    ((10,), dtype('float32'))
+
+    ```
+
+    - ``task`` (``"periodic"``): ``"periodic"``, ``"chaotic"``, ``"height"``, ``"target_height"``
+      or a :class:`~lce_jump_env.envs.tasks.Task`; ``task_kwargs`` its fields (``period``, ``sigma``,
+      ``tol``, ``window``, ``w_main``, ``w_ctrl``, ``w_light``, ``lags``, ``target``).
+    - ``control`` (``"intensity"``), ``intensity_band`` (0.05), ``radius_band`` (0.05).
+    - ``decision`` (``"fixed"``), ``control_dt`` (0.5), ``max_cycle_time`` (20).
+    - ``action_levels`` (0): 0 for the ``Box(-1, 1)`` action; ``n >= 2`` for a ``Discrete(n)``
+      action (``MultiDiscrete([n, n])`` with ``control="both"``) whose level ``k`` is the
+      normalised action ``-1 + 2 k / (n - 1)`` (for categorical policies, DQN, and the
+      candidate levels of the planners: level ``k`` steps exactly like the float32 action
+      ``np.linspace(-1, 1, n)[k]``).
+    - ``params``: a mapping of :class:`~lce_jump_env.params.BalloonParams` fields over the
+      task's nominal set; ``param_ranges``: ``{name: (low, high)}`` for domain randomisation.
+    - ``init_noise`` (0.01), ``warmup`` (task default), ``n_obs_apexes``.
+    - ``rtol``, ``atol`` (1e-8): integrator tolerances.
+    - ``start_state`` (None): every episode starts from this state ``(y, ydot, r, rdot, phi)``
+      instead of the default one, perturbed by ``start_noise * (1, 1, 0.3, 0, 0.15) * N(0, 1)``
+      (``LCEBalloonJumpHold-v0`` / ``Capture-v0``: the h = 2.505 orbit's section state, 1e-3
+      / 1e-2, no warm-up; with cycle decisions the episode starts at the next maximum of
+      ``r``, one beat later).
+    - Robustness (all off by default): ``obs_noise`` (0) adds Gaussian noise of that many
+      observation scales to ``(y, ydot, r, rdot, phi)`` of every observation (1e-3: a thousandth
+      of the scale ``s`` of the table above); ``observe_phi`` (True): when False, ``phi`` reads
+      0 (a real balloon shows its height and radius, not its chemistry); ``param_jitter`` (0):
+      at every reset each parameter of the plant is drawn within ``+- param_jitter`` (relative)
+      of its nominal value, while controllers keep the nominal model. The noise has its own
+      generator, drawn from ``np_random`` at reset, so episodes stay reproducible by seed.
+    - ``render_mode``: ``"rgb_array"`` (``"human"`` through ``HumanRendering``, applied by
+      ``gymnasium.make``); ``render_width``, ``render_height`` (256).
+
+    ## Version History
+
+    - v0: initial release.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(self, render_mode: str | None = None, render_width: int = 256,
+                 render_height: int = 256, **kwargs: Any):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
+                             f"got {render_mode!r} ('human' comes through gymnasium.make)")
+        self.render_mode = render_mode
+        self.render_width = int(render_width)
+        self.render_height = int(render_height)
+        EnvSettings.check_names(kwargs, type(self).__name__)
+        self.settings = EnvSettings.from_kwargs(**kwargs)
+        self.observation_space, self.action_space = self.settings.single_spaces()
+        self._act_shape = (self.settings.act_dim,)
+        self._core = BalloonBatch(1, self.settings)
+        self._A0 = self._core.A[0]  # views of the one row
+        self._OBS0 = self._core.OBS[0]
+        self._nominal = self.settings.params
+        self._has_reset = False
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # a pickle copies the views of the core's row: take them anew
+        self.__dict__.update(state)
+        self._A0 = self._core.A[0]
+        self._OBS0 = self._core.OBS[0]
+
+    # -------------------------------------------------------------- Gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        core = self._core
+        s, pa, w = self.settings.draw_start(self.np_random, options, self._nominal)
+        core.set_start(0, s, pa, w, self.settings.sensor_rng(self.np_random))
+        core.JOB[0] = K.RESET
+        core.run()
+        core.reset_failed([0])
+        self._has_reset = True
+        return core.OBS[0].copy(), core.reset_info(0)
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if not self._has_reset:
+            raise RuntimeError("call reset() before step()")
+        core = self._core
+        if (type(action) is np.ndarray and action.shape == self._act_shape
+                and action.dtype.char in "fd" and not self.settings.action_levels):
+            # the common case (an array from the action space): checked, copied and stepped
+            # in one kernel call
+            if not core.step_row0(action):
+                raise ValueError(f"action must be finite, got {action.tolist()}")
+        else:
+            a = as_real_array(action, "action")
+            if a.shape != self._act_shape:
+                if a.size != self._act_shape[0]:
+                    raise ValueError(f"action must have shape {self._act_shape}, got {a.shape}")
+                a = a.reshape(self._act_shape)
+            if not np.isfinite(a).all():
+                raise ValueError(f"action must be finite, got {a.tolist()}")
+            self._A0[:] = self.settings.action_values(a)
+            core.JOB[0] = STEP
+            core.run()
+        info = core.step_info(0)
+        terminated = "sim_failed" in info
+        if terminated:
+            self._has_reset = False
+        return self._OBS0.copy(), core.REW.item(0), terminated, False, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
+            return None
+        from .render import draw_frame
+
+        c = self._core
+        return draw_frame(c.S[0], c.P[0], bool(c.M[0, 0]), width=self.render_width,
+                          height=self.render_height, t=float(c.T[0]),
+                          intensity_range=self._intensity_range())
+
+    def close(self) -> None:
+        pass
+
+    # -------------------------------------------------------------- extras
+    def _intensity_range(self) -> tuple[float, float]:
+        I0 = float(self._core.PB[0, K.I_])
+        b = self.settings.intensity_band if self.settings.control != "painting_radius" else 0.0
+        return (max(0.0, I0 - b), I0 + b)
+
+    def set_params(self, params: BalloonParams | Mapping[str, float]) -> None:
+        """Set the nominal parameters used from the next reset on (for ``env_method``).
+
+        A mapping replaces the given fields of the current nominal set. The set must keep the
+        controls physical over the action band (as for the vector envs): a ``ValueError``
+        otherwise, and the nominal set stays as it was.
+        """
+        p = params if isinstance(params, BalloonParams) else self._nominal.replace(**dict(params))
+        self._nominal = self.settings.check_nominal(p)
+
+    @property
+    def params(self) -> BalloonParams:
+        """The nominal parameters of the current episode (the action moves I or R_p around them)."""
+        return BalloonParams(*self._core.PB[0].tolist())
+
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the physical state ``(y, ydot, r, rdot, phi)``."""
+        return self._core.state(0)
+
+    @property
+    def core(self) -> BalloonBatch:
+        """The env's batch core (one row): what planners copy to simulate candidates."""
+        return self._core
+
+    @property
+    def sim_time(self) -> float:
+        """Simulated time since the start of the episode (after the warm-up)."""
+        return float(self._core.T[0])
+
+    def apex_history(self) -> np.ndarray:
+        """The apex heights of this episode so far (at most the last 96), oldest first."""
+        return self._core.apex_history(0)
+
+    def episode_metrics(self) -> dict[str, Any]:
+        """Metrics of the episode so far: mean apex height, apexes, detected period, 0-1 test K.
+
+        ``K`` is the Gottwald-Melbourne 0-1 test (:func:`lce_jump_env.analysis.zero_one_test`)
+        of the last (at most 96) apex heights: near 1 chaotic, near 0 regular; NaN with fewer
+        than 50 returns. It costs a few milliseconds, so it is not computed at every episode
+        end.
+        """
+        return episode_metrics(self._core, 0)
+
+
+def episode_metrics(core: BalloonBatch, k: int) -> dict[str, Any]:
+    """The episode metrics of env ``k`` of ``core`` (see :meth:`LCEBalloonJumpEnv.episode_metrics`)."""
+    return core.episode_metrics(k)
