@@ -175,3 +175,25 @@ def test_reproduce_quick_end_to_end(tmp_path, capsys):
     assert "/work/" not in text and "/tmp/" not in text  # no machine paths
     data = json.loads((out / "reproduction.json").read_text())
     assert len(data["examples"]) == 24
+
+
+@pytest.mark.nojit
+def test_the_report_template_is_package_data_and_every_block_is_used():
+    import tomllib
+    from pathlib import Path
+
+    from lce_jump_env.report import writer
+
+    root = Path(writer.__file__).parent
+    text = (root / "templates" / "reproduction.md").read_text()
+    names = re.findall(r"^<!-- @(\w+) -->$", text, flags=re.MULTILINE)
+    assert len(names) == len(set(names)), "a block name is repeated"
+    assert set(writer.template_blocks()) == set(names)
+    code = (root / "writer.py").read_text() + (root / "reproduction.py").read_text()
+    unused = [n for n in names if f'"{n}"' not in code]
+    assert not unused, f"template blocks no code renders: {unused}"
+    cfg = tomllib.loads((root.parent.parent / "pyproject.toml").read_text())
+    assert "templates/*.md" in cfg["tool"]["setuptools"]["package-data"]["lce_jump_env.report"]
+    # a block with its fields filled: the layout is the template's, the numbers the code's
+    assert writer.render("share_", a="50%", b="25%") == "50% / 25%"
+    assert writer.render("verdict_npts_", npts=2) == ", 2 heights"

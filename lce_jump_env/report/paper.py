@@ -65,6 +65,14 @@ def _short(reg) -> str:
     return {"no_jump": "no jump"}.get(reg.kind, reg.kind)
 
 
+def _z_two(p1: float, n1: int, p2: float, n2: int) -> float:
+    """Two-proportion z statistic (0 when both are 0 or 1)."""
+    p = (p1 * n1 + p2 * n2) / (n1 + n2)
+    if p in (0.0, 1.0):
+        return 0.0
+    return (p1 - p2) / math.sqrt(p * (1 - p) * (1 / n1 + 1 / n2))
+
+
 def claim_verdict(res, kind: str, a: float, b: float) -> dict[str, Any]:
     """The verdict on a range statement of the paper from a bifurcation result ``res``."""
     s = res.interval_summary(a, b)
