@@ -178,20 +178,23 @@ def test_reproduce_quick_end_to_end(tmp_path, capsys):
 
 
 @pytest.mark.nojit
-def test_the_report_template_is_package_data_and_every_block_is_used():
+@pytest.mark.parametrize("template, code", [("reproduction.md", ("writer.py", "reproduction.py")),
+                                            ("transients.md", ("transients.py",))])
+def test_the_report_templates_are_package_data_and_every_block_is_used(template, code):
     import tomllib
     from pathlib import Path
 
-    from lce_jump_env.report import writer
+    from lce_jump_env.report import common, writer
 
     root = Path(writer.__file__).parent
-    text = (root / "templates" / "reproduction.md").read_text()
+    text = (root / "templates" / template).read_text()
     names = re.findall(r"^<!-- @(\w+) -->$", text, flags=re.MULTILINE)
     assert len(names) == len(set(names)), "a block name is repeated"
-    assert set(writer.template_blocks()) == set(names)
-    code = (root / "writer.py").read_text() + (root / "reproduction.py").read_text()
-    unused = [n for n in names if f'"{n}"' not in code]
+    assert set(common.template_blocks(template)) == set(names)
+    source = "".join((root / f).read_text() for f in code)
+    unused = [n for n in names if f'"{n}"' not in source]
     assert not unused, f"template blocks no code renders: {unused}"
+    assert not re.search(r" $", text, flags=re.MULTILINE), "trailing spaces (an editor drops them)"
     cfg = tomllib.loads((root.parent.parent / "pyproject.toml").read_text())
     assert "templates/*.md" in cfg["tool"]["setuptools"]["package-data"]["lce_jump_env.report"]
     # a block with its fields filled: the layout is the template's, the numbers the code's

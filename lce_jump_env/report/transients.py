@@ -3,8 +3,9 @@
 :func:`run_stage` runs the example points (Figs. 3, 6, ..., 26; Fig. 3's I = 0.47 is also the
 energy balance's) as ensembles of long runs, and the bifurcation diagrams of a few figures with
 one long run per value; it writes the survival figure and the diagrams. :func:`write_section`
-turns the result into the report's section (used by ``lce-jump reproduce --transients`` and by
-``lce-jump transients``, :mod:`lce_jump_env.cli.transients`).
+turns the result into the report's section, used by ``lce-jump reproduce --transients`` and by
+``lce-jump transients`` (:mod:`lce_jump_env.cli.transients`); its prose and tables are the
+template ``templates/transients.md``.
 """
 
 from __future__ import annotations
@@ -18,11 +19,14 @@ import numpy as np
 
 from .paper import PAPER_CLAIMS, PAPER_DIAGRAMS, PAPER_EXAMPLES, _pct, _short, claim_verdict
 from ..analysis.transients import LongSettings, as_bifurcation, point_transients
+from .common import Template
 from .common import load_average as _load
 
 #: Diagrams re-run to the long horizon by default.
 DIAGRAMS = ("7", "15", "23")
 SHORT = 5000.0  # the paper's horizon (and the reproduction's t_end)
+#: the prose and tables of the section (templates/transients.md)
+T = Template("transients.md")
 
 
 def run_stage(out: Path, *, horizon: float = 50000.0, starts: int = 32, eps: float = 1e-9,
@@ -97,8 +101,14 @@ def _claim(res, kind, a, b):
     return claim_verdict(res, kind, a, b)
 
 
+def _thousands(x: float) -> str:
+    """``x`` rounded, with spaces between the thousands (12 345)."""
+    return f"{x:,.0f}".replace(",", " ")
+
+
 def _verdict(pt, expect: str, npts, horizon: float, fit) -> dict[str, Any]:
-    """The verdict of one example statement at the long horizon."""
+    """The verdict of one example statement at the long horizon (``transient``: the paper's
+    chaos holds only as a transient)."""
     reg_s = pt.regimes(SHORT)
     reg_l = pt.regimes(horizon)
     if expect == "periodic":
@@ -110,51 +120,49 @@ def _verdict(pt, expect: str, npts, horizon: float, fit) -> dict[str, Any]:
     f_s = float(np.mean([pred(g) for g in reg_s]))
     f_l = float(np.mean([pred(g) for g in reg_l]))
     life = _lifetime_text(fit)
+    transient = False
+    no_start = T.render("why_no_start_", expect=expect, kinds=", ".join(sorted({g.kind for g in reg_l})))
     if expect == "periodic":
         any_l = float(np.mean([g.kind == "periodic" for g in reg_l]))
         if f_l >= 0.5:
             verdict, why = "agrees", ""
         elif any_l > 0:
             verdict = "partly"
-            why = (f"{_pct(any_l)} periodic, {_pct(f_l)} with the paper's {npts} heights"
-                   if npts else f"{_pct(any_l)} periodic")
+            why = (T.render("why_periodic_heights_", any=_pct(any_l), heights=_pct(f_l), npts=npts)
+                   if npts else T.render("why_periodic_", any=_pct(any_l)))
         else:
-            verdict, why = "differs", "no start periodic: " + ", ".join(
-                sorted({g.kind for g in reg_l}))
+            verdict, why = "differs", no_start
     else:
         if f_l >= 0.5:
             verdict = "agrees"
-            why = f"{_pct(f_l)} of the starts still chaotic at t = {horizon:g}"
-            if fit.n_events == 0:
-                why += " (none settled after t = 5000: persistent on this horizon)"
-            else:
-                why += f"; the rest escaped ({life})"
+            why = T.render("why_still_chaotic_", share=_pct(f_l), H=horizon,
+                           rest=T.render("why_persistent_") if fit.n_events == 0
+                           else T.render("why_escaped_", life=life))
         elif f_s > f_l:
-            verdict = "partly"
-            why = (f"transient chaos: chaotic {_pct(f_s)} at t = {SHORT:g}, {_pct(f_l)} at "
-                   f"t = {horizon:g}; the paper likely saw the transient ({life})")
+            verdict, transient = "partly", True
+            why = T.render("why_transient_", short=_pct(f_s), SHORT=SHORT, long=_pct(f_l),
+                           H=horizon, life=life)
         elif f_l > 0:
             verdict = "partly"
-            why = f"multistable: {_pct(f_l)} chaotic at t = {horizon:g}"
+            why = T.render("why_multistable_", share=_pct(f_l), H=horizon)
         else:
-            verdict, why = "differs", "no start chaotic: " + ", ".join(
-                sorted({g.kind for g in reg_l}))
-    return dict(verdict=verdict, why=why, frac_short=f_s, frac_long=f_l)
+            verdict, why = "differs", no_start
+    return dict(verdict=verdict, why=why, frac_short=f_s, frac_long=f_l, transient=transient)
 
 
 def _lifetime_text(fit) -> str:
     if fit.n == 0:
-        return "no start unsettled at t = 5000"
+        return T.render("lifetime_none_")
     lo, hi = fit.lifetime_interval
     if fit.n_events == 0:
-        return (f"mean lifetime > {lo:,.0f} (95%), none of {fit.n} settled by "
-                f"{fit.horizon:g}").replace(",", " ")
-    hi_t = "inf" if not math.isfinite(hi) else f"{hi:,.0f}".replace(",", " ")
+        return T.render("lifetime_censored_", lo=_thousands(lo), n=fit.n, horizon=fit.horizon)
     exp = ""
     if math.isfinite(fit.ks_p):
-        exp = ", exponential" if fit.ks_p >= 0.05 else f", not exponential (KS p = {fit.ks_p:.2f})"
-    return (f"mean lifetime {fit.lifetime:,.0f} [{lo:,.0f}, {hi_t}]".replace(",", " ")
-            + f" from {fit.n_events} of {fit.n} escapes{exp}")
+        exp = (T.render("lifetime_exponential_") if fit.ks_p >= 0.05
+               else T.render("lifetime_not_exponential_", ks_p=fit.ks_p))
+    return T.render("lifetime_", lifetime=_thousands(fit.lifetime), lo=_thousands(lo),
+                    hi="inf" if not math.isfinite(hi) else _thousands(hi),
+                    n_events=fit.n_events, n=fit.n, exp=exp)
 
 
 def _labels(regs) -> str:
@@ -164,10 +172,10 @@ def _labels(regs) -> str:
         k = _short(g)
         counts[k] = counts.get(k, 0) + 1
     items = sorted(counts.items(), key=lambda kv: -kv[1])
-    parts = [f"{k} {c / n:.0%}" for k, c in items[:3]]
+    parts = [T.render("labels_part_", label=k, share=c / n) for k, c in items[:3]]
     rest = sum(c for _, c in items[3:])
     if rest:
-        parts.append(f"{len(items) - 3} other {rest / n:.0%}")
+        parts.append(T.render("labels_other_", n=len(items) - 3, share=rest / n))
     return "; ".join(parts)
 
 
@@ -184,39 +192,32 @@ def summary_text(data: dict[str, Any]) -> str:
     changed since t = 5000."""
     H = data["settings"].horizon
     v = verdicts(data)
-    text = (f"Judged at t = {H:g} instead ([the long horizon](#the-long-horizon-transient-"
-            f"chaos-t--{H:g}), 29 of the statements): {v.count('agrees')} agree, "
-            f"{v.count('partly')} agree in part, {v.count('differs')} differ.")
-    if len(v) != 29:
-        text = text.replace("29 of the statements", f"{len(v)} of the statements")
-    trans = [r for r in data["examples"] if r["why"].startswith("transient")]
-    if trans:
-        parts = []
-        for r in trans:
-            f = r["fit"]
-            lo, hi = f.lifetime_interval
-            parts.append(f"{r['param']} = {r['value']:g} (chaotic {_pct(r['frac_short'])} at "
-                         f"t = 5000, {_pct(r['frac_long'])} at {H:g}; mean lifetime "
-                         f"{f.lifetime:.0f} [{lo:.0f}, {hi:.0f}])")
-        text += (f" The chaos the paper reports holds only as a transient at "
-                 f"{', '.join(parts)}.")
-    flips = [(fig, c) for fig, d in data["diagrams"].items() for c in d["claims"]
-             if c["short"]["verdict"] != c["long"]["verdict"]]
-    for fig, c in flips:
-        text += (f" Fig. {fig} ({c['words']}): {c['short']['verdict']} at t = 5000, "
-                 f"{c['long']['verdict']} at t = {H:g} (chaotic {_pct(c['short']['chaotic'])} "
-                 f"-> {_pct(c['long']['chaotic'])} of the values).")
+    points = []
+    for r in data["examples"]:
+        if r["transient"]:
+            lo, hi = r["fit"].lifetime_interval
+            points.append(T.render("summary_transient_point_", param=r["param"], value=r["value"],
+                                   short=_pct(r["frac_short"]), long=_pct(r["frac_long"]), H=H,
+                                   fit=r["fit"], lo=lo, hi=hi))
+    flips = "".join(
+        T.render("summary_flip_", fig=fig, words=c["words"], short=c["short"]["verdict"],
+                 long=c["long"]["verdict"], H=H, c_short=_pct(c["short"]["chaotic"]),
+                 c_long=_pct(c["long"]["chaotic"]))
+        for fig, d in data["diagrams"].items() for c in d["claims"]
+        if c["short"]["verdict"] != c["long"]["verdict"])
     persistent = []
     for r in data["examples"]:
         f = r["fit"]
         if f.n > 0 and f.n_events == 0:
             share = r["point"].unsettled(H)
             persistent.append(f"{r['param']} = {r['value']:g}"
-                              + ("" if share == 1 else f" ({_pct(share)} of the starts)"))
-    if persistent:
-        text += (f" No start unsettled at t = 5000 settles by t = {H:g} at "
-                 f"{', '.join(persistent)}: chaos persistent on this horizon.")
-    return text
+                              + T.opt(share != 1, "persistent_share_", share=_pct(share)))
+    return T.render("summary", H=H, n=len(v), agree=v.count("agrees"),
+                    partly=v.count("partly"), differs=v.count("differs"),
+                    transient=T.opt(points, "summary_transient_", points=", ".join(points)),
+                    flips=flips,
+                    persistent=T.opt(persistent, "summary_persistent_", H=H,
+                                     points=", ".join(persistent)))
 
 
 def write_section(w: Callable[[str], None], data: dict[str, Any], link: Callable[[str], str],
@@ -225,120 +226,74 @@ def write_section(w: Callable[[str], None], data: dict[str, Any], link: Callable
     """Write the report's long-horizon section with ``w`` (one line per call)."""
     st: LongSettings = data["settings"]
     H = st.horizon
-    Hs = f"{H:g}"
     rows = data["examples"]
     v = verdicts(data)
-    n_trans = sum(1 for r in rows if r["why"].startswith("transient"))
-    w(f"## The long horizon: transient chaos (t = {Hs})")
-    w("")
-    w(f"Generated by `{command}`. Every run of this section goes on from t = 0 until it has "
-      f"settled on a periodic orbit (its section repeating to {st.converge_tol:g} over "
-      f"max(8k, 32) points) or the beating has died, or until t = {Hs}; with the integrator's "
-      "step memory carried across its segments (`event_integrate_resumable`) each run is the "
-      "uninterrupted run, and its regime at t = 5000 and at t = "
-      f"{Hs} is read from the same run, on the {st.window:g} time units before each (as the "
-      "tables above read t = 3000-5000). The t = 5000 columns here come from these runs: the "
-      "same starts as the tables above, integrated without restarts, so single runs can end "
-      "elsewhere than above while the fractions agree within their sampling error. A start's "
-      f"*settle time* is the first maximum of r from which its section repeats with its final "
-      f"period to {st.tol:g} to the end (its last light switch if the beating died); the "
-      "*survival* of the chaos is the fraction of starts not yet settled against t (the classifier reads a lock as "
-      "periodic only max(4k, 16) beats later, so a start that settles just before t = 5000 is "
-      "still chaotic in the t = 5000 column). Where "
-      "starts settle after t = 5000, their escape rate kappa is the censored maximum-likelihood "
-      "rate of the starts unsettled at t = 5000 (a Poisson count over their time at risk, 95% "
-      "chi-square interval), the mean lifetime 1/kappa; *exponential* when a parametric "
-      "bootstrap of the Kolmogorov-Smirnov distance gives p >= 0.05. Chaos that outlasts "
-      f"t = {Hs} without any start settling is called persistent on this horizon. "
-      f"rtol = atol = {st.rtol:g} only.")
-    w("")
-    w(f"**{len(v)} statements judged at t = {Hs}: {v.count('agrees')} agree, "
-      f"{v.count('partly')} agree in part, {v.count('differs')} differ**; "
-      f"{n_trans} statement{'s' if n_trans != 1 else ''} of chaos "
-      f"hold{'s' if n_trans == 1 else ''} only as a transient.")
-    w("")
-    w("### The example points")
-    w("")
-    head = "| Fig. | value | the paper | "
-    if short_verdicts:
-        head += "verdict at t = 5000 (above) | "
-    w(head + f"{data['starts']} starts at t = 5000 | at t = {Hs} | unsettled at 5000 / {Hs} | "
-      f"settle times (median, max) | verdict at t = {Hs} |")
-    w("|---" * (9 if short_verdicts else 8) + "|")
+    n_trans = sum(1 for r in rows if r["transient"])
+    lines = []
     for r in rows:
         pt = r["point"]
-        paper = (f"periodic, {r['npts']} points" if r["expect"] == "periodic" and r["npts"] else
-                 r["expect"])
+        paper = (T.render("paper_periodic_points_", npts=r["npts"])
+                 if r["expect"] == "periodic" and r["npts"] else r["expect"])
         ts = pt.settle_times
         fin = ts[np.isfinite(ts)]
-        times = (f"{np.median(fin):.0f}, {fin.max():.0f}" if fin.size else "-")
-        if fin.size < ts.size:
-            times += f" ({ts.size - fin.size} never)"
+        times = T.render("times_", median=np.median(fin), max=fin.max()) if fin.size else "-"
+        times += T.opt(fin.size < ts.size, "times_never_", n=ts.size - fin.size)
         n_bound = sum(x.settle_bound for x in pt.runs)
-        if n_bound:
-            times += f" ({n_bound} upper bounds)"
-        cells = [str(r["fig"]), f"{r['param']} = {r['value']:g}", paper]
-        if short_verdicts:
-            cells.append(short_verdicts.get((r["param"], r["value"]), "-"))
-        cells += [_labels(pt.regimes(SHORT)), _labels(pt.regimes(H)),
-                  f"{_pct(pt.unsettled(SHORT))} / {_pct(pt.unsettled(H))}", times,
-                  f"**{r['verdict']}**{': ' + r['why'] if r['why'] else ''}"]
-        w("| " + " | ".join(cells) + " |")
-    w("")
+        times += T.opt(n_bound, "times_bounds_", n=n_bound)
+        short = T.opt(short_verdicts, "short_cell_", verdict=(short_verdicts or {}).get(
+            (r["param"], r["value"]), "-"))
+        lines.append(T.render(
+            "example_row", fig=r["fig"], param=r["param"], value=r["value"], paper=paper,
+            short=short, at_short=_labels(pt.regimes(SHORT)), at_long=_labels(pt.regimes(H)),
+            unsettled_short=_pct(pt.unsettled(SHORT)), unsettled_long=_pct(pt.unsettled(H)),
+            times=times, verdict=r["verdict"], why=T.opt(r["why"], "why_", why=r["why"])))
+    text = [T.render(
+        "section", H=H, command=command, st=st, n=len(v), agree=v.count("agrees"),
+        partly=v.count("partly"), differs=v.count("differs"),
+        transients=T.render("transient_one_" if n_trans == 1 else "transient_many_", n=n_trans),
+        short_head=T.opt(short_verdicts, "short_head_"), starts=data["starts"],
+        rule="|---" * (9 if short_verdicts else 8) + "|", rows="\n".join(lines))]
     if "survival_figure" in data:
-        w(f"![survival]({link(data['survival_figure'])})")
-        w("")
+        text.append(T.render("survival", link=link(data["survival_figure"])))
     fits = [r for r in rows if r["fit"].n > 0]
     if fits:
-        w("Escape of the chaos after t = 5000, per point with starts unsettled there:")
-        w("")
-        w("| point | unsettled at 5000 | settled by " + Hs + " | kappa (per unit time) | "
-          "95% interval | mean lifetime | KS p |")
-        w("|---|---|---|---|---|---|---|")
+        esc = []
         for r in fits:
             f = r["fit"]
             lo, hi = f.lifetime_interval
-            ks = "-" if not math.isfinite(f.ks_p) else f"{f.ks_p:.2f}"
-            life = (f"> {lo:.0f}" if f.n_events == 0 else
-                    f"{f.lifetime:.0f} [{lo:.0f}, {'inf' if not math.isfinite(hi) else f'{hi:.0f}'}]")
-            w(f"| {r['param']} = {r['value']:g} | {f.n} | {f.n_events} | {f.kappa:.2e} | "
-              f"{f.lo:.2e} - {f.hi:.2e} | {life} | {ks} |")
-        w("")
+            life = (T.render("escape_life_censored_", lo=lo) if f.n_events == 0 else
+                    T.render("escape_life_", fit=f, lo=lo,
+                             hi="inf" if not math.isfinite(hi) else f"{hi:.0f}"))
+            esc.append(T.render("escape_row", param=r["param"], value=r["value"], fit=f,
+                                life=life, ks="-" if not math.isfinite(f.ks_p) else f"{f.ks_p:.2f}"))
+        text.append(T.render("escape", H=H, rows="\n".join(esc)))
     if data["diagrams"]:
-        w("### The bifurcation diagrams at the long horizon")
-        w("")
-        w(f"{data['num']} values per diagram, one long run per value from the default start; "
-          f"green marks: values chaotic at t = 5000 that have settled by t = {Hs}; red: "
-          f"periodic at t = 5000 and not at t = {Hs}. The verdict rules are those of the "
-          "diagrams above.")
-        w("")
-        w(f"| Fig. | interval | the paper says | periodic / chaotic / rest at t = 5000 | "
-          f"at t = {Hs} | verdict at 5000 / {Hs} |")
-        w("|---|---|---|---|---|---|")
-        for fig, d in data["diagrams"].items():
-            for c in d["claims"]:
-                s, l_ = c["short"], c["long"]
-                w(f"| {fig} | {d['param']} {c['a']:g}-{c['b']:g} | {c['words']} | "
-                  f"{_pct(s['periodic'])} / {_pct(s['chaotic'])} / {_pct(s['rest'])} | "
-                  f"{_pct(l_['periodic'])} / {_pct(l_['chaotic'])} / {_pct(l_['rest'])} | "
-                  f"{s['verdict']} / **{l_['verdict']}** |")
-        w("")
-        for fig, d in data["diagrams"].items():
-            w(f"* Fig. {fig}: {d['chaotic_short']} of {len(d['runs'])} values chaotic at "
-              f"t = 5000, {d['chaotic_long']} at t = {Hs}; {d['settled']} settle after 5000, "
-              f"{d['lost']} periodic at 5000 are not at {Hs}.")
-        w("")
-        for fig, d in data["diagrams"].items():
-            w(f"![Fig. {fig} at t = {Hs}]({link(d['figure'])})")
-        w("")
+        items = data["diagrams"].items()
+        text.append(T.render(
+            "diagrams", num=data["num"], H=H,
+            rows="\n".join(T.render(
+                "diagram_row", fig=fig, param=d["param"], a=c["a"], b=c["b"], words=c["words"],
+                s_periodic=_pct(c["short"]["periodic"]), s_chaotic=_pct(c["short"]["chaotic"]),
+                s_rest=_pct(c["short"]["rest"]), l_periodic=_pct(c["long"]["periodic"]),
+                l_chaotic=_pct(c["long"]["chaotic"]), l_rest=_pct(c["long"]["rest"]),
+                s_verdict=c["short"]["verdict"], l_verdict=c["long"]["verdict"])
+                for fig, d in items for c in d["claims"]),
+            bullets="\n".join(T.render(
+                "diagram_bullet", fig=fig, chaotic_short=d["chaotic_short"], n=len(d["runs"]),
+                chaotic_long=d["chaotic_long"], H=H, settled=d["settled"], lost=d["lost"])
+                for fig, d in items),
+            figures="\n".join(T.render("diagram_figure", fig=fig, H=H, link=link(d["figure"]))
+                               for fig, d in items)))
     te, ce = data["examples_time"]
-    w(f"Cost on this machine: the example points' {len(rows) * data['starts']} long runs "
-      f"{te:.0f} s wall ({ce:.0f} s CPU)"
-      + (f", the diagrams' {sum(len(d['runs']) for d in data['diagrams'].values())} long runs "
-         f"{data['diagrams_time'][0]:.0f} s wall ({data['diagrams_time'][1]:.0f} s CPU)"
-         if data["diagrams"] else "")
-      + f"; load average {_load():.1f} at the end.")
-    w("")
+    text.append(T.render(
+        "cost", n_runs=len(rows) * data["starts"], wall=te, cpu=ce, load=_load(),
+        diagrams=T.opt(data["diagrams"], "cost_diagrams_",
+                       n_runs=sum(len(d["runs"]) for d in data["diagrams"].values()),
+                       wall=(data.get("diagrams_time") or (0, 0))[0],
+                       cpu=(data.get("diagrams_time") or (0, 0))[1])))
+    for block in text:
+        for line in block.split("\n"):
+            w(line)
 
 
 def to_json(data: dict[str, Any], runs: bool = True) -> dict[str, Any]:

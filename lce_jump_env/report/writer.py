@@ -11,10 +11,7 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import subprocess
-from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -22,9 +19,11 @@ import numpy as np
 
 from ..analysis import lit_equilibrium_radius, same_attractor
 from ..params import dark_equilibrium_radius
+from .common import Template
+from .common import template_blocks as _template_blocks
 from .paper import PAPER_DIAGRAMS, PAPER_EXAMPLES, _pct, _short, _z_two
 
-__all__ = ["ReportWriter", "template_blocks", "render", "PAPER_ENERGY"]
+__all__ = ["ReportWriter", "REPRODUCTION", "template_blocks", "render", "PAPER_ENERGY"]
 
 #: The paper's energy statements (Figs. 4-5): I, window, Hertz work, damping work.
 PAPER_ENERGY: tuple[tuple[float, tuple[float, float], float, float], ...] = (
@@ -33,30 +32,20 @@ PAPER_ENERGY: tuple[tuple[float, tuple[float, float], float, float], ...] = (
     (0.51, (4788.0, 4802.0), 1.15, 1.97),
 )
 
-_MARKER = re.compile(r"^<!-- @(\w+) -->$", re.MULTILINE)
+REPRODUCTION = Template("reproduction.md")
 
 
-@lru_cache(maxsize=None)
 def template_blocks(name: str = "reproduction.md") -> dict[str, str]:
-    """The blocks of a template of ``lce_jump_env/report/templates``: name -> text (the text
-    between its marker line and the next, without the last newline)."""
-    text = resources.files(__package__).joinpath("templates", name).read_text()
-    marks = list(_MARKER.finditer(text))
-    out = {}
-    for m, nxt in zip(marks, marks[1:] + [None]):
-        body = text[m.end() + 1:nxt.start() if nxt else len(text)]
-        out[m.group(1)] = body[:-1] if body.endswith("\n") else body
-    return out
+    """The blocks of a template (default: the report's), see :func:`.common.template_blocks`."""
+    return _template_blocks(name)
 
 
 def render(block: str, **fields: Any) -> str:
     """Block ``block`` of the reproduction template with ``fields`` filled in."""
-    return template_blocks()[block].format(**fields)
+    return REPRODUCTION.render(block, **fields)
 
 
-def _opt(cond: Any, block: str, **fields: Any) -> str:
-    """``render(block, **fields)`` if ``cond``, else the empty string."""
-    return render(block, **fields) if cond else ""
+_opt = REPRODUCTION.opt
 
 
 def _heights(hs) -> str:
