@@ -13,7 +13,7 @@ import sys
 import warnings
 
 import pytest
-from importgraph import ROOT, _cycles, _graph, _modules
+from importgraph import ROOT, _cycles, _graph, _imports
 
 #: The layers, lowest first: a module may import its own layer and the layers above it in this
 #: list, never one below. A module belongs to the first entry that is its name or a package
@@ -93,6 +93,19 @@ def test_no_module_imports_a_former_path():
     bad = [f"{m} imports {t}" for m, ts in sorted(_graph().items())
            if m not in SHIMS and m != SHIM_MACHINERY for t in sorted(ts) if t in SHIMS]
     assert not bad, "imports of deprecated paths (use the new modules):\n" + "\n".join(bad)
+
+
+def test_no_test_imports_a_former_path():
+    """The suite imports the new modules (only this file imports the former paths, on purpose)."""
+    bad = []
+    for f in sorted((ROOT / "tests").glob("*.py")):
+        if f.name == "test_layers.py":
+            continue
+        mod = f"tests.{f.stem}"
+        for base, names, line in _imports(mod, f):
+            hits = [base] if base in SHIMS else [f"{base}.{n}" for n in names if f"{base}.{n}" in SHIMS]
+            bad += [f"tests/{f.name}:{line}: imports {h}" for h in hits]
+    assert not bad, "\n".join(bad)
 
 
 def test_no_module_but_the_kernels_is_over_the_size_limit():
