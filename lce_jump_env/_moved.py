@@ -1,7 +1,8 @@
 """The former flat module paths (``lce_jump_env.env``, ``lce_jump_env.sweeps``, ...) as thin
 shims: each warns once, on import, with a :class:`DeprecationWarning` naming the new module, and
 re-exports the new modules' names (private ones included), so old imports give the same
-objects. They go in the release after next; nothing in the package imports them."""
+objects. They are kept for this release and removed in the next; nothing in the package
+imports them."""
 
 from __future__ import annotations
 
@@ -36,7 +37,7 @@ MOVED: dict[str, tuple[str, ...]] = {
 def moved(old: str) -> dict[str, Any]:
     """Warn that ``old`` moved; the namespace of its new modules (the first one's names win)."""
     new = MOVED[old]
-    warnings.warn(f"{old} is deprecated and will be removed in the release after next: import "
+    warnings.warn(f"{old} is deprecated and will be removed in the next release: import "
                   f"from {' / '.join(new)} instead", DeprecationWarning, stacklevel=3)
     ns: dict[str, Any] = {}
     for name in reversed(new):
