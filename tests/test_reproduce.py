@@ -9,8 +9,8 @@ import pytest
 
 import lce_jump_env as L
 from lce_jump_env import analysis as an
-from lce_jump_env import analysis_cli as ac
-from lce_jump_env import sweeps as sw
+from lce_jump_env.report import reproduction as ac
+from lce_jump_env.analysis import sweeps as sw
 from lce_jump_env.cli import main
 
 #: A state on the period-2 orbit of I = 0.47 with apex heights 1.7557 / 3.2110 (at its upper
@@ -175,3 +175,28 @@ def test_reproduce_quick_end_to_end(tmp_path, capsys):
     assert "/work/" not in text and "/tmp/" not in text  # no machine paths
     data = json.loads((out / "reproduction.json").read_text())
     assert len(data["examples"]) == 24
+
+
+@pytest.mark.nojit
+@pytest.mark.parametrize("template, code", [("reproduction.md", ("writer.py", "reproduction.py")),
+                                            ("transients.md", ("transients.py",))])
+def test_the_report_templates_are_package_data_and_every_block_is_used(template, code):
+    import tomllib
+    from pathlib import Path
+
+    from lce_jump_env.report import common, writer
+
+    root = Path(writer.__file__).parent
+    text = (root / "templates" / template).read_text()
+    names = re.findall(r"^<!-- @(\w+) -->$", text, flags=re.MULTILINE)
+    assert len(names) == len(set(names)), "a block name is repeated"
+    assert set(common.template_blocks(template)) == set(names)
+    source = "".join((root / f).read_text() for f in code)
+    unused = [n for n in names if f'"{n}"' not in source]
+    assert not unused, f"template blocks no code renders: {unused}"
+    assert not re.search(r" $", text, flags=re.MULTILINE), "trailing spaces (an editor drops them)"
+    cfg = tomllib.loads((root.parent.parent / "pyproject.toml").read_text())
+    assert "templates/*.md" in cfg["tool"]["setuptools"]["package-data"]["lce_jump_env.report"]
+    # a block with its fields filled: the layout is the template's, the numbers the code's
+    assert writer.render("share_", a="50%", b="25%") == "50% / 25%"
+    assert writer.render("verdict_npts_", npts=2) == ", 2 heights"
