@@ -41,14 +41,11 @@ START_NOISE_SCALE = np.array([1.0, 1.0, 0.3, 0.0, 0.15])
 
 
 def _pos(name: str, v: Any, *, strict: bool = True, allow_none: bool = False) -> float | None:
+    """A number ``> 0`` (``>= 0`` unless ``strict``), or ``None`` where allowed
+    (:func:`lce_jump_env.params.check_number` names the problem)."""
     if v is None and allow_none:
         return None
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a number, got {v!r}")
-    x = float(v)
-    if not math.isfinite(x) or (x <= 0 if strict else x < 0):
-        raise ValueError(f"{name} must be a finite number {'>' if strict else '>='} 0, got {v!r}")
-    return x
+    return check_number(name, v, low=0.0, strict=strict)
 
 
 def _param_ranges(ranges: Mapping[str, Sequence[float]] | None) -> dict[str, tuple[float, float]]:

@@ -31,6 +31,8 @@ from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
+from ..params import check_number
+
 __all__ = [
     "Task",
     "HeightTask",
@@ -53,15 +55,11 @@ N_TASK = 11
 
 def _finite(cls: str, name: str, v: Any, *, lo: float | None = None, lo_strict: bool = False,
             integer: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{cls}.{name} must be a number, got {v!r}")
-    x = float(v)
-    if not math.isfinite(x):
-        raise ValueError(f"{cls}.{name} must be finite, got {v!r}")
+    """``cls.name`` checked by :func:`lce_jump_env.params.check_number`; with ``integer`` a
+    whole number (``2.0`` is one)."""
+    x = check_number(f"{cls}.{name}", v, low=lo, strict=lo_strict)
     if integer and x != int(x):
         raise ValueError(f"{cls}.{name} must be a whole number, got {v!r}")
-    if lo is not None and (x <= lo if lo_strict else x < lo):
-        raise ValueError(f"{cls}.{name} must be {'>' if lo_strict else '>='} {lo:g}, got {v!r}")
     return x
 
 
