@@ -1,11 +1,11 @@
 algo: ppo
 env_id: LCEBalloonJumpCycle-v0
 task: height
-seed: 0
-config_file: configs/ppo_height_offset.yaml
+seed: 2
+config_file: configs/ppo_height_g995.yaml
 LCEBalloonJumpCycle-v0:
   n_envs: 16
-  n_timesteps: 2500000
+  n_timesteps: 5000000
   policy: MlpPolicy
   policy_kwargs:
     net_arch:
@@ -23,7 +23,7 @@ LCEBalloonJumpCycle-v0:
   n_steps: 256
   batch_size: 1024
   n_epochs: 10
-  gamma: 0.98
+  gamma: 0.995
   gae_lambda: 0.95
   learning_rate: 0.0003
   ent_coef: 0.0
