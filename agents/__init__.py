@@ -13,16 +13,16 @@ Scripts (each ``python -m agents.<name> --help``):
   PPO model (then ``agents.train --resume`` fine-tunes it);
 - :mod:`agents.curriculum`: the start-state pool of a reverse curriculum
   (``agents.train --curriculum``);
-- :mod:`agents.orbit_search`: periodic jumping orbits and their Floquet multipliers.
+- :mod:`agents.orbit_search`: periodic jumping orbits and their Floquet multipliers;
+- :mod:`agents.fvi`, :mod:`agents.distill`, :mod:`agents.tune`: fitted value iteration, its
+  distillation into PPO, hyperparameter and seed searches;
+- :mod:`agents.policies`: print what a saved controller is (``--to-npz``).
 
-What the scripts share is in :mod:`agents.lib` (tasks, provenance, the LQR, the one-step
-lookahead controller, curriculum starts, the batch-invariant MLP forward pass); every
-controller and planner steps the physics through :class:`lce_jump_env.BalloonBatch` only.
-Other library modules: :mod:`agents.config` (typed RL Zoo style configs), :mod:`agents.callbacks`
-(chaos metrics in TensorBoard), :mod:`agents.controllers` (classical controllers, the
-full-section-map OGY and the SB3 policy adapter), :mod:`agents.mpc` (model-predictive
-targeting on copies of the env), :mod:`agents.features` (orbit-deviation observations),
-:mod:`agents.metrics` (episode metrics and confidence intervals).
+What the scripts share is the library :mod:`agents.lib` (scripts import it and never each
+other); every controller and planner steps the physics through
+:class:`lce_jump_env.BalloonBatch` only. The modules that sat here before the library
+(``agents.controllers``, ``agents.config``, ``agents.mpc``, ...) are shims that warn
+(``DeprecationWarning``) for one release.
 """
 
 __all__ = ["load_policy"]
@@ -31,7 +31,7 @@ __all__ = ["load_policy"]
 def __getattr__(name: str):
     # ``agents.load_policy(path)``: imported on first use (it brings numba and the SB3 loader)
     if name == "load_policy":
-        from .policies import load_policy
+        from .lib.policies import load_policy
 
         return load_policy
     raise AttributeError(f"module 'agents' has no attribute {name!r}")

@@ -42,12 +42,12 @@ import numpy as np
 
 from lce_jump_env.distributed import DistributedError, maybe_ray, ray_address
 
-from .controllers import (Constant, DelayedFeedback, OGYController, RandomController, ReturnMap,
+from .lib.controllers import (Constant, DelayedFeedback, OGYController, RandomController, ReturnMap,
                           collect_returns, fit_return_map)
-from .episodes import hold_steps_for, run_episodes
-from .metrics import mean_ci
-from .policies import ControllerPolicy, PlannerPolicy, Policy, load_policy
-from .stats import mcnemar, paired_bootstrap, wilson_ci
+from .lib.episodes import hold_steps_for, run_episodes
+from .lib.metrics import mean_ci
+from .lib.policies import ControllerPolicy, PlannerPolicy, Policy, load_policy
+from .lib.stats import mcnemar, paired_bootstrap, wilson_ci
 
 EVAL_SEED = 20_000
 TUNE_SEED = 900
@@ -298,7 +298,7 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path
         return (ControllerPolicy(name, env_id, kw, lambda: OGYController(mdl, window=0.6)),
                 f"h* = {mdl.h_star:.3f}, m = {mdl.m}, fit RMS {mdl.resid:.2f}", json.dumps(m))
     if name == "ogy_section":
-        from .controllers import SectionOGY, section_model
+        from .lib.controllers import SectionOGY, section_model
 
         mdl = section_model(env_id)
         s = (f"LQR on (y, ydot, r, phi) at r max, h* = 2.505, |u| <= 1, "
@@ -307,7 +307,7 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path
     if name == "mpc":
         if task not in MPC_TASKS:
             return None, f"only on {', '.join(MPC_TASKS)}", ""
-        from .mpc import expert_for
+        from .lib.mpc import expert_for
 
         h, w_pair, cand = MPC_TASKS[task]
         probe = expert_for(env_id, kw, h, cand, w_pair=w_pair)

@@ -18,7 +18,7 @@ learns the planner's whole vector of action values, not only its choice:
   expert, round ``k`` follows the student with probability ``1 - beta_k`` per decision, and the
   data of all rounds are kept;
 - the student's observation is the env's, plus the orbit's deviation features of
-  :class:`agents.features.OrbitFeatures` at two scales (the run's ``vec_env_wrapper``), so that
+  :class:`agents.lib.features.OrbitFeatures` at two scales (the run's ``vec_env_wrapper``), so that
   it resolves deviations of 1e-4 near the orbit and the attractor far from it.
 
 The student is saved as a Stable-Baselines3 PPO model on the env with ``action_levels = C``
@@ -48,12 +48,12 @@ import numpy as np
 
 from lce_jump_env.params import check_number
 
-from .config import dump_yaml, load_config
-from .features import wrapper_transform
+from .lib.config import dump_yaml, load_config
+from .lib.features import wrapper_transform
 from .lib.lookahead import FVIController
 from .lib.provenance import provenance
 from .lib.settings import settings_from_dict
-from .metrics import strict_json
+from .lib.metrics import strict_json
 
 __all__ = ["DistillConfig", "train", "soft_targets", "expert_values"]
 
@@ -99,7 +99,7 @@ class DistillConfig:
         return float(self.betas[min(k, len(self.betas) - 1)])
 
     def ppo(self) -> Any:
-        """The PPO block of ``config`` for ``env_id`` (a :class:`agents.config.TrainConfig`)."""
+        """The PPO block of ``config`` for ``env_id`` (a :class:`agents.lib.config.TrainConfig`)."""
         return load_config(self.config, "ppo", self.env_id)
 
 
@@ -307,7 +307,7 @@ def export_sb3(student: _Student, ppo: Any, cfg: DistillConfig, out: Path) -> No
 
     from lce_jump_env.vector import make_sb3_vec_env
 
-    from .features import wrap_vec_env
+    from .lib.features import wrap_vec_env
 
     venv = wrap_vec_env(make_sb3_vec_env(cfg.env_id, n_envs=ppo.n_envs, **ppo.env_kwargs),
                         ppo.vec_env_wrapper)

@@ -4,7 +4,7 @@
         (MODEL_DIR: an SB3 run or exported model, or an agents.fvi run or model folder)
     python -m agents.evaluate mpc [--env LCEBalloonJump-v0] [--candidates 128] [--episodes 5]
 
-``mpc`` instead of a folder evaluates the model-predictive planner (:mod:`agents.mpc`; for the
+``mpc`` instead of a folder evaluates the model-predictive planner (:mod:`agents.lib.mpc`; for the
 periodic task it targets the h = 2.505 period-1 orbit) on ``--env``.
 
 ``MODEL_DIR`` is any folder :func:`agents.load_policy` reads (an SB3 run or exported model:
@@ -26,8 +26,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .controllers import Batch, Constant, rollout
-from .metrics import episode_metrics
+from .lib.controllers import Batch, Constant, rollout
+from .lib.metrics import episode_metrics
 from .lib.tasks import task_of, task_targets
 
 SHOWN = ("success", "returns_to_stabilise", "return_error", "apex_mean", "period", "zero_one_K",
@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.model_dir == "mpc":
         return evaluate_mpc(args)
     d = Path(args.model_dir)
-    from .policies import load_policy
+    from .lib.policies import load_policy
 
     try:
         policy = load_policy(d, trust_pickle=args.trust_pickle)
@@ -129,7 +129,7 @@ def check_spaces(policy: Any) -> None:
 def evaluate_mpc(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
-    from .mpc import PERIODIC_TARGET, expert_for
+    from .lib.mpc import PERIODIC_TARGET, expert_for
 
     try:
         gym.spec(args.env)

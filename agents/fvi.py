@@ -19,7 +19,7 @@ planning RL uses it (Sutton & Barto, ch. 8; Ernst et al. 2005 for fitted iterati
   attractor under random light, near the orbit, and (each later round) those the current
   policy visits with ``explore_eps`` random actions (the data grow as in DAgger);
 - the policy is one-step lookahead: simulate the ``n_candidates`` actions for one beat on
-  copies of the env's core (21 beats per decision; the MPC of :mod:`agents.mpc` simulates
+  copies of the env's core (21 beats per decision; the MPC of :mod:`agents.lib.mpc` simulates
   about 4,600) and take the best ``r + gamma V``.
 
 Each round is evaluated on seeds ``eval_seed ..`` (not the benchmark's); the best round's value
@@ -45,13 +45,20 @@ import numpy as np
 
 from lce_jump_env.plant import SECTION_IDX
 
-from .controllers import rollout, section_model
-from .lib.lookahead import (FVIController, OneBeat, OrbitReward, check_cycle_env, lqr_cost,
-                            plant_for_fvi, predict_value, value_net)
+from .lib.controllers import rollout, section_model
+from .lib import lookahead
+from .lib.compat import moved_names
+from .lib.lookahead import (OneBeat, OrbitReward, check_cycle_env, plant_for_fvi, predict_value,
+                            value_net)
 from .lib.provenance import provenance
 from .lib.settings import settings_from_dict
 
-__all__ = ["FVIConfig", "FVIController", "train", "export", "hold_window", "lqr_cost"]
+__all__ = ["FVIConfig", "train", "export", "hold_window"]
+
+# the controller's names here before agents.lib.lookahead: for one release, with a
+# DeprecationWarning
+__getattr__ = moved_names(__name__, {n: "agents.lib.lookahead"
+                                     for n in ("FVIController", "lqr_cost")})
 
 
 @dataclass(frozen=True)
@@ -239,8 +246,8 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
         net = value_net(cfg.hidden)
         net.load_state_dict(torch.load(out / "value.pt", weights_only=True))
     else:
-        model = {**lqr_cost(cfg.env_id), "gamma": cfg.gamma, "n_candidates": cfg.n_candidates,
-                 "hidden": cfg.hidden, "env_id": cfg.env_id}
+        model = {**lookahead.lqr_cost(cfg.env_id), "gamma": cfg.gamma,
+                 "n_candidates": cfg.n_candidates, "hidden": cfg.hidden, "env_id": cfg.env_id}
         snaps = [_collect(cfg.env_id, cfg.n_random_envs, cfg.seed * 1000 + 1, p_zero=cfg.p_zero)]
         if cfg.n_near:
             snaps.append(_near_orbit(cfg.env_id, np.asarray(model["x_star"]), cfg.n_near,
@@ -260,14 +267,15 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
         for rnd in range(done, cfg.rounds):
             t1 = time.time()
             if rnd > 0:  # states the current policy visits, with exploration
-                ctrl = FVIController(net, model, explore_eps=cfg.explore_eps, seed=cfg.seed + rnd)
+                ctrl = lookahead.FVIController(net, model, explore_eps=cfg.explore_eps,
+                                               seed=cfg.seed + rnd)
                 snap = _collect(cfg.env_id, cfg.n_policy_envs, cfg.seed * 1000 + 100 + rnd, ctrl)
                 Xn2, ok2 = beat(snap)
                 X = np.concatenate([X, snap["S"][:, SECTION_IDX]])
                 Xn, ok = np.concatenate([Xn, Xn2]), np.concatenate([ok, ok2])
             loss = _fit(net, rew, X, Xn, ok, cfg, cfg.iters_first if rnd == 0 else cfg.iters, gen)
             net.eval()
-            succ, ret = _success(cfg.env_id, FVIController(net, model), cfg.eval_seed,
+            succ, ret = _success(cfg.env_id, lookahead.FVIController(net, model), cfg.eval_seed,
                                  cfg.eval_episodes)
             torch.save(net.state_dict(), out / "value.pt")
             if succ >= best:
@@ -314,9 +322,9 @@ def hold_window(env_id: str = "LCEBalloonJumpCycle-v0", scales: Sequence[float] 
     LQR, started at the orbit perturbed by ``scale * (1, 1, 0.3, 0.15) * N(0, 1)``."""
     import torch
 
-    from .controllers import Batch, SectionOGY
+    from .lib.controllers import Batch, SectionOGY
 
-    model = {**lqr_cost(env_id), "gamma": 0.95, "n_candidates": 21, "hidden": 1}
+    model = {**lookahead.lqr_cost(env_id), "gamma": 0.95, "n_candidates": 21, "hidden": 1}
     zero = torch.nn.Sequential(torch.nn.Linear(5, 1))
     torch.nn.init.zeros_(zero[0].weight)
     torch.nn.init.zeros_(zero[0].bias)
@@ -327,7 +335,7 @@ def hold_window(env_id: str = "LCEBalloonJumpCycle-v0", scales: Sequence[float] 
         X = np.asarray(model["x_star"]) + s * rng.standard_normal((n, 4)) * [1.0, 1.0, 0.3, 0.15]
         st = np.column_stack([np.maximum(X[:, 0], 0.0), X[:, 1], X[:, 2], np.zeros(n), X[:, 3]])
         row = {}
-        for name, ctrl in (("lookahead", FVIController(zero, model)),
+        for name, ctrl in (("lookahead", lookahead.FVIController(zero, model)),
                            ("lqr", Batch(lambda: SectionOGY(sm, window=1.0), n))):
             row[name] = _rollout_from(env_id, ctrl, st, seed)
         out[float(s)] = row
@@ -337,7 +345,7 @@ def hold_window(env_id: str = "LCEBalloonJumpCycle-v0", scales: Sequence[float] 
 def _rollout_from(env_id: str, ctrl: Any, states: np.ndarray, seed: int) -> float:
     import gymnasium as gym
 
-    from .controllers import row_info
+    from .lib.controllers import row_info
 
     n = len(states)
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
@@ -364,14 +372,13 @@ def _rollout_from(env_id: str, ctrl: Any, states: np.ndarray, seed: int) -> floa
 def speed(model_dir: str | Path = "agents/models/fvi_period1_cycle", episodes: int = 4,
           repeats: int = 3, seed: int = 20_000) -> list[tuple[str, float, int]]:
     """Median wall time of ``episodes`` batched episodes of the cycle variant under ``fvi`` and
-    under the planner of :mod:`agents.mpc` (its benchmark setting), after one warm-up each
+    under the planner of :mod:`agents.lib.mpc` (its benchmark setting), after one warm-up each
     (fvi: the median of ``repeats`` runs; mpc, about 30 s a run: one run):
     ``[(name, seconds, simulated beats per decision)]``."""
-    from .imitate import expert_for
-    from .mpc import PERIODIC_TARGET
+    from .lib.mpc import PERIODIC_TARGET, expert_for
 
     env_id = "LCEBalloonJumpCycle-v0"
-    makers = {"fvi": lambda: FVIController.load(model_dir),
+    makers = {"fvi": lambda: lookahead.FVIController.load(model_dir),
               "mpc": lambda: expert_for(env_id, {}, PERIODIC_TARGET, 128, w_pair=1.0)}
     out = []
     for name, make in makers.items():

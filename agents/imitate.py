@@ -4,7 +4,7 @@
         [--n-envs 16] [--seed 0] [--run-dir DIR] [--h-target 5.89]
     python -m agents.train --resume DIR [--total-timesteps N]      # PPO fine-tuning afterwards
 
-Round 0 runs the expert (:class:`agents.mpc.MPCController`) itself; every later round runs the
+Round 0 runs the expert (:class:`agents.lib.mpc.MPCController`) itself; every later round runs the
 current policy and asks the expert, at every state the *policy* visits, what it would do
 (Ross, Gordon & Bagnell 2011). The expert plans from the state alone (no warm start, the same
 candidate noise at every plan) and pays ``--w-prior * (a - policy(s))**2`` for departing from
@@ -33,12 +33,13 @@ from typing import Any
 
 import numpy as np
 
-from .config import ConfigError, dump_yaml, load_config
+from .lib.config import ConfigError, dump_yaml, load_config
 from .lib.provenance import provenance
 from .lib.tasks import task_of
-from .metrics import strict_json
-from .mpc import PERIODIC_TARGET, MPCController, expert_for  # noqa: F401 - also their old place
-from .normalizer import NPZ_NAME, save_vecnormalize
+from .lib.metrics import strict_json
+from .lib import mpc as planner
+from .lib.compat import moved_names
+from .lib.normalizer import NPZ_NAME, save_vecnormalize
 
 #: first seed of the DAgger rollouts (apart from training 0.., evaluation 10000.., benchmark 20000..)
 DAGGER_SEED = 30_000
@@ -52,8 +53,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--n-envs", type=int, default=16, help="episodes per round")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--run-dir", help="run folder (default runs/dagger_<env>_s<seed>)")
-    ap.add_argument("--h-target", type=_height_or_none, default=PERIODIC_TARGET,
-                    help=f"apex height the expert targets, or 'none' (default {PERIODIC_TARGET}: "
+    ap.add_argument("--h-target", type=_height_or_none, default=planner.PERIODIC_TARGET,
+                    help=f"apex height the expert targets, or 'none' (default {planner.PERIODIC_TARGET}: "
                          "the least unstable period-1 orbit)")
     ap.add_argument("--w-pair", type=float, default=1.0,
                     help="expert: weight of repeating returns (0 for the height task)")
@@ -115,11 +116,11 @@ class FVIExpert:
 
 
 class SectionExpert:
-    """The full-section-map OGY (:class:`agents.controllers.SectionOGY`) as a batch expert:
+    """The full-section-map OGY (:class:`agents.lib.controllers.SectionOGY`) as a batch expert:
     clean, deterministic labels near the orbit (and the nominal light elsewhere)."""
 
     def __init__(self, env_id: str):
-        from .controllers import SectionOGY, section_model
+        from .lib.controllers import SectionOGY, section_model
 
         self.ctrl = SectionOGY(section_model(env_id), window=1.0)
         self.cfg = f"SectionOGY(K={self.ctrl.model.K.round(2).tolist()}, window=1)"
@@ -265,7 +266,7 @@ def main(argv: list[str] | None = None) -> int:
                              "p_default": args.curriculum_default}
     (run / "config.yaml").write_text(dump_yaml({**rec, **cfg.to_block()}, sort_keys=False))
 
-    from .features import wrap_vec_env, wrapper_transform
+    from .lib.features import wrap_vec_env, wrapper_transform
 
     venv = wrap_vec_env(make_sb3_vec_env(cfg.env_id, n_envs=cfg.n_envs, **cfg.env_kwargs),
                         cfg.vec_env_wrapper)
@@ -284,7 +285,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {e}", file=sys.stderr)
             return 2
     else:
-        expert = expert_for(cfg.env_id, cfg.env_kwargs, args.h_target, args.candidates,
+        expert = planner.expert_for(cfg.env_id, cfg.env_kwargs, args.h_target, args.candidates,
                             args.horizon, args.w_pair, w_prior=args.w_prior, warm_start=False,
                             common_noise=True)
 
@@ -334,6 +335,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{status}: DAgger in {wall:.0f} s; model in {run}. Fine-tune with PPO:\n"
           f"  python -m agents.train --resume {run} --total-timesteps N")
     return 130 if status == "interrupted" else 0
+
+
+# the planner's names here before agents.lib.mpc: for one release, with a DeprecationWarning
+__getattr__ = moved_names(__name__, {n: "agents.lib.mpc" for n in
+                                     ("PERIODIC_TARGET", "MPCController", "expert_for")})
 
 
 if __name__ == "__main__":

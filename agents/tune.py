@@ -11,7 +11,7 @@ search space (:data:`SPACES`), each trial an ``agents.train`` run with its own r
 ``<out>/runs/<trial id>`` and its own config file beside it (the block of ``--config`` with the
 trial's hyperparameters). A trial's score is the mean evaluation return of its last
 evaluation (``eval/evaluations.npz``). At the end the best trial's hyperparameters are written
-as an RL Zoo block (``--yaml``, read back by :func:`agents.config.load_config` before it is
+as an RL Zoo block (``--yaml``, read back by :func:`agents.lib.config.load_config` before it is
 written), ``n_timesteps`` and every key not searched kept from ``--config``. ``--resume``
 continues an interrupted search from ``<out>/tune``: finished trials are kept, unfinished and
 errored ones run again, and a trial whose run folder holds an interrupted training continues
@@ -37,7 +37,7 @@ from typing import Any
 
 from lce_jump_env.distributed import DistributedError, maybe_ray, ray_address, ray_session
 
-from .config import ALGOS, ConfigError, dump_yaml, load_config, read_yaml
+from .lib.config import ALGOS, ConfigError, dump_yaml, load_config, read_yaml
 from .lib.tasks import task_of
 
 METRIC = "mean_reward"
@@ -104,7 +104,7 @@ def train_run(spec: dict[str, Any], config: str, run: str, seed: int) -> dict[st
     was interrupted there); its status and last evaluation."""
     import lce_jump_env  # noqa: F401 - registers the env ids (on a Ray worker too)
 
-    from .train import main as train_main
+    from .lib.training import run_training as train_main
 
     run_p = Path(run)
     meta_p = run_p / "meta.json"

@@ -63,7 +63,7 @@ def test_ppo_smoke_run_writes_its_folder(ppo_run):
 
 
 def test_callbacks_log_their_keys(ppo_run):
-    from agents.callbacks import EVAL_KEYS
+    from agents.lib.callbacks import EVAL_KEYS
 
     tags = tb_tags(ppo_run)
     for k in EVAL_KEYS + ("mean_reward", "success_rate"):

@@ -96,8 +96,9 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 def test_the_walker_sees_every_kind_of_import():
     g = _graph()
     assert "lce_jump_env.physics" in g["lce_jump_env.plant"]  # from . import physics as K
-    assert "lce_jump_env.plant" in g["agents.mpc"]  # from lce_jump_env.plant import ...
-    assert "agents.lib.tasks" in g["agents.mpc"]  # from .lib.tasks import ...
+    assert "lce_jump_env.plant" in g["agents.lib.mpc"]  # from lce_jump_env.plant import ...
+    assert "agents.lib.tasks" in g["agents.lib.mpc"]  # from .tasks import ...
+    assert "agents.lib.mpc" in g["agents.imitate"]  # from .lib import mpc as planner
     assert "agents.lib.lookahead" in g["agents.fvi"]
     assert "lce_jump_env.analysis" in g["lce_jump_env.plant"]  # an import inside a method
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
@@ -126,13 +127,74 @@ def test_the_import_graph_has_no_cycle():
     assert not gone, f"listed cycles that are gone (remove them from KNOWN_CYCLES): {gone}"
 
 
-@pytest.mark.parametrize("name", ["lce_jump_env.env:BatchCore", "lce_jump_env.env:OBS_CENTER",
-                                  "agents.train:task_of", "agents.train:git_commit",
-                                  "agents.imitate:expert_for", "agents.curriculum:StartSampler",
-                                  "agents.fvi:FVIController", "agents.fvi:lqr_cost",
-                                  "agents.mpc:_STATE_ARRAYS"])
+@pytest.mark.parametrize("name", ["lce_jump_env.env:BatchCore", "lce_jump_env.env:OBS_CENTER"])
 def test_old_import_paths_still_work(name):
     import importlib
 
     mod, attr = name.split(":")
     assert getattr(importlib.import_module(mod), attr) is not None
+
+
+#: old path -> new path of names that moved into agents.lib (shims of a library module, and the
+#: former library names of scripts): each warns and gives the same object
+MOVED = {
+    "agents.controllers:SectionOGY": "agents.lib.controllers:SectionOGY",
+    "agents.controllers:dlqr": "agents.lib.controllers:dlqr",  # (agents.lib.lqr.dlqr)
+    "agents.policies:load_policy": "agents.lib.policies:load_policy",
+    "agents.policies:ObsNormalizer": "agents.lib.policies:ObsNormalizer",
+    "agents.config:TrainConfig": "agents.lib.config:TrainConfig",
+    "agents.metrics:episode_metrics": "agents.lib.metrics:episode_metrics",
+    "agents.stats:mcnemar": "agents.lib.stats:mcnemar",
+    "agents.features:OrbitFeatures": "agents.lib.features:OrbitFeatures",
+    "agents.features:ORBIT_STATE": "agents.lib.features:ORBIT_STATE",
+    "agents.normalizer:save_vecnormalize": "agents.lib.normalizer:save_vecnormalize",
+    "agents.runlock:RunLock": "agents.lib.runlock:RunLock",
+    "agents.episodes:run_episodes": "agents.lib.episodes:run_episodes",
+    "agents.callbacks:EVAL_KEYS": "agents.lib.callbacks:EVAL_KEYS",
+    "agents.mpc:MPCController": "agents.lib.mpc:MPCController",
+    "agents.mpc:_STATE_ARRAYS": "agents.lib.mpc:_STATE_ARRAYS",
+    "agents.train:task_of": "agents.lib.tasks:task_of",
+    "agents.train:git_commit": "agents.lib.provenance:git_commit",
+    "agents.train:make_envs": "agents.lib.training:make_envs",
+    "agents.train:EVAL_SEED": "agents.lib.training:EVAL_SEED",
+    "agents.imitate:expert_for": "agents.lib.mpc:expert_for",
+    "agents.imitate:PERIODIC_TARGET": "agents.lib.mpc:PERIODIC_TARGET",
+    "agents.curriculum:StartSampler": "agents.lib.starts:StartSampler",
+    "agents.fvi:FVIController": "agents.lib.lookahead:FVIController",
+    "agents.fvi:lqr_cost": "agents.lib.lookahead:lqr_cost",
+}
+
+
+@pytest.mark.parametrize("old", sorted(MOVED))
+def test_moved_names_warn_at_their_old_path_and_are_the_same_object(old):
+    import importlib
+
+    mod, attr = old.split(":")
+    new_mod, new_attr = MOVED[old].split(":")
+    new = getattr(importlib.import_module(new_mod), new_attr)
+    with pytest.warns(DeprecationWarning, match=f"{mod}.{attr} has moved to {new_mod}"):
+        got = getattr(importlib.import_module(mod), attr)
+    assert got is new
+
+
+def test_an_old_from_import_warns_at_the_importing_line():
+    import warnings
+
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        from agents.controllers import Constant  # noqa: F401
+    assert [x.category for x in w] == [DeprecationWarning]
+    assert w[0].filename == __file__  # stacklevel: the line that imports, not the shim
+
+
+def test_an_unknown_name_at_an_old_path_is_an_attribute_error():
+    import agents.mpc
+    import agents.train
+
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        agents.mpc.nope  # noqa: B018
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        agents.train.nope  # noqa: B018
+    with pytest.raises(ImportError):
+        from agents.imitate import nope  # noqa: F401
+

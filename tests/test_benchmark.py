@@ -11,10 +11,10 @@ import pytest
 
 import agents
 import lce_jump_env  # noqa: F401
-from agents.controllers import DelayedFeedback
-from agents.episodes import hold_steps_for, run_episodes, run_single
-from agents.policies import ControllerPolicy, ObsNormalizer, SB3Policy, load_policy, mlp_forward
-from agents.stats import mcnemar, paired_bootstrap, wilson_ci
+from agents.lib.controllers import DelayedFeedback
+from agents.lib.episodes import hold_steps_for, run_episodes, run_single
+from agents.lib.policies import ControllerPolicy, ObsNormalizer, SB3Policy, load_policy, mlp_forward
+from agents.lib.stats import mcnemar, paired_bootstrap, wilson_ci
 
 MODELS = Path(__file__).resolve().parent.parent / "agents" / "models"
 
@@ -312,7 +312,7 @@ def test_hold_and_capture_variants_start_near_the_orbit():
 
 def test_section_lqr_holds_the_hold_variant():
     """The graded step's premise: the section LQR holds most starts within 1e-3."""
-    from agents.controllers import SectionOGY, section_model
+    from agents.lib.controllers import SectionOGY, section_model
 
     m = section_model("LCEBalloonJumpCycle-v0")
     pol = ControllerPolicy("lqr", "LCEBalloonJumpHold-v0", {}, lambda: SectionOGY(m, window=1.0))
@@ -323,7 +323,7 @@ def test_section_lqr_holds_the_hold_variant():
 def test_lqr_reward_of_the_orbit_features_wrapper():
     """Training mode of configs/ppo_hold.yaml: the dense reward exp(-q/rho) is large near the
     orbit and vanishes on the chaos; the observation transform does not depend on it."""
-    from agents.features import OrbitFeaturesVecEnv, wrapper_transform
+    from agents.lib.features import OrbitFeaturesVecEnv, wrapper_transform
     from lce_jump_env.vector import make_sb3_vec_env
 
     def bonus(env_id):

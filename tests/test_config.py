@@ -7,7 +7,7 @@ import pytest
 pytest.importorskip("stable_baselines3")
 yaml = pytest.importorskip("yaml")
 
-from agents.config import ConfigError, TrainConfig, load_config  # noqa: E402
+from agents.lib.config import ConfigError, TrainConfig, load_config  # noqa: E402
 
 
 @pytest.mark.parametrize("algo", ["ppo", "sac"])

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.controllers import (Batch, Constant, DelayedFeedback, OGYController, RandomController,
+from agents.lib.controllers import (Batch, Constant, DelayedFeedback, OGYController, RandomController,
                                 ReturnMap, fit_return_map, rollout)
-from agents.metrics import episode_metrics, mean_ci, returns_to_stabilise, wilson_ci
+from agents.lib.metrics import episode_metrics, mean_ci, returns_to_stabilise, wilson_ci
 
 
 def logistic_runs(controller=None, r=3.9, n=400, seed=0, amp=0.0):
@@ -123,7 +123,7 @@ def test_newton_finds_the_stable_period1_orbit_and_the_env_holds_it():
 
 def test_benchmark_task_envs():
     from agents.benchmark import DEFAULT_TASKS, env_of
-    from agents.train import task_of, task_targets
+    from agents.lib.tasks import task_of, task_targets
 
     assert task_targets(task_of(*env_of("period2_cycle")))[0] == 2
     assert task_targets(task_of(*env_of("period2")))[0] == 2
@@ -136,7 +136,7 @@ def test_section_ogy_holds_the_period1_orbit_it_is_built_on():
     h = 2.505 orbit from its fixed point, and the fixed point is one of the exact map."""
     import gymnasium as gym
 
-    from agents.controllers import SectionOGY, section_model
+    from agents.lib.controllers import SectionOGY, section_model
 
     m = section_model()
     assert m.residual < 1e-10

@@ -113,8 +113,8 @@ def test_exported_student_loads_as_a_policy(tmp_path):
 
     import agents
     from agents.distill import DistillConfig, _Student, export_sb3
-    from agents.episodes import run_episodes, run_single
-    from agents.features import wrapper_transform
+    from agents.lib.episodes import run_episodes, run_single
+    from agents.lib.features import wrapper_transform
 
     cfg = DistillConfig()
     ppo = cfg.ppo()

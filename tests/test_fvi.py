@@ -13,7 +13,8 @@ import pytest
 pytest.importorskip("torch")
 
 from agents import fvi  # noqa: E402
-from agents.controllers import rollout  # noqa: E402
+from agents.lib.controllers import rollout  # noqa: E402
+from agents.lib.lookahead import FVIController  # noqa: E402
 
 MODEL = Path(__file__).resolve().parents[1] / "agents" / "models" / "fvi_period1_cycle"
 TINY = dict(n_random_envs=4, n_near=40, iters_first=2, iters=1, epochs=1, eval_episodes=2,
@@ -61,24 +62,24 @@ def test_tiny_run_writes_its_folder_and_resumes(tmp_path):
         fvi.main(["--out", str(out), "--rounds", "3", "--seed", "5"])
     assert e.value.code == 2
     dest = fvi.export(out, tmp_path / "exported")
-    ctrl = fvi.FVIController.load(dest)
+    ctrl = FVIController.load(dest)
     assert ctrl.cands.size == 21 and ctrl.gamma == 0.95
     assert not (dest / "data.npz").exists()
 
 
 def test_load_and_attach_errors(tmp_path):
     with pytest.raises(FileNotFoundError, match="model.json"):
-        fvi.FVIController.load(tmp_path)
+        FVIController.load(tmp_path)
     with pytest.raises(FileNotFoundError, match="not a finished"):
         fvi.export(tmp_path, tmp_path / "x")
-    ctrl = fvi.FVIController(None, {"x_star": [0] * 4, "P": np.eye(4).tolist(), "rho": 1.0,
+    ctrl = FVIController(None, {"x_star": [0] * 4, "P": np.eye(4).tolist(), "rho": 1.0,
                                     "gamma": 0.9, "n_candidates": 5})
     venv = gym.make_vec("LCEBalloonJump-v0", num_envs=1, vectorization_mode="vector_entry_point")
     with pytest.raises(ValueError, match="decision='cycle'"):
         ctrl.attach(venv)
     venv.close()
     with pytest.raises(RuntimeError, match="attach"):
-        fvi.FVIController(None, {"x_star": [0] * 4, "P": np.eye(4).tolist(), "rho": 1.0,
+        FVIController(None, {"x_star": [0] * 4, "P": np.eye(4).tolist(), "rho": 1.0,
                                  "gamma": 0.9, "n_candidates": 5}).act_batch(None)
 
 
@@ -98,7 +99,7 @@ def test_hold_q_hands_over_to_the_section_lqr_near_the_orbit():
     venv = gym.make_vec("LCEBalloonJumpCapture-v0", num_envs=16,
                         vectorization_mode="vector_entry_point", obs_noise=1e-4)
     obs, _ = venv.reset(seed=3)
-    plain, hyb = fvi.FVIController.load(MODEL), fvi.FVIController.load(MODEL, hold_q=1.0)
+    plain, hyb = FVIController.load(MODEL), FVIController.load(MODEL, hold_q=1.0)
     plain.attach(venv)
     hyb.attach(venv)
     a0, a1 = plain.act_batch(obs)[:, 0], hyb.act_batch(obs)[:, 0]
@@ -109,7 +110,7 @@ def test_hold_q_hands_over_to_the_section_lqr_near_the_orbit():
     lqr = np.clip(-(x - hyb.rew.xs) @ hyb.K, -1, 1)
     assert np.array_equal(a1[near], lqr[near]) and not np.array_equal(a1[near], a0[near])
     with pytest.raises(ValueError, match="hold_q"):
-        fvi.FVIController.load(MODEL, hold_q=-1.0)
+        FVIController.load(MODEL, hold_q=-1.0)
 
 
 @pytest.mark.skipif(not (MODEL / "model.json").is_file(), reason="no shipped fvi model")
@@ -117,10 +118,10 @@ def test_shipped_value_stabilises_period_one_from_chaos():
     """The benchmark's claim (docs/benchmark.md, period1_cycle/fvi) on its first 4 seeds."""
     meta = json.loads((MODEL / "meta.json").read_text())
     assert meta["wall_seconds_total"] < 30 * 60
-    eps = rollout("LCEBalloonJumpCycle-v0", fvi.FVIController.load(MODEL), 20_000, 4)
+    eps = rollout("LCEBalloonJumpCycle-v0", FVIController.load(MODEL), 20_000, 4)
     assert sum(bool(e.success) for e in eps) >= 3
     assert all(e.actions.std() > 0 for e in eps)  # it controls: the light is not held
-    from agents.controllers import Batch, Constant
+    from agents.lib.controllers import Batch, Constant
 
     free = rollout("LCEBalloonJumpCycle-v0", Batch(lambda: Constant(0.0), 4), 20_000, 4)
     assert not any(e.success for e in free)  # the same seeds left alone stay chaotic
@@ -159,10 +160,10 @@ def test_dagger_takes_fvi_as_its_expert(tmp_path, capsys):
 
 @pytest.mark.skipif(not (MODEL / "model.json").is_file(), reason="no shipped fvi model")
 def test_speed_table_counts_the_simulated_beats(monkeypatch):
-    from agents import mpc
+    from agents.lib import mpc
 
     # a tiny planner keeps the test short; the beat count follows its settings
-    monkeypatch.setattr("agents.imitate.expert_for",
+    monkeypatch.setattr("agents.lib.mpc.expert_for",
                         lambda *a, **k: mpc.MPCController(n_candidates=2, horizon=1, hold=1, tail=0,
                                                           iters=1))
     rows = {n: (t, b) for n, t, b in fvi.speed(MODEL, episodes=1, repeats=1)}

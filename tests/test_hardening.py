@@ -34,7 +34,7 @@ def _bomb(path: Path, levels: int = 9) -> Path:
 
 def test_yaml_alias_bomb_is_refused_at_once(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from agents.config import ConfigError, load_config
+    from agents.lib.config import ConfigError, load_config
 
     p = _bomb(tmp_path / "bomb.yaml")
     t0 = time.perf_counter()
@@ -45,7 +45,7 @@ def test_yaml_alias_bomb_is_refused_at_once(tmp_path):
 
 def test_yaml_alias_alone_is_refused(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from agents.config import ConfigError, read_yaml
+    from agents.lib.config import ConfigError, read_yaml
 
     p = tmp_path / "a.yaml"
     p.write_text("x: &n 3\ny: *n\n")
@@ -55,7 +55,7 @@ def test_yaml_alias_alone_is_refused(tmp_path):
 
 def test_written_configs_have_no_aliases():
     pytest.importorskip("stable_baselines3")
-    from agents.config import dump_yaml
+    from agents.lib.config import dump_yaml
 
     shared = {"net_arch": [64, 64]}
     text = dump_yaml({"a": shared, "b": shared})
@@ -103,7 +103,7 @@ def test_constructor_failure_removes_the_new_run_folder(tmp_path, capsys):
 
 def test_run_lock_refuses_a_live_pid_and_takes_over_a_dead_one(tmp_path, capsys):
     pytest.importorskip("stable_baselines3")
-    from agents.runlock import LOCK_NAME, RunLock, RunLockedError
+    from agents.lib.runlock import LOCK_NAME, RunLock, RunLockedError
 
     # a live process other than this one
     other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
@@ -128,7 +128,7 @@ def test_run_lock_refuses_a_live_pid_and_takes_over_a_dead_one(tmp_path, capsys)
 
 def test_second_training_into_a_locked_folder_is_refused(tmp_path, capsys):
     pytest.importorskip("stable_baselines3")
-    from agents.runlock import LOCK_NAME
+    from agents.lib.runlock import LOCK_NAME
     from agents.train import main
 
     run = tmp_path / "run"
@@ -147,7 +147,7 @@ def test_second_training_into_a_locked_folder_is_refused(tmp_path, capsys):
 
 
 def _tiny_cfg():
-    from agents.config import TrainConfig
+    from agents.lib.config import TrainConfig
 
     return TrainConfig(algo="ppo", env_id="LCEBalloonJump-v0", n_envs=1, n_timesteps=64,
                        normalize={"norm_obs": True, "norm_reward": True})
@@ -155,7 +155,7 @@ def _tiny_cfg():
 
 def test_resume_appends_to_monitor_csv(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from agents.train import make_envs
+    from agents.lib.training import make_envs
 
     old = '#{"t_start": 1.0, "env_id": "None"}\nr,l,t,episode_mean_apex_height,episode_period\n' \
           '1.5,10,0.1,2.0,1\n'
@@ -176,7 +176,7 @@ def test_vecnormalize_npz_round_trip_is_data_only(tmp_path):
     pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.normalizer import NPZ_KEYS, load_vecnormalize, read_stats, save_vecnormalize
+    from agents.lib.normalizer import NPZ_KEYS, load_vecnormalize, read_stats, save_vecnormalize
     from lce_jump_env.vector import make_sb3_vec_env
 
     vn = VecNormalize(make_sb3_vec_env("LCEBalloonJump-v0", n_envs=2), gamma=0.97, clip_obs=5.0)
@@ -195,7 +195,7 @@ def test_vecnormalize_npz_round_trip_is_data_only(tmp_path):
     obs = np.random.default_rng(0).normal(size=(2, vn.observation_space.shape[0]))
     assert np.array_equal(back.normalize_obs(obs), vn.normalize_obs(obs))
     # shape and content are checked
-    from agents.normalizer import NormalizerError
+    from agents.lib.normalizer import NormalizerError
 
     d = dict(np.load(path))
     d["obs_mean"] = d["obs_mean"][:-1]
@@ -219,8 +219,8 @@ class _Exploit:
 
 def test_resume_refuses_a_pickled_normaliser_without_trust(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from agents.config import ConfigError
-    from agents.train import make_envs
+    from agents.lib.config import ConfigError
+    from agents.lib.training import make_envs
 
     marker = tmp_path / "pwned"
     (tmp_path / "vecnormalize.pkl").write_bytes(pickle.dumps(_Exploit(str(marker))))
@@ -233,8 +233,8 @@ def test_resume_reads_the_npz_not_the_pickle(tmp_path):
     pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.normalizer import save_vecnormalize
-    from agents.train import make_envs
+    from agents.lib.normalizer import save_vecnormalize
+    from agents.lib.training import make_envs
     from lce_jump_env.vector import make_sb3_vec_env
 
     vn = VecNormalize(make_sb3_vec_env("LCEBalloonJump-v0", n_envs=1))
@@ -249,7 +249,7 @@ def test_resume_reads_the_npz_not_the_pickle(tmp_path):
 
 def test_train_cli_has_trust_pickle():
     pytest.importorskip("stable_baselines3")
-    from agents.train import parse_args
+    from agents.lib.training import parse_args
 
     assert parse_args(["--resume", "x", "--trust-pickle"]).trust_pickle
     assert not parse_args(["--resume", "x"]).trust_pickle
@@ -257,7 +257,7 @@ def test_train_cli_has_trust_pickle():
 
 def test_records_are_strict_json(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from agents.metrics import strict_json
+    from agents.lib.metrics import strict_json
 
     text = strict_json({"a": float("nan"), "b": [1.0, float("inf")], "c": np.float64(2.0)})
     assert json.loads(text, parse_constant=lambda c: pytest.fail(f"bare {c}")) == \
@@ -266,7 +266,7 @@ def test_records_are_strict_json(tmp_path):
 
 def test_chaos_metrics_jsonl_is_strict_json(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from agents.callbacks import ChaosMetricsCallback
+    from agents.lib.callbacks import ChaosMetricsCallback
 
     class Rec:
         def pop_episodes(self):

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import lce_jump_env  # noqa: F401  (registers the envs)
-from agents.controllers import Batch, Constant, rollout
-from agents.mpc import _STATE_ARRAYS, PERIODIC_TARGET, MPCConfig, MPCController
+from agents.lib.controllers import Batch, Constant, rollout
+from agents.lib.mpc import _STATE_ARRAYS, PERIODIC_TARGET, MPCConfig, MPCController
 from lce_jump_env import physics as K
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -124,7 +124,7 @@ def test_dagger_bad_config_is_a_clear_error(tmp_path):
 
 
 def test_start_sampler_grows_its_depth_and_keeps_default_starts():
-    from agents.curriculum import StartSampler
+    from agents.lib.starts import StartSampler
 
     states = np.arange(40, dtype=float).reshape(8, 5)
     beats = np.array([-1, 0, 0, 3, 7, 12, 30, -1])
@@ -188,7 +188,7 @@ def test_training_with_a_curriculum_starts_from_the_pool(tmp_path):
 
 
 def test_orbit_features_are_the_scaled_clipped_deviation():
-    from agents.features import ORBIT_STATE, OrbitFeatures, parse_wrappers, wrapper_transform
+    from agents.lib.features import ORBIT_STATE, OrbitFeatures, parse_wrappers, wrapper_transform
     from lce_jump_env.env import OBS_CENTER, OBS_SCALE
 
     f = OrbitFeatures(scale=0.01, clip=5.0)
@@ -209,7 +209,7 @@ def test_orbit_features_are_the_scaled_clipped_deviation():
 
 
 def test_config_rejects_a_bad_vec_env_wrapper(tmp_path):
-    from agents.config import ConfigError, load_config
+    from agents.lib.config import ConfigError, load_config
 
     bad = tmp_path / "c.yaml"
     bad.write_text("LCEBalloonJumpCycle-v0:\n  vec_env_wrapper: [foo.Bar]\n")
@@ -221,8 +221,8 @@ def test_config_rejects_a_bad_vec_env_wrapper(tmp_path):
 
 def test_section_ogy_dagger_labels_are_the_controllers_actions(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from agents.controllers import SectionOGY, section_model
-    from agents.curriculum import StartSampler
+    from agents.lib.controllers import SectionOGY, section_model
+    from agents.lib.starts import StartSampler
     from agents.imitate import SectionExpert, rollout_round
 
     venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=1, vectorization_mode="vector_entry_point")
@@ -240,7 +240,7 @@ def test_section_ogy_dagger_labels_are_the_controllers_actions(tmp_path):
 
 def test_distance_shaping_adds_to_the_reward_only_in_training():
     pytest.importorskip("stable_baselines3")
-    from agents.features import OrbitFeaturesVecEnv, parse_wrappers
+    from agents.lib.features import OrbitFeaturesVecEnv, parse_wrappers
     from lce_jump_env.vector import make_sb3_vec_env
 
     plain = OrbitFeaturesVecEnv(make_sb3_vec_env("LCEBalloonJumpCycle-v0", n_envs=2))

@@ -402,7 +402,7 @@ def test_tune_search_two_trials_writes_its_block_and_resumes(cluster, tmp_path):
 
     import ray
 
-    from agents.config import load_config, read_yaml
+    from agents.lib.config import load_config, read_yaml
     from agents.tune import SPACES, main
 
     out, best = tmp_path / "search", tmp_path / "ppo_tuned.yaml"

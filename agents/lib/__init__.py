@@ -1,13 +1,35 @@
-"""The library of ``agents/``: what its scripts share (scripts import it and never each other).
+"""The library of ``agents/``: what its scripts share (scripts import it and ``lce_jump_env``,
+never each other).
 
-- :mod:`agents.lib.tasks`: the task an env id builds and the targets of its chaos metrics;
-- :mod:`agents.lib.provenance`: the git commit and the provenance every run folder records;
-- :mod:`agents.lib.lqr`: the discrete LQR (one Riccati recursion for every controller);
+Controllers and their protocol:
+
+- :mod:`agents.lib.policies`: the policy protocol every controller is run through
+  (``reset``/``act``, ``batch(n)`` -> ``reset(seeds)``/``act_batch``), the loader of every
+  shipped controller (``agents.load_policy``), the SB3 adapter;
+- :mod:`agents.lib.controllers`: the classical controllers (constant, random, delayed
+  feedback, return-map and full-section-map OGY) and ``rollout``;
+- :mod:`agents.lib.mpc`: the model-predictive planner (``MPCController``, ``expert_for``,
+  ``PERIODIC_TARGET``, ``PhiObserver``);
 - :mod:`agents.lib.lookahead`: the one-beat model and the one-step lookahead controller of a
   fitted value (:mod:`agents.fvi` trains it);
-- :mod:`agents.lib.starts`: start-state sampling of the reverse curriculum
-  (:mod:`agents.curriculum` collects the pool).
+- :mod:`agents.lib.section`, :mod:`agents.lib.lqr`, :mod:`agents.lib.batch`,
+  :mod:`agents.lib.mlp`: the section map's linear model, the discrete LQR, the batch
+  adapter, the batch-invariant MLP forward pass.
 
-The other library modules of ``agents/`` (``config``, ``controllers``, ``mpc``, ``features``,
-``metrics``, ``callbacks``, ``normalizer``, ``policies``, ...) still sit beside the scripts.
+Running and judging them:
+
+- :mod:`agents.lib.episodes`: episodes of any policy on the vector env (equal to one env per
+  seed); :mod:`agents.lib.metrics`, :mod:`agents.lib.stats`: episode metrics, confidence
+  intervals and paired tests.
+
+Training:
+
+- :mod:`agents.lib.training`: the runner of ``python -m agents.train`` (``agents.tune`` runs it
+  per trial); :mod:`agents.lib.config`: typed RL Zoo style configs; :mod:`agents.lib.callbacks`:
+  chaos metrics in TensorBoard; :mod:`agents.lib.features`: orbit-deviation observations;
+  :mod:`agents.lib.normalizer`: ``VecNormalize`` statistics as data; :mod:`agents.lib.runlock`:
+  one training per run folder; :mod:`agents.lib.starts`: start states of the reverse curriculum;
+- :mod:`agents.lib.tasks`, :mod:`agents.lib.provenance`, :mod:`agents.lib.settings`: the task of
+  an env id, the provenance of a run folder, settings dataclasses from a dict;
+- :mod:`agents.lib.compat`: the old import paths (a ``DeprecationWarning`` for one release).
 """

@@ -125,7 +125,7 @@ def plant_for_fvi(venv: Any) -> BalloonBatch:
 
 class FVIController:
     """One-step lookahead with a learned value (batch controller for
-    :func:`agents.controllers.rollout`): at each decision the candidate actions are simulated
+    :func:`agents.lib.controllers.rollout`): at each decision the candidate actions are simulated
     for one beat on copies of the env's core and the best ``r + gamma V`` is taken."""
 
     def __init__(self, net: Any, model: dict[str, Any], explore_eps: float = 0.0, seed: int = 0,
@@ -151,7 +151,7 @@ class FVIController:
 
     def value(self, X: np.ndarray) -> np.ndarray:
         """The learned value of section states ``X`` (..., 4), row by row in float64
-        (:func:`agents.policies.mlp_forward`): a decision does not depend on the batch."""
+        (:func:`agents.lib.policies.mlp_forward`): a decision does not depend on the batch."""
         from .mlp import mlp_forward, torch_layers
 
         if self._layers is None:

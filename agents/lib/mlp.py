@@ -3,7 +3,7 @@
 A torch batch forward pass rounds differently with the batch size, and the chaos amplifies a
 difference of 1e-7 into another outcome; here each row sums its inputs in one fixed order, so a
 policy or a value acts on one env exactly as on that env in a batch of any size
-(:mod:`agents.policies`, :class:`agents.lib.lookahead.FVIController`).
+(:mod:`agents.lib.policies`, :class:`agents.lib.lookahead.FVIController`).
 """
 
 from __future__ import annotations

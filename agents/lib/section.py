@@ -1,5 +1,5 @@
 """The section map of a one-decision-per-cycle env at a period-1 orbit: its fixed point, its
-Jacobians and the LQR gain (the model behind ``agents.controllers.SectionOGY`` and the reward of
+Jacobians and the LQR gain (the model behind ``agents.lib.controllers.SectionOGY`` and the reward of
 :mod:`agents.fvi`)."""
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ from typing import Any
 
 from lce_jump_env.tasks import Task, make_task
 
-from ..config import ConfigError
+from .config import ConfigError
 
 __all__ = ["task_of", "task_targets"]
 

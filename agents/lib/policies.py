@@ -1,0 +1,290 @@
+"""One loader for every shipped controller, and the policy protocol the benchmark runs.
+
+    policy = agents.load_policy("agents/models/ppo_period2_cycle")
+    env = gym.make(policy.env_id, **policy.env_kwargs)
+    obs, info = env.reset(seed=0)
+    policy.reset(seed=0, env=env)          # env is needed only by planners (needs_simulator)
+    obs, r, term, trunc, info = env.step(policy.act(obs, info))
+
+A :class:`Policy` acts for one env. ``policy.batch(n)`` gives the same controller for ``n``
+envs of a vector env (``reset(seeds)``, ``act_batch(obs, infos)``, and ``attach(venv)`` for
+planners); row ``i`` of a batch acts exactly as the single policy does on that env, whatever
+``n`` is: the network of an SB3 policy is evaluated row by row by a numba kernel with a fixed
+summation order (a torch batch forward pass rounds differently with the batch size, and the
+chaos amplifies a difference of 1e-7 into another outcome).
+
+Two leagues: *policies* act from the observation alone (``needs_simulator = False``: SB3 models,
+the classical controllers); *planners* read the simulator's state or simulate candidate actions
+on copies of it (``needs_simulator = True``: :mod:`agents.fvi`, :mod:`agents.lib.mpc`).
+
+Loading reads data only: the network weights from the ``policy.pth`` inside ``model.zip`` with
+``torch.load(weights_only=True)`` and the architecture from the run's ``config.yaml``; the
+observation statistics from ``vecnormalize.npz``. SB3's own ``.zip`` loader unpickles parts of
+the file, and ``vecnormalize.pkl`` is a pickle: a pickle from someone else is code, so it is
+read only with ``trust_pickle=True``.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+__all__ = ["Policy", "SB3Policy", "PlannerPolicy", "ControllerPolicy", "load_policy",
+           "ObsNormalizer", "mlp_forward"]
+
+# the batch-invariant MLP forward pass: agents.lib.mlp (imported here from its old place)
+from .mlp import ACT_NAMES as _ACT_NAMES, ACT_NONE, mlp_forward, torch_layers  # noqa: E402,F401
+
+
+# ----------------------------------------------------------------------------------------------
+# observation normalisation (data only)
+# ----------------------------------------------------------------------------------------------
+class ObsNormalizer:
+    """``clip((obs - mean) / sqrt(var + eps), -clip, clip)``: SB3 ``VecNormalize``'s observation
+    transform, read from a data-only ``vecnormalize.npz``."""
+
+    def __init__(self, mean: np.ndarray, var: np.ndarray, clip: float, eps: float,
+                 enabled: bool = True):
+        self.mean, self.var = np.asarray(mean, float), np.asarray(var, float)
+        self.clip, self.eps, self.enabled = float(clip), float(eps), bool(enabled)
+        self.scale = np.sqrt(self.var + self.eps)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "ObsNormalizer":
+        """From a ``vecnormalize.npz`` (checked by :func:`agents.lib.normalizer.read_stats`)."""
+        from .normalizer import read_stats
+
+        d = read_stats(path)
+        return cls(d["obs_mean"], d["obs_var"], float(d["clip_obs"]), float(d["epsilon"]),
+                   bool(d["norm_obs"]))
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        o = np.asarray(obs, np.float64)
+        if not self.enabled:
+            return o
+        return np.clip((o - self.mean) / self.scale, -self.clip, self.clip)
+
+
+def _obs_normalizer(d: Path, trust_pickle: bool) -> ObsNormalizer | None:
+    npz, pkl = d / "vecnormalize.npz", d / "vecnormalize.pkl"
+    if npz.is_file():
+        return ObsNormalizer.load(npz)
+    if pkl.is_file():
+        if not trust_pickle:
+            raise PermissionError(
+                f"{pkl} is a pickle, and loading a pickle runs code from it. Convert a file you "
+                f"made yourself with `python -m agents.policies --to-npz {d}` (or pass "
+                f"trust_pickle=True / --trust-pickle); never for a folder from someone else")
+        import pickle
+
+        with open(pkl, "rb") as f:
+            v = pickle.load(f)  # noqa: S301 - the user said they trust this file
+        return ObsNormalizer(v.obs_rms.mean, v.obs_rms.var, v.clip_obs, v.epsilon, v.norm_obs)
+    return None
+
+
+# ----------------------------------------------------------------------------------------------
+# policies
+# ----------------------------------------------------------------------------------------------
+class Policy:
+    """A controller for one env of ``env_id`` (built with ``gym.make(env_id, **env_kwargs)``).
+
+    ``reset(seed=None, env=None)`` starts an episode (planners need ``env``), ``act(obs, info)``
+    returns the action. ``batch(n)`` is the same controller for ``n`` envs of a vector env.
+    """
+
+    name: str = "policy"
+    needs_simulator: bool = False
+    env_id: str = "LCEBalloonJump-v0"
+    env_kwargs: dict[str, Any]
+    description: str = ""
+
+    def batch(self, n: int) -> Any:
+        raise NotImplementedError
+
+    def reset(self, seed: int | None = None, env: Any = None) -> None:
+        self._one = self.batch(1)
+        if hasattr(self._one, "attach"):
+            if env is None:
+                raise ValueError(f"{self.name} is a planner: it reads the simulator, so pass the "
+                                 f"env it controls: policy.reset(seed=..., env=env)")
+            self._one.attach(env)
+        self._one.reset([0 if seed is None else int(seed)])
+
+    def act(self, obs: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
+        if getattr(self, "_one", None) is None:
+            raise RuntimeError(f"{self.name}: call reset() before act()")
+        a = self._one.act_batch(np.asarray(obs)[None], [info or {}])
+        return np.asarray(a, np.float64).reshape(-1)
+
+    def __repr__(self) -> str:
+        kw = f", {self.env_kwargs}" if self.env_kwargs else ""
+        return f"<{type(self).__name__} {self.name} on {self.env_id}{kw}>"
+
+
+class _SB3Batch:
+    def __init__(self, pol: "SB3Policy", n: int):
+        self.pol, self.n = pol, n
+
+    def reset(self, seeds: Sequence[int]) -> None:
+        pass
+
+    def act_batch(self, obs: np.ndarray, infos: Any = None) -> np.ndarray:
+        return self.pol.forward(obs)
+
+
+class SB3Policy(Policy):
+    """The deterministic action of a trained SB3 PPO or SAC model (MLP policy), evaluated
+    with :func:`mlp_forward` from its weights and ``vecnormalize.npz``. A PPO model of a
+    ``Discrete`` action (trained with the env option ``action_levels``) takes its most likely
+    level and returns the normalised action of that level."""
+
+    def __init__(self, folder: str | Path, trust_pickle: bool = False):
+        import torch
+        import yaml
+
+        d = Path(folder)
+        zp = d / "model.zip"
+        if not zp.is_file():
+            raise FileNotFoundError(f"{zp} is missing: not a trained SB3 run folder")
+        cfg_p = d / "config.yaml"
+        if not cfg_p.is_file():
+            raise FileNotFoundError(f"{cfg_p} is missing: the policy's env and architecture are "
+                                    f"read from the run's config.yaml (agents.train writes it)")
+        rec = yaml.safe_load(cfg_p.read_text()) or {}
+        try:
+            algo, env_id = rec["algo"], rec["env_id"]
+        except KeyError as e:
+            raise ValueError(f"{cfg_p}: no {e.args[0]!r} entry") from None
+        block = rec.get(env_id, {}) or {}
+        try:
+            with zipfile.ZipFile(zp) as z:
+                state = torch.load(io.BytesIO(z.read("policy.pth")), weights_only=True,
+                                   map_location="cpu")
+        except (zipfile.BadZipFile, KeyError, RuntimeError, EOFError) as e:
+            raise ValueError(f"{zp}: not a readable SB3 model ({type(e).__name__}: {e})") from None
+        pk = block.get("policy_kwargs") or {}
+        act_name = str(pk.get("activation_fn", "tanh" if algo == "ppo" else "relu"))
+        act_name = act_name.split(".")[-1].lower()
+        if act_name not in _ACT_NAMES:
+            raise ValueError(f"{cfg_p}: activation {pk.get('activation_fn')!r} not supported "
+                             f"(expected one of {sorted(_ACT_NAMES)})")
+        act = _ACT_NAMES[act_name]
+        if algo == "ppo":
+            hidden = torch_layers(None, state, "mlp_extractor.policy_net.", act)
+            head = [(state["action_net.weight"].double().numpy().copy(),
+                     state["action_net.bias"].double().numpy().copy(), ACT_NONE)]
+            self.squash = False
+        elif algo == "sac":
+            hidden = torch_layers(None, state, "actor.latent_pi.", act)
+            head = [(state["actor.mu.weight"].double().numpy().copy(),
+                     state["actor.mu.bias"].double().numpy().copy(), ACT_NONE)]
+            self.squash = True
+        else:
+            raise ValueError(f"{cfg_p}: algo {algo!r} not supported (ppo or sac)")
+        self.layers = hidden + head
+        levels = int((block.get("env_kwargs") or {}).get("action_levels") or 0)
+        if levels and algo != "ppo":
+            raise ValueError(f"{cfg_p}: a discrete action (action_levels) needs ppo, not {algo}")
+        #: the band's levels of a categorical policy (trained with ``action_levels``), which it
+        #: returns as the normalised actions they stand for (None: a continuous policy)
+        self.levels = np.linspace(-1.0, 1.0, levels).astype(np.float32).astype(np.float64) \
+            if levels else None
+        from .features import wrapper_transform
+
+        self.transform = wrapper_transform(block.get("vec_env_wrapper"))
+        self.norm = _obs_normalizer(d, trust_pickle)
+        norm_cfg = block.get("normalize")
+        wants = bool(norm_cfg) and (not isinstance(norm_cfg, dict) or norm_cfg.get("norm_obs", True))
+        if wants and self.norm is None:
+            raise FileNotFoundError(f"{d}: the run normalised its observations (config.yaml "
+                                    f"'normalize'), but vecnormalize.npz is missing")
+        self.name, self.algo, self.folder = f"{algo}", algo, d
+        self.env_id = env_id
+        # a categorical policy acts with the levels' values on the continuous-action env (the
+        # same plant steps, bit for bit), so it runs wherever a continuous policy runs
+        self.env_kwargs = {k: v for k, v in (block.get("env_kwargs") or {}).items()
+                           if k != "action_levels"}
+        meta_p = d / "meta.json"
+        meta = json.loads(meta_p.read_text()) if meta_p.is_file() else {}
+        self.meta = meta
+        self.description = (f"{meta.get('num_timesteps', '?')} steps, "
+                            f"{meta.get('wall_seconds_total', float('nan')) / 60:.1f} min")
+
+    def forward(self, obs: np.ndarray) -> np.ndarray:
+        """Deterministic actions of a batch of raw observations (n, obs_dim)."""
+        o = np.asarray(obs, np.float32)
+        if self.transform is not None:  # the run's vec_env_wrapper, as in training
+            o = self.transform(o)
+        x = self.norm(o) if self.norm is not None else np.asarray(o, np.float64)
+        out = mlp_forward(x, self.layers)
+        if self.levels is not None:
+            return self.levels[out.argmax(axis=1)][:, None]
+        return np.tanh(out) if self.squash else np.clip(out, -1.0, 1.0)
+
+    def batch(self, n: int) -> _SB3Batch:
+        return _SB3Batch(self, n)
+
+
+class PlannerPolicy(Policy):
+    """A planner (reads or simulates the simulator): ``factory(n)`` builds its batch
+    controller, which the benchmark attaches to the vector env."""
+
+    needs_simulator = True
+
+    def __init__(self, name: str, env_id: str, env_kwargs: dict[str, Any],
+                 factory: Callable[[int], Any], description: str = ""):
+        self.name, self.env_id, self.env_kwargs = name, env_id, dict(env_kwargs)
+        self.factory, self.description = factory, description
+
+    def batch(self, n: int) -> Any:
+        return self.factory(n)
+
+
+class ControllerPolicy(Policy):
+    """A controller that acts from observations (and the step's ``info``), one instance per
+    env built by ``factory()`` (the classical controllers of :mod:`agents.lib.controllers`)."""
+
+    def __init__(self, name: str, env_id: str, env_kwargs: dict[str, Any],
+                 factory: Callable[[], Any], description: str = ""):
+        self.name, self.env_id, self.env_kwargs = name, env_id, dict(env_kwargs)
+        self.factory, self.description = factory, description
+
+    def batch(self, n: int) -> Any:
+        from .batch import Batch
+
+        return Batch(self.factory, n)
+
+
+def load_policy(path: str | Path, *, trust_pickle: bool = False) -> Policy:
+    """The controller saved in ``path``: an :mod:`agents.train` run folder (SB3 PPO/SAC) or an
+    :mod:`agents.fvi` folder (a planner). Raises ``FileNotFoundError`` naming what is missing."""
+    d = Path(path)
+    if not d.exists():
+        raise FileNotFoundError(f"no model folder {str(d)!r}: expected a folder with model.zip "
+                                f"(agents.train) or model.json (agents.fvi); the shipped ones "
+                                f"are under agents/models/")
+    if d.is_file():
+        d = d.parent
+    if (d / "model.zip").is_file():
+        return SB3Policy(d, trust_pickle=trust_pickle)
+    if (d / "model.json").is_file():
+        from .lookahead import FVIController
+
+        model = json.loads((d / "model.json").read_text())
+        env_id = model.get("env_id", "LCEBalloonJumpCycle-v0")
+        FVIController.load(d)  # fail here, not at the first episode
+        meta = json.loads((d / "meta.json").read_text()) if (d / "meta.json").is_file() else {}
+        best = max(meta.get("rounds", [{}]), key=lambda r: r.get("eval_success", -1))
+        desc = (f"one-step lookahead ({model.get('n_candidates', '?')} actions x 1 beat on the "
+                f"simulator) on a value from fitted value iteration, round "
+                f"{best.get('round', '?')} of {len(meta.get('rounds', []))}, "
+                f"{meta.get('wall_seconds_total', float('nan')) / 60:.1f} min")
+        return PlannerPolicy("fvi", env_id, {}, lambda n: FVIController.load(d), desc)
+    raise FileNotFoundError(f"{d}: neither model.zip (agents.train) nor model.json (agents.fvi) "
+                            f"is there")
