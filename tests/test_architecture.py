@@ -162,6 +162,9 @@ MOVED = {
     "agents.curriculum:StartSampler": "agents.lib.starts:StartSampler",
     "agents.fvi:FVIController": "agents.lib.lookahead:FVIController",
     "agents.fvi:lqr_cost": "agents.lib.lookahead:lqr_cost",
+    "agents.benchmark:CLASSICAL": "agents.lib.registry:CLASSICAL",
+    "agents.benchmark:summary": "agents.lib.report:summary",
+    "agents.benchmark:plots": "agents.lib.report:plots",
 }
 
 

@@ -353,7 +353,7 @@ def test_lqr_reward_of_the_orbit_features_wrapper():
 def test_a_plant_at_rest_is_no_success():
     """Seed 20001 with +-2 % parameters: the beating dies (R_p above the lit equilibrium), the
     balloon rests with equal rest heights and the env says is_success; the benchmark does not."""
-    from agents.benchmark import ConstantPolicy
+    from agents.lib.registry import ConstantPolicy
 
     env = gym.make("LCEBalloonJumpCycle-v0", param_jitter=0.02)
     env.reset(seed=20001)

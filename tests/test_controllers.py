@@ -122,7 +122,7 @@ def test_newton_finds_the_stable_period1_orbit_and_the_env_holds_it():
 
 
 def test_benchmark_task_envs():
-    from agents.benchmark import DEFAULT_TASKS, env_of
+    from agents.lib.registry import DEFAULT_TASKS, env_of
     from agents.lib.tasks import task_of, task_targets
 
     assert task_targets(task_of(*env_of("period2_cycle")))[0] == 2

@@ -20,7 +20,10 @@ Running and judging them:
 
 - :mod:`agents.lib.episodes`: episodes of any policy on the vector env (equal to one env per
   seed); :mod:`agents.lib.metrics`, :mod:`agents.lib.stats`: episode metrics, confidence
-  intervals and paired tests.
+  intervals and paired tests;
+- :mod:`agents.lib.registry`: the benchmark's tasks, conditions and controllers (the one place
+  a controller name maps to its construction: :func:`agents.lib.registry.controller_for`);
+  :mod:`agents.lib.report`: its statistics of a cell, tables, goals and figures.
 
 Training:
 
