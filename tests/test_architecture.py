@@ -201,3 +201,100 @@ def test_an_unknown_name_at_an_old_path_is_an_attribute_error():
     with pytest.raises(ImportError):
         from agents.imitate import nope  # noqa: F401
 
+
+# ---------------------------------------------------------------------------- agents' layers
+#: the scripts of ``agents/`` (``python -m agents.<name>``): the modules with an
+#: ``if __name__ == "__main__"`` block or a module-level ``main(argv)``; they import the library
+#: (``agents.lib``) and ``lce_jump_env``, never each other
+SCRIPTS = frozenset({"agents.benchmark", "agents.curriculum", "agents.distill", "agents.evaluate",
+                     "agents.fvi", "agents.imitate", "agents.orbit_search", "agents.policies",
+                     "agents.train", "agents.tune"})
+#: modules of ``agents/`` that are only an old import path (``agents.lib.compat.moved``)
+SHIMS = frozenset({"agents.callbacks", "agents.config", "agents.controllers", "agents.episodes",
+                   "agents.features", "agents.metrics", "agents.mpc", "agents.normalizer",
+                   "agents.runlock", "agents.stats"})
+MAX_LINES = 800
+
+
+def _is_script(path: Path) -> bool:
+    tree = ast.parse(path.read_text(), str(path))
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef) and node.name == "main":
+            return True
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Compare) and \
+                isinstance(node.test.left, ast.Name) and node.test.left.id == "__name__" and \
+                any(isinstance(c, ast.Constant) and c.value == "__main__"
+                    for c in node.test.comparators):
+            return True
+    return False
+
+
+def _agents_modules() -> dict[str, Path]:
+    return {m: p for m, p in _modules().items() if m.split(".")[0] == "agents"}
+
+
+def test_the_scripts_are_the_modules_with_an_entry_point():
+    found = {m for m, p in _agents_modules().items() if _is_script(p)}
+    assert found == SCRIPTS, (f"scripts by their entry point: {sorted(found)}; listed: "
+                              f"{sorted(SCRIPTS)}")
+    assert _is_script(ROOT / "agents" / "train.py")
+
+
+def test_no_script_imports_another_script():
+    g = _graph()
+    bad = [f"{m} imports {t}" for m in sorted(SCRIPTS) for t in sorted(g[m]) if t in SCRIPTS]
+    assert not bad, "\n".join(bad)
+
+
+def test_scripts_import_only_the_library_of_agents():
+    g = _graph()
+    bad = [f"{m} imports {t}" for m in sorted(SCRIPTS) for t in sorted(g[m])
+           if t.split(".")[0] == "agents" and not t.startswith("agents.lib")]
+    assert not bad, "\n".join(bad)
+
+
+def test_the_library_imports_no_script_and_nothing_outside_it():
+    g = _graph()
+    lib = [m for m in g if m == "agents.lib" or m.startswith("agents.lib.")]
+    assert "agents.lib.mpc" in lib and "agents.lib.registry" in lib
+    bad = [f"{m} imports {t}" for m in sorted(lib) for t in sorted(g[m])
+           if t.split(".")[0] == "agents" and not t.startswith("agents.lib")]
+    assert not bad, "\n".join(bad)
+
+
+def test_the_top_level_of_agents_is_scripts_and_shims():
+    top = {m for m in _agents_modules() if m.count(".") == 1 and not m.startswith("agents.lib")}
+    assert top - SCRIPTS - SHIMS == set(), "a library module outside agents/lib"
+    for m in SHIMS:
+        path = ROOT / Path(*m.split(".")).with_suffix(".py")
+        body = [n for n in ast.parse(path.read_text()).body
+                if not (isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant))]
+        assert len(body) == 2 and isinstance(body[0], ast.ImportFrom) and \
+            body[0].module == "lib.compat", f"{m} is not a shim of agents.lib.compat.moved"
+
+
+@pytest.mark.parametrize("pkg", ["agents"])
+def test_no_module_is_over_800_lines(pkg):
+    long = {m: n for m, p in _modules().items() if m.split(".")[0] == pkg
+            and (n := len(p.read_text().splitlines())) > MAX_LINES}
+    assert not long, f"modules over {MAX_LINES} lines: {long}"
+
+
+def test_every_shipped_model_loads_without_a_deprecation_warning():
+    """The shipped model folders name no module path of ``agents`` in a pickle (checked when the
+    library moved: SB3's ``data`` holds SB3 and gymnasium classes only, ``best_value.pt`` a
+    state dict); the wrapper name of their ``config.yaml`` (``agents.features.*``) is a config
+    name, found without importing the old path."""
+    import warnings
+
+    pytest.importorskip("torch")
+    import agents
+
+    folders = sorted(d for d in (ROOT / "agents" / "models").iterdir()
+                     if (d / "model.zip").is_file() or (d / "model.json").is_file())
+    assert len(folders) >= 10
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", "agents", DeprecationWarning)  # ours (not a library's)
+        for d in folders:
+            pol = agents.load_policy(d)
+            assert pol.env_id.startswith("LCEBalloonJump")
