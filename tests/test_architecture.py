@@ -104,6 +104,16 @@ def test_the_walker_sees_every_kind_of_import():
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 
+def test_every_import_of_the_packages_names_a_module_that_exists():
+    """An import inside a function runs only when it is called: a path that a move broke
+    (``from .lib.mpc`` inside ``agents.lib``) is found here, not by the test that calls it."""
+    mods = _modules()
+    bad = [f"{path.relative_to(ROOT)}:{line}: {base}"
+           for mod, path in mods.items() for base, _, line in _imports(mod, path)
+           if base.split(".")[0] in PACKAGES and base not in mods]
+    assert not bad, "imports of modules that do not exist:\n" + "\n".join(bad)
+
+
 def test_agents_use_only_the_public_surface_of_the_library():
     bad = []
     for mod, path in _modules().items():

@@ -364,3 +364,27 @@ def test_a_plant_at_rest_is_no_success():
     out = run_episodes(pol, [20001], env_kwargs={"param_jitter": 0.02})
     assert out[0].success is False
     assert _same(out[0], run_single(pol, [20001], env_kwargs={"param_jitter": 0.02})[0])
+
+
+def test_every_registered_controller_builds_from_the_registry():
+    """``agents.lib.registry.controller_for`` builds every default controller name on the main
+    task (a policy, its setting and its fingerprint; nothing runs), the model folders too."""
+    pytest.importorskip("torch")
+    from agents.lib.registry import CONTROLLERS, controller_for, model_folders
+
+    tuned = {"best_constant": [0.0], "apex_constant": [0.5], "best_gain": 0.5,
+             "ogy_model": {"h_star": 2.5, "a": [0.1, -0.2], "g": 0.3, "g_prev": 0.0,
+                           "resid": 0.1, "n_points": 10}}
+    names = list(CONTROLLERS) + [n for n in model_folders(MODELS, "period1_cycle")
+                                 if n not in CONTROLLERS]
+    built = {}
+    for name in names:
+        pol, setting, fp = controller_for(name, "period1_cycle", tuned, MODELS)
+        assert isinstance(setting, str) and setting
+        if pol is not None:
+            assert fp and pol.env_id == "LCEBalloonJumpCycle-v0"
+            built[name] = pol.needs_simulator
+    assert {"mpc", "fvi", "fvi_lqr"} <= {n for n, sim in built.items() if sim}
+    assert {"uncontrolled", "random", "best_constant", "delayed_feedback", "ogy",
+            "ogy_section", "ppo"} <= set(built)
+    assert controller_for("sac", "chaotic", tuned, MODELS)[0] is None  # not trained there
