@@ -5,7 +5,7 @@
         [--config configs/ppo.yaml] [--total-timesteps N] [--seed S] [--n-envs N] [--run-dir DIR]
     python -m agents.train --resume DIR [--total-timesteps N] [--trust-pickle]
 
-The env is the numba-batched SB3 adapter (:func:`lce_jump_env.vector.make_sb3_vec_env`), wrapped
+The env is the numba-batched SB3 adapter (:func:`lce_jump_env.envs.vector.make_sb3_vec_env`), wrapped
 in ``VecMonitor`` and, where the config says so, ``VecNormalize``. Evaluation every
 ``--eval-freq`` steps on fixed seeds (``EVAL_SEED``, apart from the training seeds) through
 ``EvalCallback`` plus the chaos metrics of :mod:`agents.lib.callbacks`; TensorBoard logs, checkpoints

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from lce_jump_env.tasks import Task, make_task
+from lce_jump_env.envs.tasks import Task, make_task
 
 from .config import ConfigError
 
@@ -12,7 +12,7 @@ __all__ = ["task_of", "task_targets"]
 
 
 def task_of(env_id: str, env_kwargs: dict[str, Any]) -> Task:
-    """The :class:`~lce_jump_env.tasks.Task` an env id with ``env_kwargs`` builds."""
+    """The :class:`~lce_jump_env.envs.tasks.Task` an env id with ``env_kwargs`` builds."""
     import gymnasium as gym
 
     try:

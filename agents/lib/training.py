@@ -7,7 +7,7 @@ The training runner of ``python -m agents.train`` (:func:`run_training`, also wh
         [--config configs/ppo.yaml] [--total-timesteps N] [--seed S] [--n-envs N] [--run-dir DIR]
     python -m agents.train --resume DIR [--total-timesteps N] [--trust-pickle]
 
-The env is the numba-batched SB3 adapter (:func:`lce_jump_env.vector.make_sb3_vec_env`), wrapped
+The env is the numba-batched SB3 adapter (:func:`lce_jump_env.envs.vector.make_sb3_vec_env`), wrapped
 in ``VecMonitor`` and, where the config says so, ``VecNormalize``. Evaluation every
 ``--eval-freq`` steps on fixed seeds (``EVAL_SEED``, apart from the training seeds) through
 ``EvalCallback`` plus the chaos metrics of :mod:`agents.lib.callbacks`; TensorBoard logs, checkpoints
@@ -57,7 +57,7 @@ def make_envs(cfg: TrainConfig, seed: int, n_eval_envs: int, run: Path, resuming
     from stable_baselines3.common.monitor import ResultsWriter
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from lce_jump_env.vector import make_sb3_vec_env
+    from lce_jump_env.envs.vector import make_sb3_vec_env
 
     from .callbacks import ChaosRecorder
 
@@ -270,7 +270,7 @@ def _build(args: argparse.Namespace, cfg: TrainConfig, run: Path, rec: dict[str,
         raise _SetupError(str(e)) from None
     extra_callbacks = []
     if rec.get("curriculum"):
-        from lce_jump_env.vector import SB3VecEnv
+        from lce_jump_env.envs.vector import SB3VecEnv
 
         from .callbacks import find_wrapper
         from .starts import StartSampler, make_callback
