@@ -5,6 +5,9 @@ import graph of both packages has no cycle. The walker is :mod:`importgraph`; th
 
 from __future__ import annotations
 
+import ast
+from pathlib import Path
+
 import pytest
 from importgraph import PACKAGES, ROOT, _cycles, _graph, _imports, _modules  # noqa: F401
 
@@ -16,13 +19,24 @@ KNOWN_CYCLES: dict[frozenset[str], str] = {}
 def test_the_walker_sees_every_kind_of_import():
     g = _graph()
     assert "lce_jump_env.physics" in g["lce_jump_env.plant"]  # from . import physics as K
-    assert "lce_jump_env.plant" in g["agents.mpc"]  # from lce_jump_env.plant import ...
-    assert "agents.lib.tasks" in g["agents.mpc"]  # from .lib.tasks import ...
+    assert "lce_jump_env.plant" in g["agents.lib.mpc"]  # from lce_jump_env.plant import ...
+    assert "agents.lib.tasks" in g["agents.lib.mpc"]  # from .tasks import ...
+    assert "agents.lib.mpc" in g["agents.imitate"]  # from .lib import mpc as planner
     assert "agents.lib.lookahead" in g["agents.fvi"]
     assert "lce_jump_env.envs.render" in g["lce_jump_env.envs.batch"]  # an import inside a method
     assert "lce_jump_env.series" in g["lce_jump_env.plant"]  # from .series import ...
     assert "lce_jump_env.physics" in g["lce_jump_env.analysis.periods"]  # from .. import physics
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def test_every_import_of_the_packages_names_a_module_that_exists():
+    """An import inside a function runs only when it is called: a path that a move broke
+    (``from .lib.mpc`` inside ``agents.lib``) is found here, not by the test that calls it."""
+    mods = _modules()
+    bad = [f"{path.relative_to(ROOT)}:{line}: {base}"
+           for mod, path in mods.items() for base, _, line in _imports(mod, path)
+           if base.split(".")[0] in PACKAGES and base not in mods]
+    assert not bad, "imports of modules that do not exist:\n" + "\n".join(bad)
 
 
 def test_agents_use_only_the_public_surface_of_the_library():
@@ -48,13 +62,175 @@ def test_the_import_graph_has_no_cycle():
     assert not gone, f"listed cycles that are gone (remove them from KNOWN_CYCLES): {gone}"
 
 
-@pytest.mark.parametrize("name", ["lce_jump_env.envs.env:BatchCore", "lce_jump_env.envs.env:OBS_CENTER",
-                                  "agents.train:task_of", "agents.train:git_commit",
-                                  "agents.imitate:expert_for", "agents.curriculum:StartSampler",
-                                  "agents.fvi:FVIController", "agents.fvi:lqr_cost",
-                                  "agents.mpc:_STATE_ARRAYS"])
+@pytest.mark.parametrize("name", ["lce_jump_env.envs.env:BatchCore",
+                                  "lce_jump_env.envs.env:OBS_CENTER"])
 def test_old_import_paths_still_work(name):
     import importlib
 
     mod, attr = name.split(":")
     assert getattr(importlib.import_module(mod), attr) is not None
+
+
+#: old path -> new path of names that moved into agents.lib (shims of a library module, and the
+#: former library names of scripts): each warns and gives the same object
+MOVED = {
+    "agents.controllers:SectionOGY": "agents.lib.controllers:SectionOGY",
+    "agents.controllers:dlqr": "agents.lib.controllers:dlqr",  # (agents.lib.lqr.dlqr)
+    "agents.policies:load_policy": "agents.lib.policies:load_policy",
+    "agents.policies:ObsNormalizer": "agents.lib.policies:ObsNormalizer",
+    "agents.config:TrainConfig": "agents.lib.config:TrainConfig",
+    "agents.metrics:episode_metrics": "agents.lib.metrics:episode_metrics",
+    "agents.stats:mcnemar": "agents.lib.stats:mcnemar",
+    "agents.features:OrbitFeatures": "agents.lib.features:OrbitFeatures",
+    "agents.features:ORBIT_STATE": "agents.lib.features:ORBIT_STATE",
+    "agents.normalizer:save_vecnormalize": "agents.lib.normalizer:save_vecnormalize",
+    "agents.runlock:RunLock": "agents.lib.runlock:RunLock",
+    "agents.episodes:run_episodes": "agents.lib.episodes:run_episodes",
+    "agents.callbacks:EVAL_KEYS": "agents.lib.callbacks:EVAL_KEYS",
+    "agents.mpc:MPCController": "agents.lib.mpc:MPCController",
+    "agents.mpc:_STATE_ARRAYS": "agents.lib.mpc:_STATE_ARRAYS",
+    "agents.train:task_of": "agents.lib.tasks:task_of",
+    "agents.train:git_commit": "agents.lib.provenance:git_commit",
+    "agents.train:make_envs": "agents.lib.training:make_envs",
+    "agents.train:EVAL_SEED": "agents.lib.training:EVAL_SEED",
+    "agents.imitate:expert_for": "agents.lib.mpc:expert_for",
+    "agents.imitate:PERIODIC_TARGET": "agents.lib.mpc:PERIODIC_TARGET",
+    "agents.curriculum:StartSampler": "agents.lib.starts:StartSampler",
+    "agents.fvi:FVIController": "agents.lib.lookahead:FVIController",
+    "agents.fvi:lqr_cost": "agents.lib.lookahead:lqr_cost",
+    "agents.benchmark:CLASSICAL": "agents.lib.registry:CLASSICAL",
+    "agents.benchmark:summary": "agents.lib.report:summary",
+    "agents.benchmark:plots": "agents.lib.report:plots",
+}
+
+
+@pytest.mark.parametrize("old", sorted(MOVED))
+def test_moved_names_warn_at_their_old_path_and_are_the_same_object(old):
+    import importlib
+
+    mod, attr = old.split(":")
+    new_mod, new_attr = MOVED[old].split(":")
+    new = getattr(importlib.import_module(new_mod), new_attr)
+    with pytest.warns(DeprecationWarning, match=f"{mod}.{attr} has moved to {new_mod}"):
+        got = getattr(importlib.import_module(mod), attr)
+    assert got is new
+
+
+def test_an_old_from_import_warns_at_the_importing_line():
+    import warnings
+
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        from agents.controllers import Constant  # noqa: F401
+    assert [x.category for x in w] == [DeprecationWarning]
+    assert w[0].filename == __file__  # stacklevel: the line that imports, not the shim
+
+
+def test_an_unknown_name_at_an_old_path_is_an_attribute_error():
+    import agents.mpc
+    import agents.train
+
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        agents.mpc.nope  # noqa: B018
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        agents.train.nope  # noqa: B018
+    with pytest.raises(ImportError):
+        from agents.imitate import nope  # noqa: F401
+
+
+# ---------------------------------------------------------------------------- agents' layers
+#: the scripts of ``agents/`` (``python -m agents.<name>``): the modules with an
+#: ``if __name__ == "__main__"`` block or a module-level ``main(argv)``; they import the library
+#: (``agents.lib``) and ``lce_jump_env``, never each other
+SCRIPTS = frozenset({"agents.benchmark", "agents.curriculum", "agents.distill", "agents.evaluate",
+                     "agents.fvi", "agents.imitate", "agents.orbit_search", "agents.policies",
+                     "agents.train", "agents.tune"})
+#: modules of ``agents/`` that are only an old import path (``agents.lib.compat.moved``)
+SHIMS = frozenset({"agents.callbacks", "agents.config", "agents.controllers", "agents.episodes",
+                   "agents.features", "agents.metrics", "agents.mpc", "agents.normalizer",
+                   "agents.runlock", "agents.stats"})
+MAX_LINES = 800
+
+
+def _is_script(path: Path) -> bool:
+    tree = ast.parse(path.read_text(), str(path))
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef) and node.name == "main":
+            return True
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Compare) and \
+                isinstance(node.test.left, ast.Name) and node.test.left.id == "__name__" and \
+                any(isinstance(c, ast.Constant) and c.value == "__main__"
+                    for c in node.test.comparators):
+            return True
+    return False
+
+
+def _agents_modules() -> dict[str, Path]:
+    return {m: p for m, p in _modules().items() if m.split(".")[0] == "agents"}
+
+
+def test_the_scripts_are_the_modules_with_an_entry_point():
+    found = {m for m, p in _agents_modules().items() if _is_script(p)}
+    assert found == SCRIPTS, (f"scripts by their entry point: {sorted(found)}; listed: "
+                              f"{sorted(SCRIPTS)}")
+    assert _is_script(ROOT / "agents" / "train.py")
+
+
+def test_no_script_imports_another_script():
+    g = _graph()
+    bad = [f"{m} imports {t}" for m in sorted(SCRIPTS) for t in sorted(g[m]) if t in SCRIPTS]
+    assert not bad, "\n".join(bad)
+
+
+def test_scripts_import_only_the_library_of_agents():
+    g = _graph()
+    bad = [f"{m} imports {t}" for m in sorted(SCRIPTS) for t in sorted(g[m])
+           if t.split(".")[0] == "agents" and not t.startswith("agents.lib")]
+    assert not bad, "\n".join(bad)
+
+
+def test_the_library_imports_no_script_and_nothing_outside_it():
+    g = _graph()
+    lib = [m for m in g if m == "agents.lib" or m.startswith("agents.lib.")]
+    assert "agents.lib.mpc" in lib and "agents.lib.registry" in lib
+    bad = [f"{m} imports {t}" for m in sorted(lib) for t in sorted(g[m])
+           if t.split(".")[0] == "agents" and not t.startswith("agents.lib")]
+    assert not bad, "\n".join(bad)
+
+
+def test_the_top_level_of_agents_is_scripts_and_shims():
+    top = {m for m in _agents_modules() if m.count(".") == 1 and not m.startswith("agents.lib")}
+    assert top - SCRIPTS - SHIMS == set(), "a library module outside agents/lib"
+    for m in SHIMS:
+        path = ROOT / Path(*m.split(".")).with_suffix(".py")
+        body = [n for n in ast.parse(path.read_text()).body
+                if not (isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant))]
+        assert len(body) == 2 and isinstance(body[0], ast.ImportFrom) and \
+            body[0].module == "lib.compat", f"{m} is not a shim of agents.lib.compat.moved"
+
+
+@pytest.mark.parametrize("pkg", ["agents"])
+def test_no_module_is_over_800_lines(pkg):
+    long = {m: n for m, p in _modules().items() if m.split(".")[0] == pkg
+            and (n := len(p.read_text().splitlines())) > MAX_LINES}
+    assert not long, f"modules over {MAX_LINES} lines: {long}"
+
+
+def test_every_shipped_model_loads_without_a_deprecation_warning():
+    """The shipped model folders name no module path of ``agents`` in a pickle (checked when the
+    library moved: SB3's ``data`` holds SB3 and gymnasium classes only, ``best_value.pt`` a
+    state dict); the wrapper name of their ``config.yaml`` (``agents.features.*``) is a config
+    name, found without importing the old path."""
+    import warnings
+
+    pytest.importorskip("torch")
+    import agents
+
+    folders = sorted(d for d in (ROOT / "agents" / "models").iterdir()
+                     if (d / "model.zip").is_file() or (d / "model.json").is_file())
+    assert len(folders) >= 10
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", "agents", DeprecationWarning)  # ours (not a library's)
+        for d in folders:
+            pol = agents.load_policy(d)
+            assert pol.env_id.startswith("LCEBalloonJump")

@@ -11,10 +11,10 @@ import pytest
 
 import agents
 import lce_jump_env  # noqa: F401
-from agents.controllers import DelayedFeedback
-from agents.episodes import hold_steps_for, run_episodes, run_single
-from agents.policies import ControllerPolicy, ObsNormalizer, SB3Policy, load_policy, mlp_forward
-from agents.stats import mcnemar, paired_bootstrap, wilson_ci
+from agents.lib.controllers import DelayedFeedback
+from agents.lib.episodes import hold_steps_for, run_episodes, run_single
+from agents.lib.policies import ControllerPolicy, ObsNormalizer, SB3Policy, load_policy, mlp_forward
+from agents.lib.stats import mcnemar, paired_bootstrap, wilson_ci
 
 MODELS = Path(__file__).resolve().parent.parent / "agents" / "models"
 
@@ -312,7 +312,7 @@ def test_hold_and_capture_variants_start_near_the_orbit():
 
 def test_section_lqr_holds_the_hold_variant():
     """The graded step's premise: the section LQR holds most starts within 1e-3."""
-    from agents.controllers import SectionOGY, section_model
+    from agents.lib.controllers import SectionOGY, section_model
 
     m = section_model("LCEBalloonJumpCycle-v0")
     pol = ControllerPolicy("lqr", "LCEBalloonJumpHold-v0", {}, lambda: SectionOGY(m, window=1.0))
@@ -323,7 +323,7 @@ def test_section_lqr_holds_the_hold_variant():
 def test_lqr_reward_of_the_orbit_features_wrapper():
     """Training mode of configs/ppo_hold.yaml: the dense reward exp(-q/rho) is large near the
     orbit and vanishes on the chaos; the observation transform does not depend on it."""
-    from agents.features import OrbitFeaturesVecEnv, wrapper_transform
+    from agents.lib.features import OrbitFeaturesVecEnv, wrapper_transform
     from lce_jump_env.envs.vector import make_sb3_vec_env
 
     def bonus(env_id):
@@ -353,7 +353,7 @@ def test_lqr_reward_of_the_orbit_features_wrapper():
 def test_a_plant_at_rest_is_no_success():
     """Seed 20001 with +-2 % parameters: the beating dies (R_p above the lit equilibrium), the
     balloon rests with equal rest heights and the env says is_success; the benchmark does not."""
-    from agents.benchmark import ConstantPolicy
+    from agents.lib.registry import ConstantPolicy
 
     env = gym.make("LCEBalloonJumpCycle-v0", param_jitter=0.02)
     env.reset(seed=20001)
@@ -364,3 +364,27 @@ def test_a_plant_at_rest_is_no_success():
     out = run_episodes(pol, [20001], env_kwargs={"param_jitter": 0.02})
     assert out[0].success is False
     assert _same(out[0], run_single(pol, [20001], env_kwargs={"param_jitter": 0.02})[0])
+
+
+def test_every_registered_controller_builds_from_the_registry():
+    """``agents.lib.registry.controller_for`` builds every default controller name on the main
+    task (a policy, its setting and its fingerprint; nothing runs), the model folders too."""
+    pytest.importorskip("torch")
+    from agents.lib.registry import CONTROLLERS, controller_for, model_folders
+
+    tuned = {"best_constant": [0.0], "apex_constant": [0.5], "best_gain": 0.5,
+             "ogy_model": {"h_star": 2.5, "a": [0.1, -0.2], "g": 0.3, "g_prev": 0.0,
+                           "resid": 0.1, "n_points": 10}}
+    names = list(CONTROLLERS) + [n for n in model_folders(MODELS, "period1_cycle")
+                                 if n not in CONTROLLERS]
+    built = {}
+    for name in names:
+        pol, setting, fp = controller_for(name, "period1_cycle", tuned, MODELS)
+        assert isinstance(setting, str) and setting
+        if pol is not None:
+            assert fp and pol.env_id == "LCEBalloonJumpCycle-v0"
+            built[name] = pol.needs_simulator
+    assert {"mpc", "fvi", "fvi_lqr"} <= {n for n, sim in built.items() if sim}
+    assert {"uncontrolled", "random", "best_constant", "delayed_feedback", "ogy",
+            "ogy_section", "ppo"} <= set(built)
+    assert controller_for("sac", "chaotic", tuned, MODELS)[0] is None  # not trained there

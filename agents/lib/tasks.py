@@ -6,13 +6,13 @@ from typing import Any
 
 from lce_jump_env.envs.tasks import Task, make_task
 
-from ..config import ConfigError
+from .config import ConfigError
 
 __all__ = ["task_of", "task_targets"]
 
 
 def task_of(env_id: str, env_kwargs: dict[str, Any]) -> Task:
-    """The :class:`~lce_jump_env.tasks.Task` an env id with ``env_kwargs`` builds."""
+    """The :class:`~lce_jump_env.envs.tasks.Task` an env id with ``env_kwargs`` builds."""
     import gymnasium as gym
 
     try:
