@@ -43,6 +43,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from lce_jump_env.params import check_number
 from lce_jump_env.plant import SECTION_IDX
 
 from .lib.controllers import rollout, section_model
@@ -87,31 +88,17 @@ class FVIConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.env_id, str):
             raise TypeError(f"FVIConfig.env_id must be an env id string, got {self.env_id!r}")
-        for name in ("gamma", "lr", "explore_eps", "p_zero"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-                raise TypeError(f"FVIConfig.{name} must be a number, got {v!r}")
         for name in ("n_candidates", "rounds", "iters_first", "iters", "epochs", "batch_size",
                      "hidden", "n_random_envs", "n_policy_envs", "eval_episodes"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-                raise ValueError(f"FVIConfig.{name} must be a positive integer, got {v!r}")
-        if self.n_candidates < 2:
-            raise ValueError(f"FVIConfig.n_candidates must be >= 2, got {self.n_candidates}")
-        if isinstance(self.n_near, bool) or not isinstance(self.n_near, (int, np.integer)) \
-                or self.n_near < 0:
-            raise ValueError(f"FVIConfig.n_near must be a non-negative integer, got {self.n_near!r}")
-        for name in ("seed", "eval_seed"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
-                raise ValueError(f"FVIConfig.{name} must be a non-negative integer, got {v!r}")
-        if not 0 < self.gamma < 1:
-            raise ValueError(f"FVIConfig.gamma must lie in (0, 1), got {self.gamma!r}")
-        if not (np.isfinite(self.lr) and self.lr > 0):
-            raise ValueError(f"FVIConfig.lr must be a positive number, got {self.lr!r}")
+            check_number(f"FVIConfig.{name}", getattr(self, name), integer=True,
+                         low=2 if name == "n_candidates" else 1)
+        for name in ("n_near", "seed", "eval_seed"):
+            check_number(f"FVIConfig.{name}", getattr(self, name), integer=True, low=0)
         for name in ("explore_eps", "p_zero"):
-            if not 0 <= getattr(self, name) <= 1:
-                raise ValueError(f"FVIConfig.{name} must lie in [0, 1], got {getattr(self, name)!r}")
+            check_number(f"FVIConfig.{name}", getattr(self, name), low=0, high=1)
+        check_number("FVIConfig.lr", self.lr, low=0, strict=True)
+        if not 0 < check_number("FVIConfig.gamma", self.gamma) < 1:
+            raise ValueError(f"FVIConfig.gamma must lie in (0, 1), got {self.gamma!r}")
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "FVIConfig":

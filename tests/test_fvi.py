@@ -32,8 +32,10 @@ def test_config_rejects_bad_values(kw, word):
 def test_config_rejects_non_numbers():
     with pytest.raises(TypeError, match="gamma must be a number"):
         fvi.FVIConfig(gamma="abc")
-    with pytest.raises(ValueError, match="seed|eval_seed|rounds"):
+    with pytest.raises(TypeError, match="FVIConfig.rounds must be an integer"):
         fvi.FVIConfig(rounds=2.5)
+    with pytest.raises(TypeError, match="FVIConfig.seed must be an integer"):
+        fvi.FVIConfig(seed=True)
 
 
 def test_config_rejects_unknown_keys():
