@@ -388,3 +388,54 @@ def test_every_registered_controller_builds_from_the_registry():
     assert {"uncontrolled", "random", "best_constant", "delayed_feedback", "ogy",
             "ogy_section", "ppo"} <= set(built)
     assert controller_for("sac", "chaotic", tuned, MODELS)[0] is None  # not trained there
+
+
+# ---------------------------------------------------------------------------- the tree search
+def test_tree_search_is_batch_invariant_and_scores_what_a_copy_pays():
+    """The planner ``tree`` (agents.lib.tree): batched equals one env per seed; its score of a
+    sequence is the sum of ``h - offset`` over the apexes a copy of the env makes under it."""
+    from agents.lib.policies import PlannerPolicy
+    from agents.lib.tree import TreeConfig, TreeSearchController
+    from lce_jump_env.plant import plant_of
+
+    pol = PlannerPolicy("tree", "LCEBalloonJumpCycle-v0", {"task": "height"},
+                        lambda n: TreeSearchController(depth=2))
+    a = run_episodes(pol, [20000, 20001, 20002], steps=10)
+    b = run_single(pol, [20000, 20001, 20002], steps=10)
+    assert all(_same(x, y) for x, y in zip(a, b))
+
+    venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                        task="height")
+    venv.reset(seed=[3, 4])
+    for _ in range(5):
+        venv.step(np.ones((2, 1), np.float32))
+    ctrl = TreeSearchController(TreeConfig(depth=2, levels=(-1.0, 0.0, 1.0), offset=4.0))
+    ctrl.attach(venv)
+    S = ctrl.scores()
+    assert S.shape == (2, 9) and np.isfinite(S).all()
+    core = plant_of(venv)
+    for j, seq in enumerate(ctrl.seqs):
+        copy = core.clone()
+        n0 = copy.apex_count()
+        paid = np.zeros(2)
+        for act in seq:
+            copy.step(np.full(2, act, np.float32))
+            n1 = copy.apex_count()
+            for i in range(2):
+                if n1[i] > n0[i]:
+                    paid[i] += (copy.recent_apexes(int(n1[i] - n0[i]), [i])[0] - 4.0).sum()
+            n0 = n1
+        np.testing.assert_allclose(S[:, j], paid, rtol=0, atol=1e-12)
+    assert len(np.unique(np.round(S, 9))) > 2  # the sequences differ
+    venv.close()
+
+
+@pytest.mark.parametrize("kw, match", [({"depth": 0}, "depth"), ({"levels": (1.0,)}, "levels"),
+                                       ({"levels": (-1.0, 2.0)}, "levels"),
+                                       ({"offset": float("nan")}, "offset"),
+                                       ({"depth": 8, "levels": (-1.0, 0.0, 1.0)}, "4096")])
+def test_tree_config_refuses_bad_values(kw, match):
+    from agents.lib.tree import TreeConfig
+
+    with pytest.raises((TypeError, ValueError), match=match):
+        TreeConfig(**kw)

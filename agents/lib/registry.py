@@ -61,7 +61,7 @@ CONDITION_LABELS = {"nominal": "nominal", "noise_1e-4": "noise 1e-4", "noise_1e-
                     "no_phi": "phi unobserved", "mismatch": "+-2 % plant"}
 CLASSICAL = ("uncontrolled", "random", "best_constant", "apex_constant", "delayed_feedback", "ogy",
              "ogy_section")
-PLANNERS = ("fvi", "fvi_lqr", "mpc")
+PLANNERS = ("fvi", "fvi_lqr", "mpc", "tree")
 #: ``fvi_lqr``: ``fvi`` that hands over to the section LQR where the sensed state's scaled
 #: cost-to-go ``q`` is below this (``q < 1``: the LQR's action lies inside the band)
 FVI_HOLD_Q = 1.0
@@ -74,8 +74,11 @@ MPC_TASKS: dict[str, tuple[float | None, float, int]] = {
 #: the tasks where the planners also run the robustness conditions (their CPU cost)
 PLANNER_ROBUSTNESS = ("period1_cycle",)
 ONLY_ON = {"apex_constant": ("height", "height_cycle"),
-           "ogy_section": ("period1_cycle", "hold", "capture")}
-ONE_D = ("delayed_feedback", "ogy", "ogy_section", "mpc")  # controllers of one action
+           "ogy_section": ("period1_cycle", "hold", "capture"),
+           "tree": ("height_cycle",)}
+ONE_D = ("delayed_feedback", "ogy", "ogy_section", "mpc", "tree")
+#: the tree search's settings (:class:`agents.lib.tree.TreeConfig`): bang-bang, 6 beats ahead
+TREE_DEPTH, TREE_LEVELS = 6, (-1.0, 1.0)  # controllers of one action
 CONST_GRID = np.round(np.linspace(-1, 1, 11), 3)
 DUAL_GRID = [(a, b) for a in (-1.0, -0.5, 0.0, 0.5, 1.0) for b in (-1.0, -0.5, 0.0, 0.5, 1.0)]
 GAIN_GRID = (-2.0, -1.0, -0.5, -0.2, 0.2, 0.5, 1.0, 2.0)
@@ -297,6 +300,14 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path
              f"ahead{target}")
         return (PlannerPolicy("mpc", env_id, kw,
                               lambda n: expert_for(env_id, kw, h, cand, w_pair=w_pair), s), s, s)
+    if name == "tree":
+        from .tree import TreeConfig, TreeSearchController
+
+        cfg = TreeConfig(depth=TREE_DEPTH, levels=TREE_LEVELS)
+        s = (f"every sequence of a in {{{', '.join(f'{a:+g}' for a in cfg.levels)}}} over "
+             f"{cfg.depth} beats ({len(cfg.sequences)}) on the simulator, each apex paying "
+             f"h - {cfg.offset:g}")
+        return (PlannerPolicy("tree", env_id, kw, lambda n: TreeSearchController(cfg), s), s, s)
     own, of = model_folders(models, task), MODELS_OF.get(task, task)
     alias = model_folders(models, of) if of != task else {}
     if name == "fvi_lqr":  # the fvi model of the task, handing over to the LQR near the orbit
