@@ -9,8 +9,8 @@ takes the first action of the best sequence, then searches again at the next dec
 function of the state alone, so its episodes are the same batched or one env per seed.
 
 It is an upper bound for the height policies, not a policy (it simulates the simulator): on
-``height_cycle`` (one decision per beat) 6 beats of bang-bang search jump about a fifth higher
-than the best constant (the benchmark's ``tree`` row), 4 beats no higher.
+``height_cycle`` (one decision per beat) 6 beats of bang-bang search jump 17 % higher than
+the best constant (the benchmark's ``tree`` row, ``docs/benchmark_additions/height``).
 """
 
 from __future__ import annotations
