@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections import namedtuple
 
 import numba as nb
 import numpy as np
@@ -1949,6 +1950,19 @@ _RECORD = (1 << APEX) | (1 << LIGHT_ON) | (1 << LIGHT_OFF)
 #: status of a kernel call that ran without a problem (DONE or STOPPED of the integrator)
 OK = 0
 
+#: The per-env arrays of a batch, row ``k`` for env ``k`` (what :func:`_run_one` reads and
+#: writes): job code ``JOB`` (SKIP, STEP, RESET), action ``A``, state ``S`` (5), modes ``M``
+#: (2), time ``T``, step proposal ``H``, parameters ``P`` and nominal parameters ``PB`` (11),
+#: warm-up time ``W``, apex history ``HIST``, counters ``CNT`` (N_CNT), accumulators ``ACC``
+#: (N_ACC), event buffer ``EV``, observation ``OBS`` (float32), reward ``REW``, reward terms
+#: ``TERMS`` (N_TERMS) and diagnostics ``DIAG`` (N_DIAG). A named tuple of arrays: numba
+#: passes it as one argument, and its fields are read without cost inside the kernels.
+EnvArrays = namedtuple("EnvArrays", ("JOB", "A", "S", "M", "T", "H", "P", "PB", "W", "HIST",
+                                     "CNT", "ACC", "EV", "OBS", "REW", "TERMS", "DIAG"))
+#: The constants of a batch: float config ``cfg`` (``C_*``), int config ``icfg`` (``I_*``), task
+#: vector ``task`` (``T_*``), observation centre ``obs_c`` and scale ``obs_s`` (7 each).
+EnvConsts = namedtuple("EnvConsts", ("cfg", "icfg", "task", "obs_c", "obs_s"))
+
 
 @jit
 def _clip1(a):
@@ -2036,14 +2050,16 @@ def _return_reward(task, hist, n):
 
 
 @jit
-def _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, t_end, stop_kind, episode, task, cfg, icfg,
-             out, Wk):
-    """Integrate env k to ``t_end`` (or the stop event); digest apexes and light switches.
+def _advance(k, b, c, t_end, stop_kind, episode, out, Wk):
+    """Integrate env k of the batch ``b`` (:data:`EnvArrays`, constants ``c``:
+    :data:`EnvConsts`) to ``t_end`` (or the stop event); digest apexes and light switches.
 
     ``out`` (float64[6]) receives: main reward, number of apexes, last apex height, last return
     error, time lit, last return's success flag. Returns the integrator status mapped to OK.
     ``Wk`` is the integrator's scratch space (:func:`work_space`).
     """
+    S, M, T, H, P, EV, HIST, CNT, ACC = b.S, b.M, b.T, b.H, b.P, b.EV, b.HIST, b.CNT, b.ACC
+    task, cfg, icfg = c.task, c.cfg, c.icfg
     s = S[k]
     mode = M[k]
     p = P[k]
@@ -2125,8 +2141,11 @@ def _finite5(s):
 
 
 @jit
-def _write_obs(k, S, M, HIST, CNT, OBS, obs_c, obs_s, icfg, cfg):
-    clip = cfg[C_OBS_CLIP]
+def _write_obs(k, b, c):
+    """The observation of env k of the batch ``b`` into ``b.OBS[k]``."""
+    S, M, HIST, CNT, OBS = b.S, b.M, b.HIST, b.CNT, b.OBS
+    obs_c, obs_s, icfg = c.obs_c, c.obs_s, c.icfg
+    clip = c.cfg[C_OBS_CLIP]
     s = S[k]
     for i in range(5):
         v = (s[i] - obs_c[i]) / obs_s[i]
@@ -2144,9 +2163,13 @@ def _write_obs(k, S, M, HIST, CNT, OBS, obs_c, obs_s, icfg, cfg):
 
 
 @jit
-def _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS, DIAG, cfg,
-             icfg, task, obs_c, obs_s):
-    job = JOB[k]
+def _run_one(k, b, c):
+    """Run the job of env k of the batch ``b`` (:data:`EnvArrays`) with the constants ``c``
+    (:data:`EnvConsts`): skip, step under the action ``b.A[k]``, or reset."""
+    S, M, T, H, P, PB, W, CNT, ACC = b.S, b.M, b.T, b.H, b.P, b.PB, b.W, b.CNT, b.ACC
+    REW, TERMS, DIAG = b.REW, b.TERMS, b.DIAG
+    cfg, icfg, task = c.cfg, c.icfg, c.task
+    job = b.JOB[k]
     if job == SKIP:
         return
     Wk = work_space()
@@ -2169,12 +2192,10 @@ def _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERM
         T[k] = -W[k]
         H[k] = 1e-3
         if W[k] > 0.0:
-            status = _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, 0.0, -1, False, task, cfg,
-                              icfg, out, Wk)
+            status = _advance(k, b, c, 0.0, -1, False, out, Wk)
         if status == OK and icfg[I_DECISION] == DEC_CYCLE:
             # one decision per beating cycle: start the episode on the Poincare section too
-            status = _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, T[k] + cfg[C_MAX_CYCLE],
-                              R_MAX, False, task, cfg, icfg, out, Wk)
+            status = _advance(k, b, c, T[k] + cfg[C_MAX_CYCLE], R_MAX, False, out, Wk)
         T[k] = 0.0
         REW[k] = 0.0
         for i in range(TERMS.shape[1]):
@@ -2186,14 +2207,12 @@ def _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERM
         d[D_DT] = 0.0
         sq = 0.0
     else:
-        sq = _apply_action(A[k], PB[k], P[k], S[k], M[k], icfg, cfg)
+        sq = _apply_action(b.A[k], PB[k], P[k], S[k], M[k], icfg, cfg)
         t0 = T[k]
         if icfg[I_DECISION] == DEC_CYCLE:
-            status = _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, t0 + cfg[C_MAX_CYCLE],
-                              R_MAX, True, task, cfg, icfg, out, Wk)
+            status = _advance(k, b, c, t0 + cfg[C_MAX_CYCLE], R_MAX, True, out, Wk)
         else:
-            status = _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, t0 + cfg[C_DT], -1, True,
-                              task, cfg, icfg, out, Wk)
+            status = _advance(k, b, c, t0 + cfg[C_DT], -1, True, out, Wk)
         dt = T[k] - t0
         r_main = out[0]
         r_ctrl = 0.0 - task[T_W_CTRL] * sq * dt  # 0.0 - x: no negative zero
@@ -2226,29 +2245,45 @@ def _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERM
     d[D_I] = P[k, I_]
     d[D_RP] = P[k, R_P_]
     d[D_T] = T[k]
-    _write_obs(k, S, M, HIST, CNT, OBS, obs_c, obs_s, icfg, cfg)
+    _write_obs(k, b, c)
 
 
 @pjit
+def batch_run_env(b, c):
+    """Run the job of every env (skip, step or reset) of the batch ``b`` (:data:`EnvArrays`)
+    with the constants ``c`` (:data:`EnvConsts`) in parallel over the cores."""
+    for k in prange(b.JOB.shape[0]):
+        _run_one(k, b, c)
+
+
+@jit
+def serial_run_env(b, c):
+    """The same as :func:`batch_run_env` on one core (the single env; small batches)."""
+    for k in range(b.JOB.shape[0]):
+        _run_one(k, b, c)
+
+
+# (the tuples are built in a kernel and handed to the prange loop as arguments: numba's parfor
+# lowering does not take a tuple that a call inside the same kernel returned)
+@pjit
 def batch_run(JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS, DIAG, cfg, icfg,
               task, obs_c, obs_s):
-    """Run the job of every env (skip, step or reset) in parallel over the cores."""
-    for k in prange(JOB.shape[0]):
-        _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS, DIAG, cfg,
-                 icfg, task, obs_c, obs_s)
+    """:func:`batch_run_env` on the arrays of :data:`EnvArrays` and :data:`EnvConsts` in their
+    order: run the job of every env (skip, step or reset) in parallel over the cores."""
+    batch_run_env(EnvArrays(JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS,
+                            DIAG), EnvConsts(cfg, icfg, task, obs_c, obs_s))
 
 
 @jit
 def serial_run(JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS, DIAG, cfg, icfg,
                task, obs_c, obs_s):
     """The same as :func:`batch_run` on one core (the single env; small batches)."""
-    for k in range(JOB.shape[0]):
-        _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS, DIAG, cfg,
-                 icfg, task, obs_c, obs_s)
+    serial_run_env(EnvArrays(JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS,
+                             DIAG), EnvConsts(cfg, icfg, task, obs_c, obs_s))
 
 
 # The same kernels on the arrays packed in a few blocks (what BalloonBatch holds): a call with
-# six arguments instead of 22 (numba's dispatch costs about 0.1 us per argument, a large part
+# seven arguments instead of 22 (numba's dispatch costs about 0.1 us per argument, a large part
 # of a single env's step). Columns of the float block FB, one row per env; the action columns
 # come last (their number depends on the control).
 FB_S = 0  # state, 5
@@ -2276,40 +2311,32 @@ N_CF = CF_OBS_S + 7
 
 
 @jit
-def _unpack(IB, FB, n_hist):
-    """The views of the packed blocks that :func:`_run_one` takes."""
+def _unpack(IB, FB, EV, OBS, CF, icfg, n_hist):
+    """The views of the packed blocks that :func:`_run_one` takes: (:data:`EnvArrays`,
+    :data:`EnvConsts`)."""
     h1 = FB_HIST + n_hist
-    return (IB[:, IB_JOB], FB[:, h1:], FB[:, FB_S:FB_S + 5], IB[:, IB_M:IB_M + 2],
-            FB[:, FB_T], FB[:, FB_H], FB[:, FB_P:FB_P + 11], FB[:, FB_PB:FB_PB + 11],
-            FB[:, FB_W], FB[:, FB_HIST:h1], IB[:, IB_CNT:IB_CNT + N_CNT],
-            FB[:, FB_ACC:FB_ACC + N_ACC], FB[:, FB_REW], FB[:, FB_TERMS:FB_TERMS + N_TERMS],
-            FB[:, FB_DIAG:FB_DIAG + N_DIAG])
+    b = EnvArrays(IB[:, IB_JOB], FB[:, h1:], FB[:, FB_S:FB_S + 5], IB[:, IB_M:IB_M + 2],
+                  FB[:, FB_T], FB[:, FB_H], FB[:, FB_P:FB_P + 11], FB[:, FB_PB:FB_PB + 11],
+                  FB[:, FB_W], FB[:, FB_HIST:h1], IB[:, IB_CNT:IB_CNT + N_CNT],
+                  FB[:, FB_ACC:FB_ACC + N_ACC], EV, OBS, FB[:, FB_REW],
+                  FB[:, FB_TERMS:FB_TERMS + N_TERMS], FB[:, FB_DIAG:FB_DIAG + N_DIAG])
+    c = EnvConsts(CF[CF_CFG:CF_CFG + N_CFG], icfg, CF[CF_TASK:CF_OBS_C], CF[CF_OBS_C:CF_OBS_S],
+                  CF[CF_OBS_S:N_CF])
+    return b, c
 
 
 @pjit
 def batch_run_blocks(IB, FB, EV, OBS, CF, icfg, n_hist):
     """:func:`batch_run` on the packed blocks (columns ``FB_*``, ``IB_*``, ``CF_*``)."""
-    JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, REW, TERMS, DIAG = _unpack(IB, FB, n_hist)
-    cfg = CF[CF_CFG:CF_CFG + N_CFG]
-    task = CF[CF_TASK:CF_OBS_C]
-    obs_c = CF[CF_OBS_C:CF_OBS_S]
-    obs_s = CF[CF_OBS_S:N_CF]
-    for k in prange(JOB.shape[0]):
-        _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS, DIAG, cfg,
-                 icfg, task, obs_c, obs_s)
+    b, c = _unpack(IB, FB, EV, OBS, CF, icfg, n_hist)
+    batch_run_env(b, c)
 
 
 @jit
 def serial_run_blocks(IB, FB, EV, OBS, CF, icfg, n_hist):
     """:func:`serial_run` on the packed blocks (the single env; small batches)."""
-    JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, REW, TERMS, DIAG = _unpack(IB, FB, n_hist)
-    cfg = CF[CF_CFG:CF_CFG + N_CFG]
-    task = CF[CF_TASK:CF_OBS_C]
-    obs_c = CF[CF_OBS_C:CF_OBS_S]
-    obs_s = CF[CF_OBS_S:N_CF]
-    for k in range(JOB.shape[0]):
-        _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS, DIAG, cfg,
-                 icfg, task, obs_c, obs_s)
+    b, c = _unpack(IB, FB, EV, OBS, CF, icfg, n_hist)
+    serial_run_env(b, c)
 
 
 @jit
