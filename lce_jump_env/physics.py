@@ -1286,14 +1286,34 @@ def _x_apex(z, F, h, x_end, g, beta, contact):
     return -1.0
 
 
+# The arguments of the event integrator's kernels, bundled in named tuples (numba passes one as
+# a single argument; its fields are read without cost). The innermost kernels (the right-hand
+# side, the DOP853 steps and dense outputs, the root finders) keep positional scalars.
+#: How a run steps and when it stops: the error tolerances ``rtol``, ``atol``, the largest step
+#: ``h_max``, the budget of attempted steps ``max_steps`` and the stop rule ``stop_kind``
+#: (``R_MAX``, ``APEX`` or -1), as :func:`event_integrate` takes them.
+StepControl = namedtuple("StepControl", ("rtol", "atol", "h_max", "max_steps", "stop_kind"))
+#: The output grid ``out_t0 + k dt_out`` (``dt_out <= 0``: no output) and its buffer ``out``.
+OutputGrid = namedtuple("OutputGrid", ("out", "out_t0", "dt_out"))
+#: The event records: the buffer ``ev``, the time ``record_from`` before which nothing is
+#: stored, and the kinds stored (``record_mask``: bit ``k`` for kind ``k``).
+Records = namedtuple("Records", ("ev", "record_from", "record_mask"))
+#: A light piece: the parameters ``p``, the anchor ``(t_a, phi_a)`` of phi's closed form on it
+#: and the light flag ``lit``.
+LightPiece = namedtuple("LightPiece", ("p", "t_a", "phi_a", "lit"))
+
+
 @jit
-def _emit_records(ev, n_ev, t, h, x_end, z, F, p, t_a, phi_a, lit, contact, record_from,
-                  record_mask, t_fresh):
-    """Record apexes (exact free flight) and radius maxima within (0, x_end] of the step.
+def _emit_records(rec, n_ev, t, h, x_end, z, F, piece, contact, t_fresh):
+    """Record apexes (exact free flight) and radius maxima within (0, x_end] of the step into
+    ``rec`` (:data:`Records`; ``n_ev`` of its rows are filled) on the light piece ``piece``
+    (:data:`LightPiece`). Returns the new ``n_ev``.
 
     Those before ``t_fresh`` are the one a previous call stopped at (its residual ydot or rdot
     may still be +0): they were recorded then, and are skipped now.
     """
+    ev, record_from, record_mask = rec.ev, rec.record_from, rec.record_mask
+    p, t_a, phi_a, lit = piece.p, piece.t_a, piece.phi_a, piece.lit
     g = p[G_]
     beta = p[BETA_]
     I = p[I_]
@@ -1323,9 +1343,8 @@ _SIG_FAIL = -1.0
 
 
 @jit
-def _sigma_phase(z, t, sig0, sig1, t_limit, p, t_a, phi_a, lit, rtol, atol, K, F, tmp, znew,
-                 out, n_out, out_t0, dt_out, out_k, ev, n_ev, record_from, record_mask,
-                 forbid_rmax):
+def _sigma_phase(z, t, sig0, sig1, t_limit, piece, rtol, atol, grid, n_out, out_k, rec, n_ev,
+                 forbid_rmax, W):
     """Integrate a contact boundary layer with ``sigma = sqrt(r - y)`` as the variable.
 
     From ``sigma = sig0`` to ``sig1`` (up or down), ``z = (y, ydot, r, rdot)`` at time ``t``.
@@ -1335,8 +1354,17 @@ def _sigma_phase(z, t, sig0, sig1, t_limit, p, t_a, phi_a, lit, rtol, atol, K, F
     switches, the phase would pass ``t_limit``, or (with ``forbid_rmax``) a maximum of r falls
     inside it: the caller then steps in time as usual.
 
+    ``piece`` (:data:`LightPiece`) is the light piece, ``grid`` (:data:`OutputGrid`, ``n_out``
+    rows filled, next sample ``out_k``) the output, ``rec`` (:data:`Records`, ``n_ev`` rows
+    filled) the events, ``W`` the integrator's scratch space (:func:`work_space`).
     Returns ``(tau, n_out, n_ev, out_k, n_steps)``; on success ``z`` is advanced by ``tau``.
     """
+    p, t_a, phi_a, lit = piece.p, piece.t_a, piece.phi_a, piece.lit
+    out, out_t0, dt_out = grid.out, grid.out_t0, grid.dt_out
+    ev, record_from, record_mask = rec.ev, rec.record_from, rec.record_mask
+    K = W[W_K:W_K + 16]
+    F = W[W_F:W_F + 7]
+    znew = W[W_ZNEW]
     R_p = p[R_P_]
     I = p[I_]
     n_ev0 = n_ev
@@ -1481,8 +1509,9 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
     on where they are split.
     """
     W = work_space()
-    return _event_core(s, mode, W[W_MEM], False, t0, t_end, p, rtol, atol, h0, h_max, out_t0,
-                       dt_out, out_k, out, ev, record_from, record_mask, max_steps, stop_kind, W)
+    return _event_core(s, mode, W[W_MEM], False, t0, t_end, p, h0, out_k,
+                       StepControl(rtol, atol, h_max, max_steps, stop_kind),
+                       OutputGrid(out, out_t0, dt_out), Records(ev, record_from, record_mask), W)
 
 
 @jit
@@ -1513,21 +1542,27 @@ def event_integrate_resumable(s, mode, mem, t0, t_end, p, rtol, atol, h0, h_max,
     output buffer's room limits the steps) and the step budget is not spent. The step floor
     that reports ``STEP_UNDERFLOW`` scales with ``t_end``: it decides failures only.
     """
-    return _event_core(s, mode, mem, True, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out,
-                       out_k, out, ev, record_from, record_mask, max_steps, stop_kind, work_space())
+    return _event_core(s, mode, mem, True, t0, t_end, p, h0, out_k,
+                       StepControl(rtol, atol, h_max, max_steps, stop_kind),
+                       OutputGrid(out, out_t0, dt_out), Records(ev, record_from, record_mask),
+                       work_space())
 
 
 @jit
-def _event_core(s, mode, mem, resumable, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out,
-                out_k, out, ev, record_from, record_mask, max_steps, stop_kind, W):
+def _event_core(s, mode, mem, resumable, t0, t_end, p, h0, out_k, ctl, grid, rec, W):
     """The integrator of :func:`event_integrate`; ``resumable`` selects the variant of
     :func:`event_integrate_resumable` (``mem`` read and written) over the per-call one.
+    ``ctl`` (:data:`StepControl`), ``grid`` (:data:`OutputGrid`) and ``rec`` (:data:`Records`)
+    bundle the arguments of :func:`event_integrate` of those names.
     ``W`` is the scratch space (:func:`work_space`; its contents are not read)."""
+    rtol, atol, h_max = ctl.rtol, ctl.atol, ctl.h_max
+    max_steps, stop_kind = ctl.max_steps, ctl.stop_kind
+    out, out_t0, dt_out = grid.out, grid.out_t0, grid.dt_out
+    ev, record_from, record_mask = rec.ev, rec.record_from, rec.record_mask
     K = W[W_K:W_K + 16]
     F = W[W_F:W_F + 7]
     z = W[W_Z]
     znew = W[W_ZNEW]
-    tmp = W[W_TMP]
     for i in range(4):
         z[i] = s[i]
     phi_a = s[4]
@@ -1623,13 +1658,13 @@ def _event_core(s, mode, mem, resumable, t0, t_end, p, rtol, atol, h0, h_max, ou
         near_sw = _maybe_exits(z[2] - R_p, znew[2] - R_p, hs * z[3], hs * znew[3], not lit)
         near_ct = _maybe_exits(z[0] - z[2], znew[0] - znew[2], hs * (z[1] - z[3]),
                                hs * (znew[1] - znew[3]), contact)
-        rec = ((z[3] > _RDOT_EPS and znew[3] <= 0.0 and (want_rmax or stop_kind == R_MAX))
-               or (not contact and z[1] > 0.0 and znew[1] <= 0.0
-                   and (want_apex or stop_kind == APEX)))
+        to_record = ((z[3] > _RDOT_EPS and znew[3] <= 0.0 and (want_rmax or stop_kind == R_MAX))
+                     or (not contact and z[1] > 0.0 and znew[1] <= 0.0
+                         and (want_apex or stop_kind == APEX)))
         outs = dt_out > 0.0 and out_t0 + out_k * dt_out <= t + hs
         x_ev = 2.0
         which = -1
-        dense = near_sw or near_ct or rec or outs
+        dense = near_sw or near_ct or to_record or outs
         if dense:
             _dop853_dense_t(t, z, hs, znew, p, t_a, phi_a, lit, contact, K, F)
             if near_sw:
@@ -1673,8 +1708,8 @@ def _event_core(s, mode, mem, resumable, t0, t_end, p, rtol, atol, h0, h_max, ou
                     n_out += 1
                 out_k += 1
         if dense:
-            n_ev = _emit_records(ev, n_ev, t, hs, x_end, z, F, p, t_a, phi_a, lit, contact,
-                                 record_from, record_mask, t_fresh)
+            n_ev = _emit_records(rec, n_ev, t, hs, x_end, z, F, LightPiece(p, t_a, phi_a, lit),
+                                 contact, t_fresh)
         n_acc += 1
         aimed = False
         if onset_pending:
@@ -1696,9 +1731,8 @@ def _event_core(s, mode, mem, resumable, t0, t_end, p, rtol, atol, h0, h_max, ou
                       and n_ev + _EV_ROOM <= n_ev_max):
                     # cross the take-off boundary layer in sigma, down to sigma = 0 exactly
                     tau, n_out, n_ev, out_k, n_sig = _sigma_phase(
-                        z, t, math.sqrt(d), 0.0, t_limit, p, t_a, phi_a, lit, sig_rtol, sig_atol, K, F,
-                        tmp, znew, out, n_out, out_t0, dt_out, out_k, ev, n_ev, record_from,
-                        record_mask, stop_kind == R_MAX)
+                        z, t, math.sqrt(d), 0.0, t_limit, LightPiece(p, t_a, phi_a, lit),
+                        sig_rtol, sig_atol, grid, n_out, out_k, rec, n_ev, stop_kind == R_MAX, W)
                     n_acc += n_sig
                     if tau > 0.0:
                         t = t + tau
@@ -1746,9 +1780,8 @@ def _event_core(s, mode, mem, resumable, t0, t_end, p, rtol, atol, h0, h_max, ou
                 if v > v_min and n_ev + _EV_ROOM <= n_ev_max:
                     d_est = (15.0 * v * v / (16.0 * p[E_] * math.sqrt(z[2]))) ** 0.4
                     tau, n_out, n_ev, out_k, n_sig = _sigma_phase(
-                        z, t, 0.0, math.sqrt(0.5 * d_est), t_limit, p, t_a, phi_a, lit, sig_rtol, sig_atol,
-                        K, F, tmp, znew, out, n_out, out_t0, dt_out, out_k, ev, n_ev,
-                        record_from, record_mask, stop_kind == R_MAX)
+                        z, t, 0.0, math.sqrt(0.5 * d_est), t_limit, LightPiece(p, t_a, phi_a, lit),
+                        sig_rtol, sig_atol, grid, n_out, out_k, rec, n_ev, stop_kind == R_MAX, W)
                     n_acc += n_sig
                     if tau > 0.0:
                         t = t + tau
@@ -2078,10 +2111,11 @@ def _advance(k, b, c, t_end, stop_kind, episode, out, Wk):
     last_ok = math.nan
     kmax = icfg[I_PERIOD_MAX]
     status = OK
+    ctl = StepControl(cfg[C_RTOL], cfg[C_ATOL], cfg[C_HMAX], icfg[I_MAX_STEPS], stop_kind)
+    grid = OutputGrid(no_out, 0.0, 0.0)
     while True:
-        res = _event_core(s, mode, Wk[W_MEM], False, T[k], t_end, p, cfg[C_RTOL], cfg[C_ATOL],
-                          H[k], cfg[C_HMAX], 0.0, 0.0, 0, no_out, ev, T[k], _RECORD,
-                          icfg[I_MAX_STEPS], stop_kind, Wk)
+        res = _event_core(s, mode, Wk[W_MEM], False, T[k], t_end, p, H[k], 0, ctl, grid,
+                          Records(ev, T[k], _RECORD), Wk)
         st = res[0]
         T[k] = res[1]
         n_ev = res[5]
@@ -2265,7 +2299,7 @@ def serial_run_env(b, c):
 
 # (the tuples are built in a kernel and handed to the prange loop as arguments: numba's parfor
 # lowering does not take a tuple that a call inside the same kernel returned)
-@pjit
+@jit
 def batch_run(JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS, DIAG, cfg, icfg,
               task, obs_c, obs_s):
     """:func:`batch_run_env` on the arrays of :data:`EnvArrays` and :data:`EnvConsts` in their
@@ -2325,7 +2359,7 @@ def _unpack(IB, FB, EV, OBS, CF, icfg, n_hist):
     return b, c
 
 
-@pjit
+@jit
 def batch_run_blocks(IB, FB, EV, OBS, CF, icfg, n_hist):
     """:func:`batch_run` on the packed blocks (columns ``FB_*``, ``IB_*``, ``CF_*``)."""
     b, c = _unpack(IB, FB, EV, OBS, CF, icfg, n_hist)
