@@ -1288,7 +1288,8 @@ def _x_apex(z, F, h, x_end, g, beta, contact):
 
 # The arguments of the event integrator's kernels, bundled in named tuples (numba passes one as
 # a single argument; its fields are read without cost). The innermost kernels (the right-hand
-# side, the DOP853 steps and dense outputs, the root finders) keep positional scalars.
+# side, the DOP853 steps and dense outputs, the root finders, the records of a step) keep
+# positional arguments: they run on every step.
 #: How a run steps and when it stops: the error tolerances ``rtol``, ``atol``, the largest step
 #: ``h_max``, the budget of attempted steps ``max_steps`` and the stop rule ``stop_kind``
 #: (``R_MAX``, ``APEX`` or -1), as :func:`event_integrate` takes them.
@@ -1304,16 +1305,16 @@ LightPiece = namedtuple("LightPiece", ("p", "t_a", "phi_a", "lit"))
 
 
 @jit
-def _emit_records(rec, n_ev, t, h, x_end, z, F, piece, contact, t_fresh):
-    """Record apexes (exact free flight) and radius maxima within (0, x_end] of the step into
-    ``rec`` (:data:`Records`; ``n_ev`` of its rows are filled) on the light piece ``piece``
-    (:data:`LightPiece`). Returns the new ``n_ev``.
+def _emit_records(ev, n_ev, t, h, x_end, z, F, p, t_a, phi_a, lit, contact, record_from,
+                  record_mask, t_fresh):
+    """Record apexes (exact free flight) and radius maxima within (0, x_end] of the step.
 
     Those before ``t_fresh`` are the one a previous call stopped at (its residual ydot or rdot
     may still be +0): they were recorded then, and are skipped now.
+
+    Positional, unlike the kernels around it: it runs on every step with a dense output, and a
+    named tuple holding an array costs a reference count on each call.
     """
-    ev, record_from, record_mask = rec.ev, rec.record_from, rec.record_mask
-    p, t_a, phi_a, lit = piece.p, piece.t_a, piece.phi_a, piece.lit
     g = p[G_]
     beta = p[BETA_]
     I = p[I_]
@@ -1708,8 +1709,8 @@ def _event_core(s, mode, mem, resumable, t0, t_end, p, h0, out_k, ctl, grid, rec
                     n_out += 1
                 out_k += 1
         if dense:
-            n_ev = _emit_records(rec, n_ev, t, hs, x_end, z, F, LightPiece(p, t_a, phi_a, lit),
-                                 contact, t_fresh)
+            n_ev = _emit_records(ev, n_ev, t, hs, x_end, z, F, p, t_a, phi_a, lit, contact,
+                                 record_from, record_mask, t_fresh)
         n_acc += 1
         aimed = False
         if onset_pending:
