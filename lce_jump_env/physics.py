@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections import namedtuple
 
 import numba as nb
 import numpy as np
@@ -1285,6 +1286,24 @@ def _x_apex(z, F, h, x_end, g, beta, contact):
     return -1.0
 
 
+# The arguments of the event integrator's kernels, bundled in named tuples (numba passes one as
+# a single argument; its fields are read without cost). The innermost kernels (the right-hand
+# side, the DOP853 steps and dense outputs, the root finders, the records of a step) keep
+# positional arguments: they run on every step.
+#: How a run steps and when it stops: the error tolerances ``rtol``, ``atol``, the largest step
+#: ``h_max``, the budget of attempted steps ``max_steps`` and the stop rule ``stop_kind``
+#: (``R_MAX``, ``APEX`` or -1), as :func:`event_integrate` takes them.
+StepControl = namedtuple("StepControl", ("rtol", "atol", "h_max", "max_steps", "stop_kind"))
+#: The output grid ``out_t0 + k dt_out`` (``dt_out <= 0``: no output) and its buffer ``out``.
+OutputGrid = namedtuple("OutputGrid", ("out", "out_t0", "dt_out"))
+#: The event records: the buffer ``ev``, the time ``record_from`` before which nothing is
+#: stored, and the kinds stored (``record_mask``: bit ``k`` for kind ``k``).
+Records = namedtuple("Records", ("ev", "record_from", "record_mask"))
+#: A light piece: the parameters ``p``, the anchor ``(t_a, phi_a)`` of phi's closed form on it
+#: and the light flag ``lit``.
+LightPiece = namedtuple("LightPiece", ("p", "t_a", "phi_a", "lit"))
+
+
 @jit
 def _emit_records(ev, n_ev, t, h, x_end, z, F, p, t_a, phi_a, lit, contact, record_from,
                   record_mask, t_fresh):
@@ -1292,6 +1311,9 @@ def _emit_records(ev, n_ev, t, h, x_end, z, F, p, t_a, phi_a, lit, contact, reco
 
     Those before ``t_fresh`` are the one a previous call stopped at (its residual ydot or rdot
     may still be +0): they were recorded then, and are skipped now.
+
+    Positional, unlike the kernels around it: it runs on every step with a dense output, and a
+    named tuple holding an array costs a reference count on each call.
     """
     g = p[G_]
     beta = p[BETA_]
@@ -1322,9 +1344,8 @@ _SIG_FAIL = -1.0
 
 
 @jit
-def _sigma_phase(z, t, sig0, sig1, t_limit, p, t_a, phi_a, lit, rtol, atol, K, F, tmp, znew,
-                 out, n_out, out_t0, dt_out, out_k, ev, n_ev, record_from, record_mask,
-                 forbid_rmax):
+def _sigma_phase(z, t, sig0, sig1, t_limit, piece, rtol, atol, grid, n_out, out_k, rec, n_ev,
+                 forbid_rmax, W):
     """Integrate a contact boundary layer with ``sigma = sqrt(r - y)`` as the variable.
 
     From ``sigma = sig0`` to ``sig1`` (up or down), ``z = (y, ydot, r, rdot)`` at time ``t``.
@@ -1334,8 +1355,17 @@ def _sigma_phase(z, t, sig0, sig1, t_limit, p, t_a, phi_a, lit, rtol, atol, K, F
     switches, the phase would pass ``t_limit``, or (with ``forbid_rmax``) a maximum of r falls
     inside it: the caller then steps in time as usual.
 
+    ``piece`` (:data:`LightPiece`) is the light piece, ``grid`` (:data:`OutputGrid`, ``n_out``
+    rows filled, next sample ``out_k``) the output, ``rec`` (:data:`Records`, ``n_ev`` rows
+    filled) the events, ``W`` the integrator's scratch space (:func:`work_space`).
     Returns ``(tau, n_out, n_ev, out_k, n_steps)``; on success ``z`` is advanced by ``tau``.
     """
+    p, t_a, phi_a, lit = piece.p, piece.t_a, piece.phi_a, piece.lit
+    out, out_t0, dt_out = grid.out, grid.out_t0, grid.dt_out
+    ev, record_from, record_mask = rec.ev, rec.record_from, rec.record_mask
+    K = W[W_K:W_K + 16]
+    F = W[W_F:W_F + 7]
+    znew = W[W_ZNEW]
     R_p = p[R_P_]
     I = p[I_]
     n_ev0 = n_ev
@@ -1480,8 +1510,9 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
     on where they are split.
     """
     W = work_space()
-    return _event_core(s, mode, W[W_MEM], False, t0, t_end, p, rtol, atol, h0, h_max, out_t0,
-                       dt_out, out_k, out, ev, record_from, record_mask, max_steps, stop_kind, W)
+    return _event_core(s, mode, W[W_MEM], False, t0, t_end, p, h0, out_k,
+                       StepControl(rtol, atol, h_max, max_steps, stop_kind),
+                       OutputGrid(out, out_t0, dt_out), Records(ev, record_from, record_mask), W)
 
 
 @jit
@@ -1512,21 +1543,27 @@ def event_integrate_resumable(s, mode, mem, t0, t_end, p, rtol, atol, h0, h_max,
     output buffer's room limits the steps) and the step budget is not spent. The step floor
     that reports ``STEP_UNDERFLOW`` scales with ``t_end``: it decides failures only.
     """
-    return _event_core(s, mode, mem, True, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out,
-                       out_k, out, ev, record_from, record_mask, max_steps, stop_kind, work_space())
+    return _event_core(s, mode, mem, True, t0, t_end, p, h0, out_k,
+                       StepControl(rtol, atol, h_max, max_steps, stop_kind),
+                       OutputGrid(out, out_t0, dt_out), Records(ev, record_from, record_mask),
+                       work_space())
 
 
 @jit
-def _event_core(s, mode, mem, resumable, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out,
-                out_k, out, ev, record_from, record_mask, max_steps, stop_kind, W):
+def _event_core(s, mode, mem, resumable, t0, t_end, p, h0, out_k, ctl, grid, rec, W):
     """The integrator of :func:`event_integrate`; ``resumable`` selects the variant of
     :func:`event_integrate_resumable` (``mem`` read and written) over the per-call one.
+    ``ctl`` (:data:`StepControl`), ``grid`` (:data:`OutputGrid`) and ``rec`` (:data:`Records`)
+    bundle the arguments of :func:`event_integrate` of those names.
     ``W`` is the scratch space (:func:`work_space`; its contents are not read)."""
+    rtol, atol, h_max = ctl.rtol, ctl.atol, ctl.h_max
+    max_steps, stop_kind = ctl.max_steps, ctl.stop_kind
+    out, out_t0, dt_out = grid.out, grid.out_t0, grid.dt_out
+    ev, record_from, record_mask = rec.ev, rec.record_from, rec.record_mask
     K = W[W_K:W_K + 16]
     F = W[W_F:W_F + 7]
     z = W[W_Z]
     znew = W[W_ZNEW]
-    tmp = W[W_TMP]
     for i in range(4):
         z[i] = s[i]
     phi_a = s[4]
@@ -1622,13 +1659,13 @@ def _event_core(s, mode, mem, resumable, t0, t_end, p, rtol, atol, h0, h_max, ou
         near_sw = _maybe_exits(z[2] - R_p, znew[2] - R_p, hs * z[3], hs * znew[3], not lit)
         near_ct = _maybe_exits(z[0] - z[2], znew[0] - znew[2], hs * (z[1] - z[3]),
                                hs * (znew[1] - znew[3]), contact)
-        rec = ((z[3] > _RDOT_EPS and znew[3] <= 0.0 and (want_rmax or stop_kind == R_MAX))
-               or (not contact and z[1] > 0.0 and znew[1] <= 0.0
-                   and (want_apex or stop_kind == APEX)))
+        to_record = ((z[3] > _RDOT_EPS and znew[3] <= 0.0 and (want_rmax or stop_kind == R_MAX))
+                     or (not contact and z[1] > 0.0 and znew[1] <= 0.0
+                         and (want_apex or stop_kind == APEX)))
         outs = dt_out > 0.0 and out_t0 + out_k * dt_out <= t + hs
         x_ev = 2.0
         which = -1
-        dense = near_sw or near_ct or rec or outs
+        dense = near_sw or near_ct or to_record or outs
         if dense:
             _dop853_dense_t(t, z, hs, znew, p, t_a, phi_a, lit, contact, K, F)
             if near_sw:
@@ -1695,9 +1732,8 @@ def _event_core(s, mode, mem, resumable, t0, t_end, p, rtol, atol, h0, h_max, ou
                       and n_ev + _EV_ROOM <= n_ev_max):
                     # cross the take-off boundary layer in sigma, down to sigma = 0 exactly
                     tau, n_out, n_ev, out_k, n_sig = _sigma_phase(
-                        z, t, math.sqrt(d), 0.0, t_limit, p, t_a, phi_a, lit, sig_rtol, sig_atol, K, F,
-                        tmp, znew, out, n_out, out_t0, dt_out, out_k, ev, n_ev, record_from,
-                        record_mask, stop_kind == R_MAX)
+                        z, t, math.sqrt(d), 0.0, t_limit, LightPiece(p, t_a, phi_a, lit),
+                        sig_rtol, sig_atol, grid, n_out, out_k, rec, n_ev, stop_kind == R_MAX, W)
                     n_acc += n_sig
                     if tau > 0.0:
                         t = t + tau
@@ -1745,9 +1781,8 @@ def _event_core(s, mode, mem, resumable, t0, t_end, p, rtol, atol, h0, h_max, ou
                 if v > v_min and n_ev + _EV_ROOM <= n_ev_max:
                     d_est = (15.0 * v * v / (16.0 * p[E_] * math.sqrt(z[2]))) ** 0.4
                     tau, n_out, n_ev, out_k, n_sig = _sigma_phase(
-                        z, t, 0.0, math.sqrt(0.5 * d_est), t_limit, p, t_a, phi_a, lit, sig_rtol, sig_atol,
-                        K, F, tmp, znew, out, n_out, out_t0, dt_out, out_k, ev, n_ev,
-                        record_from, record_mask, stop_kind == R_MAX)
+                        z, t, 0.0, math.sqrt(0.5 * d_est), t_limit, LightPiece(p, t_a, phi_a, lit),
+                        sig_rtol, sig_atol, grid, n_out, out_k, rec, n_ev, stop_kind == R_MAX, W)
                     n_acc += n_sig
                     if tau > 0.0:
                         t = t + tau
@@ -1949,6 +1984,19 @@ _RECORD = (1 << APEX) | (1 << LIGHT_ON) | (1 << LIGHT_OFF)
 #: status of a kernel call that ran without a problem (DONE or STOPPED of the integrator)
 OK = 0
 
+#: The per-env arrays of a batch, row ``k`` for env ``k`` (what :func:`_run_one` reads and
+#: writes): job code ``JOB`` (SKIP, STEP, RESET), action ``A``, state ``S`` (5), modes ``M``
+#: (2), time ``T``, step proposal ``H``, parameters ``P`` and nominal parameters ``PB`` (11),
+#: warm-up time ``W``, apex history ``HIST``, counters ``CNT`` (N_CNT), accumulators ``ACC``
+#: (N_ACC), event buffer ``EV``, observation ``OBS`` (float32), reward ``REW``, reward terms
+#: ``TERMS`` (N_TERMS) and diagnostics ``DIAG`` (N_DIAG). A named tuple of arrays: numba
+#: passes it as one argument, and its fields are read without cost inside the kernels.
+EnvArrays = namedtuple("EnvArrays", ("JOB", "A", "S", "M", "T", "H", "P", "PB", "W", "HIST",
+                                     "CNT", "ACC", "EV", "OBS", "REW", "TERMS", "DIAG"))
+#: The constants of a batch: float config ``cfg`` (``C_*``), int config ``icfg`` (``I_*``), task
+#: vector ``task`` (``T_*``), observation centre ``obs_c`` and scale ``obs_s`` (7 each).
+EnvConsts = namedtuple("EnvConsts", ("cfg", "icfg", "task", "obs_c", "obs_s"))
+
 
 @jit
 def _clip1(a):
@@ -2036,14 +2084,16 @@ def _return_reward(task, hist, n):
 
 
 @jit
-def _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, t_end, stop_kind, episode, task, cfg, icfg,
-             out, Wk):
-    """Integrate env k to ``t_end`` (or the stop event); digest apexes and light switches.
+def _advance(k, b, c, t_end, stop_kind, episode, out, Wk):
+    """Integrate env k of the batch ``b`` (:data:`EnvArrays`, constants ``c``:
+    :data:`EnvConsts`) to ``t_end`` (or the stop event); digest apexes and light switches.
 
     ``out`` (float64[6]) receives: main reward, number of apexes, last apex height, last return
     error, time lit, last return's success flag. Returns the integrator status mapped to OK.
     ``Wk`` is the integrator's scratch space (:func:`work_space`).
     """
+    S, M, T, H, P, EV, HIST, CNT, ACC = b.S, b.M, b.T, b.H, b.P, b.EV, b.HIST, b.CNT, b.ACC
+    task, cfg, icfg = c.task, c.cfg, c.icfg
     s = S[k]
     mode = M[k]
     p = P[k]
@@ -2062,10 +2112,11 @@ def _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, t_end, stop_kind, episode, ta
     last_ok = math.nan
     kmax = icfg[I_PERIOD_MAX]
     status = OK
+    ctl = StepControl(cfg[C_RTOL], cfg[C_ATOL], cfg[C_HMAX], icfg[I_MAX_STEPS], stop_kind)
+    grid = OutputGrid(no_out, 0.0, 0.0)
     while True:
-        res = _event_core(s, mode, Wk[W_MEM], False, T[k], t_end, p, cfg[C_RTOL], cfg[C_ATOL],
-                          H[k], cfg[C_HMAX], 0.0, 0.0, 0, no_out, ev, T[k], _RECORD,
-                          icfg[I_MAX_STEPS], stop_kind, Wk)
+        res = _event_core(s, mode, Wk[W_MEM], False, T[k], t_end, p, H[k], 0, ctl, grid,
+                          Records(ev, T[k], _RECORD), Wk)
         st = res[0]
         T[k] = res[1]
         n_ev = res[5]
@@ -2125,8 +2176,11 @@ def _finite5(s):
 
 
 @jit
-def _write_obs(k, S, M, HIST, CNT, OBS, obs_c, obs_s, icfg, cfg):
-    clip = cfg[C_OBS_CLIP]
+def _write_obs(k, b, c):
+    """The observation of env k of the batch ``b`` into ``b.OBS[k]``."""
+    S, M, HIST, CNT, OBS = b.S, b.M, b.HIST, b.CNT, b.OBS
+    obs_c, obs_s, icfg = c.obs_c, c.obs_s, c.icfg
+    clip = c.cfg[C_OBS_CLIP]
     s = S[k]
     for i in range(5):
         v = (s[i] - obs_c[i]) / obs_s[i]
@@ -2144,9 +2198,13 @@ def _write_obs(k, S, M, HIST, CNT, OBS, obs_c, obs_s, icfg, cfg):
 
 
 @jit
-def _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS, DIAG, cfg,
-             icfg, task, obs_c, obs_s):
-    job = JOB[k]
+def _run_one(k, b, c):
+    """Run the job of env k of the batch ``b`` (:data:`EnvArrays`) with the constants ``c``
+    (:data:`EnvConsts`): skip, step under the action ``b.A[k]``, or reset."""
+    S, M, T, H, P, PB, W, CNT, ACC = b.S, b.M, b.T, b.H, b.P, b.PB, b.W, b.CNT, b.ACC
+    REW, TERMS, DIAG = b.REW, b.TERMS, b.DIAG
+    cfg, icfg, task = c.cfg, c.icfg, c.task
+    job = b.JOB[k]
     if job == SKIP:
         return
     Wk = work_space()
@@ -2169,12 +2227,10 @@ def _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERM
         T[k] = -W[k]
         H[k] = 1e-3
         if W[k] > 0.0:
-            status = _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, 0.0, -1, False, task, cfg,
-                              icfg, out, Wk)
+            status = _advance(k, b, c, 0.0, -1, False, out, Wk)
         if status == OK and icfg[I_DECISION] == DEC_CYCLE:
             # one decision per beating cycle: start the episode on the Poincare section too
-            status = _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, T[k] + cfg[C_MAX_CYCLE],
-                              R_MAX, False, task, cfg, icfg, out, Wk)
+            status = _advance(k, b, c, T[k] + cfg[C_MAX_CYCLE], R_MAX, False, out, Wk)
         T[k] = 0.0
         REW[k] = 0.0
         for i in range(TERMS.shape[1]):
@@ -2186,14 +2242,12 @@ def _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERM
         d[D_DT] = 0.0
         sq = 0.0
     else:
-        sq = _apply_action(A[k], PB[k], P[k], S[k], M[k], icfg, cfg)
+        sq = _apply_action(b.A[k], PB[k], P[k], S[k], M[k], icfg, cfg)
         t0 = T[k]
         if icfg[I_DECISION] == DEC_CYCLE:
-            status = _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, t0 + cfg[C_MAX_CYCLE],
-                              R_MAX, True, task, cfg, icfg, out, Wk)
+            status = _advance(k, b, c, t0 + cfg[C_MAX_CYCLE], R_MAX, True, out, Wk)
         else:
-            status = _advance(k, S, M, T, H, P, EV, HIST, CNT, ACC, t0 + cfg[C_DT], -1, True,
-                              task, cfg, icfg, out, Wk)
+            status = _advance(k, b, c, t0 + cfg[C_DT], -1, True, out, Wk)
         dt = T[k] - t0
         r_main = out[0]
         r_ctrl = 0.0 - task[T_W_CTRL] * sq * dt  # 0.0 - x: no negative zero
@@ -2226,29 +2280,45 @@ def _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERM
     d[D_I] = P[k, I_]
     d[D_RP] = P[k, R_P_]
     d[D_T] = T[k]
-    _write_obs(k, S, M, HIST, CNT, OBS, obs_c, obs_s, icfg, cfg)
+    _write_obs(k, b, c)
 
 
 @pjit
+def batch_run_env(b, c):
+    """Run the job of every env (skip, step or reset) of the batch ``b`` (:data:`EnvArrays`)
+    with the constants ``c`` (:data:`EnvConsts`) in parallel over the cores."""
+    for k in prange(b.JOB.shape[0]):
+        _run_one(k, b, c)
+
+
+@jit
+def serial_run_env(b, c):
+    """The same as :func:`batch_run_env` on one core (the single env; small batches)."""
+    for k in range(b.JOB.shape[0]):
+        _run_one(k, b, c)
+
+
+# (the tuples are built in a kernel and handed to the prange loop as arguments: numba's parfor
+# lowering does not take a tuple that a call inside the same kernel returned)
+@jit
 def batch_run(JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS, DIAG, cfg, icfg,
               task, obs_c, obs_s):
-    """Run the job of every env (skip, step or reset) in parallel over the cores."""
-    for k in prange(JOB.shape[0]):
-        _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS, DIAG, cfg,
-                 icfg, task, obs_c, obs_s)
+    """:func:`batch_run_env` on the arrays of :data:`EnvArrays` and :data:`EnvConsts` in their
+    order: run the job of every env (skip, step or reset) in parallel over the cores."""
+    batch_run_env(EnvArrays(JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS,
+                            DIAG), EnvConsts(cfg, icfg, task, obs_c, obs_s))
 
 
 @jit
 def serial_run(JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS, DIAG, cfg, icfg,
                task, obs_c, obs_s):
     """The same as :func:`batch_run` on one core (the single env; small batches)."""
-    for k in range(JOB.shape[0]):
-        _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS, DIAG, cfg,
-                 icfg, task, obs_c, obs_s)
+    serial_run_env(EnvArrays(JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS,
+                             DIAG), EnvConsts(cfg, icfg, task, obs_c, obs_s))
 
 
 # The same kernels on the arrays packed in a few blocks (what BalloonBatch holds): a call with
-# six arguments instead of 22 (numba's dispatch costs about 0.1 us per argument, a large part
+# seven arguments instead of 22 (numba's dispatch costs about 0.1 us per argument, a large part
 # of a single env's step). Columns of the float block FB, one row per env; the action columns
 # come last (their number depends on the control).
 FB_S = 0  # state, 5
@@ -2276,40 +2346,32 @@ N_CF = CF_OBS_S + 7
 
 
 @jit
-def _unpack(IB, FB, n_hist):
-    """The views of the packed blocks that :func:`_run_one` takes."""
+def _unpack(IB, FB, EV, OBS, CF, icfg, n_hist):
+    """The views of the packed blocks that :func:`_run_one` takes: (:data:`EnvArrays`,
+    :data:`EnvConsts`)."""
     h1 = FB_HIST + n_hist
-    return (IB[:, IB_JOB], FB[:, h1:], FB[:, FB_S:FB_S + 5], IB[:, IB_M:IB_M + 2],
-            FB[:, FB_T], FB[:, FB_H], FB[:, FB_P:FB_P + 11], FB[:, FB_PB:FB_PB + 11],
-            FB[:, FB_W], FB[:, FB_HIST:h1], IB[:, IB_CNT:IB_CNT + N_CNT],
-            FB[:, FB_ACC:FB_ACC + N_ACC], FB[:, FB_REW], FB[:, FB_TERMS:FB_TERMS + N_TERMS],
-            FB[:, FB_DIAG:FB_DIAG + N_DIAG])
+    b = EnvArrays(IB[:, IB_JOB], FB[:, h1:], FB[:, FB_S:FB_S + 5], IB[:, IB_M:IB_M + 2],
+                  FB[:, FB_T], FB[:, FB_H], FB[:, FB_P:FB_P + 11], FB[:, FB_PB:FB_PB + 11],
+                  FB[:, FB_W], FB[:, FB_HIST:h1], IB[:, IB_CNT:IB_CNT + N_CNT],
+                  FB[:, FB_ACC:FB_ACC + N_ACC], EV, OBS, FB[:, FB_REW],
+                  FB[:, FB_TERMS:FB_TERMS + N_TERMS], FB[:, FB_DIAG:FB_DIAG + N_DIAG])
+    c = EnvConsts(CF[CF_CFG:CF_CFG + N_CFG], icfg, CF[CF_TASK:CF_OBS_C], CF[CF_OBS_C:CF_OBS_S],
+                  CF[CF_OBS_S:N_CF])
+    return b, c
 
 
-@pjit
+@jit
 def batch_run_blocks(IB, FB, EV, OBS, CF, icfg, n_hist):
     """:func:`batch_run` on the packed blocks (columns ``FB_*``, ``IB_*``, ``CF_*``)."""
-    JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, REW, TERMS, DIAG = _unpack(IB, FB, n_hist)
-    cfg = CF[CF_CFG:CF_CFG + N_CFG]
-    task = CF[CF_TASK:CF_OBS_C]
-    obs_c = CF[CF_OBS_C:CF_OBS_S]
-    obs_s = CF[CF_OBS_S:N_CF]
-    for k in prange(JOB.shape[0]):
-        _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS, DIAG, cfg,
-                 icfg, task, obs_c, obs_s)
+    b, c = _unpack(IB, FB, EV, OBS, CF, icfg, n_hist)
+    batch_run_env(b, c)
 
 
 @jit
 def serial_run_blocks(IB, FB, EV, OBS, CF, icfg, n_hist):
     """:func:`serial_run` on the packed blocks (the single env; small batches)."""
-    JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, REW, TERMS, DIAG = _unpack(IB, FB, n_hist)
-    cfg = CF[CF_CFG:CF_CFG + N_CFG]
-    task = CF[CF_TASK:CF_OBS_C]
-    obs_c = CF[CF_OBS_C:CF_OBS_S]
-    obs_s = CF[CF_OBS_S:N_CF]
-    for k in range(JOB.shape[0]):
-        _run_one(k, JOB, A, S, M, T, H, P, PB, W, HIST, CNT, ACC, EV, OBS, REW, TERMS, DIAG, cfg,
-                 icfg, task, obs_c, obs_s)
+    b, c = _unpack(IB, FB, EV, OBS, CF, icfg, n_hist)
+    serial_run_env(b, c)
 
 
 @jit
