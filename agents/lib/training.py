@@ -1,28 +1,8 @@
 """Train SB3 PPO or SAC on the batched balloon env.
 
 The training runner of ``python -m agents.train`` (:func:`run_training`, also what
-``agents.tune`` runs for each trial).
-
-    python -m agents.train --algo ppo --env LCEBalloonJump-v0 [--task periodic|chaotic|height|target_height]
-        [--config configs/ppo.yaml] [--total-timesteps N] [--seed S] [--n-envs N] [--run-dir DIR]
-    python -m agents.train --resume DIR [--total-timesteps N] [--trust-pickle]
-
-The env is the numba-batched SB3 adapter (:func:`lce_jump_env.envs.vector.make_sb3_vec_env`), wrapped
-in ``VecMonitor`` and, where the config says so, ``VecNormalize``. Evaluation every
-``--eval-freq`` steps on fixed seeds (``EVAL_SEED``, apart from the training seeds) through
-``EvalCallback`` plus the chaos metrics of :mod:`agents.lib.callbacks`; TensorBoard logs, checkpoints
-and a progress bar. Ctrl-C saves the model and the normaliser; ``--resume`` continues a run from
-its folder, keeping the step count and appending to its ``monitor.csv``. While a training runs, its
-folder holds ``train.lock`` (the pid): a second training into the same folder is refused.
-
-A run folder holds ``config.yaml`` (the resolved RL Zoo block), ``command.txt``, ``meta.json``
-(package version, git commit, library versions, wall time, status; strict JSON, ``null`` for a
-missing value), ``model.zip``, ``vecnormalize.npz`` (the normaliser's statistics, data only: see
-:mod:`agents.lib.normalizer`), ``monitor.csv``, ``eval/`` (``evaluations.npz``,
-``chaos_metrics.jsonl``), ``best/``, ``checkpoints/`` and ``tb/``. ``--resume`` reads the
-normaliser from ``vecnormalize.npz``; a run that has only SB3's ``vecnormalize.pkl`` (a pickle,
-which runs code when loaded) resumes only with ``--trust-pickle``. ``--export DIR`` copies the best model (or the final one), its
-normaliser and the run's records to ``DIR`` (how ``agents/models/`` is made).
+``agents.tune`` runs for each trial). The command, its env and callbacks, and the run folder it
+writes are described in :mod:`agents.train`, the script users run.
 """
 
 from __future__ import annotations
