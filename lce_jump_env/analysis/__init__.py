@@ -28,29 +28,6 @@ from .periods import (MAX_PERIOD, PERIOD_TOL, REGIME_KINDS, Regime, apex_sequenc
                       classify_trajectory, detect_period, detect_period_rows, poincare_section,
                       same_attractor)
 
-__all__ = [
-    "detect_period",
-    "detect_period_rows",
-    "poincare_section",
-    "apex_sequence",
-    "Regime",
-    "REGIME_KINDS",
-    "PERIOD_TOL",
-    "MAX_PERIOD",
-    "classify",
-    "classify_trajectory",
-    "same_attractor",
-    "zero_one_test",
-    "lyapunov_map",
-    "LyapunovResult",
-    "conditional_lyapunov",
-    "conditional_lyapunov_batch",
-    "hertz_force",
-    "WorkBalance",
-    "work_from_samples",
-    "work_balance",
-    "cycle_work",
-    "window_work_series",
-    "orbit_window_work",
-    "lit_equilibrium_radius",
-]
+from . import chaos as _chaos, energy as _energy, periods as _periods  # noqa: E402
+
+__all__ = [*_periods.__all__, *_chaos.__all__, *_energy.__all__]
