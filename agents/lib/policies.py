@@ -34,7 +34,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-__all__ = ["Policy", "SB3Policy", "PlannerPolicy", "ControllerPolicy", "load_policy",
+__all__ = ["Policy", "SB3Policy", "QPolicy", "PlannerPolicy", "ControllerPolicy", "load_policy",
            "ObsNormalizer", "mlp_forward"]
 
 # the batch-invariant MLP forward pass: agents.lib.mlp (imported here from its old place)
@@ -261,9 +261,77 @@ class ControllerPolicy(Policy):
         return Batch(self.factory, n)
 
 
+class _QBatch:
+    def __init__(self, pol: "QPolicy", n: int):
+        self.pol = pol
+
+    def reset(self, seeds: Sequence[int]) -> None:
+        pass
+
+    def act_batch(self, obs: np.ndarray, infos: Any = None) -> np.ndarray:
+        return self.pol.forward(obs)
+
+
+class QPolicy(Policy):
+    """The greedy policy of a learned action value: ``argmax_a Q(x, a)`` over the levels, ``x``
+    the observation's section state (an :mod:`agents.fqi` model folder: ``model.json`` and
+    ``best_q.pt``; loading reads data only)."""
+
+    def __init__(self, folder: str | Path, weights: str = "best_q.pt"):
+        import torch
+
+        from .qpolicy import q_net
+
+        d = Path(folder)
+        mj = d / "model.json"
+        if not mj.is_file():
+            raise FileNotFoundError(f"{mj} is missing: not an agents.fqi model folder (train one "
+                                    f"with python -m agents.fqi --out {d})")
+        model = json.loads(mj.read_text())
+        if model.get("kind") != "fqi":
+            raise ValueError(f"{mj}: kind {model.get('kind')!r}, expected 'fqi'")
+        wf = d / weights
+        if not wf.is_file():
+            raise FileNotFoundError(f"{wf} is missing: the run has no finished round")
+        self.levels = np.asarray(model["levels"], np.float32).astype(np.float64)
+        state = torch.load(wf, weights_only=True, map_location="cpu")
+        net = q_net(int(model["hidden"]), self.levels.size, int(model.get("depth", 3)))
+        try:
+            net.load_state_dict(state)
+        except RuntimeError as e:
+            raise ValueError(f"{wf} does not fit the network of {mj}: {e}") from None
+        self.net = net.eval()
+        self.layers = torch_layers(net)
+        self.model, self.folder = model, d
+        self.name = "fqi"
+        self.env_id = model["env_id"]
+        self.env_kwargs = dict(model.get("env_kwargs") or {})
+        meta_p = d / "meta.json"
+        self.meta = json.loads(meta_p.read_text()) if meta_p.is_file() else {}
+        rounds = self.meta.get("rounds", [])
+        best = max(rounds, key=lambda r: r.get("eval", -np.inf)) if rounds else {}
+        self.description = (
+            f"greedy on a fitted Q of the section state ({self.levels.size} levels), round "
+            f"{best.get('round', '?')} of {len(rounds)}, "
+            f"{self.meta.get('wall_seconds_total', float('nan')) / 60:.1f} min")
+
+    def q_values(self, obs: np.ndarray) -> np.ndarray:
+        """``Q(x, a)`` of a batch of observations, (n, levels), row by row in float64."""
+        from .qpolicy import obs_features
+
+        return mlp_forward(obs_features(obs).astype(np.float64), self.layers)
+
+    def forward(self, obs: np.ndarray) -> np.ndarray:
+        """The greedy actions of a batch of observations, (n, 1) (the first best on ties)."""
+        return self.levels[np.argmax(self.q_values(obs), axis=1)][:, None]
+
+    def batch(self, n: int) -> _QBatch:
+        return _QBatch(self, n)
+
+
 def load_policy(path: str | Path, *, trust_pickle: bool = False) -> Policy:
-    """The controller saved in ``path``: an :mod:`agents.train` run folder (SB3 PPO/SAC) or an
-    :mod:`agents.fvi` folder (a planner). Raises ``FileNotFoundError`` naming what is missing."""
+    """The controller saved in ``path``: an :mod:`agents.train` run folder (SB3 PPO/SAC), an
+    :mod:`agents.fqi` folder (a fitted Q, a policy) or an :mod:`agents.fvi` folder (a planner). Raises ``FileNotFoundError`` naming what is missing."""
     d = Path(path)
     if not d.exists():
         raise FileNotFoundError(f"no model folder {str(d)!r}: expected a folder with model.zip "
@@ -276,7 +344,12 @@ def load_policy(path: str | Path, *, trust_pickle: bool = False) -> Policy:
     if (d / "model.json").is_file():
         from .lookahead import FVIController
 
-        model = json.loads((d / "model.json").read_text())
+        try:
+            model = json.loads((d / "model.json").read_text())
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{d / 'model.json'} is not valid JSON: {e}") from None
+        if model.get("kind") == "fqi":  # a fitted Q: a policy that acts from the observation
+            return QPolicy(d)
         env_id = model.get("env_id", "LCEBalloonJumpCycle-v0")
         FVIController.load(d)  # fail here, not at the first episode
         meta = json.loads((d / "meta.json").read_text()) if (d / "meta.json").is_file() else {}

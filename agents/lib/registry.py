@@ -65,7 +65,7 @@ PLANNERS = ("fvi", "fvi_lqr", "mpc", "tree")
 #: ``fvi_lqr``: ``fvi`` that hands over to the section LQR where the sensed state's scaled
 #: cost-to-go ``q`` is below this (``q < 1``: the LQR's action lies inside the band)
 FVI_HOLD_Q = 1.0
-CONTROLLERS = CLASSICAL + ("ppo", "sac") + PLANNERS
+CONTROLLERS = CLASSICAL + ("ppo", "sac", "fqi") + PLANNERS
 #: the sampling planner per task: (apex height it targets, weight of repeating returns, candidates)
 #: (on the cycle variants only: about 27 s of CPU per episode with the 240-beat extension)
 MPC_TASKS: dict[str, tuple[float | None, float, int]] = {
@@ -332,13 +332,14 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path
         pol = load_policy(d)
     except (OSError, ValueError) as e:
         return None, f"cannot load {d}: {e}", ""
-    if pol.env_id != base_env or _canon(pol.env_kwargs) != _canon(base_kw):
+    if (pol.env_id != base_env
+            or evaluation_kwargs(pol.env_kwargs) != evaluation_kwargs(base_kw)):
         return None, (f"{d} was trained on {pol.env_id} {pol.env_kwargs}, not this task's "
                       f"{base_env} {base_kw}"), ""
     return pol, pol.description, _files_hash(list(d.iterdir()))
 
 
-def _canon(kw: dict[str, Any]) -> dict[str, Any]:
+def evaluation_kwargs(kw: dict[str, Any]) -> dict[str, Any]:
     """Env kwargs without training-only reward settings (the evaluation uses the task's)."""
     out = json.loads(json.dumps(kw))
     tk = dict(out.get("task_kwargs") or {})

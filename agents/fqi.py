@@ -1,0 +1,365 @@
+"""Fitted Q iteration on exact one-beat transitions: a policy that acts from the observation.
+
+    python -m agents.fqi --config configs/fqi_height_cycle.yaml --out runs/fqi_height_cycle
+    python -m agents.fqi --out DIR --rounds N        # continues a run after its last round
+    python -m agents.fqi --export DIR agents/models/fqi_height_cycle
+
+Why: on the height task the tree planner (:mod:`agents.lib.tree`) jumps far higher than the
+best constant by searching bang-bang sequences on the simulator, while PPO plateaus at about
++10 %: the best action is a discontinuous function of the state, which a Gaussian or
+categorical policy fitted by policy gradients averages away. Here the simulator is used only
+for training, as a generative model (Ernst et al. 2005, tree-based batch mode RL; Riedmiller
+2005, neural fitted Q iteration):
+
+- the state is the section state ``x = (y, ydot, r, phi)`` at a maximum of ``r``, where the
+  one-decision-per-cycle env acts (``decision='cycle'``), and it is in the observation;
+- for every sampled state, each action level is simulated for one beat on copies of the env's
+  batch (:func:`agents.lib.qpolicy.beat_transitions`): the next state and the env's reward;
+- ``Q(x, a)`` (an MLP with one output per level) is fitted to
+  ``r(x, a) + gamma max_a' Q(x', a')`` (``fail_value`` where the simulation failed), on states
+  of the attractor under random light and (each later round) those the current greedy policy
+  visits with ``explore_eps`` random levels (the data grow as in DAgger);
+- the policy is ``argmax_a Q(x, a)`` of the observation (:class:`agents.lib.qpolicy.QPolicy`):
+  no simulator at run time.
+
+Each round is evaluated on seeds ``eval_seed ..`` (not the benchmark's) by the task's primary
+metric (the mean apex height on the height task, the mean return otherwise); the best round's
+net is ``best_q.pt``. The run folder keeps ``config.json``, ``meta.json`` (rounds, evaluations,
+wall time, commands, package version and commit), ``q.pt``, ``best_q.pt``, ``model.json`` (what
+the policy needs besides the net) and ``data.npz`` (the transitions, for resuming; not needed
+to act). A rerun of the same command continues after the last finished round; Ctrl-C keeps
+every finished round.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from lce_jump_env.params import check_number
+from lce_jump_env.plant import SECTION_IDX
+
+from .lib.lookahead import check_cycle_env, plant_for_fvi
+from .lib.provenance import provenance
+from .lib.policies import QPolicy
+from .lib.qpolicy import beat_transitions, q_net, section_features
+from .lib.settings import settings_from_dict
+
+__all__ = ["FQIConfig", "train", "export"]
+
+
+@dataclass(frozen=True)
+class FQIConfig:
+    """Settings of :func:`train` (see the module docstring)."""
+
+    env_id: str = "LCEBalloonJumpCycle-v0"
+    #: the env's options in training; the reward is the env's (here: each apex pays h - 5)
+    env_kwargs: dict = field(default_factory=lambda: {
+        "task": "height", "task_kwargs": {"w_light": 0.0, "offset": 5.0}})
+    levels: tuple[float, ...] = (-1.0, 1.0)
+    gamma: float = 0.95
+    fail_value: float = -10.0
+    rounds: int = 6
+    iters_first: int = 40
+    iters: int = 20
+    epochs: int = 2
+    batch_size: int = 2048
+    lr: float = 1e-3
+    hidden: int = 256
+    n_random_envs: int = 2048
+    n_policy_envs: int = 1024
+    explore_eps: float = 0.2
+    eval_episodes: int = 64
+    eval_seed: int = 50_000
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.env_id, str):
+            raise TypeError(f"FQIConfig.env_id must be an env id string, got {self.env_id!r}")
+        if not isinstance(self.env_kwargs, dict):
+            raise TypeError(f"FQIConfig.env_kwargs must be a dict of env options, got "
+                            f"{self.env_kwargs!r}")
+        if len(self.levels) < 2 or len(set(self.levels)) != len(self.levels):
+            raise ValueError(f"FQIConfig.levels must be at least two distinct actions, got "
+                             f"{self.levels!r}")
+        for a in self.levels:
+            check_number("FQIConfig.levels", a, low=-1.0, high=1.0)
+        for name in ("rounds", "iters_first", "iters", "epochs", "batch_size", "hidden",
+                     "n_random_envs", "n_policy_envs", "eval_episodes"):
+            check_number(f"FQIConfig.{name}", getattr(self, name), integer=True, low=1)
+        for name in ("seed", "eval_seed"):
+            check_number(f"FQIConfig.{name}", getattr(self, name), integer=True, low=0)
+        check_number("FQIConfig.explore_eps", self.explore_eps, low=0, high=1)
+        check_number("FQIConfig.lr", self.lr, low=0, strict=True)
+        check_number("FQIConfig.fail_value", self.fail_value)
+        if not 0 < check_number("FQIConfig.gamma", self.gamma) < 1:
+            raise ValueError(f"FQIConfig.gamma must lie in (0, 1), got {self.gamma!r}")
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "FQIConfig":
+        return settings_from_dict(cls, d)
+
+
+def _eval_kwargs(cfg: FQIConfig) -> dict[str, Any]:
+    """The env options a policy is evaluated on: the training options without the reward's
+    training-only settings (as the benchmark evaluates it)."""
+    from .lib.registry import evaluation_kwargs
+
+    return evaluation_kwargs(cfg.env_kwargs)
+
+
+# ----------------------------------------------------------------------------------------------
+# data
+# ----------------------------------------------------------------------------------------------
+class _Greedy:
+    """The greedy policy of a torch Q net, with ``eps`` random levels (for collecting)."""
+
+    def __init__(self, net: Any, levels: np.ndarray, eps: float, seed: int):
+        self.net, self.levels, self.eps = net, levels, eps
+        self.rng = np.random.default_rng([seed, 23])
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        import torch
+
+        with torch.no_grad():
+            q = self.net(torch.from_numpy(np.ascontiguousarray(obs[:, SECTION_IDX]))).numpy()
+        k = np.argmax(q, axis=1)
+        r = self.rng.random(k.size) < self.eps
+        k[r] = self.rng.integers(0, self.levels.size, int(r.sum()))
+        return self.levels[k]
+
+
+def _collect(cfg: FQIConfig, n: int, seed: int, act: Any = None) -> dict[str, np.ndarray]:
+    """Section states of every decision of one episode on each of ``n`` envs, and every level's
+    beat from each. ``act(obs)`` gives the actions; without it, a third of the envs draws
+    ``U(-1, 1)``, a third random levels, a third holds a random level and switches it with
+    probability 0.3 per beat."""
+    import gymnasium as gym
+
+    venv = gym.make_vec(cfg.env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                        **cfg.env_kwargs)
+    obs, _ = venv.reset(seed=seed)
+    core = plant_for_fvi(venv)
+    levels = np.asarray(cfg.levels, np.float32).astype(np.float64)
+    rng = np.random.default_rng([seed, 5])
+    mode = rng.integers(0, 3, n)
+    held = rng.choice(levels, n)
+    snaps = []
+    for _ in range(int(gym.spec(cfg.env_id).max_episode_steps)):
+        snaps.append(core.snapshot())
+        if act is None:
+            flip = rng.random(n) < 0.3
+            held = np.where(flip, rng.choice(levels, n), held)
+            a = np.where(mode == 0, rng.uniform(-1, 1, n),
+                         np.where(mode == 1, rng.choice(levels, n), held))
+        else:
+            a = act(obs)
+        obs, *_ = venv.step(a[:, None].astype(np.float32))
+    snap = {k: np.concatenate([s[k] for s in snaps]) for k in snaps[0]}
+    out = beat_transitions(snap, core.settings, levels)
+    venv.close()
+    return {"X": snap["S"][:, SECTION_IDX].copy(), "Xn": out["Xn"], "ok": out["ok"],
+            "R": out["reward"]}
+
+
+# ----------------------------------------------------------------------------------------------
+# fitting and evaluation
+# ----------------------------------------------------------------------------------------------
+def _fit(net: Any, data: dict[str, np.ndarray], cfg: FQIConfig, iters: int, gen: Any) -> float:
+    """``iters`` fitted-Q iterations: each sets the targets ``r + gamma max Q(x')`` with the
+    current net and fits ``epochs`` passes to them."""
+    import torch
+
+    ok = data["ok"] & np.isfinite(data["Xn"]).all(-1)
+    F = torch.from_numpy(section_features(data["X"]))
+    Fn = torch.from_numpy(section_features(np.nan_to_num(data["Xn"])).reshape(-1, 4))
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    loss = torch.tensor(0.0)
+    L = len(cfg.levels)
+    for _ in range(iters):
+        with torch.no_grad():
+            qn = torch.cat([net(Fn[i:i + 200_000]) for i in range(0, len(Fn), 200_000)])
+        vn = qn.max(dim=1).values.numpy().reshape(-1, L)
+        y = torch.from_numpy(np.where(ok, data["R"] + cfg.gamma * vn,
+                                      cfg.fail_value).astype(np.float32))
+        for _ in range(cfg.epochs):
+            perm = torch.randperm(len(F), generator=gen)
+            for b in range(0, len(F), cfg.batch_size):
+                idx = perm[b:b + cfg.batch_size]
+                loss = ((net(F[idx]) - y[idx]) ** 2).mean()
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+    return float(loss.item())
+
+
+def _evaluate(folder: Path, cfg: FQIConfig) -> float:
+    """The primary metric of the greedy policy saved as ``q.pt`` in ``folder`` on the
+    evaluation seeds (mean apex height on the height task, mean return otherwise)."""
+    from .lib.episodes import run_episodes
+
+    pol = QPolicy(folder, weights="q.pt")
+    outs = run_episodes(pol, list(range(cfg.eval_seed, cfg.eval_seed + cfg.eval_episodes)))
+    if cfg.env_kwargs.get("task", "periodic") == "height":
+        return float(np.nanmean([o.apex_mean for o in outs]))
+    return float(np.mean([o.episode_return for o in outs]))
+
+
+def train(cfg: FQIConfig, out: str | Path, progress: bool = True,
+          command: str | None = None) -> dict[str, Any]:
+    """Run (or continue) fitted Q iteration into ``out``; returns ``meta``."""
+    import gymnasium as gym
+    import torch
+    from tqdm import tqdm
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    cpath, mpath = out / "config.json", out / "meta.json"
+    if cpath.is_file():
+        old = FQIConfig.from_dict(json.loads(cpath.read_text()))
+        if {k: v for k, v in asdict(old).items() if k != "rounds"} != \
+                {k: v for k, v in asdict(cfg).items() if k != "rounds"}:
+            raise ValueError(f"{out} holds a run with other settings ({cpath}); use another "
+                             "--out or the same settings")
+    if mpath.is_file() and cfg.rounds <= len(json.loads(mpath.read_text())["rounds"]):
+        return json.loads(mpath.read_text())  # nothing to add: leave the run as it is
+    venv = gym.make_vec(cfg.env_id, num_envs=1, vectorization_mode="vector_entry_point",
+                        **cfg.env_kwargs)
+    check_cycle_env(plant_for_fvi(venv), cfg.env_id)
+    venv.close()
+    cpath.write_text(json.dumps(asdict(cfg), indent=2))
+    meta: dict[str, Any] = json.loads(mpath.read_text()) if mpath.is_file() else {
+        "algo": "fqi", "env_id": cfg.env_id, "rounds": [], "wall_seconds_total": 0.0,
+        **provenance(torch=torch.__version__)}
+    meta.setdefault("commands", []).append(command or "agents.fqi.train")
+    model = {"kind": "fqi", "env_id": cfg.env_id, "env_kwargs": _eval_kwargs(cfg),
+             "levels": list(cfg.levels), "hidden": cfg.hidden, "depth": 3, "gamma": cfg.gamma,
+             "features": "observation columns (y, ydot, r, phi)"}
+    (out / "model.json").write_text(json.dumps(model, indent=2))
+    torch.manual_seed(cfg.seed)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    levels = np.asarray(cfg.levels, np.float32).astype(np.float64)
+    net = q_net(cfg.hidden, levels.size)
+    done = len(meta["rounds"])
+    dfile = out / "data.npz"
+    if done:
+        data = dict(np.load(dfile))
+        net.load_state_dict(torch.load(out / "q.pt", weights_only=True))
+    t0, wall0 = time.time(), float(meta["wall_seconds_total"])
+    best = max((r["eval"] for r in meta["rounds"]), default=-np.inf)
+    bar = tqdm(total=cfg.rounds, initial=min(done, cfg.rounds), desc="fqi rounds",
+               disable=not progress)
+    status = "finished"
+    try:
+        for rnd in range(done, cfg.rounds):
+            t1 = time.time()
+            if rnd == 0:
+                data = _collect(cfg, cfg.n_random_envs, cfg.seed * 1000 + 1)
+            else:  # states the current greedy policy visits, with exploration
+                net.eval()
+                new = _collect(cfg, cfg.n_policy_envs, cfg.seed * 1000 + 100 + rnd,
+                               _Greedy(net, levels, cfg.explore_eps, cfg.seed + rnd))
+                data = {k: np.concatenate([data[k], new[k]]) for k in data}
+            net.train()
+            loss = _fit(net, data, cfg, cfg.iters_first if rnd == 0 else cfg.iters, gen)
+            net.eval()
+            torch.save(net.state_dict(), out / "q.pt")
+            score = _evaluate(out, cfg)
+            if score >= best:
+                best = score
+                torch.save(net.state_dict(), out / "best_q.pt")
+            np.savez(dfile, **data)
+            meta["rounds"].append({"round": rnd, "states": int(len(data["X"])),
+                                   "loss": round(loss, 5), "eval": round(score, 4),
+                                   "wall_seconds": round(time.time() - t1, 1)})
+            meta["wall_seconds_total"] = round(wall0 + time.time() - t0, 1)
+            mpath.write_text(json.dumps(meta, indent=2))
+            bar.update()
+            bar.set_postfix(eval=f"{score:.3f}", states=len(data["X"]))
+    except KeyboardInterrupt:
+        status = "interrupted"
+    finally:
+        bar.close()
+    meta["status"] = status
+    meta["best_eval"] = None if not np.isfinite(best) else best
+    meta["wall_seconds_total"] = round(wall0 + time.time() - t0, 1)
+    mpath.write_text(json.dumps(meta, indent=2))
+    return meta
+
+
+def export(run: str | Path, dest: str | Path) -> Path:
+    """Copy a run's ``model.json``, ``best_q.pt``, ``meta.json`` and ``config.json`` to
+    ``dest`` (the transitions in ``data.npz`` stay behind)."""
+    import shutil
+
+    run, dest = Path(run), Path(dest)
+    need = ("model.json", "best_q.pt", "meta.json", "config.json")
+    missing = [f for f in need if not (run / f).is_file()]
+    if missing:
+        raise FileNotFoundError(f"{run} lacks {missing}: not a finished agents.fqi run")
+    dest.mkdir(parents=True, exist_ok=True)
+    for f in need:
+        shutil.copy2(run / f, dest / f)
+    return dest
+
+
+def _load_config(path: str | None) -> dict[str, Any]:
+    if path is None:
+        return {}
+    import yaml
+
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"config {path!r} not found")
+    d = yaml.safe_load(p.read_text()) or {}
+    if not isinstance(d, dict):
+        raise ValueError(f"{path}: expected a mapping of FQIConfig settings, got "
+                         f"{type(d).__name__}")
+    if len(d) == 1:  # the RL Zoo layout: one block under the env id
+        (key, block), = d.items()
+        if isinstance(block, dict) and "env_id" not in block and "-v" in str(key):
+            return {"env_id": str(key), **block}
+    return d
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m agents.fqi", description=__doc__.split("\n")[0])
+    ap.add_argument("--config", help="a YAML file of FQIConfig settings")
+    ap.add_argument("--out", default="runs/fqi_height_cycle", help="the run folder")
+    ap.add_argument("--rounds", type=int, help="rounds in all (continues a run)")
+    ap.add_argument("--seed", type=int)
+    ap.add_argument("--export", nargs=2, metavar=("RUN", "DEST"),
+                    help="copy a finished run's model to DEST and exit")
+    ap.add_argument("--no-progress", action="store_true")
+    args = ap.parse_args(argv)
+    if args.export:
+        print(export(*args.export))
+        return 0
+    d = _load_config(args.config)
+    if args.rounds is not None:
+        d["rounds"] = args.rounds
+    if args.seed is not None:
+        d["seed"] = args.seed
+    cpath = Path(args.out) / "config.json"
+    if not args.config and cpath.is_file():  # continue a run with its own settings
+        d = {**json.loads(cpath.read_text()), **d}
+    cfg = FQIConfig.from_dict(d)
+    cmd = "python -m agents.fqi " + " ".join(shlex.quote(a) for a in
+                                              (sys.argv[1:] if argv is None else argv))
+    meta = train(cfg, args.out, progress=not args.no_progress, command=cmd)
+    print(json.dumps({"status": meta.get("status"), "best_eval": meta.get("best_eval"),
+                      "rounds": len(meta["rounds"]),
+                      "wall_minutes": round(meta["wall_seconds_total"] / 60, 1)}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
