@@ -143,3 +143,14 @@ def test_broken_model_folders_say_what_is_wrong(tiny_run, tmp_path):
         QPolicy(wrong)
     with pytest.raises(ValueError, match="observations of shape"):
         agents.load_policy(out).forward(np.zeros(7, np.float32))
+
+
+def test_evaluate_runs_a_fitted_q_folder(tiny_run, tmp_path, capsys):
+    from agents import evaluate
+
+    out, _ = tiny_run
+    assert evaluate.main([str(out), "--episodes", "1", "--seed", "50000",
+                          "--out", str(tmp_path / "eval")]) == 0
+    printed = capsys.readouterr().out
+    assert any(line.split()[:2] == ["fqi", "mean"] for line in printed.splitlines()), printed
+    assert (tmp_path / "eval" / "evaluate_time.png").is_file()

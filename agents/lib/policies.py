@@ -302,6 +302,10 @@ class QPolicy(Policy):
             raise ValueError(f"{wf} does not fit the network of {mj}: {e}") from None
         self.net = net.eval()
         self.layers = torch_layers(net)
+        from .qpolicy import obs_features
+
+        #: the observation -> the net's input (its section columns), as ``SB3Policy.transform``
+        self.transform = obs_features
         self.model, self.folder = model, d
         self.name = "fqi"
         self.env_id = model["env_id"]
@@ -317,9 +321,7 @@ class QPolicy(Policy):
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """``Q(x, a)`` of a batch of observations, (n, levels), row by row in float64."""
-        from .qpolicy import obs_features
-
-        return mlp_forward(obs_features(obs).astype(np.float64), self.layers)
+        return mlp_forward(self.transform(obs).astype(np.float64), self.layers)
 
     def forward(self, obs: np.ndarray) -> np.ndarray:
         """The greedy actions of a batch of observations, (n, 1) (the first best on ties)."""

@@ -77,8 +77,10 @@ ONLY_ON = {"apex_constant": ("height", "height_cycle"),
            "ogy_section": ("period1_cycle", "hold", "capture"),
            "tree": ("height_cycle",)}
 ONE_D = ("delayed_feedback", "ogy", "ogy_section", "mpc", "tree")
-#: the tree search's settings (:class:`agents.lib.tree.TreeConfig`): bang-bang, 6 beats ahead
-TREE_DEPTH, TREE_LEVELS = 6, (-1.0, 1.0)  # controllers of one action
+#: the tree search's settings (:class:`agents.lib.tree.TreeConfig`): bang-bang, 8 beats ahead (256
+#: sequences; depth 6 jumps +17 % over the best constant, depth 8 far more: the gain is not
+#: monotone in the depth, as high jumps are prepared over several beats)
+TREE_DEPTH, TREE_LEVELS = 8, (-1.0, 1.0)  # controllers of one action
 CONST_GRID = np.round(np.linspace(-1, 1, 11), 3)
 DUAL_GRID = [(a, b) for a in (-1.0, -0.5, 0.0, 0.5, 1.0) for b in (-1.0, -0.5, 0.0, 0.5, 1.0)]
 GAIN_GRID = (-2.0, -1.0, -0.5, -0.2, 0.2, 0.5, 1.0, 2.0)
