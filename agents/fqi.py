@@ -23,7 +23,8 @@ for training, as a generative model (Ernst et al. 2005, tree-based batch mode RL
   no simulator at run time.
 
 Each round is evaluated on seeds ``eval_seed ..`` (not the benchmark's) by the task's primary
-metric (the mean apex height on the height task, the mean return otherwise); the best round's
+metric (the mean apex height on the height task, the success rate on the periodic tasks, the
+mean return otherwise); the best round's
 net is ``best_q.pt``. The run folder keeps ``config.json``, ``meta.json`` (rounds, evaluations,
 wall time, commands, package version and commit), ``q.pt``, ``best_q.pt``, ``model.json`` (what
 the policy needs besides the net) and ``data.npz`` (the transitions, for resuming; not needed
@@ -203,13 +204,17 @@ def _fit(net: Any, data: dict[str, np.ndarray], cfg: FQIConfig, iters: int, gen:
 
 def _evaluate(folder: Path, cfg: FQIConfig) -> float:
     """The primary metric of the greedy policy saved as ``q.pt`` in ``folder`` on the
-    evaluation seeds (mean apex height on the height task, mean return otherwise)."""
+    evaluation seeds: the mean apex height on the height task, the success rate on the
+    periodic tasks, the mean return otherwise."""
     from .lib.episodes import run_episodes
 
     pol = QPolicy(folder, weights="q.pt")
     outs = run_episodes(pol, list(range(cfg.eval_seed, cfg.eval_seed + cfg.eval_episodes)))
-    if cfg.env_kwargs.get("task", "periodic") == "height":
+    task = cfg.env_kwargs.get("task", "periodic")
+    if task == "height":
         return float(np.nanmean([o.apex_mean for o in outs]))
+    if task == "periodic":
+        return float(np.mean([bool(o.success) for o in outs]))
     return float(np.mean([o.episode_return for o in outs]))
 
 

@@ -12,6 +12,8 @@ Controllers and their protocol:
   ``PERIODIC_TARGET``, ``PhiObserver``);
 - :mod:`agents.lib.lookahead`: the one-beat model and the one-step lookahead controller of a
   fitted value (:mod:`agents.fvi` trains it);
+- :mod:`agents.lib.qpolicy`: the features and the exact one-beat transitions of a fitted Q
+  (:mod:`agents.fqi` trains it; its policy is ``agents.lib.policies.QPolicy``);
 - :mod:`agents.lib.section`, :mod:`agents.lib.lqr`, :mod:`agents.lib.batch`,
   :mod:`agents.lib.mlp`: the section map's linear model, the discrete LQR, the batch
   adapter, the batch-invariant MLP forward pass.
