@@ -54,7 +54,7 @@ from .lib.policies import QPolicy
 from .lib.qpolicy import beat_transitions, q_net, section_features
 from .lib.settings import settings_from_dict
 
-__all__ = ["FQIConfig", "train", "export"]
+__all__ = ["FQIConfig", "load_config", "train", "export"]
 
 
 @dataclass(frozen=True)
@@ -316,7 +316,9 @@ def export(run: str | Path, dest: str | Path) -> Path:
     return dest
 
 
-def _load_config(path: str | None) -> dict[str, Any]:
+def load_config(path: str | None) -> dict[str, Any]:
+    """The FQIConfig settings of a YAML file: a flat mapping, or the RL Zoo layout (one block
+    under the env id, which becomes ``env_id``)."""
     if path is None:
         return {}
     import yaml
@@ -348,7 +350,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.export:
         print(export(*args.export))
         return 0
-    d = _load_config(args.config)
+    d = load_config(args.config)
     if args.rounds is not None:
         d["rounds"] = args.rounds
     if args.seed is not None:

@@ -89,6 +89,11 @@ def test_every_block_of_every_shipped_config_loads():
     files = sorted(Path("configs").glob("*.yaml"))
     assert {"ppo.yaml", "sac.yaml", "ppo_period1.yaml"} <= {f.name for f in files}
     for f in files:
+        if f.name.startswith("fqi"):  # agents.fqi's settings, not an SB3 block
+            from agents.fqi import FQIConfig, load_config as load_fqi
+
+            assert FQIConfig.from_dict(load_fqi(str(f))).env_id in yaml.safe_load(f.read_text())
+            continue
         algo = "sac" if f.name.startswith("sac") else "ppo"
         for env_id in yaml.safe_load(f.read_text()):
             cfg = load_config(f, algo, env_id)

@@ -154,3 +154,19 @@ def test_evaluate_runs_a_fitted_q_folder(tiny_run, tmp_path, capsys):
     printed = capsys.readouterr().out
     assert any(line.split()[:2] == ["fqi", "mean"] for line in printed.splitlines()), printed
     assert (tmp_path / "eval" / "evaluate_time.png").is_file()
+
+
+def test_configs_load_flat_or_in_the_zoo_layout_and_bad_ones_are_named(tmp_path):
+    z = tmp_path / "zoo.yaml"
+    z.write_text("LCEBalloonJumpCycle-v0:\n  gamma: 0.9\n  levels: [-1.0, 0.0, 1.0]\n")
+    cfg = fqi.FQIConfig.from_dict(fqi.load_config(str(z)))
+    assert cfg.env_id == "LCEBalloonJumpCycle-v0" and cfg.gamma == 0.9 and len(cfg.levels) == 3
+    flat = tmp_path / "flat.yaml"
+    flat.write_text("gamma: 0.9\nrounds: 2\n")
+    assert fqi.FQIConfig.from_dict(fqi.load_config(str(flat))).rounds == 2
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("- 1\n- 2\n")
+    with pytest.raises(ValueError, match="mapping of FQIConfig settings"):
+        fqi.load_config(str(bad))
+    with pytest.raises(FileNotFoundError, match="not found"):
+        fqi.load_config(str(tmp_path / "missing.yaml"))
