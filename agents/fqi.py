@@ -49,10 +49,10 @@ from lce_jump_env.params import check_number
 from lce_jump_env.plant import SECTION_IDX
 
 from .lib.lookahead import check_cycle_env, plant_for_fvi
-from .lib.provenance import provenance
+from .lib.provenance import export_files, provenance
 from .lib.policies import QPolicy
 from .lib.qpolicy import beat_transitions, q_net, section_features
-from .lib.settings import settings_from_dict
+from .lib.settings import check_same_run, settings_from_dict
 
 __all__ = ["FQIConfig", "load_config", "train", "export"]
 
@@ -228,12 +228,7 @@ def train(cfg: FQIConfig, out: str | Path, progress: bool = True,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     cpath, mpath = out / "config.json", out / "meta.json"
-    if cpath.is_file():
-        old = FQIConfig.from_dict(json.loads(cpath.read_text()))
-        if {k: v for k, v in asdict(old).items() if k != "rounds"} != \
-                {k: v for k, v in asdict(cfg).items() if k != "rounds"}:
-            raise ValueError(f"{out} holds a run with other settings ({cpath}); use another "
-                             "--out or the same settings")
+    check_same_run(cfg, cpath, out)
     if mpath.is_file() and cfg.rounds <= len(json.loads(mpath.read_text())["rounds"]):
         return json.loads(mpath.read_text())  # nothing to add: leave the run as it is
     venv = gym.make_vec(cfg.env_id, num_envs=1, vectorization_mode="vector_entry_point",
@@ -303,17 +298,8 @@ def train(cfg: FQIConfig, out: str | Path, progress: bool = True,
 def export(run: str | Path, dest: str | Path) -> Path:
     """Copy a run's ``model.json``, ``best_q.pt``, ``meta.json`` and ``config.json`` to
     ``dest`` (the transitions in ``data.npz`` stay behind)."""
-    import shutil
-
-    run, dest = Path(run), Path(dest)
-    need = ("model.json", "best_q.pt", "meta.json", "config.json")
-    missing = [f for f in need if not (run / f).is_file()]
-    if missing:
-        raise FileNotFoundError(f"{run} lacks {missing}: not a finished agents.fqi run")
-    dest.mkdir(parents=True, exist_ok=True)
-    for f in need:
-        shutil.copy2(run / f, dest / f)
-    return dest
+    return export_files(run, dest, ("model.json", "best_q.pt", "meta.json", "config.json"),
+                        "agents.fqi")
 
 
 def load_config(path: str | None) -> dict[str, Any]:

@@ -51,8 +51,8 @@ from .lib import lookahead
 from .lib.compat import moved_names
 from .lib.lookahead import (OneBeat, OrbitReward, check_cycle_env, plant_for_fvi, predict_value,
                             value_net)
-from .lib.provenance import provenance
-from .lib.settings import settings_from_dict
+from .lib.provenance import export_files, provenance
+from .lib.settings import check_same_run, settings_from_dict
 
 __all__ = ["FVIConfig", "train", "export", "hold_window"]
 
@@ -201,12 +201,7 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     cpath, mpath = out / "config.json", out / "meta.json"
-    if cpath.is_file():
-        old = FVIConfig.from_dict(json.loads(cpath.read_text()))
-        if {k: v for k, v in asdict(old).items() if k != "rounds"} != \
-                {k: v for k, v in asdict(cfg).items() if k != "rounds"}:
-            raise ValueError(f"{out} holds a run with other settings ({cpath}); use another "
-                             "--out or the same settings")
+    check_same_run(cfg, cpath, out)
     if mpath.is_file() and cfg.rounds <= len(json.loads(mpath.read_text())["rounds"]):
         return json.loads(mpath.read_text())  # nothing to add: leave the run as it is
     cpath.write_text(json.dumps(asdict(cfg), indent=2))
@@ -290,17 +285,8 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
 def export(run: str | Path, dest: str | Path) -> Path:
     """Copy a run's ``model.json``, ``best_value.pt``, ``meta.json`` and ``config.json`` to
     ``dest`` (the transitions in ``data.npz`` stay behind)."""
-    import shutil
-
-    run, dest = Path(run), Path(dest)
-    need = ("model.json", "best_value.pt", "meta.json", "config.json")
-    missing = [f for f in need if not (run / f).is_file()]
-    if missing:
-        raise FileNotFoundError(f"{run} lacks {missing}: not a finished agents.fvi run")
-    dest.mkdir(parents=True, exist_ok=True)
-    for f in need:
-        shutil.copy2(run / f, dest / f)
-    return dest
+    return export_files(run, dest, ("model.json", "best_value.pt", "meta.json", "config.json"),
+                        "agents.fvi")
 
 
 def hold_window(env_id: str = "LCEBalloonJumpCycle-v0", scales: Sequence[float] = (1e-3, 3e-3, 1e-2),

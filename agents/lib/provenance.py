@@ -1,4 +1,5 @@
-"""What every run folder records of the code that made it: package version, git commit, Python."""
+"""What every run folder records of the code that made it (package version, git commit,
+Python), and the copy of a finished run's model files (:func:`export_files`)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Any
 
 import lce_jump_env
 
-__all__ = ["git_commit", "provenance"]
+__all__ = ["git_commit", "provenance", "export_files"]
 
 
 def git_commit() -> str:
@@ -34,3 +35,18 @@ def provenance(**versions: Any) -> dict[str, Any]:
     ``torch=torch.__version__``), in this order."""
     return {"package_version": lce_jump_env.__version__, "git_commit": git_commit(),
             "python": platform.python_version(), **versions}
+
+
+def export_files(run: str | Path, dest: str | Path, need: tuple[str, ...], script: str) -> Path:
+    """Copy the files ``need`` of a finished run folder ``run`` to ``dest`` (what acting needs;
+    the training data stay behind); a ``FileNotFoundError`` names what is missing."""
+    import shutil
+
+    run, dest = Path(run), Path(dest)
+    missing = [f for f in need if not (run / f).is_file()]
+    if missing:
+        raise FileNotFoundError(f"{run} lacks {missing}: not a finished {script} run")
+    dest.mkdir(parents=True, exist_ok=True)
+    for f in need:
+        shutil.copy2(run / f, dest / f)
+    return dest

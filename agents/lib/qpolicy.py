@@ -12,9 +12,7 @@ level's next section state and the apexes of that beat, simulated on copies of t
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import MISSING, fields
+import json
+from dataclasses import MISSING, asdict, fields
+from pathlib import Path
 from typing import Any, Mapping, TypeVar
 
-__all__ = ["settings_from_dict"]
+__all__ = ["settings_from_dict", "check_same_run"]
 
 T = TypeVar("T")
 
@@ -22,3 +24,16 @@ def settings_from_dict(cls: type[T], d: Mapping[str, Any]) -> T:
         if isinstance(v, list) and fs[k].default is not MISSING and isinstance(fs[k].default, tuple):
             kw[k] = tuple(v)
     return cls(**kw)
+
+
+def check_same_run(cfg: Any, cpath: Path, out: Path, free: tuple[str, ...] = ("rounds",)) -> None:
+    """Raise a ``ValueError`` when the run folder ``out`` was started with settings other than
+    ``cfg`` (its ``config.json`` at ``cpath``), apart from the fields ``free``, which a rerun may
+    change to continue the run."""
+    if not cpath.is_file():
+        return
+    old = settings_from_dict(type(cfg), json.loads(cpath.read_text()))
+    if {k: v for k, v in asdict(old).items() if k not in free} != \
+            {k: v for k, v in asdict(cfg).items() if k not in free}:
+        raise ValueError(f"{out} holds a run with other settings ({cpath}); use another "
+                         "--out or the same settings")
