@@ -52,7 +52,8 @@ from .lib.lookahead import check_cycle_env, plant_for_fvi
 from .lib.provenance import export_files, provenance
 from .lib.policies import QPolicy
 from .lib.qpolicy import beat_transitions, q_net, section_features
-from .lib.settings import check_same_run, settings_from_dict
+from .lib.settings import (check_fitting_settings, check_levels, check_same_run,
+                           settings_from_dict)
 
 __all__ = ["FQIConfig", "load_config", "train", "export"]
 
@@ -83,26 +84,12 @@ class FQIConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if not isinstance(self.env_id, str):
-            raise TypeError(f"FQIConfig.env_id must be an env id string, got {self.env_id!r}")
+        check_fitting_settings(self)
         if not isinstance(self.env_kwargs, dict):
             raise TypeError(f"FQIConfig.env_kwargs must be a dict of env options, got "
                             f"{self.env_kwargs!r}")
-        if len(self.levels) < 2 or len(set(self.levels)) != len(self.levels):
-            raise ValueError(f"FQIConfig.levels must be at least two distinct actions, got "
-                             f"{self.levels!r}")
-        for a in self.levels:
-            check_number("FQIConfig.levels", a, low=-1.0, high=1.0)
-        for name in ("rounds", "iters_first", "iters", "epochs", "batch_size", "hidden",
-                     "n_random_envs", "n_policy_envs", "eval_episodes"):
-            check_number(f"FQIConfig.{name}", getattr(self, name), integer=True, low=1)
-        for name in ("seed", "eval_seed"):
-            check_number(f"FQIConfig.{name}", getattr(self, name), integer=True, low=0)
-        check_number("FQIConfig.explore_eps", self.explore_eps, low=0, high=1)
-        check_number("FQIConfig.lr", self.lr, low=0, strict=True)
+        check_levels("FQIConfig.levels", self.levels)
         check_number("FQIConfig.fail_value", self.fail_value)
-        if not 0 < check_number("FQIConfig.gamma", self.gamma) < 1:
-            raise ValueError(f"FQIConfig.gamma must lie in (0, 1), got {self.gamma!r}")
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "FQIConfig":

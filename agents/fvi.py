@@ -52,7 +52,7 @@ from .lib.compat import moved_names
 from .lib.lookahead import (OneBeat, OrbitReward, check_cycle_env, plant_for_fvi, predict_value,
                             value_net)
 from .lib.provenance import export_files, provenance
-from .lib.settings import check_same_run, settings_from_dict
+from .lib.settings import check_fitting_settings, check_same_run, settings_from_dict
 
 __all__ = ["FVIConfig", "train", "export", "hold_window"]
 
@@ -86,19 +86,10 @@ class FVIConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if not isinstance(self.env_id, str):
-            raise TypeError(f"FVIConfig.env_id must be an env id string, got {self.env_id!r}")
-        for name in ("n_candidates", "rounds", "iters_first", "iters", "epochs", "batch_size",
-                     "hidden", "n_random_envs", "n_policy_envs", "eval_episodes"):
-            check_number(f"FVIConfig.{name}", getattr(self, name), integer=True,
-                         low=2 if name == "n_candidates" else 1)
-        for name in ("n_near", "seed", "eval_seed"):
-            check_number(f"FVIConfig.{name}", getattr(self, name), integer=True, low=0)
-        for name in ("explore_eps", "p_zero"):
-            check_number(f"FVIConfig.{name}", getattr(self, name), low=0, high=1)
-        check_number("FVIConfig.lr", self.lr, low=0, strict=True)
-        if not 0 < check_number("FVIConfig.gamma", self.gamma) < 1:
-            raise ValueError(f"FVIConfig.gamma must lie in (0, 1), got {self.gamma!r}")
+        check_fitting_settings(self)
+        check_number("FVIConfig.n_candidates", self.n_candidates, integer=True, low=2)
+        check_number("FVIConfig.n_near", self.n_near, integer=True, low=0)
+        check_number("FVIConfig.p_zero", self.p_zero, low=0, high=1)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "FVIConfig":

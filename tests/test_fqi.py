@@ -124,6 +124,11 @@ def test_broken_model_folders_say_what_is_wrong(tiny_run, tmp_path):
     out, _ = tiny_run
     with pytest.raises(FileNotFoundError, match="model.json"):
         QPolicy(tmp_path)
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "model.json").write_text("{not json")
+    with pytest.raises(ValueError, match="not valid JSON"):
+        agents.load_policy(broken)
     bad = tmp_path / "kind"
     bad.mkdir()
     (bad / "model.json").write_text(json.dumps({"kind": "other"}))

@@ -10,7 +10,6 @@ the orbit (:func:`lqr_cost`), and :class:`FVIController` takes the best ``r + ga
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -164,12 +163,10 @@ class FVIController:
         """The controller of a run or model folder (``model.json`` + ``best_value.pt``)."""
         import torch
 
+        from .provenance import read_model_json
+
         d = Path(folder)
-        mj = d / "model.json"
-        if not mj.is_file():
-            raise FileNotFoundError(f"{mj} is missing: not an agents.fvi run folder (train one "
-                                    f"with python -m agents.fvi --out {d})")
-        model = json.loads(mj.read_text())
+        _, model = read_model_json(d, "agents.fvi")
         wf = d / ("best_value.pt" if best and (d / "best_value.pt").is_file() else "value.pt")
         if not wf.is_file():
             raise FileNotFoundError(f"{wf} is missing: the run has no finished round")

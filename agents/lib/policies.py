@@ -282,12 +282,10 @@ class QPolicy(Policy):
 
         from .qpolicy import q_net
 
+        from .provenance import read_model_json
+
         d = Path(folder)
-        mj = d / "model.json"
-        if not mj.is_file():
-            raise FileNotFoundError(f"{mj} is missing: not an agents.fqi model folder (train one "
-                                    f"with python -m agents.fqi --out {d})")
-        model = json.loads(mj.read_text())
+        mj, model = read_model_json(d, "agents.fqi")
         if model.get("kind") != "fqi":
             raise ValueError(f"{mj}: kind {model.get('kind')!r}, expected 'fqi'")
         wf = d / weights
@@ -346,10 +344,9 @@ def load_policy(path: str | Path, *, trust_pickle: bool = False) -> Policy:
     if (d / "model.json").is_file():
         from .lookahead import FVIController
 
-        try:
-            model = json.loads((d / "model.json").read_text())
-        except json.JSONDecodeError as e:
-            raise ValueError(f"{d / 'model.json'} is not valid JSON: {e}") from None
+        from .provenance import read_model_json
+
+        _, model = read_model_json(d, "agents.fvi")
         if model.get("kind") == "fqi":  # a fitted Q: a policy that acts from the observation
             return QPolicy(d)
         env_id = model.get("env_id", "LCEBalloonJumpCycle-v0")

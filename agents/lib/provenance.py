@@ -3,6 +3,7 @@ Python), and the copy of a finished run's model files (:func:`export_files`)."""
 
 from __future__ import annotations
 
+import json
 import platform
 import subprocess
 from pathlib import Path
@@ -10,7 +11,7 @@ from typing import Any
 
 import lce_jump_env
 
-__all__ = ["git_commit", "provenance", "export_files"]
+__all__ = ["git_commit", "provenance", "export_files", "read_model_json"]
 
 
 def git_commit() -> str:
@@ -50,3 +51,17 @@ def export_files(run: str | Path, dest: str | Path, need: tuple[str, ...], scrip
     for f in need:
         shutil.copy2(run / f, dest / f)
     return dest
+
+
+def read_model_json(folder: str | Path, script: str) -> tuple[Path, dict[str, Any]]:
+    """``(path, contents)`` of the ``model.json`` of a ``script`` run or model folder; a
+    ``FileNotFoundError`` says how to train one, a ``ValueError`` names broken JSON."""
+    d = Path(folder)
+    mj = d / "model.json"
+    if not mj.is_file():
+        raise FileNotFoundError(f"{mj} is missing: not an {script} model folder (train one "
+                                f"with python -m {script} --out {d})")
+    try:
+        return mj, json.loads(mj.read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{mj} is not valid JSON: {e}") from None

@@ -7,7 +7,9 @@ from dataclasses import MISSING, asdict, fields
 from pathlib import Path
 from typing import Any, Mapping, TypeVar
 
-__all__ = ["settings_from_dict", "check_same_run"]
+from lce_jump_env.params import check_number
+
+__all__ = ["settings_from_dict", "check_same_run", "check_fitting_settings", "check_levels"]
 
 T = TypeVar("T")
 
@@ -37,3 +39,36 @@ def check_same_run(cfg: Any, cpath: Path, out: Path, free: tuple[str, ...] = ("r
             {k: v for k, v in asdict(cfg).items() if k not in free}:
         raise ValueError(f"{out} holds a run with other settings ({cpath}); use another "
                          "--out or the same settings")
+
+
+#: the settings that every fitted-iteration config (``FVIConfig``, ``FQIConfig``) has: counts
+#: of at least 1, and seeds of at least 0
+FIT_COUNTS = ("rounds", "iters_first", "iters", "epochs", "batch_size", "hidden",
+              "n_random_envs", "n_policy_envs", "eval_episodes")
+FIT_SEEDS = ("seed", "eval_seed")
+
+
+def check_fitting_settings(cfg: Any) -> None:
+    """Check the shared settings of a fitted-iteration config: ``env_id`` a string, the counts
+    integers >= 1, the seeds >= 0, ``explore_eps`` in [0, 1], ``lr > 0``, ``gamma`` in (0, 1);
+    each error names ``<Class>.<field>``."""
+    name = type(cfg).__name__
+    if not isinstance(cfg.env_id, str):
+        raise TypeError(f"{name}.env_id must be an env id string, got {cfg.env_id!r}")
+    for f in FIT_COUNTS:
+        check_number(f"{name}.{f}", getattr(cfg, f), integer=True, low=1)
+    for f in FIT_SEEDS:
+        check_number(f"{name}.{f}", getattr(cfg, f), integer=True, low=0)
+    check_number(f"{name}.explore_eps", cfg.explore_eps, low=0, high=1)
+    check_number(f"{name}.lr", cfg.lr, low=0, strict=True)
+    if not 0 < check_number(f"{name}.gamma", cfg.gamma) < 1:
+        raise ValueError(f"{name}.gamma must lie in (0, 1), got {cfg.gamma!r}")
+
+
+def check_levels(name: str, levels: Any) -> None:
+    """``levels``: at least two distinct normalised actions in [-1, 1] (a ``ValueError`` naming
+    ``name`` otherwise)."""
+    if len(levels) < 2 or len(set(levels)) != len(levels):
+        raise ValueError(f"{name} must be at least two distinct actions, got {levels!r}")
+    for a in levels:
+        check_number(name, a, low=-1.0, high=1.0)

@@ -28,6 +28,7 @@ from lce_jump_env.params import check_number
 from lce_jump_env.plant import HIST_LEN, BalloonBatch, plant_of
 
 from .mpc import PhiObserver
+from .settings import check_levels
 
 __all__ = ["TreeConfig", "TreeSearchController"]
 
@@ -43,11 +44,7 @@ class TreeConfig:
 
     def __post_init__(self) -> None:
         check_number("TreeConfig.depth", self.depth, integer=True, low=1, high=12)
-        if len(self.levels) < 2 or len(set(self.levels)) != len(self.levels):
-            raise ValueError(f"TreeConfig.levels must be at least two distinct actions, got "
-                             f"{self.levels!r}")
-        for a in self.levels:
-            check_number("TreeConfig.levels", a, low=-1.0, high=1.0)
+        check_levels("TreeConfig.levels", self.levels)
         check_number("TreeConfig.offset", self.offset)
         if len(self.levels) ** self.depth > 4096:
             raise ValueError(f"TreeConfig: {len(self.levels)} levels ** depth {self.depth} = "
