@@ -1306,11 +1306,13 @@ LightPiece = namedtuple("LightPiece", ("p", "t_a", "phi_a", "lit"))
 
 @jit
 def _emit_records(ev, n_ev, t, h, x_end, z, F, p, t_a, phi_a, lit, contact, record_from,
-                  record_mask, t_fresh):
+                  record_mask, t_fresh, apex_at_end):
     """Record apexes (exact free flight) and radius maxima within (0, x_end] of the step.
 
     Those before ``t_fresh`` are the one a previous call stopped at (its residual ydot or rdot
-    may still be +0): they were recorded then, and are skipped now.
+    may still be +0): they were recorded then, and are skipped now. ``apex_at_end``: the step
+    was cut at the apex the run stops at (``x_end`` is that apex), which is recorded even where
+    the dense output's ydot at ``x_end`` is still +0.
 
     Positional, unlike the kernels around it: it runs on every step with a dense output, and a
     named tuple holding an array costs a reference count on each call.
@@ -1320,6 +1322,8 @@ def _emit_records(ev, n_ev, t, h, x_end, z, F, p, t_a, phi_a, lit, contact, reco
     I = p[I_]
     R_p = p[R_P_]
     x_a = _x_apex(z, F, h, x_end, g, beta, contact) if record_mask & (1 << APEX) else -1.0
+    if apex_at_end and record_mask & (1 << APEX):
+        x_a = x_end
     x_r = _x_rmax(z, F, R_p, x_end) if record_mask & (1 << R_MAX) else -1.0
     if x_a >= 0.0 and t + x_a * h < t_fresh:
         x_a = -1.0
@@ -1710,7 +1714,8 @@ def _event_core(s, mode, mem, resumable, t0, t_end, p, h0, out_k, ctl, grid, rec
                 out_k += 1
         if dense:
             n_ev = _emit_records(ev, n_ev, t, hs, x_end, z, F, p, t_a, phi_a, lit, contact,
-                                 record_from, record_mask, t_fresh)
+                                 record_from, record_mask, t_fresh,
+                                 which == 2 and stop_kind == APEX)
         n_acc += 1
         aimed = False
         if onset_pending:
@@ -1948,6 +1953,7 @@ CTRL_BOTH = 2
 # decision modes
 DEC_FIXED = 0
 DEC_CYCLE = 1
+DEC_APEX = 2
 
 # float config cfg[]
 C_DT, C_MAX_CYCLE, C_MIN_CYCLE, C_RTOL, C_ATOL, C_HMAX, C_I_BAND, C_RP_BAND, C_OBS_CLIP, \
@@ -2231,6 +2237,9 @@ def _run_one(k, b, c):
         if status == OK and icfg[I_DECISION] == DEC_CYCLE:
             # one decision per beating cycle: start the episode on the Poincare section too
             status = _advance(k, b, c, T[k] + cfg[C_MAX_CYCLE], R_MAX, False, out, Wk)
+        elif status == OK and icfg[I_DECISION] == DEC_APEX:
+            # one decision per apex of a jump: start the episode at an apex
+            status = _advance(k, b, c, T[k] + cfg[C_MAX_CYCLE], APEX, False, out, Wk)
         T[k] = 0.0
         REW[k] = 0.0
         for i in range(TERMS.shape[1]):
@@ -2246,6 +2255,8 @@ def _run_one(k, b, c):
         t0 = T[k]
         if icfg[I_DECISION] == DEC_CYCLE:
             status = _advance(k, b, c, t0 + cfg[C_MAX_CYCLE], R_MAX, True, out, Wk)
+        elif icfg[I_DECISION] == DEC_APEX:
+            status = _advance(k, b, c, t0 + cfg[C_MAX_CYCLE], APEX, True, out, Wk)
         else:
             status = _advance(k, b, c, t0 + cfg[C_DT], -1, True, out, Wk)
         dt = T[k] - t0

@@ -174,3 +174,37 @@ def test_the_height_sum_hardly_separates_the_constants_the_mean_apex_does():
     assert h1 - h0 > 0.8
     assert 1.0 < s1 / s0 < 1.1
     assert o0 < 0 and o1 - o0 > 0.5 * abs(o0)
+
+
+def test_section_model_at_the_apexes_has_the_orbits_floquet_multiplier_and_its_lqr_holds():
+    """The apex section of the same h = 2.505 orbit: its fixed point is the apex itself
+    (y* = h*), its unstable multiplier is the one of the r-max section (a Floquet multiplier
+    does not depend on the section), and the apex LQR holds the orbit the constant loses."""
+    import gymnasium as gym
+
+    from agents.lib.controllers import SectionOGY, section_model
+
+    kw = {"decision": "apex"}
+    m = section_model(env_kwargs=kw)
+    assert m.residual < 1e-10 and tuple(m.cols) == (0, 2, 3, 4)
+    assert m.x_star[0] == pytest.approx(2.505, abs=1e-3)
+    lam = np.linalg.eigvals(m.A)
+    ref = np.linalg.eigvals(section_model().A)
+    assert np.max(np.abs(lam)) == pytest.approx(np.max(np.abs(ref)), rel=1e-5)
+    assert np.max(np.abs(np.linalg.eigvals(m.A - m.B @ m.K[None, :]))) < 1
+    s0 = np.zeros(5)
+    s0[list(m.cols)] = m.x_star
+    venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=1, vectorization_mode="vector_entry_point",
+                        **kw)
+    for ctrl, held in ((SectionOGY(m, window=1.0), True), (Constant(0.0), False)):
+        obs, _ = venv.reset(seed=0, options={"state": s0.tolist(), "warmup": 0.0})
+        h = []
+        for _ in range(40):
+            obs, _, _, _, info = venv.step(np.asarray(ctrl.act(obs[0], {}), np.float32)[None])
+            h.append(info["apex_height"][0])
+        assert bool(info["is_success"][0]) is held
+        if held:
+            assert np.max(np.abs(np.array(h[-10:]) - m.x_star[0])) < 1e-3
+    venv.close()
+    with pytest.raises(ValueError, match="decision"):
+        section_model("LCEBalloonJump-v0")

@@ -344,3 +344,42 @@ def test_record_video_writes_a_video(tmp_path):
         done = terminated or truncated
     env.close()
     assert list((tmp_path / "videos").glob("*.mp4"))
+
+
+def test_apex_decision_holds_the_action_until_the_next_apex():
+    """``decision="apex"``: every step ends at the next apex of a jump (in flight, ydot = 0,
+    the apex the info reports), one apex per step, and the episode starts at one."""
+    env = gym.make("LCEBalloonJumpCycle-v0", decision="apex")
+    obs, info = env.reset(seed=3)
+    s = env.unwrapped.state
+    assert abs(s[1]) < 1e-6 and s[0] > s[2]  # at an apex: ydot = 0, the balloon in flight
+    rng = np.random.default_rng(0)
+    t_prev, n_prev = 0.0, 0
+    for _ in range(30):
+        obs, _, _, _, info = env.step(rng.uniform(-1, 1, 1).astype(np.float32))
+        s = env.unwrapped.state
+        assert abs(s[1]) < 1e-6 and s[0] > s[2]
+        assert obs[1] == pytest.approx(0.0, abs=1e-6)
+        assert info["apex_height"] == pytest.approx(s[0], abs=1e-9)
+        assert info["episode_n_apexes"] == n_prev + 1  # exactly one apex per decision
+        assert 0.5 < info["t"] - t_prev < 20.0
+        t_prev, n_prev = info["t"], info["episode_n_apexes"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        from gymnasium.utils.env_checker import check_env
+
+        check_env(gym.make("LCEBalloonJumpCycle-v0", decision="apex").unwrapped)
+
+
+def test_apex_decision_lasts_max_cycle_time_when_no_apex_comes():
+    """Dropped from y = 4 at rest, the balloon falls for longer than three decisions of
+    ``max_cycle_time`` = 0.2: each lasts exactly that, without an apex."""
+    env = LCEBalloonJumpEnv(decision="apex", max_cycle_time=0.2, warmup=0.0)
+    env.reset(seed=0, options={"state": [4.0, 0.0, 1.0, 0.0, 0.0]})
+    t_prev, v_prev = 0.0, env.state[1]  # episode time; the reset already waited 0.2
+    for _ in range(3):
+        _, _, term, _, info = env.step(np.array([0.0], np.float32))
+        assert not term and "apex_height" not in info
+        assert info["t"] - t_prev == pytest.approx(0.2, abs=1e-9)
+        assert env.state[1] < v_prev < 0.0 + 1e-12  # still falling, faster
+        t_prev, v_prev = info["t"], env.state[1]

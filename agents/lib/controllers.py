@@ -29,7 +29,6 @@ import numpy as np
 
 from lce_jump_env.plant import OBS_CENTER, OBS_SCALE, plant_of
 
-from .features import SECTION_IDX as _SEC  # y, ydot, r, phi in the observation
 from .lqr import dlqr  # noqa: F401 - re-exported for older imports
 from .batch import Batch  # noqa: F401 - public here too
 from .section import SectionModel, section_model  # noqa: F401 - public here too
@@ -328,9 +327,10 @@ def collect_returns(env_id: str, seed: int, n: int, amp: float = 0.3,
 
 
 class SectionOGY:
-    """OGY on the full section map: ``u = -K (x - x*)`` at every maximum of ``r`` while
-    ``|u| <= window``, else the nominal light (wait for the chaos to come close). For the
-    one-decision-per-cycle variant only (its observations are the section states)."""
+    """OGY on the full section map: ``u = -K (x - x*)`` at every maximum of ``r`` (or apex,
+    with a model of ``decision="apex"``) while ``|u| <= window``, else the nominal light (wait
+    for the chaos to come close). For envs that decide on the model's section (their
+    observations are the section states)."""
 
     def __init__(self, model: SectionModel, window: float = 1.0):
         self.model, self.window = model, float(window)
@@ -341,7 +341,8 @@ class SectionOGY:
 
     def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         o = np.asarray(obs, float)
-        x = o[_SEC] * OBS_SCALE[_SEC] + OBS_CENTER[_SEC]
+        c = list(self.model.cols)
+        x = o[c] * OBS_SCALE[c] + OBS_CENTER[c]
         u = -float(self.model.K @ (x - self.model.x_star))
         if abs(u) > self.window:
             return np.array([0.0])

@@ -34,12 +34,12 @@ BEATING_WINDOW = 20
 
 def hold_steps_for(env_id: str, env_kwargs: dict[str, Any] | None = None,
                    beats: int = BEATS_AFTER) -> int:
-    """Decisions that span ``beats`` beats: one per beat with ``decision='cycle'``, else
-    ``beats * BEAT_TIME / control_dt``."""
+    """Decisions that span ``beats`` beats: one per beat with ``decision='cycle'`` (and per
+    jump with ``decision='apex'``, about one per beat), else ``beats * BEAT_TIME / control_dt``."""
     import gymnasium as gym
 
     kw = {**(gym.spec(env_id).kwargs or {}), **(env_kwargs or {})}
-    if kw.get("decision", "fixed") == "cycle":
+    if kw.get("decision", "fixed") in ("cycle", "apex"):
         return int(beats)
     return int(math.ceil(beats * BEAT_TIME / float(kw.get("control_dt", 0.5))))
 

@@ -48,6 +48,10 @@ TASKS: dict[str, tuple[str, dict[str, Any]]] = {
     "target_height": ("LCEBalloonJumpTargetHeight-v0", {}),
     "hold": ("LCEBalloonJumpHold-v0", {}),
     "capture": ("LCEBalloonJumpCapture-v0", {}),
+    # the same three with one decision per apex of a jump instead of per maximum of r
+    "period1_apex": ("LCEBalloonJumpCycle-v0", {"decision": "apex"}),
+    "hold_apex": ("LCEBalloonJumpHold-v0", {"decision": "apex"}),
+    "capture_apex": ("LCEBalloonJumpCapture-v0", {"decision": "apex"}),
 }
 #: tasks that evaluate the controllers trained for another (same env, other starts)
 MODELS_OF = {"hold": "period1_cycle", "capture": "period1_cycle"}
@@ -74,7 +78,8 @@ MPC_TASKS: dict[str, tuple[float | None, float, int]] = {
 #: the tasks where the planners also run the robustness conditions (their CPU cost)
 PLANNER_ROBUSTNESS = ("period1_cycle",)
 ONLY_ON = {"apex_constant": ("height", "height_cycle"),
-           "ogy_section": ("period1_cycle", "hold", "capture"),
+           "ogy_section": ("period1_cycle", "hold", "capture", "period1_apex", "hold_apex",
+                           "capture_apex"),
            "tree": ("height_cycle",)}
 ONE_D = ("delayed_feedback", "ogy", "ogy_section", "mpc", "tree")
 #: the tree search's settings (:class:`agents.lib.tree.TreeConfig`): bang-bang, 8 beats ahead (256
@@ -104,7 +109,7 @@ def task_spec(task: str) -> dict[str, Any]:
     metric = {"height": "apex_mean", "chaotic": "episode_return"}.get(t.name, "success")
     return {"kind": t.name, "period": int(getattr(t, "period", 1)), "metric": metric,
             "act_dim": 2 if full.get("control") == "both" else 1,
-            "cycle": full.get("decision", "fixed") == "cycle"}
+            "cycle": full.get("decision", "fixed") in ("cycle", "apex")}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -286,8 +291,10 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path
     if name == "ogy_section":
         from .controllers import SectionOGY, section_model
 
-        mdl = section_model(env_id)
-        s = (f"LQR on (y, ydot, r, phi) at r max, h* = 2.505, |u| <= 1, "
+        mdl = section_model(env_id, env_kwargs=kw)
+        where = ("(y, r, rdot, phi) at each apex" if tuple(mdl.cols) == (0, 2, 3, 4)
+                 else "(y, ydot, r, phi) at r max")
+        s = (f"LQR on {where}, h* = 2.505, |u| <= 1, "
              f"K = [{', '.join(f'{k:.0f}' for k in mdl.K)}]")
         return ControllerPolicy(name, env_id, kw, lambda: SectionOGY(mdl, window=1.0)), s, s
     if name == "mpc":

@@ -1,6 +1,11 @@
-"""The section map of a one-decision-per-cycle env at a period-1 orbit: its fixed point, its
-Jacobians and the LQR gain (the model behind ``agents.lib.controllers.SectionOGY`` and the reward of
-:mod:`agents.fvi`)."""
+"""The section map of a one-decision-per-cycle (or per-apex) env at a period-1 orbit: its fixed
+point, its Jacobians and the LQR gain (the model behind ``agents.lib.controllers.SectionOGY`` and
+the reward of :mod:`agents.fvi`).
+
+Two sections: at a maximum of ``r`` (``decision="cycle"``, the state ``(y, ydot, r, phi)``,
+``rdot = 0``) and at an apex of a jump (``decision="apex"``, the state ``(y, r, rdot, phi)``,
+``ydot = 0``).
+"""
 
 from __future__ import annotations
 
@@ -13,43 +18,68 @@ from lce_jump_env.envs.tasks import ORBIT_2505
 
 from .lqr import dlqr
 
-__all__ = ["SectionModel", "section_model"]
+__all__ = ["SectionModel", "section_model", "SECTION_COLUMNS"]
+
+#: decision mode -> (the columns of ``(y, ydot, r, rdot, phi)`` that are the section state, the
+#: column that is zero on the section)
+SECTION_COLUMNS = {"cycle": ((0, 1, 2, 4), 3), "apex": ((0, 2, 3, 4), 1)}
 
 
 @dataclass
 class SectionModel:
     """Fixed point ``x*`` of the section map ``x' = F(x, u)`` at ``u = 0`` (``x = (y, ydot, r,
-    phi)`` at a maximum of ``r``), its Jacobians ``A``, ``B`` and the LQR gain ``K``."""
+    phi)`` at a maximum of ``r``, or ``(y, r, rdot, phi)`` at an apex: the columns ``cols`` of
+    the state), its Jacobians ``A``, ``B`` and the LQR gain ``K``."""
 
     x_star: np.ndarray
     A: np.ndarray
     B: np.ndarray
     K: np.ndarray
     residual: float
+    cols: tuple[int, ...] = SECTION_COLUMNS["cycle"][0]
 
 
 def section_model(env_id: str = "LCEBalloonJumpCycle-v0", x0=None, q: float = 1.0,
-                  r: float = 1e-4, eps: float = 1e-6) -> SectionModel:
-    """Newton on the exact section map of a one-decision-per-cycle env (copies of its batch,
-    finite differences), then the discrete LQR gain for ``Q = q I``, ``R = r``."""
+                  r: float = 1e-4, eps: float = 1e-6,
+                  env_kwargs: dict | None = None) -> SectionModel:
+    """Newton on the exact section map of a one-decision-per-cycle or per-apex env (copies of
+    its batch, finite differences), then the discrete LQR gain for ``Q = q I``, ``R = r``.
+    Without ``x0`` the orbit is the h = 2.505 one (:data:`ORBIT_2505`)."""
     import gymnasium as gym
 
-    x = np.asarray(ORBIT_2505[:3] + ORBIT_2505[4:] if x0 is None else x0, float).copy()
-    venv = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point",
+                        **(env_kwargs or {}))
     src = plant_of(venv, "section_model")
-    if src.settings.decision != "cycle":
+    decision = src.settings.decision
+    if decision not in SECTION_COLUMNS:
+        venv.close()
         raise ValueError(f"{env_id}: the section model needs decision='cycle' (one decision per "
-                         f"maximum of r)")
-    venv.reset(seed=0, options={"state": [x[0], x[1], x[2], 0.0, x[3]], "warmup": 0.0})
+                         f"maximum of r) or decision='apex' (one per apex), not {decision!r}")
+    cols, zero = SECTION_COLUMNS[decision]
+    cols_l = list(cols)
+    if x0 is None:  # the orbit's state at a maximum of r; the env advances it to its section
+        venv.reset(seed=0, options={"state": list(ORBIT_2505), "warmup": 0.0})
+        x = src.states()[0][cols_l].copy()
+    else:
+        x = np.asarray(x0, float).copy()
+        if x.shape != (4,):
+            venv.close()
+            raise ValueError(f"x0 must be a section state of 4 numbers, got shape {x.shape}")
+        s0 = np.zeros(5)
+        s0[cols_l] = x
+        venv.reset(seed=0, options={"state": s0.tolist(), "warmup": 0.0})
     base = src.snapshot([0])
     sim = src.clone([0], 6, parallel=False)
 
     def F(X: np.ndarray, U: np.ndarray) -> np.ndarray:
         m = len(X)
         sim.restore(base, slice(0, m), np.zeros(m, dtype=np.int64))
-        sim.set_section_state(X, slice(0, m))
+        S = sim.states()
+        S[:m, cols_l] = X
+        S[:m, zero] = 0.0
+        sim.set_state(S)
         sim.step(U.astype(np.float32), slice(0, m))
-        return sim.section_state(slice(0, m))
+        return sim.states()[:m][:, cols_l]
 
     res = np.inf
     for _ in range(20):
@@ -64,4 +94,4 @@ def section_model(env_id: str = "LCEBalloonJumpCycle-v0", x0=None, q: float = 1.
     B = ((FU[1] - FU[0]) / 1e-3)[:, None]
     Kg, _ = dlqr(A, B, q * np.eye(4), np.array([[r]]))
     venv.close()
-    return SectionModel(x_star=x, A=A, B=B, K=Kg.ravel(), residual=res)
+    return SectionModel(x_star=x, A=A, B=B, K=Kg.ravel(), residual=res, cols=tuple(cols))

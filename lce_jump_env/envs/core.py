@@ -20,7 +20,7 @@ from .tasks import Task, make_task
 __all__ = ["EnvSettings", "CONTROLS", "DECISIONS", "ENV_RTOL", "ENV_ATOL", "START_NOISE_SCALE"]
 
 CONTROLS = {"intensity": K.CTRL_INTENSITY, "painting_radius": K.CTRL_RADIUS, "both": K.CTRL_BOTH}
-DECISIONS = {"fixed": K.DEC_FIXED, "cycle": K.DEC_CYCLE}
+DECISIONS = {"fixed": K.DEC_FIXED, "cycle": K.DEC_CYCLE, "apex": K.DEC_APEX}
 
 #: Event-integrator tolerance of the env. Looser than simulate()'s 1e-10 (twice as fast);
 #: trajectories are deterministic at any tolerance, and the attractor statistics do not change.

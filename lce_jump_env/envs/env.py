@@ -58,10 +58,12 @@ class LCEBalloonJumpEnv(gym.Env):
     | ``both``            | 0, 1      | intensity, then painting radius                 |
 
     Out-of-range actions are clipped to [-1, 1]; a NaN or infinite action raises ``ValueError``.
-    The action is held for ``control_dt`` (``decision="fixed"``) or until the next maximum of
-    ``r``, one beating cycle, one Poincare return (``decision="cycle"``; at most
-    ``max_cycle_time``; the episode then starts at the first maximum of ``r`` after the
-    warm-up, so every observation lies on the Poincare section).
+    The action is held for ``control_dt`` (``decision="fixed"``), until the next maximum of
+    ``r``, one beating cycle, one Poincare return (``decision="cycle"``), or until the next
+    apex of a jump (``decision="apex"``: ``ydot = 0`` in flight, one return of the apex map).
+    With ``cycle`` and ``apex`` a decision lasts at most ``max_cycle_time`` and the episode
+    starts on the section (the first maximum of ``r``, or the first apex, after the warm-up),
+    so every observation lies on it.
 
     ## Observation Space
 
