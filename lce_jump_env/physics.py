@@ -1971,9 +1971,10 @@ TASK_HEIGHT, TASK_PERIODIC, TASK_CHAOTIC, TASK_TARGET = range(4)
 # integer per-env counters CNT[k]
 K_NHIST, K_NEP, K_STREAK, K_PERIOD, K_NSTEP = range(5)
 N_CNT = 5
-# float per-env accumulators ACC[k]
-A_SUM_H, A_SUM_REWARD = range(2)
-N_ACC = 2
+# float per-env accumulators ACC[k]; A_T_SWITCH: the time of the last light switch (a return
+# counts toward success only while the beating lives: a switch within C_MAX_CYCLE before it)
+A_SUM_H, A_SUM_REWARD, A_T_SWITCH = range(3)
+N_ACC = 3
 
 # per-step diagnostics DIAG[k]
 D_APEX, D_NAPEX, D_CONTACT, D_LIT, D_STATUS, D_SUCCESS, D_ERR, D_I, D_RP, D_DT, D_T = range(11)
@@ -2138,6 +2139,9 @@ def _advance(k, b, c, t_end, stop_kind, episode, out, Wk):
                 CNT[k, K_PERIOD] = _detect_period(hist, n, kmax, cfg[C_PERIOD_ATOL])
                 if episode:
                     r, e, good = _return_reward(task, hist, n)
+                    # a balloon whose beating died still hops on the elastic substrate with
+                    # equal tiny apexes: those returns are no success
+                    good = good and te - ACC[k, A_T_SWITCH] < cfg[C_MAX_CYCLE]
                     main += r
                     n_apex += 1
                     last_h = h
@@ -2149,10 +2153,12 @@ def _advance(k, b, c, t_end, stop_kind, episode, out, Wk):
             elif kind == LIGHT_ON:
                 lit = True
                 t_mark = te
+                ACC[k, A_T_SWITCH] = te
             elif kind == LIGHT_OFF:
                 if lit:
                     tau_lit += te - t_mark
                 lit = False
+                ACC[k, A_T_SWITCH] = te
         if st == EV_FULL:
             continue
         if st == STOPPED:
@@ -2231,6 +2237,7 @@ def _run_one(k, b, c):
         for i in range(ACC.shape[1]):
             ACC[k, i] = 0.0
         T[k] = -W[k]
+        ACC[k, A_T_SWITCH] = T[k]  # the start counts as a switch
         H[k] = 1e-3
         if W[k] > 0.0:
             status = _advance(k, b, c, 0.0, -1, False, out, Wk)
@@ -2240,6 +2247,7 @@ def _run_one(k, b, c):
         elif status == OK and icfg[I_DECISION] == DEC_APEX:
             # one decision per apex of a jump: start the episode at an apex
             status = _advance(k, b, c, T[k] + cfg[C_MAX_CYCLE], APEX, False, out, Wk)
+        ACC[k, A_T_SWITCH] -= T[k]  # into the episode's clock, which starts here
         T[k] = 0.0
         REW[k] = 0.0
         for i in range(TERMS.shape[1]):
@@ -2339,10 +2347,10 @@ FB_P = 7  # parameters, 11
 FB_PB = 18  # nominal parameters, 11
 FB_W = 29
 FB_ACC = 30  # N_ACC
-FB_REW = 32
-FB_TERMS = 33  # N_TERMS
-FB_DIAG = 36  # N_DIAG
-FB_HIST = 47  # the apex history, its length set by the caller
+FB_REW = 33
+FB_TERMS = 34  # N_TERMS
+FB_DIAG = 37  # N_DIAG
+FB_HIST = 48  # the apex history, its length set by the caller
 # columns of the int block IB
 IB_JOB = 0
 IB_M = 1  # 2

@@ -383,3 +383,21 @@ def test_apex_decision_lasts_max_cycle_time_when_no_apex_comes():
         assert info["t"] - t_prev == pytest.approx(0.2, abs=1e-9)
         assert env.state[1] < v_prev < 0.0 + 1e-12  # still falling, faster
         t_prev, v_prev = info["t"], env.state[1]
+
+
+def test_a_balloon_whose_beating_died_is_no_periodic_success():
+    """At I = 0.1 the beating dies and the balloon hops on the elastic substrate with equal
+    tiny apexes, which repeat within the tolerance: the periodic task's returns then count only
+    while a light switch came within ``max_cycle_time``, so ``is_success`` stays False. The
+    same check passes a beating period-1 orbit (the env of the hold step, held by the LQR)."""
+    env = LCEBalloonJumpEnv(params={"I": 0.1}, warmup=200.0)
+    env.reset(seed=0)
+    errs, succ = [], []
+    for _ in range(200):
+        _, _, _, _, info = env.step(np.array([0.0], np.float32))
+        if "return_error" in info:
+            errs.append(info["return_error"])
+        succ.append(info["is_success"])
+        assert not info["lit"]
+    assert len(errs) > 20 and max(errs[-15:]) < 0.05  # the rest "returns" repeat ...
+    assert not any(succ)  # ... and are no success
