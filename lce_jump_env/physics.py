@@ -2282,7 +2282,9 @@ def _run_one(k, b, c):
         d[D_ERR] = out[3]
         d[D_DT] = dt
         if task[T_WINDOW] > 0:
-            d[D_SUCCESS] = 1.0 if CNT[k, K_STREAK] >= task[T_WINDOW] else 0.0
+            # the last returns met the criterion, and the balloon still beats
+            beating = T[k] - ACC[k, A_T_SWITCH] < cfg[C_MAX_CYCLE]
+            d[D_SUCCESS] = 1.0 if CNT[k, K_STREAK] >= task[T_WINDOW] and beating else 0.0
         else:
             d[D_SUCCESS] = math.nan
     if status == OK and not _finite5(S[k]):

@@ -351,15 +351,17 @@ def test_lqr_reward_of_the_orbit_features_wrapper():
 
 
 def test_a_plant_at_rest_is_no_success():
-    """Seed 20001 with +-2 % parameters: the beating dies (R_p above the lit equilibrium), the
-    balloon rests with equal rest heights and the env says is_success; the benchmark does not."""
+    """Seed 20001 with +-2 % parameters: the beating dies (R_p above the lit equilibrium) and
+    the balloon sits on the substrate after its last, equal returns, which the return criterion
+    alone would still call period-1 jumping; neither the env's is_success nor the benchmark does."""
     from agents.lib.registry import ConstantPolicy
 
     env = gym.make("LCEBalloonJumpCycle-v0", param_jitter=0.02)
     env.reset(seed=20001)
     for _ in range(120):
         *_, info = env.step(np.zeros(1, np.float32))
-    assert info["is_success"] and not info["lit"]  # the env's criterion alone is met
+    assert not info["lit"] and info["n_apexes"] == 0  # at rest: no light, no jump
+    assert not info["is_success"]
     pol = ConstantPolicy("u", "LCEBalloonJumpCycle-v0", {}, [0.0], "")
     out = run_episodes(pol, [20001], env_kwargs={"param_jitter": 0.02})
     assert out[0].success is False

@@ -25,11 +25,6 @@ __all__ = ["Outcome", "run_episodes", "run_single", "hold_steps_for", "BEATS_AFT
 BEATS_AFTER = 240
 #: the duration of one beat (one cycle of r) at the benchmark's intensities
 BEAT_TIME = 3.4
-#: a step counts as on target only while the balloon still beats: its coating opened (``lit``)
-#: within this many decisions. A plant whose beating died (e.g. ``param_jitter`` raised ``R_p``
-#: above the lit equilibrium) rests with equal "apex" heights and would meet the periodic
-#: task's criterion trivially.
-BEATING_WINDOW = 20
 
 
 def hold_steps_for(env_id: str, env_kwargs: dict[str, Any] | None = None,
@@ -47,8 +42,8 @@ def hold_steps_for(env_id: str, env_kwargs: dict[str, Any] | None = None,
 @dataclass
 class Outcome:
     """What one episode gave. ``success``: the task's ``is_success`` at the last step of the
-    episode, while the balloon still beats (:data:`BEATING_WINDOW`; None for tasks without
-    one); ``on_target``: the fraction of the second half's
+    episode (None for tasks without one; the env counts no return of a balloon whose beating
+    died); ``on_target``: the fraction of the second half's
     steps with ``is_success``; ``holds``: ``success`` and ``is_success`` at every step of the
     ``hold_steps`` after the limit (None when not run); ``stabilised_at``: the returns before
     ``is_success`` last turned true (NaN without success)."""
@@ -85,18 +80,11 @@ class _Recorder:
         self.stab = np.full(n, math.nan)
         self.was = np.zeros(n, bool)
         self.hash = np.zeros(n, np.uint64)
-        self.last_lit = np.full(n, -(10 ** 9))
 
     def record(self, k: int, a: np.ndarray, r: np.ndarray, term: np.ndarray,
-               succ: np.ndarray | None, apex: np.ndarray | None, nap: np.ndarray,
-               lit: np.ndarray | None = None) -> None:
-        """Step ``k`` (0-based) of rows: reward ``r``, success flags, apexes (NaN: none), and
-        whether the coating is open (``lit``) after the step."""
+               succ: np.ndarray | None, apex: np.ndarray | None, nap: np.ndarray) -> None:
+        """Step ``k`` (0-based) of rows: reward ``r``, success flags, apexes (NaN: none)."""
         live = self.alive.copy()
-        if lit is not None:
-            self.last_lit = np.where(lit, k, self.last_lit)
-        if succ is not None:  # a balloon at rest repeats its rest height: that is no success
-            succ = succ & (k - self.last_lit < BEATING_WINDOW)
         in_ep = k < self.steps
         aa = np.asarray(a, np.float64).reshape(self.n, -1)
         if in_ep:
@@ -203,8 +191,7 @@ def run_episodes(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any
             succ = None if succ is None else np.asarray(succ, bool) & info.get("_is_success", True)
             rec.record(k, a.astype(np.float32), r, np.asarray(term, bool), succ,
                        _masked(info, "apex_height", n),
-                       np.asarray(info.get("episode_n_apexes", np.zeros(n)), float),
-                       np.asarray(info["lit"], bool) if "lit" in info else None)
+                       np.asarray(info.get("episode_n_apexes", np.zeros(n)), float))
             if needs_info:
                 infos = [row_info(info, i) for i in range(n)]
             if progress is not None:
@@ -239,8 +226,7 @@ def run_single(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any] 
             succ = np.array([bool(info["is_success"])]) if "is_success" in info else None
             apex = np.array([info.get("apex_height", math.nan)], float)
             rec.record(k, a.astype(np.float32), np.array([r]), np.array([term]), succ, apex,
-                       np.array([float(info.get("episode_n_apexes", 0))]),
-                       np.array([bool(info["lit"])]) if "lit" in info else None)
+                       np.array([float(info.get("episode_n_apexes", 0))]))
             if term:
                 break
         env.close()
