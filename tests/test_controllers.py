@@ -208,3 +208,34 @@ def test_section_model_at_the_apexes_has_the_orbits_floquet_multiplier_and_its_l
     venv.close()
     with pytest.raises(ValueError, match="decision"):
         section_model("LCEBalloonJump-v0")
+
+
+def test_the_apex_lqr_holds_more_starts_than_the_r_max_lqr_on_the_same_seeds():
+    """The graded step hold (starts within 1e-3 of the h = 2.505 orbit), 60 seeds paired: the
+    LQR of the apex section loses none that the LQR of the r-max section holds, and holds more
+    (the benchmark's 200 seeds: 98 % against 92 %, McNemar 11:0)."""
+    from agents.lib.controllers import SectionOGY, section_model
+    from agents.lib.episodes import run_episodes
+    from agents.lib.policies import ControllerPolicy
+
+    seeds = list(range(20000, 20060))
+    m_r, m_a = section_model(), section_model(env_kwargs={"decision": "apex"})
+    pr = ControllerPolicy("r", "LCEBalloonJumpHold-v0", {}, lambda: SectionOGY(m_r, window=1.0))
+    pa = ControllerPolicy("a", "LCEBalloonJumpHold-v0", {"decision": "apex"},
+                          lambda: SectionOGY(m_a, window=1.0))
+    sr = np.array([bool(o.success) for o in run_episodes(pr, seeds)])
+    sa = np.array([bool(o.success) for o in run_episodes(pa, seeds)])
+    assert not np.any(sr & ~sa)
+    assert sa.mean() >= 0.95 and sa.sum() > sr.sum()
+
+
+def test_section_model_refuses_a_start_it_cannot_simulate():
+    """Newton from a wild start (rdot = 1000 at an apex) steps to states the integrator cannot
+    follow; a failed row keeps its state, which Newton would take for a fixed point (it did,
+    with residual 0): it is refused by name instead. A non-physical start is refused by the env."""
+    from agents.lib.controllers import section_model
+
+    with pytest.raises(ValueError, match="could not be simulated"):
+        section_model(env_kwargs={"decision": "apex"}, x0=[3.0, 1.4, 1e3, 0.2])
+    with pytest.raises(ValueError, match="radius r must be > 0"):
+        section_model(env_kwargs={"decision": "apex"}, x0=[-2.95, -2.38, -0.57, 0.44])

@@ -79,6 +79,9 @@ def section_model(env_id: str = "LCEBalloonJumpCycle-v0", x0=None, q: float = 1.
         S[:m, zero] = 0.0
         sim.set_state(S)
         sim.step(U.astype(np.float32), slice(0, m))
+        if not sim.ok[:m].all():  # a failed row keeps its state: a false fixed point
+            raise ValueError(f"section_model: the section map could not be simulated from "
+                             f"{X[0].tolist()} (a numerical failure; not a physical state?)")
         return sim.states()[:m][:, cols_l]
 
     res = np.inf
