@@ -228,7 +228,8 @@ def timing_lines(res: dict[str, Any], n_seeds: int) -> list[str]:
     return L + [""]
 
 
-GOALS = (("period 1 from the chaos", ("periodic", "period1_cycle", "coating", "dual")),
+GOALS = (("period 1 from the chaos", ("periodic", "period1_cycle", "coating", "dual",
+                                      "period1_apex")),
          ("period 2", ("period2", "period2_cycle")),
          ("height", ("height", "height_cycle")),
          ("chaotic", ("chaotic",)))
@@ -278,7 +279,7 @@ def goals(res: dict[str, Any]) -> list[str]:
             txt = (f"best policy `{name}` on `{task}`: return {_num(s['episode_return'], 1)}, vs "
                    f"best constant {_cmp_text(c)} (goal: significantly better)")
         L.append(f"- **{goal}**: {'reached' if ok else 'not reached'}; {txt}.")
-    for task in ("hold", "capture"):
+    for task in ("hold", "capture", "hold_apex", "capture_apex"):
         tr = res["tasks"].get(task)
         if tr is None:
             continue
@@ -287,8 +288,10 @@ def goals(res: dict[str, Any]) -> list[str]:
             cell = cr.get("cells", {}).get("nominal")
             if cell is not None and name not in ("uncontrolled", "random"):
                 parts.append(f"`{name}` ({cr['league']}) {_pct(summary(cell)['success'])}")
-        L.append(f"- graded step **{task}** (starts within {1e-3 if task == 'hold' else 1e-2:g} "
-                 f"of the h = 2.505 orbit): " + ", ".join(parts) + ".")
+        near = 1e-3 if task.startswith("hold") else 1e-2
+        at = ", one decision per apex" if task.endswith("_apex") else ""
+        L.append(f"- graded step **{task}** (starts within {near:g} of the h = 2.505 orbit{at}): "
+                 + ", ".join(parts) + ".")
     return L + [""]
 
 
