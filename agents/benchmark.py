@@ -239,7 +239,10 @@ def main(argv: list[str] | None = None) -> int:
                             continue  # the planners' robustness (their CPU cost): main task only
                         key = f"v{CACHE_VERSION}/{task}/{name}/{cond}/{fp}"
                         if task_spec(task)["metric"] == "success":
-                            key += "/beating"  # success needs a beating balloon (agents.lib.episodes)
+                            # success needs a beating balloon: once a guard of the recorder
+                            # (a lit coating within 20 decisions), now the env's is_success (a
+                            # light switch within max_cycle_time); equal on these seeds (notes)
+                            key += "/beating"
                         cell = cache.get(key)
                         if cell is not None and not _valid_cell(cell, sd):
                             print(f"benchmark: cached cell {key} does not match these seeds or "
