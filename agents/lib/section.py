@@ -59,7 +59,10 @@ def section_model(env_id: str = "LCEBalloonJumpCycle-v0", x0=None, q: float = 1.
     cols_l = list(cols)
     if x0 is None:  # the orbit's state at a maximum of r; the env advances it to its section
         venv.reset(seed=0, options={"state": list(ORBIT_2505), "warmup": 0.0})
-        x = src.states()[0][cols_l].copy()
+        # on the r-max section the start itself (as it always was: Newton's result is the same
+        # to the last bit, and chaotic runs of the LQR repeat exactly)
+        x = (np.array(ORBIT_2505)[cols_l] if decision == "cycle"
+             else src.states()[0][cols_l].copy())
     else:
         x = np.asarray(x0, float).copy()
         if x.shape != (4,):
@@ -82,7 +85,7 @@ def section_model(env_id: str = "LCEBalloonJumpCycle-v0", x0=None, q: float = 1.
         if not sim.ok[:m].all():  # a failed row keeps its state: a false fixed point
             raise ValueError(f"section_model: the section map could not be simulated from "
                              f"{X[0].tolist()} (a numerical failure; not a physical state?)")
-        return sim.states()[:m][:, cols_l]
+        return sim.states()[:m][:, cols_l].copy()  # C order: the same LQR to the last bit
 
     res = np.inf
     for _ in range(20):
