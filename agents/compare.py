@@ -1,0 +1,126 @@
+"""Paired comparison of two cells of the benchmark's cache: any two controllers, also on two
+tasks that share their seeds and starts (e.g. the same LQR at two sections).
+
+    python -m agents.compare hold_apex:ogy_section hold:ogy_section
+    python -m agents.compare height_cycle:fqi height_cycle:ppo --metric apex_mean
+    python -m agents.compare period1_cycle:fvi_lqr period1_cycle:fvi --condition noise_1e-4
+
+The cells are what ``python -m agents.benchmark`` stored (``--cache``, default
+``runs/benchmark_cache.json``): one outcome per seed. Success rates are compared by McNemar's
+exact test on the discordant seeds, a continuous metric by a paired bootstrap of the mean
+difference (:mod:`agents.lib.stats`). The two cells must hold the same seeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from .lib.registry import CACHE_VERSION, CONDITIONS, TASKS, task_spec
+from .lib.stats import mcnemar, paired_bootstrap
+
+__all__ = ["find_cell", "compare"]
+
+METRICS = ("success", "holds", "apex_mean", "episode_return", "on_target", "control_effort")
+
+
+def find_cell(cache: dict[str, Any], task: str, name: str, condition: str = "nominal"
+              ) -> tuple[str, dict[str, Any]]:
+    """``(key, cell)`` of controller ``name`` on ``task`` under ``condition`` in ``cache``."""
+    if task not in TASKS:
+        raise ValueError(f"unknown task {task!r}; expected one of {sorted(TASKS)}")
+    if condition not in CONDITIONS:
+        raise ValueError(f"unknown condition {condition!r}; expected one of {list(CONDITIONS)}")
+    prefix = f"v{CACHE_VERSION}/{task}/{name}/{condition}/"
+    keys = sorted(k for k in cache if k.startswith(prefix))
+    if not keys:
+        have = sorted({k.split("/")[2] for k in cache if k.startswith(f"v{CACHE_VERSION}/{task}/")})
+        raise KeyError(f"no cell of {name!r} on {task} ({condition}) in the cache; it has "
+                       f"{have or 'nothing'} there: run python -m agents.benchmark --tasks {task} "
+                       f"--controllers {name} --conditions {condition} first")
+    if len(keys) > 1:
+        raise KeyError(f"{len(keys)} cells of {name!r} on {task} ({condition}), from different "
+                       f"settings of the controller: {keys}; keep one (a fresh cache file)")
+    return keys[0], cache[keys[0]]
+
+
+def _values(cell: dict[str, Any], metric: str) -> tuple[list[int], np.ndarray]:
+    eps = cell["episodes"]
+    v = [e.get(metric) for e in eps]
+    if all(x is None for x in v):
+        raise ValueError(f"the cell has no {metric!r} (a task without it?)")
+    return [int(e["seed"]) for e in eps], np.array([math.nan if x is None else float(x)
+                                                     for x in v])
+
+
+def compare(cache: dict[str, Any], a: str, b: str, condition: str = "nominal",
+            metric: str | None = None) -> dict[str, Any]:
+    """The paired comparison of cells ``a`` and ``b`` (each ``"task:controller"``)."""
+    cells = []
+    for spec in (a, b):
+        task, sep, name = spec.partition(":")
+        if not sep or not task or not name:
+            raise ValueError(f"{spec!r}: expected TASK:CONTROLLER, e.g. hold_apex:ogy_section")
+        cells.append((task, name) + find_cell(cache, task, name, condition))
+    metric = metric or task_spec(cells[0][0])["metric"]
+    if metric not in METRICS:
+        raise ValueError(f"unknown metric {metric!r}; expected one of {list(METRICS)}")
+    (sa, va), (sb, vb) = _values(cells[0][3], metric), _values(cells[1][3], metric)
+    if sa != sb:
+        raise ValueError(f"the cells hold different seeds ({len(sa)}: {sa[:3]}..., {len(sb)}: "
+                         f"{sb[:3]}...): no pairs")
+    out: dict[str, Any] = {"a": a, "b": b, "condition": condition, "metric": metric,
+                           "seeds": len(sa), "keys": [c[2] for c in cells]}
+    if metric in ("success", "holds"):
+        ok = np.isfinite(va) & np.isfinite(vb)
+        t = mcnemar(va[ok] > 0.5, vb[ok] > 0.5)
+        out.update(mean_a=float(np.mean(va[ok])), mean_b=float(np.mean(vb[ok])), pairs=int(ok.sum()),
+                   a_only=t.a_only, b_only=t.b_only, p=t.p,
+                   verdict="a better" if t.a_better else "b better" if t.b_better else "no difference")
+    else:
+        d = paired_bootstrap(va, vb)
+        out.update(mean_a=float(np.nanmean(va)), mean_b=float(np.nanmean(vb)), pairs=d.n,
+                   diff=d.mean, low=d.low, high=d.high, p=d.p,
+                   verdict="a better" if d.p < 0.05 and d.mean > 0 else
+                   "b better" if d.p < 0.05 and d.mean < 0 else "no difference")
+    return out
+
+
+def _text(r: dict[str, Any]) -> str:
+    head = (f"{r['a']} vs {r['b']} ({r['condition']}, {r['metric']}, {r['pairs']} paired seeds): "
+            f"{r['mean_a']:.4g} vs {r['mean_b']:.4g}; ")
+    if "a_only" in r:
+        return head + (f"McNemar {r['a_only']}:{r['b_only']} (only a : only b), p = {r['p']:.3g}"
+                       f" -> {r['verdict']}")
+    return head + (f"paired difference {r['diff']:+.4g} [{r['low']:+.4g}, {r['high']:+.4g}], "
+                   f"p = {r['p']:.3g} -> {r['verdict']}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m agents.compare",
+                                 description=__doc__.split("\n")[0])
+    ap.add_argument("a", help="TASK:CONTROLLER, e.g. hold_apex:ogy_section")
+    ap.add_argument("b", help="TASK:CONTROLLER on the same seeds")
+    ap.add_argument("--condition", default="nominal", choices=list(CONDITIONS))
+    ap.add_argument("--metric", choices=METRICS, help="default: the first task's primary metric")
+    ap.add_argument("--cache", default="runs/benchmark_cache.json")
+    ap.add_argument("--json", action="store_true", help="print the result as JSON")
+    args = ap.parse_args(argv)
+    p = Path(args.cache)
+    if not p.is_file():
+        ap.error(f"no benchmark cache at {p}: run python -m agents.benchmark first (or --cache)")
+    try:
+        r = compare(json.loads(p.read_text()), args.a, args.b, args.condition, args.metric)
+    except (KeyError, ValueError) as e:
+        ap.error(str(e.args[0]) if e.args else str(e))
+    print(json.dumps(r, indent=2) if args.json else _text(r))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
