@@ -12,7 +12,9 @@ for training, as a generative model (Ernst et al. 2005, tree-based batch mode RL
 2005, neural fitted Q iteration):
 
 - the state is the section state ``x = (y, ydot, r, phi)`` at a maximum of ``r``, where the
-  one-decision-per-cycle env acts (``decision='cycle'``), and it is in the observation;
+  one-decision-per-cycle env acts (``decision='cycle'``), or ``x = (y, r, rdot, phi)`` at an
+  apex of a jump (``decision='apex'``: ``configs/fqi_height_apex.yaml``), and it is in the
+  observation;
 - for every sampled state, each action level is simulated for one beat on copies of the env's
   batch (:func:`agents.lib.qpolicy.beat_transitions`): the next state and the env's reward;
 - ``Q(x, a)`` (an MLP with one output per level) is fitted to
@@ -46,9 +48,9 @@ from typing import Any, Sequence
 import numpy as np
 
 from lce_jump_env.params import check_number
-from lce_jump_env.plant import SECTION_IDX
+from lce_jump_env.plant import section_columns
 
-from .lib.lookahead import check_cycle_env, plant_for_fvi
+from .lib.lookahead import plant_for_fvi
 from .lib.provenance import export_files, provenance
 from .lib.policies import QPolicy
 from .lib.qpolicy import beat_transitions, q_net, section_features
@@ -110,15 +112,15 @@ def _eval_kwargs(cfg: FQIConfig) -> dict[str, Any]:
 class _Greedy:
     """The greedy policy of a torch Q net, with ``eps`` random levels (for collecting)."""
 
-    def __init__(self, net: Any, levels: np.ndarray, eps: float, seed: int):
-        self.net, self.levels, self.eps = net, levels, eps
+    def __init__(self, net: Any, levels: np.ndarray, eps: float, seed: int, cols: list[int]):
+        self.net, self.levels, self.eps, self.cols = net, levels, eps, cols
         self.rng = np.random.default_rng([seed, 23])
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         import torch
 
         with torch.no_grad():
-            q = self.net(torch.from_numpy(np.ascontiguousarray(obs[:, SECTION_IDX]))).numpy()
+            q = self.net(torch.from_numpy(np.ascontiguousarray(obs[:, self.cols]))).numpy()
         k = np.argmax(q, axis=1)
         r = self.rng.random(k.size) < self.eps
         k[r] = self.rng.integers(0, self.levels.size, int(r.sum()))
@@ -153,22 +155,24 @@ def _collect(cfg: FQIConfig, n: int, seed: int, act: Any = None) -> dict[str, np
         obs, *_ = venv.step(a[:, None].astype(np.float32))
     snap = {k: np.concatenate([s[k] for s in snaps]) for k in snaps[0]}
     out = beat_transitions(snap, core.settings, levels)
+    cols = section_columns(core.settings.decision, "agents.fqi")
     venv.close()
-    return {"X": snap["S"][:, SECTION_IDX].copy(), "Xn": out["Xn"], "ok": out["ok"],
+    return {"X": snap["S"][:, cols].copy(), "Xn": out["Xn"], "ok": out["ok"],
             "R": out["reward"]}
 
 
 # ----------------------------------------------------------------------------------------------
 # fitting and evaluation
 # ----------------------------------------------------------------------------------------------
-def _fit(net: Any, data: dict[str, np.ndarray], cfg: FQIConfig, iters: int, gen: Any) -> float:
+def _fit(net: Any, data: dict[str, np.ndarray], cfg: FQIConfig, iters: int, gen: Any,
+         cols: list[int]) -> float:
     """``iters`` fitted-Q iterations: each sets the targets ``r + gamma max Q(x')`` with the
     current net and fits ``epochs`` passes to them."""
     import torch
 
     ok = data["ok"] & np.isfinite(data["Xn"]).all(-1)
-    F = torch.from_numpy(section_features(data["X"]))
-    Fn = torch.from_numpy(section_features(np.nan_to_num(data["Xn"])).reshape(-1, 4))
+    F = torch.from_numpy(section_features(data["X"], cols))
+    Fn = torch.from_numpy(section_features(np.nan_to_num(data["Xn"]), cols).reshape(-1, 4))
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     loss = torch.tensor(0.0)
     L = len(cfg.levels)
@@ -187,6 +191,17 @@ def _fit(net: Any, data: dict[str, np.ndarray], cfg: FQIConfig, iters: int, gen:
                 loss.backward()
                 opt.step()
     return float(loss.item())
+
+
+def _check_env(venv: Any, env_id: str) -> list[int]:
+    """The section columns of ``venv``'s decision; a ``ValueError`` unless it decides once per
+    maximum of r or per apex, on one action."""
+    plant = plant_for_fvi(venv)
+    cols = section_columns(plant.settings.decision, f"{env_id}: fitted Q iteration")
+    if plant.settings.act_dim != 1:
+        raise ValueError(f"{env_id}: one action dimension needed, this env has "
+                         f"{plant.settings.act_dim}")
+    return cols
 
 
 def _evaluate(folder: Path, cfg: FQIConfig) -> float:
@@ -220,7 +235,7 @@ def train(cfg: FQIConfig, out: str | Path, progress: bool = True,
         return json.loads(mpath.read_text())  # nothing to add: leave the run as it is
     venv = gym.make_vec(cfg.env_id, num_envs=1, vectorization_mode="vector_entry_point",
                         **cfg.env_kwargs)
-    check_cycle_env(plant_for_fvi(venv), cfg.env_id)
+    cols = _check_env(venv, cfg.env_id)
     venv.close()
     cpath.write_text(json.dumps(asdict(cfg), indent=2))
     meta: dict[str, Any] = json.loads(mpath.read_text()) if mpath.is_file() else {
@@ -229,7 +244,10 @@ def train(cfg: FQIConfig, out: str | Path, progress: bool = True,
     meta.setdefault("commands", []).append(command or "agents.fqi.train")
     model = {"kind": "fqi", "env_id": cfg.env_id, "env_kwargs": _eval_kwargs(cfg),
              "levels": list(cfg.levels), "hidden": cfg.hidden, "depth": 3, "gamma": cfg.gamma,
-             "features": "observation columns (y, ydot, r, phi)"}
+             "decision": "apex" if cols == section_columns("apex") else "cycle",
+             "section_columns": cols,
+             "features": "observation columns " + ("(y, r, rdot, phi)" if cols ==
+                                                   section_columns("apex") else "(y, ydot, r, phi)")}
     (out / "model.json").write_text(json.dumps(model, indent=2))
     torch.manual_seed(cfg.seed)
     gen = torch.Generator().manual_seed(cfg.seed)
@@ -253,10 +271,10 @@ def train(cfg: FQIConfig, out: str | Path, progress: bool = True,
             else:  # states the current greedy policy visits, with exploration
                 net.eval()
                 new = _collect(cfg, cfg.n_policy_envs, cfg.seed * 1000 + 100 + rnd,
-                               _Greedy(net, levels, cfg.explore_eps, cfg.seed + rnd))
+                               _Greedy(net, levels, cfg.explore_eps, cfg.seed + rnd, cols))
                 data = {k: np.concatenate([data[k], new[k]]) for k in data}
             net.train()
-            loss = _fit(net, data, cfg, cfg.iters_first if rnd == 0 else cfg.iters, gen)
+            loss = _fit(net, data, cfg, cfg.iters_first if rnd == 0 else cfg.iters, gen, cols)
             net.eval()
             torch.save(net.state_dict(), out / "q.pt")
             score = _evaluate(out, cfg)

@@ -31,7 +31,8 @@ from .params import DEFAULT_STATE0, PARAM_NAMES
 from .series import detect_period, zero_one_test
 from .simulate import SimulationError
 
-__all__ = ["BalloonBatch", "STATE_ARRAYS", "SECTION_IDX", "HIST_LEN", "OBS_CENTER", "OBS_SCALE",
+__all__ = ["BalloonBatch", "STATE_ARRAYS", "SECTION_IDX", "SECTION_COLUMNS", "section_columns",
+           "HIST_LEN", "OBS_CENTER", "OBS_SCALE",
            "OBS_CLIP", "OBS_NAMES", "OK", "STATUS_NAMES", "plant_of"]
 
 #: apex heights kept per env (room for the running period detection up to 16)
@@ -53,6 +54,19 @@ STATE_ARRAYS = ("S", "M", "T", "H", "P", "PB", "W", "HIST", "CNT", "ACC")
 #: the columns ``(y, ydot, r, phi)`` of the state (and of the observation) that define a point
 #: of the Poincare section at a maximum of ``r`` (where ``rdot = 0``)
 SECTION_IDX = [0, 1, 2, 4]
+#: decision mode -> (the columns of ``(y, ydot, r, rdot, phi)`` that are the section state, the
+#: column that is zero on the section): at a maximum of ``r`` (``decision="cycle"``) and at an
+#: apex of a jump (``decision="apex"``)
+SECTION_COLUMNS = {"cycle": ((0, 1, 2, 4), 3), "apex": ((0, 2, 3, 4), 1)}
+
+
+def section_columns(decision: str, who: str = "a section model") -> list[int]:
+    """The state (and observation) columns of the section state of a ``decision`` mode; a
+    ``ValueError`` naming the modes that have a section otherwise."""
+    if decision not in SECTION_COLUMNS:
+        raise ValueError(f"{who} needs decision='cycle' (one decision per maximum of r) or "
+                         f"decision='apex' (one per apex of a jump), not {decision!r}")
+    return list(SECTION_COLUMNS[decision][0])
 #: the status of a row whose last job ran without a numerical failure
 OK = K.OK
 #: the name of every status code (``STATUS_NAMES[batch.status[i]]``)
@@ -392,10 +406,12 @@ class BalloonBatch:
         """A copy of the physical states ``(y, ydot, r, rdot, phi)`` of ``rows``, (m, 5)."""
         return self.S[slice(None) if rows is None else rows].copy()
 
-    def section_state(self, rows: Rows = None) -> np.ndarray:
-        """A copy of ``(y, ydot, r, phi)`` (the columns :data:`SECTION_IDX`) of ``rows``, (m, 4):
-        the point of the Poincare section when the rows stand at a maximum of ``r``."""
-        return self.S[slice(None) if rows is None else rows][:, SECTION_IDX].copy()
+    def section_state(self, rows: Rows = None, cols: Sequence[int] | None = None) -> np.ndarray:
+        """A copy of ``(y, ydot, r, phi)`` (the columns :data:`SECTION_IDX`, or ``cols``, e.g.
+        :func:`section_columns` of ``"apex"``) of ``rows``, (m, 4): the point of the Poincare
+        section when the rows stand at a maximum of ``r`` (or at an apex)."""
+        c = SECTION_IDX if cols is None else list(cols)
+        return self.S[slice(None) if rows is None else rows][:, c].copy()
 
     @property
     def y(self) -> np.ndarray:

@@ -16,18 +16,21 @@ from agents import fqi
 from agents.lib.episodes import run_episodes, run_single
 from agents.lib.policies import QPolicy
 from agents.lib.qpolicy import beat_transitions, obs_features, section_features
-from lce_jump_env.plant import plant_of
+from lce_jump_env.plant import plant_of, section_columns
 
 HEIGHT = {"task": "height", "task_kwargs": {"w_light": 0.0, "offset": 5.0}}
 TINY = dict(rounds=1, iters_first=2, iters=1, epochs=1, batch_size=256, hidden=8,
             n_random_envs=4, n_policy_envs=3, eval_episodes=2)
 
 
-def test_beat_transitions_are_what_the_env_steps():
+@pytest.mark.parametrize("decision", ["cycle", "apex"])
+def test_beat_transitions_are_what_the_env_steps(decision):
     """Every level's beat from a snapshot: the next section state and the env's reward equal
-    what the env itself does under that level, and the reward is each apex's h - offset."""
+    what the env itself does under that level, and the reward is each apex's h - offset; on
+    either section (r max: (y, ydot, r, phi); apex: (y, r, rdot, phi))."""
+    cols = section_columns(decision)
     venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=8, vectorization_mode="vector_entry_point",
-                        **HEIGHT)
+                        decision=decision, **HEIGHT)
     venv.reset(seed=3)
     for _ in range(20):
         venv.step(np.ones((8, 1), np.float32))
@@ -39,10 +42,12 @@ def test_beat_transitions_are_what_the_env_steps():
     assert d["n_apex"].sum() > 0
     obs, r, *_ = venv.step(np.full((8, 1), 0.5, np.float32))
     np.testing.assert_array_equal(r, d["reward"][:, 1])
-    np.testing.assert_array_equal(core.section_state(), d["Xn"][:, 1])
+    np.testing.assert_array_equal(core.section_state(cols=cols), d["Xn"][:, 1])
+    if decision == "apex":  # each decision ends at an apex: ydot = 0 there
+        np.testing.assert_allclose(core.states()[:, 1], 0.0, atol=1e-9)
     # the policy's features of a state are the observation's section columns
-    np.testing.assert_allclose(section_features(core.section_state()), obs_features(obs),
-                               atol=1e-6)
+    np.testing.assert_allclose(section_features(core.section_state(cols=cols), cols),
+                               obs_features(obs, cols), atol=1e-6)
     venv.close()
 
 
@@ -98,6 +103,33 @@ def test_the_policy_is_greedy_on_its_net_and_batch_invariant(tiny_run):
     assert [x.as_dict() for x in a] == [y.as_dict() for y in b]
 
 
+def test_an_apex_run_acts_on_the_apex_section_state(tmp_path):
+    """fqi with one decision per apex: its model names the apex columns (y, r, rdot, phi), the
+    policy reads them from the observation, and acts the same batched as one env at a time."""
+    kw = {**HEIGHT, "decision": "apex"}
+    out = tmp_path / "apex"
+    fqi.train(fqi.FQIConfig(**{**TINY, "env_kwargs": kw}), out, progress=False)
+    model = json.loads((out / "model.json").read_text())
+    assert model["decision"] == "apex" and model["section_columns"] == [0, 2, 3, 4]
+    data = np.load(out / "data.npz")
+    assert np.abs(data["X"][:, 1] - 0.0).max() > 0.1  # rdot, not ydot (= 0 at an apex)
+    pol = agents.load_policy(out)
+    assert pol.cols == [0, 2, 3, 4] and pol.env_kwargs == {"task": "height", "decision": "apex"}
+    obs = np.random.default_rng(1).normal(size=(30, 7)).astype(np.float32)
+    with torch.no_grad():
+        q_torch = pol.net(torch.from_numpy(obs[:, [0, 2, 3, 4]])).numpy()
+    np.testing.assert_allclose(pol.q_values(obs), q_torch, rtol=1e-5, atol=1e-5)
+    seeds = [20000, 20001]
+    a, b = run_episodes(pol, seeds, steps=30), run_single(pol, seeds, steps=30)
+    assert [x.as_dict() for x in a] == [y.as_dict() for y in b]
+    bad = tmp_path / "badcols"
+    bad.mkdir()
+    (bad / "model.json").write_text(json.dumps({**model, "section_columns": [0, 1, 2, 7]}))
+    (bad / "best_q.pt").write_bytes((out / "best_q.pt").read_bytes())
+    with pytest.raises(ValueError, match="section_columns"):
+        QPolicy(bad)
+
+
 @pytest.mark.parametrize("kw, err, match", [
     ({"levels": (-1.0,)}, ValueError, "at least two distinct"),
     ({"levels": (-1.0, 2.0)}, ValueError, "levels"),
@@ -115,7 +147,7 @@ def test_bad_settings_are_refused(kw, err, match):
 def test_unknown_keys_and_non_cycle_envs_are_refused(tmp_path):
     with pytest.raises(ValueError, match="unknown FQIConfig keys.*gama"):
         fqi.FQIConfig.from_dict({"gama": 0.9})
-    with pytest.raises(ValueError, match="decision='cycle'"):
+    with pytest.raises(ValueError, match="decision='cycle'.*or decision='apex'"):
         fqi.train(fqi.FQIConfig(**{**TINY, "env_id": "LCEBalloonJumpHeight-v0",
                                    "env_kwargs": {}}), tmp_path / "r", progress=False)
 

@@ -7,7 +7,9 @@ interface address whatever ``--node-ip-address`` says. So the tests that start R
 network namespace with only ``lo`` (``unshare -n``; there Ray falls back to 127.0.0.1):
 :func:`test_ray_tests_in_a_loopback_only_namespace` re-runs this file inside one with
 ``LCE_RAY_NETNS=1``, where the ``inside`` tests run and check that every node's address is
-127.0.0.1. Where ``unshare`` is not permitted, or Ray is not installed, they are skipped with
+127.0.0.1. Where permitted, the inner run also gets its own PID namespace (``unshare -p -f
+--mount-proc``): when it ends, however it ends, the kernel kills every process it left (a
+killed inner pytest once left its two-node cluster running, its fixture's teardown never run). Where ``unshare`` is not permitted, or Ray is not installed, they are skipped with
 the reason. The tests without Ray (errors, chunking) run everywhere.
 """
 
@@ -115,6 +117,10 @@ def test_unreachable_cluster_is_a_clear_error(capsys):
 
 
 # ---------------------------------------------------------------------------- the namespace
+#: a network namespace with only ``lo``, and its own PID namespace (nothing outlives the run)
+UNSHARE_PID = ["unshare", "-n", "-p", "-f", "--mount-proc"]
+
+
 def _unshare_works() -> str | None:
     """None if ``unshare -n`` with ``lo`` up works here, else why not."""
     try:
@@ -127,6 +133,40 @@ def _unshare_works() -> str | None:
     return None
 
 
+def _unshare_cmd() -> list[str]:
+    """``unshare`` with a PID namespace where that is permitted, else the network one only."""
+    try:
+        r = subprocess.run([*UNSHARE_PID, "sh", "-c", "ip link set lo up"],
+                           capture_output=True, text=True, timeout=30)
+        if r.returncode == 0:
+            return UNSHARE_PID
+    except (OSError, subprocess.TimeoutExpired):
+        pass
+    return ["unshare", "-n"]
+
+
+def test_a_pid_namespace_leaves_no_process_behind():
+    """What the runner relies on: a process the inner run leaves in the background, in its own
+    session as the Ray nodes are, dies with the run in a PID namespace, and survives without."""
+    if _unshare_works() or _unshare_cmd() != UNSHARE_PID:
+        pytest.skip("unshare -n -p is not permitted here")
+
+    def survivors(cmd: list[str]) -> list[str]:
+        token = f"{1000 + np.random.default_rng().random():.9f}"  # names this test's sleeper
+        r = subprocess.run([*cmd, "sh", "-c", f"setsid sleep {token} >/dev/null 2>&1 & sleep 0.3"],
+                           capture_output=True, text=True, timeout=30)
+        assert r.returncode == 0, r.stderr
+        time.sleep(0.3)
+        out = subprocess.run(["pgrep", "-f", f"^sleep {token}$"], capture_output=True, text=True)
+        pids = out.stdout.split()
+        for p in pids:
+            os.kill(int(p), signal.SIGKILL)
+        return pids
+
+    assert survivors(["unshare", "-n"]) != []  # the leak the PID namespace stops
+    assert survivors(UNSHARE_PID) == []
+
+
 @pytest.mark.skipif(INSIDE, reason="this is the runner of the namespace")
 def test_ray_tests_in_a_loopback_only_namespace(request):
     if not HAVE_RAY:
@@ -136,14 +176,15 @@ def test_ray_tests_in_a_loopback_only_namespace(request):
         pytest.skip(f"{why}: the Ray tests run only in a loopback-only network namespace")
     markexpr = request.config.getoption("markexpr") or ""
     me = Path(__file__).relative_to(ROOT).as_posix()  # node ids are relative to the root
-    inner = (f"ip link set lo up && exec {sys.executable} -m pytest {me} -q -p no:cacheprovider "
+    # no exec: sh stays the namespace's first process, which reaps what Ray orphans
+    inner = (f"ip link set lo up && {sys.executable} -m pytest {me} -q -p no:cacheprovider "
              f"--rootdir {ROOT} -rA --deselect {me}::{request.node.name}"
              + (f" -m '{markexpr}'" if markexpr else ""))
     env = dict(os.environ, LCE_RAY_NETNS="1",
                PYTHONPATH=os.pathsep.join([str(ROOT)] + [p for p in os.environ.get(
                    "PYTHONPATH", "").split(os.pathsep) if p]))
     env.pop(ENV_VAR, None)
-    r = subprocess.run(["unshare", "-n", "sh", "-c", inner], cwd=ROOT, env=env,
+    r = subprocess.run([*_unshare_cmd(), "sh", "-c", inner], cwd=ROOT, env=env,
                        capture_output=True, text=True, timeout=900)
     print(r.stdout[-6000:])
     assert r.returncode == 0, r.stdout[-6000:] + r.stderr[-3000:]

@@ -26,6 +26,7 @@ read only with ``trust_pickle=True``.
 
 from __future__ import annotations
 
+import functools
 import io
 import json
 import zipfile
@@ -33,6 +34,8 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
+
+from lce_jump_env.plant import SECTION_IDX
 
 __all__ = ["Policy", "SB3Policy", "QPolicy", "PlannerPolicy", "ControllerPolicy", "load_policy",
            "ObsNormalizer", "mlp_forward"]
@@ -302,8 +305,14 @@ class QPolicy(Policy):
         self.layers = torch_layers(net)
         from .qpolicy import obs_features
 
+        #: the observation's columns of the section state (r max; those of an apex model in
+        #: its ``model.json``)
+        self.cols = [int(c) for c in model.get("section_columns", SECTION_IDX)]
+        if len(self.cols) != 4 or not all(0 <= c < 5 for c in self.cols):
+            raise ValueError(f"{mj}: section_columns must be 4 state columns in 0..4, got "
+                             f"{model.get('section_columns')!r}")
         #: the observation -> the net's input (its section columns), as ``SB3Policy.transform``
-        self.transform = obs_features
+        self.transform = functools.partial(obs_features, cols=self.cols)
         self.model, self.folder = model, d
         self.name = "fqi"
         self.env_id = model["env_id"]

@@ -48,10 +48,11 @@ TASKS: dict[str, tuple[str, dict[str, Any]]] = {
     "target_height": ("LCEBalloonJumpTargetHeight-v0", {}),
     "hold": ("LCEBalloonJumpHold-v0", {}),
     "capture": ("LCEBalloonJumpCapture-v0", {}),
-    # the same three with one decision per apex of a jump instead of per maximum of r
+    # the same with one decision per apex of a jump instead of per maximum of r
     "period1_apex": ("LCEBalloonJumpCycle-v0", {"decision": "apex"}),
     "hold_apex": ("LCEBalloonJumpHold-v0", {"decision": "apex"}),
     "capture_apex": ("LCEBalloonJumpCapture-v0", {"decision": "apex"}),
+    "height_apex": ("LCEBalloonJumpCycle-v0", {"task": "height", "decision": "apex"}),
 }
 #: tasks that evaluate the controllers trained for another (same env, other starts)
 MODELS_OF = {"hold": "period1_cycle", "capture": "period1_cycle"}
@@ -77,7 +78,7 @@ MPC_TASKS: dict[str, tuple[float | None, float, int]] = {
     "height_cycle": (None, 0.0, 64)}
 #: the tasks where the planners also run the robustness conditions (their CPU cost)
 PLANNER_ROBUSTNESS = ("period1_cycle",)
-ONLY_ON = {"apex_constant": ("height", "height_cycle"),
+ONLY_ON = {"apex_constant": ("height", "height_cycle", "height_apex"),
            "ogy_section": ("period1_cycle", "hold", "capture", "period1_apex", "hold_apex",
                            "capture_apex"),
            "tree": ("height_cycle",)}

@@ -231,7 +231,7 @@ def timing_lines(res: dict[str, Any], n_seeds: int) -> list[str]:
 GOALS = (("period 1 from the chaos", ("periodic", "period1_cycle", "coating", "dual",
                                       "period1_apex")),
          ("period 2", ("period2", "period2_cycle")),
-         ("height", ("height", "height_cycle")),
+         ("height", ("height", "height_cycle", "height_apex")),
          ("chaotic", ("chaotic",)))
 
 

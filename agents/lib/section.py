@@ -13,16 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lce_jump_env.plant import plant_of
+from lce_jump_env.plant import SECTION_COLUMNS, plant_of
 from lce_jump_env.envs.tasks import ORBIT_2505
 
 from .lqr import dlqr
 
 __all__ = ["SectionModel", "section_model", "SECTION_COLUMNS"]
-
-#: decision mode -> (the columns of ``(y, ydot, r, rdot, phi)`` that are the section state, the
-#: column that is zero on the section)
-SECTION_COLUMNS = {"cycle": ((0, 1, 2, 4), 3), "apex": ((0, 2, 3, 4), 1)}
 
 
 @dataclass
