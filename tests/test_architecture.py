@@ -144,7 +144,8 @@ def test_an_unknown_name_at_an_old_path_is_an_attribute_error():
 #: (``agents.lib``) and ``lce_jump_env``, never each other
 SCRIPTS = frozenset({"agents.benchmark", "agents.compare", "agents.curriculum", "agents.distill",
                      "agents.evaluate", "agents.fqi", "agents.fvi", "agents.imitate",
-                     "agents.orbit_search", "agents.policies", "agents.train", "agents.tune"})
+                     "agents.orbit_search", "agents.policies", "agents.tabulate", "agents.train",
+                     "agents.tune"})
 #: modules of ``agents/`` that are only an old import path (``agents.lib.compat.moved``)
 SHIMS = frozenset({"agents.callbacks", "agents.config", "agents.controllers", "agents.episodes",
                    "agents.features", "agents.metrics", "agents.mpc", "agents.normalizer",

@@ -37,7 +37,7 @@ import numpy as np
 
 from lce_jump_env.plant import SECTION_IDX
 
-__all__ = ["Policy", "SB3Policy", "QPolicy", "PlannerPolicy", "ControllerPolicy", "load_policy",
+__all__ = ["Policy", "SB3Policy", "QPolicy", "TablePolicy", "PlannerPolicy", "ControllerPolicy", "load_policy",
            "ObsNormalizer", "mlp_forward"]
 
 # the batch-invariant MLP forward pass: agents.lib.mlp (imported here from its old place)
@@ -338,9 +338,50 @@ class QPolicy(Policy):
         return _QBatch(self, n)
 
 
+class TablePolicy(Policy):
+    """Fitted value iteration's one-step lookahead through a tabulated local-linear model of
+    the beat instead of the simulator (an :mod:`agents.tabulate` model folder: ``model.json``,
+    ``best_value.pt`` and ``table.npz``; :mod:`agents.lib.beattable`). It acts from the
+    observation alone, row by row; loading reads data only."""
+
+    def __init__(self, folder: str | Path):
+        from .beattable import TABLE_FILE, BeatTable, TableLookahead
+        from .lookahead import FVIController
+        from .provenance import read_model_json
+
+        d = Path(folder)
+        mj, model = read_model_json(d, "agents.tabulate")
+        if model.get("kind") != "table":
+            raise ValueError(f"{mj}: kind {model.get('kind')!r}, expected 'table'")
+        self.table = BeatTable.load(d / model.get("table", TABLE_FILE))
+        self.hold_q = float(model.get("hold_q", 1.0))
+        self.controller = TableLookahead(self.table, FVIController.load(d, hold_q=self.hold_q),
+                                         self.hold_q)
+        self.model, self.folder = model, d
+        self.name = "table"
+        self.env_id = model.get("env_id", "LCEBalloonJumpCycle-v0")
+        self.env_kwargs = {}
+        meta_p = d / "meta.json"
+        self.meta = json.loads(meta_p.read_text()) if meta_p.is_file() else {}
+        self.description = (
+            f"fvi's lookahead ({self.table.n_candidates} actions) through a table of the beat "
+            f"({len(self.table)} states: exact successors and Jacobians, the nearest one's "
+            f"local-linear prediction), round {model.get('table_round', '?')} of "
+            f"{len(self.meta.get('rounds', []))}; the section LQR where the sensed "
+            f"q < {self.hold_q:g}")
+
+    def forward(self, obs: np.ndarray) -> np.ndarray:
+        """The actions of a batch of observations, (n, 1)."""
+        return self.controller.act_batch(obs)
+
+    def batch(self, n: int) -> Any:
+        return self.controller
+
+
 def load_policy(path: str | Path, *, trust_pickle: bool = False) -> Policy:
     """The controller saved in ``path``: an :mod:`agents.train` run folder (SB3 PPO/SAC), an
-    :mod:`agents.fqi` folder (a fitted Q, a policy) or an :mod:`agents.fvi` folder (a planner). Raises ``FileNotFoundError`` naming what is missing."""
+    :mod:`agents.fqi` folder (a fitted Q, a policy), an :mod:`agents.tabulate` folder (a table of
+    the beat, a policy) or an :mod:`agents.fvi` folder (a planner). Raises ``FileNotFoundError`` naming what is missing."""
     d = Path(path)
     if not d.exists():
         raise FileNotFoundError(f"no model folder {str(d)!r}: expected a folder with model.zip "
@@ -358,6 +399,8 @@ def load_policy(path: str | Path, *, trust_pickle: bool = False) -> Policy:
         _, model = read_model_json(d, "agents.fvi")
         if model.get("kind") == "fqi":  # a fitted Q: a policy that acts from the observation
             return QPolicy(d)
+        if model.get("kind") == "table":  # fvi's lookahead through a table: a policy
+            return TablePolicy(d)
         env_id = model.get("env_id", "LCEBalloonJumpCycle-v0")
         FVIController.load(d)  # fail here, not at the first episode
         meta = json.loads((d / "meta.json").read_text()) if (d / "meta.json").is_file() else {}

@@ -70,7 +70,7 @@ PLANNERS = ("fvi", "fvi_lqr", "mpc", "tree")
 #: ``fvi_lqr``: ``fvi`` that hands over to the section LQR where the sensed state's scaled
 #: cost-to-go ``q`` is below this (``q < 1``: the LQR's action lies inside the band)
 FVI_HOLD_Q = 1.0
-CONTROLLERS = CLASSICAL + ("ppo", "sac", "fqi") + PLANNERS
+CONTROLLERS = CLASSICAL + ("ppo", "sac", "fqi", "table") + PLANNERS
 #: the sampling planner per task: (apex height it targets, weight of repeating returns, candidates)
 #: (on the cycle variants only: about 27 s of CPU per episode with the 240-beat extension)
 MPC_TASKS: dict[str, tuple[float | None, float, int]] = {

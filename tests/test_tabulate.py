@@ -1,0 +1,169 @@
+"""The table of the beat (agents.lib.beattable) and its policy (agents.tabulate, TablePolicy):
+exact successors, Jacobians that predict a perturbed beat, the stored precision, a run that
+resumes and exports, a policy that acts from the observation alone and row by row, and the
+errors of bad settings and broken folders."""
+
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import agents
+import lce_jump_env  # noqa: F401
+from agents import tabulate
+from agents.lib.beattable import BeatTable, TableLookahead, table_rows
+from agents.lib.episodes import run_episodes, run_single
+from agents.lib.lookahead import FVIController, OneBeat
+from agents.lib.policies import TablePolicy
+from lce_jump_env.plant import SECTION_IDX, plant_of
+
+FVI = Path(__file__).resolve().parent.parent / "agents" / "models" / "fvi_period1_cycle"
+TINY = dict(value=str(FVI), rounds=1, n_envs=3, eval_episodes=2)
+CANDS = np.linspace(-1, 1, 5)
+
+
+@pytest.fixture(scope="module")
+def chaos_snapshot():
+    venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=6, vectorization_mode="vector_entry_point")
+    venv.reset(seed=11)
+    for _ in range(15):
+        venv.step(np.zeros((6, 1), np.float32))
+    core = plant_of(venv, "test")
+    yield core.snapshot(), core.settings
+    venv.close()
+
+
+def test_rows_hold_the_exact_beat_and_jacobians_that_predict_a_perturbed_one(chaos_snapshot):
+    snap, settings = chaos_snapshot
+    rows = table_rows(snap, settings, CANDS, eps=1e-6, rows=4)
+    F, ok = OneBeat(settings, CANDS)(snap)
+    assert rows["ok"].all() and rows["J"].shape == (6, 5, 4, 4)
+    np.testing.assert_array_equal(rows["F"], F)
+    np.testing.assert_array_equal(rows["X"], snap["S"][:, SECTION_IDX])
+    # a beat from a state moved by 1e-4: the linear prediction is far closer than the old one
+    rng = np.random.default_rng(0)
+    d = 1e-4 * rng.standard_normal((6, 4)) * np.array([1.0, 1.0, 0.3, 0.15])
+    moved = {k: v.copy() for k, v in snap.items()}
+    moved["S"][:, SECTION_IDX] += d
+    Fm, okm = OneBeat(settings, CANDS)(moved)
+    lin = F + np.einsum("nckl,nl->nck", rows["J"], d)
+    e_lin, e_const = np.abs(lin - Fm).max(-1), np.abs(F - Fm).max(-1)
+    good = okm & (e_const > 1e-6)
+    assert good.sum() >= 20
+    assert np.median(e_lin[good] / e_const[good]) < 0.05
+
+
+def test_the_table_predicts_from_its_nearest_row_at_the_stored_precision(chaos_snapshot, tmp_path):
+    snap, settings = chaos_snapshot
+    rows = table_rows(snap, settings, CANDS)
+    scale = np.array([2.0, 3.0, 0.3, 0.1])
+    t = BeatTable(rows["X"], rows["F"], rows["J"], rows["ok"], scale)
+    pred, ok, dist = t.predict(rows["X"])
+    np.testing.assert_array_equal(pred, rows["F"].astype(np.float32).astype(np.float64))
+    assert (dist == 0).all() and ok.all()
+    # a point near row 2 is predicted from row 2 with its stored Jacobian
+    x = rows["X"][2] + 1e-5
+    p2, _, _ = t.predict(x[None])
+    J16 = rows["J"][2].astype(np.float16).astype(np.float64)
+    np.testing.assert_allclose(p2[0], t.F[2] + J16 @ np.full(4, 1e-5), rtol=0, atol=1e-12)
+    t.save(tmp_path / "t.npz")
+    t2 = BeatTable.load(tmp_path / "t.npz")
+    np.testing.assert_array_equal(t2.predict(rows["X"] + 1e-5)[0], t.predict(rows["X"] + 1e-5)[0])
+    with pytest.raises(ValueError, match="do not fit"):
+        BeatTable(rows["X"], rows["F"][:, :3], rows["J"], rows["ok"], scale)
+    with pytest.raises(ValueError, match="scale"):
+        BeatTable(rows["X"], rows["F"], rows["J"], rows["ok"], np.array([1.0, 0.0, 1.0, 1.0]))
+    with pytest.raises(FileNotFoundError, match="agents.tabulate"):
+        BeatTable.load(tmp_path / "missing.npz")
+    np.savez(tmp_path / "bad.npz", X=rows["X"])
+    with pytest.raises(ValueError, match="lacks"):
+        BeatTable.load(tmp_path / "bad.npz")
+    with pytest.raises(ValueError, match="candidates"):
+        TableLookahead(t, FVIController.load(FVI, hold_q=1.0))  # 5 candidates, fvi has 21
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tab") / "run"
+    meta = tabulate.train(tabulate.TableConfig(**TINY), out, progress=False)
+    return out, meta
+
+
+def test_a_run_writes_its_folder_resumes_and_exports(tiny_run, tmp_path):
+    out, meta = tiny_run
+    for f in ("config.json", "meta.json", "model.json", "best_value.pt", "rows_000.npz"):
+        assert (out / f).is_file(), f
+    assert [r["round"] for r in meta["rounds"]] == [0] and meta["status"] == "finished"
+    r0 = meta["rounds"][0]
+    assert r0["rows"] == r0["new_rows"] > 0 and 0 <= r0["eval_success"] <= 1
+    # only states outside the LQR's window are rows
+    fv = FVIController.load(out)
+    with np.load(out / "rows_000.npz") as d:
+        assert (fv.rew.q(d["X"]) >= 1.0).all()
+        assert d["J"].dtype == np.float16 and d["F"].dtype == np.float32
+    meta2 = tabulate.train(tabulate.TableConfig(**{**TINY, "rounds": 2}), out, progress=False)
+    assert [r["round"] for r in meta2["rounds"]] == [0, 1] and len(meta2["commands"]) == 2
+    assert meta2["rounds"][1]["rows"] == r0["rows"] + meta2["rounds"][1]["new_rows"]
+    with pytest.raises(ValueError, match="other settings"):
+        tabulate.train(tabulate.TableConfig(**{**TINY, "eps": 1e-6}), out, progress=False)
+    dest = tabulate.export(out, tmp_path / "model")
+    assert not list(dest.glob("rows_*"))
+    m = json.loads((dest / "model.json").read_text())
+    assert m["kind"] == "table" and m["table_rows"] == meta2["rounds"][m["table_round"]]["rows"]
+    pol = agents.load_policy(dest)
+    assert isinstance(pol, TablePolicy) and not pol.needs_simulator
+    assert len(pol.table) == m["table_rows"]
+    with pytest.raises(FileNotFoundError, match="meta.json"):
+        tabulate.export(tmp_path / "nothing", tmp_path / "x")
+
+
+def test_the_policy_acts_from_the_observation_row_by_row(tiny_run):
+    out, _ = tiny_run
+    tabulate.export(out, out.parent / "exported")
+    pol = agents.load_policy(out.parent / "exported")
+    rng = np.random.default_rng(3)
+    obs = rng.normal(size=(25, 7)).astype(np.float32) * 0.5
+    one = np.concatenate([pol.forward(obs[i:i + 1]) for i in range(len(obs))])
+    np.testing.assert_array_equal(one, pol.forward(obs))
+    # outside the LQR's window an action is one of the fvi model's candidates
+    a = pol.forward(obs)[:, 0]
+    far = pol.controller.fvi.rew.q(TableLookahead.section_state(obs)) >= 1.0
+    assert far.sum() > 10
+    assert np.isin(a[far], pol.controller.fvi.cands.astype(np.float64)).all()
+    seeds = [20000, 20001, 20002]
+    a, b = run_episodes(pol, seeds, steps=40), run_single(pol, seeds, steps=40)
+    assert [x.as_dict() for x in a] == [y.as_dict() for y in b]
+    with pytest.raises(ValueError, match="observations of shape"):
+        pol.forward(np.zeros(7, np.float32))
+
+
+@pytest.mark.parametrize("kw, err, match", [
+    ({"rounds": 0}, ValueError, "rounds"),
+    ({"n_envs": 2.5}, TypeError, "n_envs"),
+    ({"eps": 0.0}, ValueError, "eps"),
+    ({"eps": 0.5}, ValueError, "eps"),
+    ({"hold_q": -1.0}, ValueError, "hold_q"),
+    ({"value": 3}, TypeError, "value"),
+])
+def test_bad_settings_are_refused(kw, err, match):
+    with pytest.raises(err, match=match):
+        tabulate.TableConfig(**kw)
+
+
+def test_a_missing_or_wrong_value_model_is_named(tmp_path):
+    with pytest.raises(FileNotFoundError, match="model.json"):
+        tabulate.train(tabulate.TableConfig(**{**TINY, "value": str(tmp_path)}), tmp_path / "r",
+                       progress=False)
+    fq = tmp_path / "fqi"
+    fq.mkdir()
+    (fq / "model.json").write_text(json.dumps({"kind": "fqi"}))
+    with pytest.raises(ValueError, match="agents.fvi model"):
+        tabulate.train(tabulate.TableConfig(**{**TINY, "value": str(fq)}), tmp_path / "r2",
+                       progress=False)
+    bad = tmp_path / "kind"
+    bad.mkdir()
+    (bad / "model.json").write_text(json.dumps({"kind": "other"}))
+    with pytest.raises(ValueError, match="kind"):
+        TablePolicy(bad)
