@@ -18,7 +18,9 @@ The rows are the states that matter, gathered as in DAgger (Ross et al. 2011):
   chaos on ``n_envs`` envs, seeds ``1000 + seed * 100000 ..``;
 - each later round: the states the table policy of the rows so far visits, on fresh seeds
   (``2000 + 300 (round - 1) + seed * 100000 ..``);
-- only states outside the LQR's window (``q >= hold_q``) become rows: inside it the LQR acts.
+- only states outside the LQR's window (``q >= hold_q``) become rows: inside it the LQR acts;
+  with ``keep="disagree"`` a later round keeps only the states where the table so far would
+  take another candidate than the exact beat (the rows that change a decision).
 
 Each round is evaluated on the success of ``eval_episodes`` episodes from the chaos, seeds
 ``eval_seed ..`` (not the benchmark's 20000 ..); the best round's rows (all rows up to it) are
@@ -45,7 +47,8 @@ import numpy as np
 
 from lce_jump_env.params import check_number
 
-from .lib.beattable import TABLE_FILE, BeatTable, TableLookahead, save_rows, table_rows
+from .lib.beattable import (TABLE_FILE, BeatTable, TableLookahead, best_candidate, save_rows,
+                             table_rows)
 from .lib.provenance import export_files, provenance, read_model_json
 from .lib.settings import check_same_run, settings_from_dict
 
@@ -64,6 +67,10 @@ class TableConfig:
     eps: float = 1e-5
     #: the LQR acts where the sensed scaled cost-to-go q < hold_q; rows only outside
     hold_q: float = 1.0
+    #: which of a later round's states become rows: ``"all"``, or ``"disagree"``: only those
+    #: where the table so far takes another candidate than the exact beat would (the rows
+    #: that change a decision; a far smaller table)
+    keep: str = "all"
     eval_episodes: int = 256
     eval_seed: int = 50_000
     seed: int = 0
@@ -78,6 +85,8 @@ class TableConfig:
             check_number(f"TableConfig.{f}", getattr(self, f), integer=True, low=0)
         check_number("TableConfig.eps", self.eps, low=0, strict=True, high=1e-2)
         check_number("TableConfig.hold_q", self.hold_q, low=0)
+        if self.keep not in ("all", "disagree"):
+            raise ValueError(f"TableConfig.keep must be 'all' or 'disagree', got {self.keep!r}")
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "TableConfig":
@@ -190,10 +199,16 @@ def train(cfg: TableConfig, out: str | Path, progress: bool = True,
                 teacher = FVIController.load(out, hold_q=cfg.hold_q)
                 rows = _collect(env_id, teacher, cfg.n_envs, _seeds(cfg, rnd), cfg.hold_q, fvi)
                 scale = rows["X"].std(axis=0)
+                visited = len(rows["X"])
                 meta["scale"] = scale.tolist()
             else:  # the states the policy of the rows so far visits
                 pol = TableLookahead(BeatTable.concat(parts, scale), fvi, cfg.hold_q)
                 rows = _collect(env_id, pol, cfg.n_envs, _seeds(cfg, rnd), cfg.hold_q, fvi)
+                visited = len(rows["X"])
+                if cfg.keep == "disagree":  # the states where the table decides otherwise
+                    exact = best_candidate(fvi, rows["F"].astype(np.float32).astype(np.float64),
+                                           rows["ok"])
+                    rows = {k: v[pol.choice(rows["X"]) != exact] for k, v in rows.items()}
             save_rows(_rows_file(out, rnd), rows)
             parts = _load_rows(out, rnd + 1)  # act on what is stored
             pol = TableLookahead(BeatTable.concat(parts, scale), fvi, cfg.hold_q)
@@ -201,7 +216,8 @@ def train(cfg: TableConfig, out: str | Path, progress: bool = True,
             succ = float(np.mean([bool(e.success) for e in eps]))
             best = max(best, succ)
             meta["rounds"].append({"round": rnd, "rows": int(sum(len(p["X"]) for p in parts)),
-                                   "new_rows": int(len(rows["X"])), "eval_success": succ,
+                                   "new_rows": int(len(rows["X"])), "visited": visited,
+                                   "eval_success": succ,
                                    "wall_seconds": round(time.time() - t1, 1)})
             meta["wall_seconds_total"] = round(wall0 + time.time() - t0, 1)
             mpath.write_text(json.dumps(meta, indent=2))
@@ -252,6 +268,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--out", default="runs/table_period1_cycle", help="the run folder")
     ap.add_argument("--rounds", type=int, help="rounds in all (continues a run)")
     ap.add_argument("--envs", type=int, help="envs per round")
+    ap.add_argument("--keep", choices=("all", "disagree"),
+                    help="a later round's rows: every state, or only where the table decides "
+                         "otherwise than the exact beat")
     ap.add_argument("--seed", type=int)
     ap.add_argument("--export", nargs=2, metavar=("RUN", "DEST"),
                     help="write a finished run's model to DEST and exit")
@@ -263,7 +282,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     cpath = Path(args.out) / "config.json"
     d: dict[str, Any] = json.loads(cpath.read_text()) if cpath.is_file() else {}
     for key, val in (("value", args.value), ("rounds", args.rounds), ("n_envs", args.envs),
-                     ("seed", args.seed)):
+                     ("seed", args.seed), ("keep", args.keep)):
         if val is not None:
             d[key] = val
     cfg = TableConfig.from_dict(d)

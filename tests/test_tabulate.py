@@ -119,6 +119,24 @@ def test_a_run_writes_its_folder_resumes_and_exports(tiny_run, tmp_path):
         tabulate.export(tmp_path / "nothing", tmp_path / "x")
 
 
+def test_keep_disagree_keeps_only_the_states_where_the_table_decides_otherwise(tmp_path):
+    from agents.lib.beattable import best_candidate
+
+    out = tmp_path / "dis"
+    kw = {**TINY, "rounds": 2, "n_envs": 4, "keep": "disagree"}
+    meta = tabulate.train(tabulate.TableConfig(**kw), out, progress=False)
+    r1 = meta["rounds"][1]
+    assert 0 < r1["new_rows"] < r1["visited"]
+    fv = FVIController.load(out, hold_q=1.0)
+    scale = np.asarray(meta["scale"])
+    with np.load(out / "rows_000.npz") as d0, np.load(out / "rows_001.npz") as d1:
+        t0 = BeatTable(d0["X"], d0["F"], d0["J"], d0["ok"], scale)
+        exact = best_candidate(fv, d1["F"].astype(np.float64), d1["ok"])
+        assert (TableLookahead(t0, fv).choice(d1["X"]) != exact).all()
+    with pytest.raises(ValueError, match="keep"):
+        tabulate.TableConfig(keep="some")
+
+
 def test_the_policy_acts_from_the_observation_row_by_row(tiny_run):
     out, _ = tiny_run
     tabulate.export(out, out.parent / "exported")

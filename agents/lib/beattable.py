@@ -32,7 +32,8 @@ import numpy as np
 
 from lce_jump_env.plant import OBS_CENTER, OBS_SCALE, SECTION_IDX
 
-__all__ = ["BeatTable", "TableLookahead", "table_rows", "save_rows", "TABLE_FILE"]
+__all__ = ["BeatTable", "TableLookahead", "table_rows", "save_rows", "best_candidate",
+           "TABLE_FILE"]
 
 TABLE_FILE = "table.npz"
 _FIELDS = ("X", "F", "J", "ok")
@@ -143,6 +144,14 @@ class BeatTable:
         return cls(*(np.concatenate([p[k] for p in parts]) for k in _FIELDS), scale)
 
 
+def best_candidate(fvi: Any, Xn: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """``argmax_c r(x'_c) + gamma V(x'_c)`` over the successors ``Xn`` (m, C, 4) of the fvi
+    controller ``fvi`` (a failed beat never wins)."""
+    Q = fvi.rew(Xn) + fvi.gamma * fvi.value(Xn)
+    Q[~ok] = -np.inf
+    return np.argmax(Q, axis=1)
+
+
 class TableLookahead:
     """The batch controller: one-step lookahead through a :class:`BeatTable` on the value of an
     fvi model, the section LQR where the sensed ``q < hold_q`` (for
@@ -175,13 +184,16 @@ class TableLookahead:
         c = SECTION_IDX
         return o[:, c].astype(np.float64) * OBS_SCALE[c] + OBS_CENTER[c]
 
+    def choice(self, x: np.ndarray) -> np.ndarray:
+        """The index of the candidate the lookahead takes at section states ``x`` (m, 4) (the
+        LQR's window aside)."""
+        Xn, ok, _ = self.table.predict(x)
+        return best_candidate(self.fvi, Xn, ok)
+
     def act_batch(self, obs: np.ndarray, infos: Any = None) -> np.ndarray:
         fv = self.fvi
         x = self.section_state(obs)
-        Xn, ok, _ = self.table.predict(x)
-        Q = fv.rew(Xn) + fv.gamma * fv.value(Xn)
-        Q[~ok] = -np.inf
-        a = fv.cands[np.argmax(Q, axis=1)].astype(np.float64)
+        a = fv.cands[self.choice(x)].astype(np.float64)
         if self.hold_q > 0:
             near = fv.rew.q(x) < self.hold_q
             lqr = np.clip(-((x - fv.rew.xs) * fv.K).sum(-1), -1.0, 1.0)
