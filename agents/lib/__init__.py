@@ -14,6 +14,9 @@ Controllers and their protocol:
   fitted value (:mod:`agents.fvi` trains it);
 - :mod:`agents.lib.qpolicy`: the features and the exact one-beat transitions of a fitted Q
   (:mod:`agents.fqi` trains it; its policy is ``agents.lib.policies.QPolicy``);
+- :mod:`agents.lib.beattable`: a table of the beat (exact successors and Jacobians) and the
+  lookahead through it (:mod:`agents.tabulate` builds it; its policy is
+  ``agents.lib.policies.TablePolicy``);
 - :mod:`agents.lib.section`, :mod:`agents.lib.lqr`, :mod:`agents.lib.batch`,
   :mod:`agents.lib.mlp`: the section map's linear model, the discrete LQR, the batch
   adapter, the batch-invariant MLP forward pass.
