@@ -1,0 +1,51 @@
+"""The README's claims of the shipped fqi and table policies, on the first seeds of the
+benchmark's list (its full 200 seeds: docs/benchmark_additions/height_apex and .../table)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import agents
+import lce_jump_env  # noqa: F401
+from agents.lib.episodes import run_episodes
+from agents.lib.registry import ConstantPolicy, EVAL_SEED
+from agents.lib.stats import paired_bootstrap
+
+MODELS = Path(__file__).resolve().parent.parent / "agents" / "models"
+
+
+def _model(name):
+    d = MODELS / name
+    if not d.is_dir():
+        pytest.fail(f"{d} is not shipped")
+    return agents.load_policy(d)
+
+
+def test_fqi_at_the_apex_jumps_higher_than_the_constant_and_than_fqi_per_cycle():
+    """48 seeds: the apex-decision fqi above the best constant (a = +1) by far more than the
+    issue's 10 %, paired, and above the cycle-decision fqi."""
+    seeds = list(range(EVAL_SEED, EVAL_SEED + 48))
+    apex = _model("fqi_height_apex")
+    cycle = _model("fqi_height_cycle")
+    assert apex.cols == [0, 2, 3, 4] and apex.env_kwargs == {"task": "height", "decision": "apex"}
+    h = np.array([o.apex_mean for o in run_episodes(apex, seeds)])
+    const = ConstantPolicy("best_constant", apex.env_id, apex.env_kwargs, [1.0], "a = +1")
+    c = np.array([o.apex_mean for o in run_episodes(const, seeds)])
+    hc = np.array([o.apex_mean for o in run_episodes(cycle, seeds)])
+    d = paired_bootstrap(h, c, seed=0)
+    assert d.low > 0.2 * c.mean(), (h.mean(), c.mean(), d)
+    assert paired_bootstrap(h, hc, seed=0).low > 0, (h.mean(), hc.mean())
+
+
+def test_the_table_policy_reaches_period_1_from_the_chaos_where_every_constant_fails():
+    """64 seeds of period1_cycle (from the chaos): the table policy lands most of them on the
+    period-1 orbit, where the best constant (a = 0) lands none."""
+    pol = _model("table_period1_cycle")
+    assert not pol.needs_simulator
+    seeds = list(range(EVAL_SEED, EVAL_SEED + 64))
+    s = np.array([bool(o.success) for o in run_episodes(pol, seeds)])
+    const = ConstantPolicy("best_constant", pol.env_id, {}, [0.0], "a = 0")
+    c = np.array([bool(o.success) for o in run_episodes(const, seeds)])
+    assert c.sum() == 0
+    assert s.mean() >= 0.7, s.mean()
