@@ -2,7 +2,7 @@
 
     python -m agents.tabulate [--value agents/models/fvi_period1_cycle] [--out runs/table_period1_cycle]
     python -m agents.tabulate --out DIR --rounds N       # continues a run after its last round
-    python -m agents.tabulate --export DIR agents/models/table_period1_cycle
+    python -m agents.tabulate --export DIR agents/models/table_period1_cycle [--hold-q 3]
 
 Why: the one-step lookahead of :mod:`agents.fvi` reaches period 1 from the chaos on 96 % of the
 benchmark's seeds, but it simulates its 21 candidate actions from the env's exact state: a
@@ -242,9 +242,12 @@ def best_round(meta: dict[str, Any]) -> int:
     return max(rounds, key=lambda r: (r["eval_success"], r["round"]))["round"]
 
 
-def export(run: str | Path, dest: str | Path) -> Path:
+def export(run: str | Path, dest: str | Path, hold_q: float | None = None) -> Path:
     """Write the best round's rows to ``dest/table.npz`` beside ``model.json``,
-    ``best_value.pt``, ``meta.json`` and ``config.json`` (the per-round files stay behind)."""
+    ``best_value.pt``, ``meta.json`` and ``config.json`` (the per-round files stay behind).
+    ``hold_q``: the policy's LQR window, if other than the run's (the rows lie outside the
+    run's; a wider window hands over earlier, which costs nothing without noise and helps
+    under it)."""
     run = Path(run)
     mp = run / "meta.json"
     if not mp.is_file():
@@ -257,6 +260,8 @@ def export(run: str | Path, dest: str | Path) -> Path:
     table.save(Path(dest) / TABLE_FILE)
     m = json.loads((Path(dest) / "model.json").read_text())
     m["table_round"], m["table_rows"] = r, len(table)
+    if hold_q is not None:
+        m["hold_q"] = check_number("hold_q", hold_q, low=0)
     (Path(dest) / "model.json").write_text(json.dumps(m, indent=2))
     return Path(dest)
 
@@ -274,10 +279,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--seed", type=int)
     ap.add_argument("--export", nargs=2, metavar=("RUN", "DEST"),
                     help="write a finished run's model to DEST and exit")
+    ap.add_argument("--hold-q", type=float,
+                    help="with --export: the exported policy's LQR window (default: the run's)")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     if args.export:
-        print(export(*args.export))
+        print(export(*args.export, hold_q=args.hold_q))
         return 0
     cpath = Path(args.out) / "config.json"
     d: dict[str, Any] = json.loads(cpath.read_text()) if cpath.is_file() else {}

@@ -48,4 +48,4 @@ def test_the_table_policy_reaches_period_1_from_the_chaos_where_every_constant_f
     const = ConstantPolicy("best_constant", pol.env_id, {}, [0.0], "a = 0")
     c = np.array([bool(o.success) for o in run_episodes(const, seeds)])
     assert c.sum() == 0
-    assert s.mean() >= 0.7, s.mean()
+    assert s.mean() >= 0.85, s.mean()  # 95 % on all 200 (docs/benchmark_additions/table)

@@ -117,6 +117,10 @@ def test_a_run_writes_its_folder_resumes_and_exports(tiny_run, tmp_path):
     assert len(pol.table) == m["table_rows"]
     with pytest.raises(FileNotFoundError, match="meta.json"):
         tabulate.export(tmp_path / "nothing", tmp_path / "x")
+    wide = tabulate.export(out, tmp_path / "wide", hold_q=3.0)
+    assert agents.load_policy(wide).controller.hold_q == 3.0
+    with pytest.raises(ValueError, match="hold_q"):
+        tabulate.export(out, tmp_path / "neg", hold_q=-1.0)
 
 
 def test_keep_disagree_keeps_only_the_states_where_the_table_decides_otherwise(tmp_path):
