@@ -46,6 +46,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from lce_jump_env.params import check_number
+from lce_jump_env.plant import SECTION_IDX
 
 from .lib.beattable import (TABLE_FILE, BeatTable, TableLookahead, best_candidate, save_rows,
                              table_rows)
@@ -120,8 +121,6 @@ def _collect(env_id: str, ctrl: Any, n: int, seed: int, hold_q: float, fvi: Any
     settings = core.settings
     venv.close()
     snap = {k: np.concatenate([s[k] for s in snaps]) for k in snaps[0]}
-    from lce_jump_env.plant import SECTION_IDX
-
     far = fvi.rew.q(snap["S"][:, SECTION_IDX]) >= hold_q
     snap = {k: v[far] for k, v in snap.items()}
     return table_rows(snap, settings, fvi.cands)
