@@ -51,10 +51,10 @@ from lce_jump_env.params import check_number
 from lce_jump_env.plant import section_columns
 
 from .lib.lookahead import plant_for_fvi
-from .lib.provenance import export_files, provenance
+from .lib.provenance import export_files
 from .lib.policies import QPolicy
 from .lib.qpolicy import beat_transitions, q_net, section_features
-from .lib.settings import (check_fitting_settings, check_levels, check_same_run,
+from .lib.settings import (check_fitting_settings, check_levels, open_run, run_meta,
                            settings_from_dict)
 
 __all__ = ["FQIConfig", "load_config", "train", "export"]
@@ -227,21 +227,16 @@ def train(cfg: FQIConfig, out: str | Path, progress: bool = True,
     import torch
     from tqdm import tqdm
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    cpath, mpath = out / "config.json", out / "meta.json"
-    check_same_run(cfg, cpath, out)
-    if mpath.is_file() and cfg.rounds <= len(json.loads(mpath.read_text())["rounds"]):
-        return json.loads(mpath.read_text())  # nothing to add: leave the run as it is
+    out, cpath, mpath, finished = open_run(cfg, out)
+    if finished is not None:
+        return finished  # nothing to add: leave the run as it is
     venv = gym.make_vec(cfg.env_id, num_envs=1, vectorization_mode="vector_entry_point",
                         **cfg.env_kwargs)
     cols = _check_env(venv, cfg.env_id)
     venv.close()
     cpath.write_text(json.dumps(asdict(cfg), indent=2))
-    meta: dict[str, Any] = json.loads(mpath.read_text()) if mpath.is_file() else {
-        "algo": "fqi", "env_id": cfg.env_id, "rounds": [], "wall_seconds_total": 0.0,
-        **provenance(torch=torch.__version__)}
-    meta.setdefault("commands", []).append(command or "agents.fqi.train")
+    meta = run_meta(mpath, "fqi", cfg.env_id, command or "agents.fqi.train",
+                    torch=torch.__version__)
     model = {"kind": "fqi", "env_id": cfg.env_id, "env_kwargs": _eval_kwargs(cfg),
              "levels": list(cfg.levels), "hidden": cfg.hidden, "depth": 3, "gamma": cfg.gamma,
              "decision": "apex" if cols == section_columns("apex") else "cycle",

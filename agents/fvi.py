@@ -51,8 +51,8 @@ from .lib import lookahead
 from .lib.compat import moved_names
 from .lib.lookahead import (OneBeat, OrbitReward, check_cycle_env, plant_for_fvi, predict_value,
                             value_net)
-from .lib.provenance import export_files, provenance
-from .lib.settings import check_fitting_settings, check_same_run, settings_from_dict
+from .lib.provenance import export_files
+from .lib.settings import check_fitting_settings, open_run, run_meta, settings_from_dict
 
 __all__ = ["FVIConfig", "train", "export", "hold_window"]
 
@@ -189,22 +189,17 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
     import torch
     from tqdm import tqdm
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    cpath, mpath = out / "config.json", out / "meta.json"
-    check_same_run(cfg, cpath, out)
-    if mpath.is_file() and cfg.rounds <= len(json.loads(mpath.read_text())["rounds"]):
-        return json.loads(mpath.read_text())  # nothing to add: leave the run as it is
+    out, cpath, mpath, finished = open_run(cfg, out)
+    if finished is not None:
+        return finished  # nothing to add: leave the run as it is
     cpath.write_text(json.dumps(asdict(cfg), indent=2))
     venv = gym.make_vec(cfg.env_id, num_envs=1, vectorization_mode="vector_entry_point")
     check_cycle_env(plant_for_fvi(venv), cfg.env_id)
     settings = plant_for_fvi(venv).settings
     venv.close()
     #: wall_seconds_total counts every invocation from start to end (data, fits, evaluations)
-    meta: dict[str, Any] = json.loads(mpath.read_text()) if mpath.is_file() else {
-        "algo": "fvi", "env_id": cfg.env_id, "rounds": [], "wall_seconds_total": 0.0,
-        **provenance(torch=torch.__version__)}
-    meta.setdefault("commands", []).append(command or "agents.fvi.train")
+    meta = run_meta(mpath, "fvi", cfg.env_id, command or "agents.fvi.train",
+                    torch=torch.__version__)
     torch.manual_seed(cfg.seed)
     gen = torch.Generator().manual_seed(cfg.seed)
     cands = np.linspace(-1, 1, cfg.n_candidates).astype(np.float32)

@@ -50,8 +50,8 @@ from lce_jump_env.plant import SECTION_IDX
 
 from .lib.beattable import (TABLE_FILE, BeatTable, TableLookahead, best_candidate, save_rows,
                              table_rows)
-from .lib.provenance import export_files, provenance, read_model_json
-from .lib.settings import check_same_run, settings_from_dict
+from .lib.provenance import export_files, read_model_json
+from .lib.settings import open_run, run_meta, settings_from_dict
 
 __all__ = ["TableConfig", "train", "export"]
 
@@ -163,12 +163,9 @@ def train(cfg: TableConfig, out: str | Path, progress: bool = True,
     from .lib.controllers import rollout
     from .lib.lookahead import FVIController
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    cpath, mpath = out / "config.json", out / "meta.json"
-    check_same_run(cfg, cpath, out)
-    if mpath.is_file() and cfg.rounds <= len(json.loads(mpath.read_text())["rounds"]):
-        return json.loads(mpath.read_text())  # nothing to add: leave the run as it is
+    out, cpath, mpath, finished = open_run(cfg, out)
+    if finished is not None:
+        return finished  # nothing to add: leave the run as it is
     _, fmodel, wf = _fvi_model(cfg.value)
     env_id = fmodel.get("env_id", "LCEBalloonJumpCycle-v0")
     if not (out / "best_value.pt").is_file():
@@ -178,10 +175,8 @@ def train(cfg: TableConfig, out: str | Path, progress: bool = True,
              "features": "observation columns (y, ydot, r, phi)"}
     (out / "model.json").write_text(json.dumps(model, indent=2))
     cpath.write_text(json.dumps(asdict(cfg), indent=2))
-    meta: dict[str, Any] = json.loads(mpath.read_text()) if mpath.is_file() else {
-        "algo": "tabulate", "env_id": env_id, "rounds": [], "wall_seconds_total": 0.0,
-        **provenance(torch=torch.__version__)}
-    meta.setdefault("commands", []).append(command or "agents.tabulate.train")
+    meta = run_meta(mpath, "tabulate", env_id, command or "agents.tabulate.train",
+                    torch=torch.__version__)
     fvi = FVIController.load(out, hold_q=cfg.hold_q)
     done = len(meta["rounds"])
     parts = _load_rows(out, done)

@@ -9,7 +9,8 @@ from typing import Any, Mapping, TypeVar
 
 from lce_jump_env.params import check_number
 
-__all__ = ["settings_from_dict", "check_same_run", "check_fitting_settings", "check_levels"]
+__all__ = ["settings_from_dict", "check_same_run", "open_run", "run_meta", "check_fitting_settings",
+           "check_levels"]
 
 T = TypeVar("T")
 
@@ -39,6 +40,35 @@ def check_same_run(cfg: Any, cpath: Path, out: Path, free: tuple[str, ...] = ("r
             {k: v for k, v in asdict(cfg).items() if k not in free}:
         raise ValueError(f"{out} holds a run with other settings ({cpath}); use another "
                          "--out or the same settings")
+
+
+def open_run(cfg: Any, out: str | Path) -> tuple[Path, Path, Path, dict[str, Any] | None]:
+    """``(out, config.json, meta.json, finished)`` of a round-based run folder (``agents.fvi``,
+    ``agents.fqi``, ``agents.tabulate``): the folder is made, other settings than ``cfg`` are
+    refused (:func:`check_same_run`), and ``finished`` is the run's ``meta`` when it already has
+    ``cfg.rounds`` rounds (nothing to add), else ``None``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    cpath, mpath = out / "config.json", out / "meta.json"
+    check_same_run(cfg, cpath, out)
+    if mpath.is_file():
+        meta = json.loads(mpath.read_text())
+        if cfg.rounds <= len(meta["rounds"]):
+            return out, cpath, mpath, meta
+    return out, cpath, mpath, None
+
+
+def run_meta(mpath: Path, algo: str, env_id: str, command: str, **versions: Any) -> dict[str, Any]:
+    """The ``meta`` of a round-based run: the saved one (continuing), or a new one with no
+    rounds and the provenance (:func:`agents.lib.provenance.provenance` of ``versions``); the
+    ``command`` of this invocation appended to its ``commands``."""
+    from .provenance import provenance
+
+    meta: dict[str, Any] = json.loads(mpath.read_text()) if mpath.is_file() else {
+        "algo": algo, "env_id": env_id, "rounds": [], "wall_seconds_total": 0.0,
+        **provenance(**versions)}
+    meta.setdefault("commands", []).append(command)
+    return meta
 
 
 #: the settings that every fitted-iteration config (``FVIConfig``, ``FQIConfig``) has: counts
