@@ -236,12 +236,15 @@ def best_round(meta: dict[str, Any]) -> int:
     return max(rounds, key=lambda r: (r["eval_success"], r["round"]))["round"]
 
 
-def export(run: str | Path, dest: str | Path, hold_q: float | None = None) -> Path:
+def export(run: str | Path, dest: str | Path, hold_q: float | None = None,
+           sensor_noise: float | None = None) -> Path:
     """Write the best round's rows to ``dest/table.npz`` beside ``model.json``,
     ``best_value.pt``, ``meta.json`` and ``config.json`` (the per-round files stay behind).
     ``hold_q``: the policy's LQR window, if other than the run's (the rows lie outside the
     run's; a wider window hands over earlier, which costs nothing without noise and helps
-    under it)."""
+    under it). ``sensor_noise``: the observation noise (in observation scales) the policy's
+    filter assumes (:class:`agents.lib.beattable.SectionFilter`); None: no filter, the policy
+    acts on the sensed state."""
     run = Path(run)
     mp = run / "meta.json"
     if not mp.is_file():
@@ -256,6 +259,8 @@ def export(run: str | Path, dest: str | Path, hold_q: float | None = None) -> Pa
     m["table_round"], m["table_rows"] = r, len(table)
     if hold_q is not None:
         m["hold_q"] = check_number("hold_q", hold_q, low=0)
+    if sensor_noise is not None:
+        m["sensor_noise"] = check_number("sensor_noise", sensor_noise, low=0)
     (Path(dest) / "model.json").write_text(json.dumps(m, indent=2))
     return Path(dest)
 
@@ -275,10 +280,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="write a finished run's model to DEST and exit")
     ap.add_argument("--hold-q", type=float,
                     help="with --export: the exported policy's LQR window (default: the run's)")
+    ap.add_argument("--sensor-noise", type=float,
+                    help="with --export: estimate the state with a Kalman filter on the table's "
+                         "prediction, assuming this observation noise (the env's obs_noise "
+                         "units; default: no filter)")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     if args.export:
-        print(export(*args.export, hold_q=args.hold_q))
+        print(export(*args.export, hold_q=args.hold_q, sensor_noise=args.sensor_noise))
         return 0
     cpath = Path(args.out) / "config.json"
     d: dict[str, Any] = json.loads(cpath.read_text()) if cpath.is_file() else {}

@@ -189,3 +189,63 @@ def test_a_missing_or_wrong_value_model_is_named(tmp_path):
     (bad / "model.json").write_text(json.dumps({"kind": "other"}))
     with pytest.raises(ValueError, match="kind"):
         TablePolicy(bad)
+
+
+SHIPPED = FVI.parent / "table_period1_cycle"
+
+
+def _filtered_run(env_kwargs, n=8, beats=30, seed=20000):
+    """(estimates - truth, sensed - truth) per beat (beats, n, 4) of the shipped table's policy
+    with a filter that assumes 1e-4 of sensor noise."""
+    pol = TablePolicy(SHIPPED)
+    c = TableLookahead(pol.table, pol._fvi, pol.hold_q, sensor_noise=1e-4)
+    venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                        **env_kwargs)
+    obs, _ = venv.reset(seed=seed)
+    core = plant_of(venv, "test")
+    c.reset(list(range(n)))
+    est, sensed = [], []
+    for _ in range(beats):
+        truth = core.S[:, SECTION_IDX].copy()
+        a = c.act_batch(obs)
+        est.append(c.filter.m - truth)
+        sensed.append(c.section_state(obs) - truth)
+        obs, *_ = venv.step(a.astype(np.float32))
+    venv.close()
+    return np.array(est), np.array(sensed)
+
+
+def test_the_filter_takes_y_as_sensed_and_estimates_r_and_phi_far_below_the_noise():
+    est, sensed = _filtered_run({"obs_noise": 1e-4})
+    rms = lambda e: np.sqrt((e[5:] ** 2).mean((0, 1)))  # noqa: E731
+    re, rs = rms(est), rms(sensed)
+    # y and ydot: the sensed values (the table's y is not trusted); r and phi: the prediction's
+    np.testing.assert_allclose(est[..., :2], sensed[..., :2], rtol=0, atol=1e-7)
+    assert rs[2] > 2e-5 and rs[3] > 1e-5  # the noise is there
+    assert re[2] < 0.25 * rs[2] and re[3] < 0.25 * rs[3], (re, rs)
+
+
+def test_the_filter_finds_an_unobserved_phi_from_the_sensed_r():
+    est, sensed = _filtered_run({"observe_phi": False}, beats=12)
+    assert np.abs(sensed[:, :, 3]).max() > 1e-2  # phi reads its centre: far off
+    assert np.abs(est[3:, :, 3]).max() < 1e-4
+
+
+def test_a_filtered_policy_acts_row_by_row_and_needs_a_reset(tiny_run, tmp_path):
+    out, _ = tiny_run
+    dest = tabulate.export(out, tmp_path / "filtered", sensor_noise=1e-4)
+    assert json.loads((dest / "model.json").read_text())["sensor_noise"] == 1e-4
+    pol = agents.load_policy(dest)
+    assert pol.sensor_noise == 1e-4 and "Kalman" in pol.description
+    seeds = [20000, 20001, 20002]
+    kw = {"obs_noise": 1e-4}
+    a = run_episodes(pol, seeds, steps=30, env_kwargs=kw)
+    b = run_single(pol, seeds, steps=30, env_kwargs=kw)
+    assert [x.as_dict() for x in a] == [y.as_dict() for y in b]
+    c = pol.batch(2)
+    with pytest.raises(RuntimeError, match="reset"):
+        c.act_batch(np.zeros((3, 7), np.float32))
+    with pytest.raises(ValueError, match="sensor_noise"):
+        tabulate.export(out, tmp_path / "neg", sensor_noise=-1e-4)
+    with pytest.raises(ValueError, match="sensor_noise"):
+        TableLookahead(pol.table, pol._fvi, 1.0, sensor_noise=float("nan"))

@@ -21,6 +21,15 @@ The first-order correction is what makes a finite table usable in a map that str
 to 40 per beat (the rows lie about 1e-2 apart in the scaled state). Storage: ``x_i`` float64, ``F`` float32, ``J`` float16 (the
 policy acts on exactly what is stored). A row of a batch acts the same in a batch of any size:
 the tree's query and every sum are per row.
+
+With a sensor model (``sensor_noise``, the observation noise in observation scales that the
+policy assumes), :class:`SectionFilter` estimates the section state from the observations and
+the table's own prediction of the beat (an extended Kalman filter): ``r`` and ``phi`` are
+predicted to about 1e-7 (their error is far below the noise even where the beat's ``y`` is not
+predicted: contact makes that part of the map rough), so the estimate takes ``y`` and ``ydot`` as
+sensed (model variance ``_Y_VAR``) and filters ``r`` and ``phi``; a ``phi`` that is not observed
+(it reads exactly its scaled centre) is the model's prediction, corrected through its coupling
+to the sensed ``r``.
 """
 
 from __future__ import annotations
@@ -32,12 +41,18 @@ import numpy as np
 
 from lce_jump_env.plant import OBS_CENTER, OBS_SCALE, SECTION_IDX
 
-__all__ = ["BeatTable", "TableLookahead", "table_rows", "save_rows", "best_candidate",
-           "TABLE_FILE"]
+__all__ = ["BeatTable", "TableLookahead", "SectionFilter", "table_rows", "save_rows",
+           "best_candidate", "TABLE_FILE"]
 
 TABLE_FILE = "table.npz"
 _FIELDS = ("X", "F", "J", "ok")
 _J_MAX = 6.0e4
+#: the filter's model variances per beat of (y, ydot, r, phi): y and ydot are taken as sensed
+#: (the table's y misses by 1e-3 - 1 on one beat in eight, where the contact makes the beat
+#: rough), r and phi as predicted to 2e-6 (99.9 % of the table policy's own beats: < 2e-6)
+_MODEL_VAR = np.array([10.0, 10.0, 2e-6, 2e-6]) ** 2
+#: the variance of a sensor reading that carries no information (phi when not observed)
+_BLIND_VAR = 1e6
 
 
 def table_rows(snap: dict[str, np.ndarray], settings: Any, cands: np.ndarray, eps: float = 1e-5,
@@ -113,6 +128,23 @@ class BeatTable:
     def n_candidates(self) -> int:
         return self.F.shape[1]
 
+    def predict_at(self, x: np.ndarray, a: np.ndarray, cands: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(x', J, ok)``: the predicted successor (m, 4) of section states ``x`` (m, 4) under
+        actions ``a`` (m,) anywhere in the range of the (sorted) candidate actions ``cands``
+        (linear between the two nearest candidates, as are the Jacobians ``J`` (m, 4, 4)), and
+        whether both beats were simulated."""
+        x = np.asarray(x, np.float64).reshape(-1, 4)
+        _, j = self.tree.query(x / self.scale)
+        c = np.asarray(cands, np.float64)
+        k = np.clip(np.searchsorted(c, a) - 1, 0, c.size - 2)
+        w = np.clip((a - c[k]) / (c[k + 1] - c[k]), 0.0, 1.0)
+        d = x - self.X[j]
+        f0 = self.F[j, k] + (self.J[j, k] * d[:, None, :]).sum(-1)
+        f1 = self.F[j, k + 1] + (self.J[j, k + 1] * d[:, None, :]).sum(-1)
+        J = (1 - w)[:, None, None] * self.J[j, k] + w[:, None, None] * self.J[j, k + 1]
+        return (1 - w)[:, None] * f0 + w[:, None] * f1, J, self.ok[j, k] & self.ok[j, k + 1]
+
     def predict(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(x', ok, dist)``: the predicted successors (m, C, 4) of section states ``x`` (m, 4)
         under every candidate, whether the row's beats were simulated, and the scaled distance
@@ -152,13 +184,81 @@ def best_candidate(fvi: Any, Xn: np.ndarray, ok: np.ndarray) -> np.ndarray:
     return np.argmax(Q, axis=1)
 
 
+class SectionFilter:
+    """An extended Kalman filter of the section state on a :class:`BeatTable`'s model of the
+    beat, one estimate per row of a batch (see the module docstring).
+
+    ``update(z, observed_phi, a_prev)`` takes the sensed section states ``z`` (m, 4), whether
+    each row's ``phi`` was observed, and returns the estimates; ``record(a)`` keeps the actions
+    taken from them for the next prediction. ``noise`` is the sensor noise in observation scales
+    (``obs_noise`` of the env) the filter assumes; ``phi_prior`` the mean and standard deviation
+    of an unobserved ``phi`` at an episode's start.
+    """
+
+    def __init__(self, table: BeatTable, cands: np.ndarray, noise: float,
+                 phi_prior: tuple[float, float]):
+        from lce_jump_env.params import check_number
+
+        self.table, self.cands = table, np.sort(np.asarray(cands, np.float64))
+        self.noise = check_number("sensor_noise", noise, low=0)
+        self.R = np.diag((max(self.noise, 1e-12) * OBS_SCALE[SECTION_IDX]) ** 2)
+        self.phi_prior = (float(phi_prior[0]), float(phi_prior[1]))
+        self.reset(0)
+
+    def reset(self, n: int) -> None:
+        """Forget every estimate: ``n`` rows, each starting afresh at its next update."""
+        self.m = np.zeros((n, 4))
+        self.P = np.zeros((n, 4, 4))
+        self.a = np.zeros(n)
+        self.started = np.zeros(n, bool)
+
+    def update(self, z: np.ndarray, observed_phi: np.ndarray) -> np.ndarray:
+        """The estimates (m, 4) after the sensor readings ``z`` of every row."""
+        z = np.asarray(z, np.float64)
+        n = z.shape[0]
+        if n != self.m.shape[0]:
+            raise ValueError(f"SectionFilter: {n} readings for {self.m.shape[0]} rows")
+        R = np.broadcast_to(self.R, (n, 4, 4)).copy()
+        blind = ~np.asarray(observed_phi, bool)
+        R[blind, 3, 3] = _BLIND_VAR
+        z = z.copy()
+        m, P = z.copy(), R.copy()
+        # a fresh row: the reading, and the prior of an unobserved phi
+        m[blind, 3] = self.phi_prior[0]
+        P[blind, 3, 3] = self.phi_prior[1] ** 2
+        i = np.flatnonzero(self.started)
+        if i.size:
+            pred, J, ok = self.table.predict_at(self.m[i], self.a[i], self.cands)
+            ok &= np.isfinite(pred).all(1) & np.isfinite(J).all((1, 2))
+            Pp = J @ self.P[i] @ J.transpose(0, 2, 1) + np.diag(_MODEL_VAR)
+            zi = z[i]
+            zi[blind[i], 3] = pred[blind[i], 3]  # no innovation where phi is not read
+            S = Pp + R[i]
+            gain = np.linalg.solve(S, Pp).transpose(0, 2, 1)  # Pp S^-1 (S, Pp symmetric)
+            mi = pred + (gain @ (zi - pred)[:, :, None])[:, :, 0]
+            Pi = Pp - gain @ Pp
+            Pi = 0.5 * (Pi + Pi.transpose(0, 2, 1))
+            good = ok & np.isfinite(mi).all(1)  # a beat the table cannot predict: start again
+            m[i[good]], P[i[good]] = mi[good], Pi[good]
+        self.m, self.P = m, P
+        self.started[:] = True
+        return m.copy()
+
+    def record(self, a: np.ndarray) -> None:
+        """The actions taken from the last estimates (held for the beat the next update sees)."""
+        self.a = np.asarray(a, np.float64).reshape(-1).copy()
+
+
 class TableLookahead:
     """The batch controller: one-step lookahead through a :class:`BeatTable` on the value of an
-    fvi model, the section LQR where the sensed ``q < hold_q`` (for
+    fvi model, the section LQR where the estimated ``q < hold_q`` (for
     :func:`agents.lib.controllers.rollout` and :class:`agents.lib.policies.TablePolicy`). It
-    reads the observation only (no ``attach``)."""
+    reads the observation only (no ``attach``). With ``sensor_noise`` (not None) the section
+    state is estimated by a :class:`SectionFilter` (then :meth:`reset` must start every
+    episode); without, it is the sensed one."""
 
-    def __init__(self, table: BeatTable, fvi: Any, hold_q: float = 1.0):
+    def __init__(self, table: BeatTable, fvi: Any, hold_q: float = 1.0,
+                 sensor_noise: float | None = None):
         from .lookahead import FVIController
 
         if not isinstance(fvi, FVIController):
@@ -171,9 +271,15 @@ class TableLookahead:
         if self.hold_q > 0 and fvi.K is None:
             raise ValueError("TableLookahead: hold_q needs the section LQR's gain 'K' in the "
                              "fvi model")
+        self.filter = None
+        if sensor_noise is not None:
+            phi = table.X[:, 3]
+            self.filter = SectionFilter(table, fvi.cands, sensor_noise,
+                                        (float(phi.mean()), float(phi.std())))
 
     def reset(self, seeds: Sequence[int]) -> None:
-        pass
+        if self.filter is not None:
+            self.filter.reset(len(seeds))
 
     @staticmethod
     def section_state(obs: np.ndarray) -> np.ndarray:
@@ -184,6 +290,17 @@ class TableLookahead:
         c = SECTION_IDX
         return o[:, c].astype(np.float64) * OBS_SCALE[c] + OBS_CENTER[c]
 
+    def estimate(self, obs: np.ndarray) -> np.ndarray:
+        """The section state the controller acts on: sensed, or filtered (``sensor_noise``).
+        A ``phi`` that reads exactly its scaled centre (0) counts as not observed."""
+        x = self.section_state(obs)
+        if self.filter is None:
+            return x
+        if self.filter.m.shape[0] != x.shape[0]:
+            raise RuntimeError(f"TableLookahead: reset(seeds) for {x.shape[0]} envs must start "
+                               f"the episodes (the filter keeps one estimate per env)")
+        return self.filter.update(x, np.asarray(obs)[:, 4] != 0.0)
+
     def choice(self, x: np.ndarray) -> np.ndarray:
         """The index of the candidate the lookahead takes at section states ``x`` (m, 4) (the
         LQR's window aside)."""
@@ -192,10 +309,12 @@ class TableLookahead:
 
     def act_batch(self, obs: np.ndarray, infos: Any = None) -> np.ndarray:
         fv = self.fvi
-        x = self.section_state(obs)
+        x = self.estimate(obs)
         a = fv.cands[self.choice(x)].astype(np.float64)
         if self.hold_q > 0:
             near = fv.rew.q(x) < self.hold_q
             lqr = np.clip(-((x - fv.rew.xs) * fv.K).sum(-1), -1.0, 1.0)
             a = np.where(near, lqr, a)
+        if self.filter is not None:
+            self.filter.record(a)
         return a[:, None]

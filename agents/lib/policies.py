@@ -355,27 +355,39 @@ class TablePolicy(Policy):
             raise ValueError(f"{mj}: kind {model.get('kind')!r}, expected 'table'")
         self.table = BeatTable.load(d / model.get("table", TABLE_FILE))
         self.hold_q = float(model.get("hold_q", 1.0))
-        self.controller = TableLookahead(self.table, FVIController.load(d, hold_q=self.hold_q),
-                                         self.hold_q)
+        sn = model.get("sensor_noise")
+        self.sensor_noise = None if sn is None else float(sn)
+        self._fvi = FVIController.load(d, hold_q=self.hold_q)
+        self.controller = self.batch(1)
         self.model, self.folder = model, d
         self.name = "table"
         self.env_id = model.get("env_id", "LCEBalloonJumpCycle-v0")
         self.env_kwargs = {}
         meta_p = d / "meta.json"
         self.meta = json.loads(meta_p.read_text()) if meta_p.is_file() else {}
+        filt = ("" if self.sensor_noise is None else
+                f"; the state estimated by a Kalman filter on the table's own prediction "
+                f"(sensor noise {self.sensor_noise:g} assumed)")
         self.description = (
             f"fvi's lookahead ({self.table.n_candidates} actions) through a table of the beat "
             f"({len(self.table)} states: exact successors and Jacobians, the nearest one's "
             f"local-linear prediction), round {model.get('table_round', '?')} of "
-            f"{len(self.meta.get('rounds', []))}; the section LQR where the sensed "
-            f"q < {self.hold_q:g}")
+            f"{len(self.meta.get('rounds', []))}; the section LQR where the estimated "
+            f"q < {self.hold_q:g}{filt}")
 
     def forward(self, obs: np.ndarray) -> np.ndarray:
-        """The actions of a batch of observations, (n, 1)."""
-        return self.controller.act_batch(obs)
+        """The actions of a batch of observations, (n, 1): rows without a filter's memory (one
+        call = one step of fresh episodes when the model has a filter; use :meth:`batch` or
+        ``reset``/``act`` for episodes)."""
+        c = self.batch(len(obs))
+        c.reset(list(range(len(obs))))
+        return c.act_batch(obs)
 
     def batch(self, n: int) -> Any:
-        return self.controller
+        """A controller for ``n`` envs (its own filter memory; the table is shared)."""
+        from .beattable import TableLookahead
+
+        return TableLookahead(self.table, self._fvi, self.hold_q, self.sensor_noise)
 
 
 def load_policy(path: str | Path, *, trust_pickle: bool = False) -> Policy:
