@@ -37,7 +37,7 @@ import json
 import shlex
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -67,6 +67,12 @@ class FVIConfig:
     """Settings of :func:`train` (see the module docstring)."""
 
     env_id: str = "LCEBalloonJumpCycle-v0"
+    #: the env's options (the task that evaluates the rounds: ``{"task_kwargs": {"period": 2}}``)
+    env_kwargs: dict = field(default_factory=dict)
+    #: the orbit the reward targets: ``{}`` the period-1 one (h = 2.505) held by the section LQR;
+    #: ``{"period": k, "action": a}`` a stable period-k orbit of the constant ``a``
+    #: (:func:`agents.lib.lookahead.periodic_cost`), held by that constant
+    orbit: dict = field(default_factory=dict)
     n_candidates: int = 21
     gamma: float = 0.95
     rounds: int = 8
@@ -87,6 +93,16 @@ class FVIConfig:
 
     def __post_init__(self) -> None:
         check_fitting_settings(self)
+        for name in ("env_kwargs", "orbit"):
+            if not isinstance(getattr(self, name), dict):
+                raise TypeError(f"FVIConfig.{name} must be a dict, got {getattr(self, name)!r}")
+        if self.orbit:
+            bad = sorted(set(self.orbit) - {"period", "action"})
+            if bad or "period" not in self.orbit or "action" not in self.orbit:
+                raise ValueError(f"FVIConfig.orbit must be {{}} or {{'period': k, 'action': a}}, "
+                                 f"got {self.orbit!r}")
+            check_number("FVIConfig.orbit['period']", self.orbit["period"], integer=True, low=1)
+            check_number("FVIConfig.orbit['action']", self.orbit["action"], low=-1, high=1)
         check_number("FVIConfig.n_candidates", self.n_candidates, integer=True, low=2)
         check_number("FVIConfig.n_near", self.n_near, integer=True, low=0)
         check_number("FVIConfig.p_zero", self.p_zero, low=0, high=1)
@@ -114,13 +130,14 @@ def _snapshot(core: Any, rows: np.ndarray | None = None) -> dict[str, np.ndarray
 # ----------------------------------------------------------------------------------------------
 # training
 # ----------------------------------------------------------------------------------------------
-def _collect(env_id: str, n: int, seed: int, ctrl: Any = None, p_zero: float = 0.3
-             ) -> dict[str, np.ndarray]:
+def _collect(env_id: str, n: int, seed: int, ctrl: Any = None, p_zero: float = 0.3,
+             env_kwargs: dict | None = None) -> dict[str, np.ndarray]:
     """Snapshots of every decision of one episode on each of ``n`` envs: random light
     (``U(-1, 1)``, nominal with probability ``p_zero``) or ``ctrl``'s actions."""
     import gymnasium as gym
 
-    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                        **(env_kwargs or {}))
     venv.reset(seed=seed)
     core = plant_for_fvi(venv)
     if ctrl is not None:
@@ -139,15 +156,20 @@ def _collect(env_id: str, n: int, seed: int, ctrl: Any = None, p_zero: float = 0
     return {k: np.concatenate([s[k] for s in snaps]) for k in snaps[0]}
 
 
-def _near_orbit(env_id: str, xs: np.ndarray, n: int, seed: int) -> dict[str, np.ndarray]:
-    """Snapshots of ``n`` section states near the orbit (deviations 1e-3 .. 1e-1)."""
+def _near_orbit(env_id: str, xs: np.ndarray, n: int, seed: int,
+                env_kwargs: dict | None = None) -> dict[str, np.ndarray]:
+    """Snapshots of ``n`` section states near the orbit (deviations 1e-3 .. 1e-1; around each
+    of its states in turn when ``xs`` holds several)."""
     import gymnasium as gym
 
     rng = np.random.default_rng([seed, 3])
     sc = rng.choice([1e-3, 3e-3, 1e-2, 3e-2, 1e-1], n)[:, None] * np.array([1.0, 1.0, 0.3, 0.15])
-    X = xs + sc * rng.standard_normal((n, 4))
+    pts = np.asarray(xs, float)
+    centre = pts if pts.ndim == 1 else pts[np.arange(n) % len(pts)]
+    X = centre + sc * rng.standard_normal((n, 4))
     st = np.column_stack([np.maximum(X[:, 0], 0.0), X[:, 1], X[:, 2], np.zeros(n), X[:, 3]])
-    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                        **(env_kwargs or {}))
     venv.reset(seed=seed, options={"state": st, "warmup": 0.0})
     snap = plant_for_fvi(venv).snapshot()
     venv.close()
@@ -177,8 +199,9 @@ def _fit(net: Any, rew: OrbitReward, X: np.ndarray, Xn: np.ndarray, ok: np.ndarr
     return float(loss.item())
 
 
-def _success(env_id: str, ctrl: Any, seed: int, n: int) -> tuple[float, float]:
-    eps = rollout(env_id, ctrl, seed, n)
+def _success(env_id: str, ctrl: Any, seed: int, n: int,
+             env_kwargs: dict | None = None) -> tuple[float, float]:
+    eps = rollout(env_id, ctrl, seed, n, env_kwargs=env_kwargs)
     return float(np.mean([bool(e.success) for e in eps])), float(np.mean([e.ret for e in eps]))
 
 
@@ -193,7 +216,8 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
     if finished is not None:
         return finished  # nothing to add: leave the run as it is
     cpath.write_text(json.dumps(asdict(cfg), indent=2))
-    venv = gym.make_vec(cfg.env_id, num_envs=1, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec(cfg.env_id, num_envs=1, vectorization_mode="vector_entry_point",
+                        **cfg.env_kwargs)
     check_cycle_env(plant_for_fvi(venv), cfg.env_id)
     settings = plant_for_fvi(venv).settings
     venv.close()
@@ -214,12 +238,18 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
         net = value_net(cfg.hidden)
         net.load_state_dict(torch.load(out / "value.pt", weights_only=True))
     else:
-        model = {**lookahead.lqr_cost(cfg.env_id), "gamma": cfg.gamma,
+        orbit = (lookahead.periodic_cost(cfg.env_id, int(cfg.orbit["period"]),
+                                         float(cfg.orbit["action"]), cfg.env_kwargs)
+                 if cfg.orbit else lookahead.lqr_cost(cfg.env_id))
+        model = {**orbit, "gamma": cfg.gamma,
                  "n_candidates": cfg.n_candidates, "hidden": cfg.hidden, "env_id": cfg.env_id}
-        snaps = [_collect(cfg.env_id, cfg.n_random_envs, cfg.seed * 1000 + 1, p_zero=cfg.p_zero)]
+        if cfg.env_kwargs:
+            model["env_kwargs"] = cfg.env_kwargs
+        snaps = [_collect(cfg.env_id, cfg.n_random_envs, cfg.seed * 1000 + 1, p_zero=cfg.p_zero,
+                          env_kwargs=cfg.env_kwargs)]
         if cfg.n_near:
             snaps.append(_near_orbit(cfg.env_id, np.asarray(model["x_star"]), cfg.n_near,
-                                     cfg.seed * 1000 + 2))
+                                     cfg.seed * 1000 + 2, cfg.env_kwargs))
         snap = {k: np.concatenate([s[k] for s in snaps]) for k in snaps[0]}
         X = snap["S"][:, SECTION_IDX].copy()
         model["scale"] = X.std(axis=0).tolist()
@@ -237,14 +267,15 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
             if rnd > 0:  # states the current policy visits, with exploration
                 ctrl = lookahead.FVIController(net, model, explore_eps=cfg.explore_eps,
                                                seed=cfg.seed + rnd)
-                snap = _collect(cfg.env_id, cfg.n_policy_envs, cfg.seed * 1000 + 100 + rnd, ctrl)
+                snap = _collect(cfg.env_id, cfg.n_policy_envs, cfg.seed * 1000 + 100 + rnd, ctrl,
+                                env_kwargs=cfg.env_kwargs)
                 Xn2, ok2 = beat(snap)
                 X = np.concatenate([X, snap["S"][:, SECTION_IDX]])
                 Xn, ok = np.concatenate([Xn, Xn2]), np.concatenate([ok, ok2])
             loss = _fit(net, rew, X, Xn, ok, cfg, cfg.iters_first if rnd == 0 else cfg.iters, gen)
             net.eval()
             succ, ret = _success(cfg.env_id, lookahead.FVIController(net, model), cfg.eval_seed,
-                                 cfg.eval_episodes)
+                                 cfg.eval_episodes, cfg.env_kwargs)
             torch.save(net.state_dict(), out / "value.pt")
             if succ >= best:
                 best = succ
@@ -301,13 +332,15 @@ def hold_window(env_id: str = "LCEBalloonJumpCycle-v0", scales: Sequence[float] 
     return out
 
 
-def _rollout_from(env_id: str, ctrl: Any, states: np.ndarray, seed: int) -> float:
+def _rollout_from(env_id: str, ctrl: Any, states: np.ndarray, seed: int,
+                  env_kwargs: dict | None = None) -> float:
     import gymnasium as gym
 
     from .lib.controllers import row_info
 
     n = len(states)
-    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                        **(env_kwargs or {}))
     obs, info = venv.reset(seed=seed, options={"state": states, "warmup": 0.0})
     if hasattr(ctrl, "attach"):
         ctrl.attach(venv)
@@ -400,7 +433,7 @@ def main(argv: list[str] | None = None) -> int:
         if "=" not in item:
             ap.error(f"--set expects KEY=VALUE, got {item!r}")
         k, v = item.split("=", 1)
-        kw[k] = json.loads(v) if v.strip()[:1] in "-0123456789.tf[" else v
+        kw[k] = json.loads(v) if v.strip()[:1] in "-0123456789.tf[{" else v
     stored = Path(args.out) / "config.json"
     try:
         given = {k: v for k, v in (("env_id", args.env), ("seed", args.seed)) if v is not None}

@@ -99,15 +99,16 @@ def _seeds(cfg: TableConfig, rnd: int) -> int:
     return base + cfg.seed * 100_000
 
 
-def _collect(env_id: str, ctrl: Any, n: int, seed: int, hold_q: float, fvi: Any
-             ) -> dict[str, np.ndarray]:
+def _collect(env_id: str, ctrl: Any, n: int, seed: int, hold_q: float, fvi: Any,
+             env_kwargs: dict | None = None) -> dict[str, np.ndarray]:
     """The table rows of every decision of one episode on each of ``n`` envs under ``ctrl``,
     outside the LQR's window."""
     import gymnasium as gym
 
     from .lib.lookahead import plant_for_fvi
 
-    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                        **(env_kwargs or {}))
     obs, _ = venv.reset(seed=seed)
     core = plant_for_fvi(venv)
     if hasattr(ctrl, "attach"):
@@ -168,6 +169,7 @@ def train(cfg: TableConfig, out: str | Path, progress: bool = True,
         return finished  # nothing to add: leave the run as it is
     _, fmodel, wf = _fvi_model(cfg.value)
     env_id = fmodel.get("env_id", "LCEBalloonJumpCycle-v0")
+    env_kw = fmodel.get("env_kwargs", {})
     if not (out / "best_value.pt").is_file():
         shutil.copy2(wf, out / "best_value.pt")
     model = {**fmodel, "kind": "table", "hold_q": cfg.hold_q, "eps": cfg.eps,
@@ -191,13 +193,15 @@ def train(cfg: TableConfig, out: str | Path, progress: bool = True,
             t1 = time.time()
             if rnd == 0:  # the planner's states
                 teacher = FVIController.load(out, hold_q=cfg.hold_q)
-                rows = _collect(env_id, teacher, cfg.n_envs, _seeds(cfg, rnd), cfg.hold_q, fvi)
+                rows = _collect(env_id, teacher, cfg.n_envs, _seeds(cfg, rnd), cfg.hold_q, fvi,
+                                env_kw)
                 scale = rows["X"].std(axis=0)
                 visited = len(rows["X"])
                 meta["scale"] = scale.tolist()
             else:  # the states the policy of the rows so far visits
                 pol = TableLookahead(BeatTable.concat(parts, scale), fvi, cfg.hold_q)
-                rows = _collect(env_id, pol, cfg.n_envs, _seeds(cfg, rnd), cfg.hold_q, fvi)
+                rows = _collect(env_id, pol, cfg.n_envs, _seeds(cfg, rnd), cfg.hold_q, fvi,
+                                env_kw)
                 visited = len(rows["X"])
                 if cfg.keep == "disagree":  # the states where the table decides otherwise
                     exact = best_candidate(fvi, rows["F"].astype(np.float32).astype(np.float64),
@@ -206,7 +210,7 @@ def train(cfg: TableConfig, out: str | Path, progress: bool = True,
             save_rows(_rows_file(out, rnd), rows)
             parts = _load_rows(out, rnd + 1)  # act on what is stored
             pol = TableLookahead(BeatTable.concat(parts, scale), fvi, cfg.hold_q)
-            eps = rollout(env_id, pol, cfg.eval_seed, cfg.eval_episodes)
+            eps = rollout(env_id, pol, cfg.eval_seed, cfg.eval_episodes, env_kwargs=env_kw)
             succ = float(np.mean([bool(e.success) for e in eps]))
             best = max(best, succ)
             meta["rounds"].append({"round": rnd, "rows": int(sum(len(p["X"]) for p in parts)),

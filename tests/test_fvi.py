@@ -171,3 +171,87 @@ def test_speed_table_counts_the_simulated_beats(monkeypatch):
     rows = {n: (t, b) for n, t, b in fvi.speed(MODEL, episodes=1, repeats=1)}
     assert rows["fvi"][1] == 21 and rows["mpc"][1] == 2
     assert rows["fvi"][0] > 0 and rows["mpc"][0] > 0
+
+
+# ----------------------------------------------------------------------------------------------
+# a stable period-2 orbit held by a constant (the fvi target of period2_cycle)
+# ----------------------------------------------------------------------------------------------
+P2_ENV = {"task_kwargs": {"period": 2}}
+
+
+@pytest.fixture(scope="module")
+def p2_cost():
+    from agents.lib.lookahead import periodic_cost
+
+    return periodic_cost("LCEBalloonJumpCycle-v0", 2, -0.8, P2_ENV)
+
+
+def test_the_period_two_orbit_of_a_constant_is_found_and_is_stable(p2_cost):
+    from agents.lib.section import periodic_orbit
+
+    orb = periodic_orbit(env_kwargs=P2_ENV)
+    x1, x2 = orb.points
+    assert orb.residual < 1e-10 and np.abs(orb.multipliers).max() < 0.9
+    assert np.abs(x1 - x2).max() > 0.1  # two distinct states: period 2, not period 1
+    # the map carries each state to the other (A: its Jacobians, the product's eigenvalues)
+    np.testing.assert_allclose(np.linalg.eigvals(orb.A[1] @ orb.A[0]), orb.multipliers)
+    # the periodic Lyapunov equation of the cost, and q = 1 at deviations of HOLD_SCALE
+    from agents.lib.lookahead import HOLD_SCALE, HOLD_WEIGHTS, OrbitReward
+
+    P, A = np.asarray(p2_cost["P"]), orb.A
+    for i in range(2):
+        np.testing.assert_allclose(P[i], np.eye(4) + A[i].T @ P[(i + 1) % 2] @ A[i], rtol=1e-8)
+    rew = OrbitReward({**p2_cost, "scale": [1.0] * 4})
+    rng = np.random.default_rng(0)
+    d = HOLD_SCALE * HOLD_WEIGHTS * rng.standard_normal((20000, 4))
+    pts = np.asarray(p2_cost["x_star"])
+    q_own = [rew._qs(x + d)[:, i].mean() for i, x in enumerate(pts)]  # each state's own q
+    assert abs(np.mean(q_own) - 1.0) < 0.03
+    assert (rew.q(pts[0] + d) <= rew._qs(pts[0] + d)[:, 0]).all()  # q: the least of the two
+    assert rew.nearest(np.asarray(p2_cost["x_star"])).tolist() == [0, 1]
+    np.testing.assert_array_equal(rew.q(np.asarray(p2_cost["x_star"])), [0.0, 0.0])
+
+
+def test_the_hold_law_of_a_constant_held_orbit_is_the_constant(p2_cost):
+    import torch
+
+    model = {**p2_cost, "gamma": 0.95, "n_candidates": 21, "hidden": 4, "scale": [1.0] * 4}
+    ctrl = FVIController(torch.nn.Sequential(torch.nn.Linear(5, 1)), model, hold_q=1.0)
+    x = np.asarray(p2_cost["x_star"]) + 1e-4
+    np.testing.assert_array_equal(ctrl.hold_law(x), [-0.8, -0.8])
+    # held by the constant from near its states, the orbit's episodes succeed on period 2
+    from agents.fvi import _rollout_from
+
+    rng = np.random.default_rng(1)
+    X = np.repeat(np.asarray(p2_cost["x_star"]), 4, axis=0) + 3e-3 * rng.standard_normal((8, 4))
+    st = np.column_stack([X[:, 0], X[:, 1], X[:, 2], np.zeros(8), X[:, 3]])
+    hold_only = FVIController(torch.nn.Sequential(torch.nn.Linear(5, 1)), model, hold_q=1e12)
+    assert _rollout_from("LCEBalloonJumpCycle-v0", hold_only, st, 0, P2_ENV) == 1.0
+    # a constant that is not the orbit's does not hold it (the test can fail)
+    other = FVIController(torch.nn.Sequential(torch.nn.Linear(5, 1)),
+                          {**model, "hold_action": 0.0}, hold_q=1e12)
+    assert _rollout_from("LCEBalloonJumpCycle-v0", other, st, 0, P2_ENV) < 0.5
+
+
+def test_a_tiny_period_two_run_targets_both_states_and_names_its_task(tmp_path):
+    import agents
+
+    out = tmp_path / "p2"
+    cfg = fvi.FVIConfig(rounds=1, env_kwargs=P2_ENV, orbit={"period": 2, "action": -0.8}, **TINY)
+    fvi.train(cfg, out, progress=False)
+    m = json.loads((out / "model.json").read_text())
+    assert np.asarray(m["x_star"]).shape == (2, 4) and m["hold_action"] == -0.8
+    assert m["env_kwargs"] == P2_ENV
+    pol = agents.load_policy(fvi.export(out, tmp_path / "model"))
+    assert pol.env_kwargs == P2_ENV and pol.needs_simulator
+
+
+@pytest.mark.parametrize("orbit, err", [({"period": 2}, "orbit must be"),
+                                        ({"period": 2, "action": -0.8, "x": 1}, "orbit must be"),
+                                        ({"period": 0, "action": -0.8}, "period"),
+                                        ({"period": 2, "action": 3.0}, "action")])
+def test_bad_orbits_are_refused(orbit, err):
+    with pytest.raises(ValueError, match=err):
+        fvi.FVIConfig(orbit=orbit)
+    with pytest.raises(TypeError, match="env_kwargs"):
+        fvi.FVIConfig(env_kwargs=[1])

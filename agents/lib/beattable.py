@@ -313,7 +313,10 @@ class TableLookahead:
         a = fv.cands[self.choice(x)].astype(np.float64)
         if self.hold_q > 0:
             near = fv.rew.q(x) < self.hold_q
-            lqr = np.clip(-((x - fv.rew.xs) * fv.K).sum(-1), -1.0, 1.0)
+            if fv.K.ndim == 1:  # the period-1 section LQR (this arithmetic, to the last bit)
+                lqr = np.clip(-((x - fv.rew.xs) * fv.K).sum(-1), -1.0, 1.0)
+            else:
+                lqr = fv.hold_law(x)
             a = np.where(near, lqr, a)
         if self.filter is not None:
             self.filter.record(a)

@@ -17,10 +17,10 @@ import numpy as np
 
 from lce_jump_env.plant import SECTION_IDX, BalloonBatch, plant_of
 
-from .section import section_model
+from .section import periodic_orbit, section_model
 from .lqr import dlqr
 
-__all__ = ["lqr_cost", "OrbitReward", "OneBeat", "value_net", "predict_value", "check_cycle_env",
+__all__ = ["lqr_cost", "periodic_cost", "OrbitReward", "OneBeat", "value_net", "predict_value", "check_cycle_env",
            "FVIController"]
 
 
@@ -35,27 +35,83 @@ def lqr_cost(env_id: str) -> dict[str, Any]:
             "section_residual": mdl.residual}
 
 
+#: the deviation (per section coordinate, times ``HOLD_SCALE``) at which ``q = 1`` for a stable
+#: orbit held by a constant: from 1e-2 (y units) 99 % of the starts near the period-2 orbit at
+#: a = -0.8 converge under the constant, from 3e-2 about 80 %
+HOLD_WEIGHTS = np.array([1.0, 1.0, 0.3, 0.15])
+HOLD_SCALE = 1e-2
+
+
+def periodic_cost(env_id: str, period: int, action: float, env_kwargs: dict | None = None,
+                  seed: int = 0) -> dict[str, Any]:
+    """The model of a *stable* period-``period`` orbit held by the constant ``action``
+    (:func:`agents.lib.section.periodic_orbit`): its section states ``x_star`` (k, 4), the
+    cost-to-go matrices ``P`` (k, 4, 4) of a deviation under the constant (``Q = I``, the
+    periodic Lyapunov equation ``P_i = I + A_i' P_(i+1) A_i``), ``rho`` (``q = 1`` at the
+    expected ``d P d`` of a deviation ``HOLD_SCALE * HOLD_WEIGHTS * N(0, 1)``), gains ``K = 0``
+    and ``hold_action``: near the orbit the controller holds the constant."""
+    orb = periodic_orbit(env_id, period, action, env_kwargs=env_kwargs, seed=seed)
+    if not np.abs(orb.multipliers).max() < 1.0:
+        raise ValueError(f"periodic_cost: the period-{period} orbit at a = {action:g} is not "
+                         f"stable (|multipliers| {np.abs(orb.multipliers).round(3).tolist()})")
+    k = len(orb.points)
+    P = np.stack([np.eye(4)] * k)
+    for _ in range(10_000):
+        new = np.stack([np.eye(4) + orb.A[i].T @ P[(i + 1) % k] @ orb.A[i] for i in range(k)])
+        done = np.abs(new - P).max() <= 1e-12 * np.abs(new).max()
+        P = new
+        if done:
+            break
+    P = 0.5 * (P + P.transpose(0, 2, 1))
+    w2 = (HOLD_SCALE * HOLD_WEIGHTS) ** 2
+    rho = float(np.mean([(np.diag(Pi) * w2).sum() for Pi in P]))
+    return {"x_star": orb.points.tolist(), "P": P.tolist(), "rho": rho,
+            "K": np.zeros((k, 4)).tolist(), "hold_action": float(action), "period": k,
+            "section_residual": orb.residual,
+            "multipliers": np.abs(orb.multipliers).round(6).tolist()}
+
+
 
 class OrbitReward:
     """The reward ``exp(-q(x))`` of section states ``x``, ``q = d P d / rho`` the scaled LQR
     cost-to-go of the deviation ``d = x - x*`` (:func:`lqr_cost`), and the features of the
-    value net (the scaled deviation and ``log q``)."""
+    value net (the scaled deviation and ``log q``). For an orbit of several section states
+    (:func:`periodic_cost`: ``x_star`` (k, 4), ``P`` (k, 4, 4)) ``q`` is the least over them
+    (:meth:`nearest` names which) and the deviation of the features is from the first."""
 
     def __init__(self, model: dict[str, Any]):
         self.xs = np.asarray(model["x_star"], float)
         self.P = np.asarray(model["P"], float)
         self.rho = float(model["rho"])
         self.scale = np.asarray(model["scale"], float) if "scale" in model else np.ones(4)
+        self.points = self.xs.reshape(-1, 4)
+        self.Ps = self.P.reshape(-1, 4, 4)
+        if len(self.points) != len(self.Ps):
+            raise ValueError(f"OrbitReward: {len(self.points)} orbit states but "
+                             f"{len(self.Ps)} cost matrices")
+
+    def _qs(self, X: np.ndarray) -> np.ndarray:
+        """``q`` of every orbit state, (..., k)."""
+        return np.stack([np.einsum("...i,ij,...j->...", X - x, P, X - x) / self.rho
+                         for x, P in zip(self.points, self.Ps)], axis=-1)
 
     def q(self, X: np.ndarray) -> np.ndarray:
-        d = X - self.xs
-        return np.einsum("...i,ij,...j->...", d, self.P, d) / self.rho
+        if self.xs.ndim == 1:  # one orbit state: the period-1 arithmetic, to the last bit
+            d = X - self.xs
+            return np.einsum("...i,ij,...j->...", d, self.P, d) / self.rho
+        return self._qs(X).min(axis=-1)
+
+    def nearest(self, X: np.ndarray) -> np.ndarray:
+        """The index of the orbit state of least ``q`` (0 for a period-1 orbit)."""
+        if self.xs.ndim == 1:
+            return np.zeros(np.shape(X)[:-1], dtype=np.int64)
+        return self._qs(X).argmin(axis=-1)
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         return np.exp(-self.q(X))
 
     def features(self, X: np.ndarray) -> np.ndarray:
-        z = (X - self.xs) / self.scale
+        z = (X - self.points[0]) / self.scale
         lq = np.log(self.q(X) + 1e-6)[..., None] / 5.0
         return np.concatenate([z, lq], axis=-1).astype(np.float32)
 
@@ -138,6 +194,8 @@ class FVIController:
         if not (np.isfinite(self.hold_q) and self.hold_q >= 0):
             raise ValueError(f"FVIController: hold_q must be a number >= 0, got {hold_q!r}")
         self.K = np.asarray(model["K"], float) if "K" in model else None
+        #: the action held near an orbit of several states (a stable one held by a constant)
+        self.hold_action = float(model.get("hold_action", 0.0))
         if self.hold_q > 0 and self.K is None:
             raise ValueError("FVIController: hold_q needs the section LQR's gain 'K' in the "
                              "model (agents.fvi writes it to model.json)")
@@ -147,6 +205,15 @@ class FVIController:
         self.rng = np.random.default_rng([seed, 17])
         self.core = self.beat = None
         self._layers = None
+
+    def hold_law(self, x: np.ndarray) -> np.ndarray:
+        """The action near the orbit, ``clip(hold_action - K_i (x - x*_i), -1, 1)`` at the
+        nearest orbit state ``i`` (the section LQR of a period-1 orbit: ``-K (x - x*)``)."""
+        if self.K.ndim == 1:  # the period-1 arithmetic, to the last bit
+            return np.clip(-(x - self.rew.xs) @ self.K, -1.0, 1.0)
+        i = self.rew.nearest(x)
+        d = x - self.rew.points[i]
+        return np.clip(self.hold_action - (d * self.K[i]).sum(-1), -1.0, 1.0)
 
     def value(self, X: np.ndarray) -> np.ndarray:
         """The learned value of section states ``X`` (..., 4), row by row in float64
@@ -198,7 +265,7 @@ class FVIController:
         if self.hold_q > 0:  # near the orbit: the section LQR on the sensed section state
             x = snap["S"][:, SECTION_IDX]
             near = self.rew.q(x) < self.hold_q
-            a = np.where(near, np.clip(-(x - self.rew.xs) @ self.K, -1.0, 1.0), a)
+            a = np.where(near, self.hold_law(x), a)
         if self.explore_eps:
             r = self.rng.random(a.size) < self.explore_eps
             a[r] = self.rng.uniform(-1, 1, int(r.sum()))

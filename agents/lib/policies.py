@@ -362,7 +362,7 @@ class TablePolicy(Policy):
         self.model, self.folder = model, d
         self.name = "table"
         self.env_id = model.get("env_id", "LCEBalloonJumpCycle-v0")
-        self.env_kwargs = {}
+        self.env_kwargs = dict(model.get("env_kwargs", {}))
         meta_p = d / "meta.json"
         self.meta = json.loads(meta_p.read_text()) if meta_p.is_file() else {}
         filt = ("" if self.sensor_noise is None else
@@ -421,6 +421,7 @@ def load_policy(path: str | Path, *, trust_pickle: bool = False) -> Policy:
                 f"simulator) on a value from fitted value iteration, round "
                 f"{best.get('round', '?')} of {len(meta.get('rounds', []))}, "
                 f"{meta.get('wall_seconds_total', float('nan')) / 60:.1f} min")
-        return PlannerPolicy("fvi", env_id, {}, lambda n: FVIController.load(d), desc)
+        return PlannerPolicy("fvi", env_id, dict(model.get("env_kwargs", {})),
+                             lambda n: FVIController.load(d), desc)
     raise FileNotFoundError(f"{d}: neither model.zip (agents.train) nor model.json (agents.fvi) "
                             f"is there")

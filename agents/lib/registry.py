@@ -327,8 +327,13 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path
 
         d = own.get("fvi", alias.get("fvi"))
         base = load_policy(d)
-        s = (f"{base.description}; the section LQR where the sensed q < {FVI_HOLD_Q:g} "
-             f"(K = [{', '.join(f'{k:.0f}' for k in FVIController.load(d).K)}])")
+        fv = FVIController.load(d)
+        if fv.K.ndim == 1:
+            s = (f"{base.description}; the section LQR where the sensed q < {FVI_HOLD_Q:g} "
+                 f"(K = [{', '.join(f'{k:.0f}' for k in fv.K)}])")
+        else:  # a stable orbit held by a constant
+            s = (f"{base.description}; the constant a = {fv.hold_action:g} where the sensed "
+                 f"q < {FVI_HOLD_Q:g} (a stable period-{len(fv.K)} orbit)")
         return (PlannerPolicy("fvi_lqr", base.env_id, base.env_kwargs,
                               lambda n: FVIController.load(d, hold_q=FVI_HOLD_Q), s),
                 s, _files_hash(list(d.iterdir())) + f"/hold{FVI_HOLD_Q:g}")

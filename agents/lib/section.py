@@ -18,7 +18,7 @@ from lce_jump_env.envs.tasks import ORBIT_2505
 
 from .lqr import dlqr
 
-__all__ = ["SectionModel", "section_model", "SECTION_COLUMNS"]
+__all__ = ["SectionModel", "section_model", "PeriodicOrbit", "periodic_orbit", "SECTION_COLUMNS"]
 
 
 @dataclass
@@ -97,3 +97,103 @@ def section_model(env_id: str = "LCEBalloonJumpCycle-v0", x0=None, q: float = 1.
     Kg, _ = dlqr(A, B, q * np.eye(4), np.array([[r]]))
     venv.close()
     return SectionModel(x_star=x, A=A, B=B, K=Kg.ravel(), residual=res, cols=tuple(cols))
+
+
+@dataclass
+class PeriodicOrbit:
+    """A period-``k`` orbit of the r-max section map under a constant action: its ``k`` section
+    states ``points`` (k, 4) (``points[i + 1] = F(points[i], action)``), the Jacobians ``A``
+    (k, 4, 4) of the map at each, the Newton residual of ``F^k`` and the multipliers (the
+    eigenvalues of ``A[k-1] ... A[0]``)."""
+
+    points: np.ndarray
+    A: np.ndarray
+    action: float
+    residual: float
+    multipliers: np.ndarray
+
+
+def periodic_orbit(env_id: str = "LCEBalloonJumpCycle-v0", period: int = 2, action: float = -0.8,
+                   env_kwargs: dict | None = None, x0=None, seed: int = 0, n: int = 64,
+                   eps: float = 1e-6) -> PeriodicOrbit:
+    """Newton on ``F^period`` of the r-max section map at the constant ``action`` (copies of the
+    env's batch, finite differences). Without ``x0`` the start is found by running the constant
+    from ``n`` seeded starts (``seed``..) for most of an episode and taking the row whose section
+    state repeats best after ``period`` beats and not after fewer (the attractor most of the
+    basins lead to fastest). ``ValueError`` if no row settles on such an orbit."""
+    import gymnasium as gym
+
+    from lce_jump_env.params import check_number
+
+    k = check_number("period", period, integer=True, low=1)
+    u = check_number("action", action, low=-1.0, high=1.0)
+    cols, zero = SECTION_COLUMNS["cycle"]
+    cols_l = list(cols)
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                        **(env_kwargs or {}))
+    src = plant_of(venv, "periodic_orbit")
+    try:
+        if src.settings.decision != "cycle":
+            raise ValueError(f"{env_id}: periodic_orbit needs decision='cycle'")
+        venv.reset(seed=seed)
+        if x0 is None:
+            steps = int(gym.spec(env_id).max_episode_steps) - 2
+            X = []
+            for _ in range(steps):
+                venv.step(np.full((n, 1), u, np.float32))
+                X.append(src.states()[:, cols_l].copy())
+            X = np.array(X)
+            rep = np.abs(X[-1] - X[-1 - k]).max(1)
+            shorter = np.min([np.abs(X[-1] - X[-1 - j]).max(1) for j in range(1, k)], axis=0) \
+                if k > 1 else np.full(n, np.inf)
+            cand = np.flatnonzero((rep < 1e-3) & (shorter > 1e-2))
+            if not cand.size:
+                raise ValueError(f"periodic_orbit: none of {n} runs at a = {u:g} settles on a "
+                                 f"period-{k} orbit; pass x0")
+            row = int(cand[np.argmin(rep[cand])])
+            x = X[-1, row].copy()
+        else:
+            row = 0
+            x = np.asarray(x0, float).copy()
+            if x.shape != (4,):
+                raise ValueError(f"x0 must be a section state of 4 numbers, got shape {x.shape}")
+        base = src.snapshot([row])
+        sim = src.clone([row], 6, parallel=False)
+
+        def F(Xs: np.ndarray) -> np.ndarray:
+            m = len(Xs)
+            sim.restore(base, slice(0, m), np.zeros(m, dtype=np.int64))
+            S = sim.states()
+            S[:m, cols_l] = Xs
+            S[:m, zero] = 0.0
+            sim.set_state(S)
+            sim.step(np.full(m, u, np.float32), slice(0, m))
+            if not sim.ok[:m].all():
+                raise ValueError(f"periodic_orbit: the section map could not be simulated from "
+                                 f"{Xs[0].tolist()}")
+            return sim.states()[:m][:, cols_l].copy()
+
+        def jac(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            FX = F(np.vstack([x] + [x + eps * np.eye(4)[i] for i in range(4)]))
+            return FX[0], ((FX[1:] - FX[0]) / eps).T
+
+        res = np.inf
+        for _ in range(30):
+            pts, Js, y = [], [], x
+            for _ in range(k):
+                pts.append(y)
+                y, J = jac(y)
+                Js.append(J)
+            M = np.eye(4)
+            for J in Js:
+                M = J @ M
+            res = float(np.abs(y - x).max())
+            if res < 1e-11:
+                break
+            x = x - np.linalg.solve(M - np.eye(4), y - x)
+        if not res < 1e-8:
+            raise ValueError(f"periodic_orbit: Newton did not converge (residual {res:.1e})")
+        return PeriodicOrbit(points=np.array(pts), A=np.array(Js), action=u, residual=res,
+                             multipliers=np.linalg.eigvals(M))
+    finally:
+        venv.close()
