@@ -49,3 +49,28 @@ def test_the_table_policy_reaches_period_1_from_the_chaos_where_every_constant_f
     c = np.array([bool(o.success) for o in run_episodes(const, seeds)])
     assert c.sum() == 0
     assert s.mean() >= 0.85, s.mean()  # 95 % on all 200 (docs/benchmark_additions/table)
+
+
+def test_the_table_policy_keeps_period_1_with_phi_unobserved():
+    """With phi unobserved (it reads its scaled centre) the shipped table policy's filter
+    predicts it: 64 seeds land as without (95 % on all 200 in docs/benchmark_additions/table);
+    without the filter the same table lands none."""
+    from agents.lib.beattable import TableLookahead
+
+    pol = _model("table_period1_cycle")
+    assert pol.sensor_noise is not None
+    seeds = list(range(EVAL_SEED, EVAL_SEED + 64))
+    kw = {"observe_phi": False}
+    s = np.array([bool(o.success) for o in run_episodes(pol, seeds, env_kwargs=kw)])
+    assert s.mean() >= 0.85, s.mean()
+
+    class Unfiltered(type(pol)):
+        def __init__(self, base):
+            self.__dict__.update(base.__dict__)
+
+        def batch(self, n):
+            return TableLookahead(self.table, self._fvi, self.hold_q, None)
+
+    u = np.array([bool(o.success) for o in run_episodes(Unfiltered(pol), seeds[:16],
+                                                        env_kwargs=kw)])
+    assert u.sum() == 0
