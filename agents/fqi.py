@@ -54,8 +54,8 @@ from .lib.lookahead import plant_for_fvi
 from .lib.provenance import export_files
 from .lib.policies import QPolicy
 from .lib.qpolicy import beat_transitions, q_net, section_features
-from .lib.settings import (check_fitting_settings, check_levels, open_run, run_meta,
-                           settings_from_dict)
+from .lib.settings import (check_fitting_settings, check_levels, load_settings_file, open_run,
+                           run_meta, settings_from_dict)
 
 __all__ = ["FQIConfig", "load_config", "train", "export"]
 
@@ -305,22 +305,7 @@ def export(run: str | Path, dest: str | Path) -> Path:
 def load_config(path: str | None) -> dict[str, Any]:
     """The FQIConfig settings of a YAML file: a flat mapping, or the RL Zoo layout (one block
     under the env id, which becomes ``env_id``)."""
-    if path is None:
-        return {}
-    import yaml
-
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"config {path!r} not found")
-    d = yaml.safe_load(p.read_text()) or {}
-    if not isinstance(d, dict):
-        raise ValueError(f"{path}: expected a mapping of FQIConfig settings, got "
-                         f"{type(d).__name__}")
-    if len(d) == 1:  # the RL Zoo layout: one block under the env id
-        (key, block), = d.items()
-        if isinstance(block, dict) and "env_id" not in block and "-v" in str(key):
-            return {"env_id": str(key), **block}
-    return d
+    return load_settings_file(path, "FQIConfig")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -52,7 +52,8 @@ from .lib.compat import moved_names
 from .lib.lookahead import (OneBeat, OrbitReward, check_cycle_env, plant_for_fvi, predict_value,
                             value_net)
 from .lib.provenance import export_files
-from .lib.settings import check_fitting_settings, open_run, run_meta, settings_from_dict
+from .lib.settings import (check_fitting_settings, load_settings_file, open_run, run_meta,
+                           settings_from_dict)
 
 __all__ = ["FVIConfig", "train", "export", "hold_window"]
 
@@ -390,8 +391,11 @@ def speed(model_dir: str | Path = "agents/models/fvi_period1_cycle", episodes: i
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.fvi", description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="runs/fvi_period1_cycle", help="run folder")
+    ap.add_argument("--config", help="a YAML file of FVIConfig settings (flat, or the RL Zoo "
+                                     "layout), e.g. configs/fvi_period2_cycle.yaml")
     ap.add_argument("--env", default=None, help="env id (default LCEBalloonJumpCycle-v0, or the run's)")
-    ap.add_argument("--rounds", type=int, default=FVIConfig.rounds)
+    ap.add_argument("--rounds", type=int, default=None,
+                    help=f"rounds in all (default: the config's, the run's or {FVIConfig.rounds})")
     ap.add_argument("--seed", type=int, default=None, help="training seed (default 0, or the run's)")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="other FVIConfig settings, e.g. --set gamma=0.9 n_near=4000")
@@ -435,14 +439,15 @@ def main(argv: list[str] | None = None) -> int:
         k, v = item.split("=", 1)
         kw[k] = json.loads(v) if v.strip()[:1] in "-0123456789.tf[{" else v
     stored = Path(args.out) / "config.json"
+    rounds = {} if args.rounds is None else {"rounds": args.rounds}
     try:
-        given = {k: v for k, v in (("env_id", args.env), ("seed", args.seed)) if v is not None}
+        given = {**load_settings_file(args.config, "FVIConfig"),
+                 **{k: v for k, v in (("env_id", args.env), ("seed", args.seed)) if v is not None}}
         if stored.is_file():  # a rerun continues with the run's own settings
-            cfg = FVIConfig.from_dict({**json.loads(stored.read_text()), **given, **kw,
-                                       "rounds": args.rounds})
+            cfg = FVIConfig.from_dict({**json.loads(stored.read_text()), **given, **kw, **rounds})
         else:
-            cfg = FVIConfig.from_dict({**given, **kw, "rounds": args.rounds})
-    except (TypeError, ValueError) as e:
+            cfg = FVIConfig.from_dict({**given, **kw, **rounds})
+    except (TypeError, ValueError, FileNotFoundError) as e:
         ap.error(str(e))
     import torch
 

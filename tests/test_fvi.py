@@ -255,3 +255,25 @@ def test_bad_orbits_are_refused(orbit, err):
         fvi.FVIConfig(orbit=orbit)
     with pytest.raises(TypeError, match="env_kwargs"):
         fvi.FVIConfig(env_kwargs=[1])
+
+
+def test_the_cli_reads_a_zoo_layout_config(tmp_path, capsys):
+    import yaml
+
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump({"LCEBalloonJumpCycle-v0": {
+        **TINY, "env_kwargs": P2_ENV, "orbit": {"period": 2, "action": -0.8}, "rounds": 1}}))
+    out = tmp_path / "run"
+    assert fvi.main(["--config", str(cfg), "--out", str(out)]) == 0
+    c = json.loads((out / "config.json").read_text())
+    assert c["env_kwargs"] == P2_ENV and c["rounds"] == 1 and c["hidden"] == TINY["hidden"]
+    shipped = Path(__file__).resolve().parents[1] / "configs" / "fvi_period2_cycle.yaml"
+    from agents.lib.settings import load_settings_file
+
+    assert fvi.FVIConfig.from_dict(load_settings_file(str(shipped), "FVIConfig")).orbit == \
+        {"period": 2, "action": -0.8}
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("- 1\n- 2\n")
+    with pytest.raises(SystemExit) as e:
+        fvi.main(["--config", str(bad), "--out", str(tmp_path / "r2")])
+    assert e.value.code == 2 and "mapping of FVIConfig" in capsys.readouterr().err

@@ -102,3 +102,24 @@ def check_levels(name: str, levels: Any) -> None:
         raise ValueError(f"{name} must be at least two distinct actions, got {levels!r}")
     for a in levels:
         check_number(name, a, low=-1.0, high=1.0)
+
+
+def load_settings_file(path: str | None, what: str) -> dict[str, Any]:
+    """The ``what`` settings (a config class's name, for the errors) of a YAML file: a flat
+    mapping, or the RL Zoo layout (one block under the env id, which becomes ``env_id``)."""
+    if path is None:
+        return {}
+    import yaml
+
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"config {path!r} not found")
+    d = yaml.safe_load(p.read_text()) or {}
+    if not isinstance(d, dict):
+        raise ValueError(f"{path}: expected a mapping of {what} settings, got "
+                         f"{type(d).__name__}")
+    if len(d) == 1:  # the RL Zoo layout: one block under the env id
+        (key, block), = d.items()
+        if isinstance(block, dict) and "env_id" not in block and "-v" in str(key):
+            return {"env_id": str(key), **block}
+    return d
