@@ -74,3 +74,34 @@ def test_the_table_policy_keeps_period_1_with_phi_unobserved():
     u = np.array([bool(o.success) for o in run_episodes(Unfiltered(pol), seeds[:16],
                                                         env_kwargs=kw)])
     assert u.sum() == 0
+
+
+def test_the_period_2_table_policy_lands_true_period_2_where_the_best_constant_lands_half():
+    """64 seeds of period2_cycle (from the chaos at I = 0.51): the shipped table policy lands
+    (nearly) all on the period-2 orbit of a = -0.8 (its returns alternate: not period 1, which
+    the task's criterion would also count), the best constant (a = -0.8) about half; paired."""
+    from scipy.stats import binomtest
+
+    from agents.lib.controllers import rollout
+
+    pol = _model("table_period2_cycle")
+    assert not pol.needs_simulator and pol.env_kwargs == {"task_kwargs": {"period": 2}}
+    seeds0, n = EVAL_SEED, 64
+    eps = rollout(pol.env_id, pol.batch(n), seeds0, n, env_kwargs=pol.env_kwargs)
+    s = np.array([bool(e.success) for e in eps])
+    alternating = np.array([np.abs(np.diff(e.apex[-10:])).min() > 0.5 for e in eps])
+    assert s.mean() >= 0.9, s.mean()
+    assert alternating[s].all()
+
+    class Const:
+        def reset(self, seeds):
+            pass
+
+        def act_batch(self, obs, infos=None):
+            return np.full((len(obs), 1), -0.8)
+
+    c = np.array([bool(e.success) for e in rollout(pol.env_id, Const(), seeds0, n,
+                                                    env_kwargs=pol.env_kwargs)])
+    assert 0.2 < c.mean() < 0.8, c.mean()
+    only_t, only_c = int((s & ~c).sum()), int((c & ~s).sum())
+    assert binomtest(only_t, only_t + only_c).pvalue < 0.01, (only_t, only_c)

@@ -365,6 +365,9 @@ class TablePolicy(Policy):
         self.env_kwargs = dict(model.get("env_kwargs", {}))
         meta_p = d / "meta.json"
         self.meta = json.loads(meta_p.read_text()) if meta_p.is_file() else {}
+        hold = ("the section LQR" if self._fvi.K.ndim == 1 else
+                f"the constant a = {self._fvi.hold_action:g} (a stable period-{len(self._fvi.K)} "
+                f"orbit)")
         filt = ("" if self.sensor_noise is None else
                 f"; the state estimated by a Kalman filter on the table's own prediction "
                 f"(sensor noise {self.sensor_noise:g} assumed)")
@@ -372,7 +375,7 @@ class TablePolicy(Policy):
             f"fvi's lookahead ({self.table.n_candidates} actions) through a table of the beat "
             f"({len(self.table)} states: exact successors and Jacobians, the nearest one's "
             f"local-linear prediction), round {model.get('table_round', '?')} of "
-            f"{len(self.meta.get('rounds', []))}; the section LQR where the estimated "
+            f"{len(self.meta.get('rounds', []))}; {hold} where the estimated "
             f"q < {self.hold_q:g}{filt}")
 
     def forward(self, obs: np.ndarray) -> np.ndarray:
@@ -416,7 +419,9 @@ def load_policy(path: str | Path, *, trust_pickle: bool = False) -> Policy:
         env_id = model.get("env_id", "LCEBalloonJumpCycle-v0")
         FVIController.load(d)  # fail here, not at the first episode
         meta = json.loads((d / "meta.json").read_text()) if (d / "meta.json").is_file() else {}
-        best = max(meta.get("rounds", [{}]), key=lambda r: r.get("eval_success", -1))
+        # the round of best_value.pt: the last of the best evaluations (agents.fvi saves on >=)
+        best = max(meta.get("rounds", [{}]),
+                   key=lambda r: (r.get("eval_success", -1), r.get("round", -1)))
         desc = (f"one-step lookahead ({model.get('n_candidates', '?')} actions x 1 beat on the "
                 f"simulator) on a value from fitted value iteration, round "
                 f"{best.get('round', '?')} of {len(meta.get('rounds', []))}, "
