@@ -94,6 +94,13 @@ def test_every_block_of_every_shipped_config_loads():
 
             assert FQIConfig.from_dict(load_fqi(str(f))).env_id in yaml.safe_load(f.read_text())
             continue
+        if f.name.startswith("fvi"):  # agents.fvi's settings
+            from agents.fvi import FVIConfig
+            from agents.lib.settings import load_settings_file
+
+            cfg = FVIConfig.from_dict(load_settings_file(str(f), "FVIConfig"))
+            assert cfg.env_id in yaml.safe_load(f.read_text())
+            continue
         algo = "sac" if f.name.startswith("sac") else "ppo"
         for env_id in yaml.safe_load(f.read_text()):
             cfg = load_config(f, algo, env_id)

@@ -277,3 +277,30 @@ def test_the_cli_reads_a_zoo_layout_config(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         fvi.main(["--config", str(bad), "--out", str(tmp_path / "r2")])
     assert e.value.code == 2 and "mapping of FVIConfig" in capsys.readouterr().err
+
+
+def test_an_orbit_that_is_not_there_or_not_stable_is_refused():
+    from agents.lib.lookahead import periodic_cost
+    from agents.lib.section import periodic_orbit
+
+    # a = 0 is chaotic: no run settles on a period-2 orbit
+    with pytest.raises(ValueError, match="settles on a period-2 orbit"):
+        periodic_orbit(action=0.0, n=8)
+    with pytest.raises(ValueError, match="action"):
+        periodic_orbit(action=1.5)
+    # the period-1 orbit at a = 0 (multiplier -2.34) is found from its start, and refused as
+    # a constant-held target: it is unstable
+    from lce_jump_env.envs.tasks import ORBIT_2505
+
+    x0 = np.array(ORBIT_2505)[[0, 1, 2, 4]]
+    orb = periodic_orbit(period=1, action=0.0, x0=x0)
+    assert orb.residual < 1e-10 and np.abs(orb.multipliers).max() > 2.0
+    import agents.lib.lookahead as la
+
+    real = la.periodic_orbit
+    la.periodic_orbit = lambda *a, **k: orb
+    try:
+        with pytest.raises(ValueError, match="not stable"):
+            periodic_cost("LCEBalloonJumpCycle-v0", 1, 0.0)
+    finally:
+        la.periodic_orbit = real
