@@ -35,6 +35,29 @@ class SectionModel:
     cols: tuple[int, ...] = SECTION_COLUMNS["cycle"][0]
 
 
+def _section_map(src, row: int, cols: list[int], zero: int, who: str):
+    """``F(X, U)``: one beat of the section map from section states ``X`` (m, 4) under the
+    actions ``U`` (m,), on a serial clone of row ``row`` of the plant ``src`` (its other state
+    as at the section; the coordinate ``zero`` that the section fixes at 0)."""
+    base = src.snapshot([row])
+    sim = src.clone([row], 6, parallel=False)
+
+    def F(X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        m = len(X)
+        sim.restore(base, slice(0, m), np.zeros(m, dtype=np.int64))
+        S = sim.states()
+        S[:m, cols] = X
+        S[:m, zero] = 0.0
+        sim.set_state(S)
+        sim.step(np.asarray(U).astype(np.float32), slice(0, m))
+        if not sim.ok[:m].all():  # a failed row keeps its state: a false fixed point
+            raise ValueError(f"{who}: the section map could not be simulated from "
+                             f"{X[0].tolist()} (a numerical failure; not a physical state?)")
+        return sim.states()[:m][:, cols].copy()  # C order: the same LQR to the last bit
+
+    return F
+
+
 def section_model(env_id: str = "LCEBalloonJumpCycle-v0", x0=None, q: float = 1.0,
                   r: float = 1e-4, eps: float = 1e-6,
                   env_kwargs: dict | None = None) -> SectionModel:
@@ -67,21 +90,7 @@ def section_model(env_id: str = "LCEBalloonJumpCycle-v0", x0=None, q: float = 1.
         s0 = np.zeros(5)
         s0[cols_l] = x
         venv.reset(seed=0, options={"state": s0.tolist(), "warmup": 0.0})
-    base = src.snapshot([0])
-    sim = src.clone([0], 6, parallel=False)
-
-    def F(X: np.ndarray, U: np.ndarray) -> np.ndarray:
-        m = len(X)
-        sim.restore(base, slice(0, m), np.zeros(m, dtype=np.int64))
-        S = sim.states()
-        S[:m, cols_l] = X
-        S[:m, zero] = 0.0
-        sim.set_state(S)
-        sim.step(U.astype(np.float32), slice(0, m))
-        if not sim.ok[:m].all():  # a failed row keeps its state: a false fixed point
-            raise ValueError(f"section_model: the section map could not be simulated from "
-                             f"{X[0].tolist()} (a numerical failure; not a physical state?)")
-        return sim.states()[:m][:, cols_l].copy()  # C order: the same LQR to the last bit
+    F = _section_map(src, 0, cols_l, zero, "section_model")
 
     res = np.inf
     for _ in range(20):
@@ -157,21 +166,10 @@ def periodic_orbit(env_id: str = "LCEBalloonJumpCycle-v0", period: int = 2, acti
             x = np.asarray(x0, float).copy()
             if x.shape != (4,):
                 raise ValueError(f"x0 must be a section state of 4 numbers, got shape {x.shape}")
-        base = src.snapshot([row])
-        sim = src.clone([row], 6, parallel=False)
+        step = _section_map(src, row, cols_l, zero, "periodic_orbit")
 
         def F(Xs: np.ndarray) -> np.ndarray:
-            m = len(Xs)
-            sim.restore(base, slice(0, m), np.zeros(m, dtype=np.int64))
-            S = sim.states()
-            S[:m, cols_l] = Xs
-            S[:m, zero] = 0.0
-            sim.set_state(S)
-            sim.step(np.full(m, u, np.float32), slice(0, m))
-            if not sim.ok[:m].all():
-                raise ValueError(f"periodic_orbit: the section map could not be simulated from "
-                                 f"{Xs[0].tolist()}")
-            return sim.states()[:m][:, cols_l].copy()
+            return step(Xs, np.full(len(Xs), u))
 
         def jac(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             FX = F(np.vstack([x] + [x + eps * np.eye(4)[i] for i in range(4)]))
