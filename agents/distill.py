@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
 import sys
 import time
 from dataclasses import asdict, dataclass
@@ -51,7 +50,7 @@ from lce_jump_env.params import check_number
 from .lib.config import dump_yaml, load_config
 from .lib.features import wrapper_transform
 from .lib.lookahead import FVIController
-from .lib.provenance import provenance
+from .lib.provenance import command_line, provenance
 from .lib.settings import settings_from_dict
 from .lib.metrics import strict_json
 
@@ -358,8 +357,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                             obs_noise=args.obs_noise, rounds=args.rounds, n_envs=args.n_envs,
                             tau=args.tau, epochs=args.epochs, eval_episodes=args.eval_episodes,
                             seed=args.seed)
-        cmd = "python -m agents.distill " + " ".join(
-            shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
+        cmd = command_line("agents.distill", argv)
         meta = train(cfg, args.out, progress=not args.no_progress_bar, command=cmd)
     except (ValueError, TypeError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)

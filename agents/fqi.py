@@ -38,8 +38,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
-import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -51,7 +49,7 @@ from lce_jump_env.params import check_number
 from lce_jump_env.plant import section_columns
 
 from .lib.lookahead import plant_for_fvi
-from .lib.provenance import export_files
+from .lib.provenance import command_line, export_files
 from .lib.policies import QPolicy
 from .lib.qpolicy import beat_transitions, q_net, section_features
 from .lib.settings import (check_fitting_settings, check_levels, load_settings_file, open_run,
@@ -330,8 +328,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.config and cpath.is_file():  # continue a run with its own settings
         d = {**json.loads(cpath.read_text()), **d}
     cfg = FQIConfig.from_dict(d)
-    cmd = "python -m agents.fqi " + " ".join(shlex.quote(a) for a in
-                                              (sys.argv[1:] if argv is None else argv))
+    cmd = command_line("agents.fqi", argv)
     meta = train(cfg, args.out, progress=not args.no_progress, command=cmd)
     print(json.dumps({"status": meta.get("status"), "best_eval": meta.get("best_eval"),
                       "rounds": len(meta["rounds"]),

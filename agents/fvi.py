@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -51,7 +50,7 @@ from .lib import lookahead
 from .lib.compat import moved_names
 from .lib.lookahead import (OneBeat, OrbitReward, check_cycle_env, plant_for_fvi, predict_value,
                             value_net)
-from .lib.provenance import export_files
+from .lib.provenance import command_line, export_files
 from .lib.settings import (check_fitting_settings, load_settings_file, open_run, run_meta,
                            settings_from_dict)
 
@@ -452,8 +451,7 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     torch.set_num_threads(max(1, min(2, torch.get_num_threads())))
-    cmd = "python -m agents.fvi " + " ".join(shlex.quote(a) for a in (argv if argv is not None
-                                                                       else sys.argv[1:]))
+    cmd = command_line("agents.fvi", argv)
     try:
         meta = train(cfg, args.out, command=cmd)
     except ValueError as e:

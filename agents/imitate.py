@@ -25,7 +25,6 @@ command skips the rounds on disk (Ctrl-C loses at most the round in progress).
 from __future__ import annotations
 
 import argparse
-import shlex
 import sys
 import time
 from pathlib import Path
@@ -34,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from .lib.config import ConfigError, dump_yaml, load_config
-from .lib.provenance import provenance
+from .lib.provenance import command_line, provenance
 from .lib.tasks import task_of
 from .lib.metrics import strict_json
 from .lib import mpc as planner
@@ -246,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
     th.manual_seed(args.seed)
     run = Path(args.run_dir or Path("runs") / f"dagger_{args.env}_s{args.seed}")
     (run / "dagger").mkdir(parents=True, exist_ok=True)
-    cmd = "python -m agents.imitate " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
+    cmd = command_line("agents.imitate", argv)
     with open(run / "command.txt", "a") as f:
         f.write(cmd + "\n")
     task = task_of(cfg.env_id, cfg.env_kwargs)

@@ -35,9 +35,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
 import shutil
-import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -50,7 +48,7 @@ from lce_jump_env.plant import SECTION_IDX
 
 from .lib.beattable import (TABLE_FILE, BeatTable, TableLookahead, best_candidate, save_rows,
                              table_rows)
-from .lib.provenance import export_files, read_model_json
+from .lib.provenance import command_line, export_files, read_model_json
 from .lib.settings import open_run, run_meta, settings_from_dict
 
 __all__ = ["TableConfig", "train", "export"]
@@ -300,8 +298,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if val is not None:
             d[key] = val
     cfg = TableConfig.from_dict(d)
-    cmd = "python -m agents.tabulate " + " ".join(shlex.quote(a) for a in
-                                                  (sys.argv[1:] if argv is None else argv))
+    cmd = command_line("agents.tabulate", argv)
     meta = train(cfg, args.out, progress=not args.no_progress, command=cmd)
     print(json.dumps({"status": meta.get("status"), "best_eval_success": meta.get("best_eval_success"),
                       "rounds": len(meta["rounds"]),

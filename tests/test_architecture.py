@@ -235,3 +235,13 @@ def test_every_shipped_model_loads_without_a_deprecation_warning():
         for d in folders:
             pol = agents.load_policy(d)
             assert pol.env_id.startswith("LCEBalloonJump")
+
+
+def test_a_scripts_command_line_is_quoted_for_a_shell():
+    import shlex
+
+    from agents.lib.provenance import command_line
+
+    cmd = command_line("agents.fvi", ["--out", "runs/a b", "--set", 'orbit={"period": 2}'])
+    assert cmd.startswith("python -m agents.fvi ")
+    assert shlex.split(cmd)[3:] == ["--out", "runs/a b", "--set", 'orbit={"period": 2}']

@@ -7,11 +7,11 @@ import json
 import platform
 import subprocess
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import lce_jump_env
 
-__all__ = ["git_commit", "provenance", "export_files", "read_model_json"]
+__all__ = ["git_commit", "provenance", "export_files", "read_model_json", "command_line"]
 
 
 def git_commit() -> str:
@@ -65,3 +65,13 @@ def read_model_json(folder: str | Path, script: str) -> tuple[Path, dict[str, An
         return mj, json.loads(mj.read_text())
     except json.JSONDecodeError as e:
         raise ValueError(f"{mj} is not valid JSON: {e}") from None
+
+
+def command_line(module: str, argv: Sequence[str] | None = None) -> str:
+    """The command that ran a script, for its run's ``meta.json``: ``python -m <module>`` and
+    its arguments (``argv``, or the process's own), each quoted for a shell."""
+    import shlex
+    import sys
+
+    args = sys.argv[1:] if argv is None else argv
+    return f"python -m {module} " + " ".join(shlex.quote(a) for a in args)
