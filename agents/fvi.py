@@ -11,7 +11,8 @@ such a policy (``agents/benchmark_notes.md``). Here the environment's model is u
 planning RL uses it (Sutton & Barto, ch. 8; Ernst et al. 2005 for fitted iteration):
 
 - the state is the section state ``x = (y, ydot, r, phi)`` at a maximum of ``r``, where the
-  one-decision-per-cycle env (``decision='cycle'``) acts; ``x' = F(x, a)`` is one beat;
+  one-decision-per-cycle env (``decision='cycle'``) acts; ``x' = F(x, a)`` is one beat (or
+  ``(y, r, rdot, phi)`` at an apex, with ``env_kwargs={"decision": "apex"}``: one jump);
 - the reward is ``exp(-q(x')/rho)``, ``q`` the LQR cost-to-go of the deviation from the orbit
   and ``rho`` the ``q`` at which the LQR's action reaches the band's edge;
 - ``V`` (an MLP of the scaled deviation and ``log q``) is fitted to
@@ -43,13 +44,13 @@ from typing import Any, Sequence
 import numpy as np
 
 from lce_jump_env.params import check_number
-from lce_jump_env.plant import SECTION_IDX
 
 from .lib.controllers import rollout, section_model
 from .lib import lookahead
 from .lib.compat import moved_names
-from .lib.lookahead import (OneBeat, OrbitReward, check_cycle_env, plant_for_fvi, predict_value,
-                            value_net)
+from .lib.lookahead import (OneBeat, OrbitReward, check_cycle_env, check_section_env,
+                            plant_for_fvi, predict_value, value_net)
+from .lib.section import DEVIATION_WEIGHTS, full_states
 from .lib.provenance import command_line, export_files
 from .lib.settings import (check_fitting_settings, load_settings_file, open_run, run_meta,
                            settings_from_dict)
@@ -158,18 +159,21 @@ def _collect(env_id: str, n: int, seed: int, ctrl: Any = None, p_zero: float = 0
 
 def _near_orbit(env_id: str, xs: np.ndarray, n: int, seed: int,
                 env_kwargs: dict | None = None) -> dict[str, np.ndarray]:
-    """Snapshots of ``n`` section states near the orbit (deviations 1e-3 .. 1e-1; around each
-    of its states in turn when ``xs`` holds several)."""
+    """Snapshots of ``n`` section states near the orbit (deviations 1e-3 .. 1e-1 times
+    :data:`~agents.lib.section.DEVIATION_WEIGHTS`; around each of its states in turn when ``xs``
+    holds several)."""
     import gymnasium as gym
 
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                        **(env_kwargs or {}))
+    decision = plant_for_fvi(venv).settings.decision
+    cols = check_section_env(plant_for_fvi(venv), env_id)
     rng = np.random.default_rng([seed, 3])
-    sc = rng.choice([1e-3, 3e-3, 1e-2, 3e-2, 1e-1], n)[:, None] * np.array([1.0, 1.0, 0.3, 0.15])
+    sc = rng.choice([1e-3, 3e-3, 1e-2, 3e-2, 1e-1], n)[:, None] * DEVIATION_WEIGHTS[cols]
     pts = np.asarray(xs, float)
     centre = pts if pts.ndim == 1 else pts[np.arange(n) % len(pts)]
     X = centre + sc * rng.standard_normal((n, 4))
-    st = np.column_stack([np.maximum(X[:, 0], 0.0), X[:, 1], X[:, 2], np.zeros(n), X[:, 3]])
-    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
-                        **(env_kwargs or {}))
+    st = full_states(X, decision)
     venv.reset(seed=seed, options={"state": st, "warmup": 0.0})
     snap = plant_for_fvi(venv).snapshot()
     venv.close()
@@ -218,7 +222,7 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
     cpath.write_text(json.dumps(asdict(cfg), indent=2))
     venv = gym.make_vec(cfg.env_id, num_envs=1, vectorization_mode="vector_entry_point",
                         **cfg.env_kwargs)
-    check_cycle_env(plant_for_fvi(venv), cfg.env_id)
+    cols = check_section_env(plant_for_fvi(venv), cfg.env_id)
     settings = plant_for_fvi(venv).settings
     venv.close()
     #: wall_seconds_total counts every invocation from start to end (data, fits, evaluations)
@@ -240,7 +244,7 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
     else:
         orbit = (lookahead.periodic_cost(cfg.env_id, int(cfg.orbit["period"]),
                                          float(cfg.orbit["action"]), cfg.env_kwargs)
-                 if cfg.orbit else lookahead.lqr_cost(cfg.env_id))
+                 if cfg.orbit else lookahead.lqr_cost(cfg.env_id, cfg.env_kwargs))
         model = {**orbit, "gamma": cfg.gamma,
                  "n_candidates": cfg.n_candidates, "hidden": cfg.hidden, "env_id": cfg.env_id}
         if cfg.env_kwargs:
@@ -251,7 +255,7 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
             snaps.append(_near_orbit(cfg.env_id, np.asarray(model["x_star"]), cfg.n_near,
                                      cfg.seed * 1000 + 2, cfg.env_kwargs))
         snap = {k: np.concatenate([s[k] for s in snaps]) for k in snaps[0]}
-        X = snap["S"][:, SECTION_IDX].copy()
+        X = snap["S"][:, cols].copy()
         model["scale"] = X.std(axis=0).tolist()
         Xn, ok = beat(snap)
         net = value_net(cfg.hidden)
@@ -270,7 +274,7 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
                 snap = _collect(cfg.env_id, cfg.n_policy_envs, cfg.seed * 1000 + 100 + rnd, ctrl,
                                 env_kwargs=cfg.env_kwargs)
                 Xn2, ok2 = beat(snap)
-                X = np.concatenate([X, snap["S"][:, SECTION_IDX]])
+                X = np.concatenate([X, snap["S"][:, cols]])
                 Xn, ok = np.concatenate([Xn, Xn2]), np.concatenate([ok, ok2])
             loss = _fit(net, rew, X, Xn, ok, cfg, cfg.iters_first if rnd == 0 else cfg.iters, gen)
             net.eval()

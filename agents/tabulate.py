@@ -44,7 +44,6 @@ from typing import Any, Sequence
 import numpy as np
 
 from lce_jump_env.params import check_number
-from lce_jump_env.plant import SECTION_IDX
 
 from .lib.beattable import (TABLE_FILE, BeatTable, TableLookahead, best_candidate, save_rows,
                              table_rows)
@@ -120,7 +119,7 @@ def _collect(env_id: str, ctrl: Any, n: int, seed: int, hold_q: float, fvi: Any,
     settings = core.settings
     venv.close()
     snap = {k: np.concatenate([s[k] for s in snaps]) for k in snaps[0]}
-    far = fvi.rew.q(snap["S"][:, SECTION_IDX]) >= hold_q
+    far = fvi.rew.q(snap["S"][:, fvi.cols]) >= hold_q
     snap = {k: v[far] for k, v in snap.items()}
     return table_rows(snap, settings, fvi.cands)
 
@@ -165,14 +164,16 @@ def train(cfg: TableConfig, out: str | Path, progress: bool = True,
     out, cpath, mpath, finished = open_run(cfg, out)
     if finished is not None:
         return finished  # nothing to add: leave the run as it is
-    _, fmodel, wf = _fvi_model(cfg.value)
+    fvi0, fmodel, wf = _fvi_model(cfg.value)
+    fvi_cols = list(fvi0.cols)
     env_id = fmodel.get("env_id", "LCEBalloonJumpCycle-v0")
     env_kw = fmodel.get("env_kwargs", {})
     if not (out / "best_value.pt").is_file():
         shutil.copy2(wf, out / "best_value.pt")
     model = {**fmodel, "kind": "table", "hold_q": cfg.hold_q, "eps": cfg.eps,
              "value_from": str(cfg.value), "table": TABLE_FILE,
-             "features": "observation columns (y, ydot, r, phi)"}
+             "features": ("observation columns (y, ydot, r, phi)" if fvi_cols == [0, 1, 2, 4] else
+                          "the newest apex height and observation columns (r, rdot, phi)")}
     (out / "model.json").write_text(json.dumps(model, indent=2))
     cpath.write_text(json.dumps(asdict(cfg), indent=2))
     meta = run_meta(mpath, "tabulate", env_id, command or "agents.tabulate.train",

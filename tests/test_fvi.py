@@ -304,3 +304,62 @@ def test_an_orbit_that_is_not_there_or_not_stable_is_refused():
             periodic_cost("LCEBalloonJumpCycle-v0", 1, 0.0)
     finally:
         la.periodic_orbit = real
+
+
+# ----------------------------------------------------------------------------------------------
+# the apex section (decision="apex": the state (y, r, rdot, phi), ydot = 0)
+# ----------------------------------------------------------------------------------------------
+def test_section_layout_and_full_states():
+    from agents.lib.section import DEVIATION_WEIGHTS, full_states, section_layout
+
+    assert section_layout("cycle") == ([0, 1, 2, 4], 3)
+    assert section_layout("apex") == ([0, 2, 3, 4], 1)
+    with pytest.raises(ValueError, match="decision='cycle'.*decision='apex'.*'fixed'"):
+        section_layout("fixed")
+    np.testing.assert_array_equal(DEVIATION_WEIGHTS[[0, 1, 2, 4]], [1.0, 1.0, 0.3, 0.15])
+    S = full_states([[2.0, 1.0, -0.1, 0.2], [-0.5, 1.1, 0.0, 0.1]], "apex")
+    np.testing.assert_array_equal(S, [[2.0, 0.0, 1.0, -0.1, 0.2], [0.0, 0.0, 1.1, 0.0, 0.1]])
+    np.testing.assert_array_equal(full_states([1.0, 2.0, 3.0, 4.0]), [[1.0, 2.0, 3.0, 0.0, 4.0]])
+
+
+def test_a_tiny_apex_run_acts_on_the_apex_section(tmp_path):
+    """fvi with one decision per apex: the model names the apex columns and its orbit is the
+    h = 2.505 one (y* = 2.505 at the apex); its controller refuses an env of another section."""
+    out = tmp_path / "apex"
+    m = fvi.train(fvi.FVIConfig(rounds=1, env_kwargs={"decision": "apex"}, **TINY), out,
+                  progress=False)
+    assert m["rounds"][0]["states"] == 4 * gym.spec("LCEBalloonJumpCycle-v0").max_episode_steps + 40
+    model = json.loads((out / "model.json").read_text())
+    assert model["section_columns"] == [0, 2, 3, 4]
+    assert model["env_kwargs"] == {"decision": "apex"}
+    assert abs(model["x_star"][0] - 2.505) < 1e-2 and model["section_residual"] < 1e-9
+    ctrl = FVIController.load(out)
+    assert ctrl.cols == [0, 2, 3, 4]
+    eps = rollout("LCEBalloonJumpCycle-v0", ctrl, 3, 2, env_kwargs={"decision": "apex"})
+    assert len(eps) == 2 and all(len(e.actions) > 50 and not e.sim_failed for e in eps)
+    venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=1, vectorization_mode="vector_entry_point")
+    with pytest.raises(ValueError, match=r"section columns \[0, 2, 3, 4\].*env_kwargs"):
+        FVIController.load(out).attach(venv)
+    venv.close()
+
+
+def test_at_an_apex_a_planner_reads_the_height_from_the_apex_record():
+    """Under sensor noise the apex-section planner takes y from the (exact) apex record and
+    ydot = 0; without noise the sensed state is the state to the last bit."""
+    from agents.lib.lookahead import sensed_section
+    from lce_jump_env.plant import plant_of
+
+    for noise in (1e-4, 0.0):
+        venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=3, vectorization_mode="vector_entry_point",
+                            decision="apex", obs_noise=noise)
+        obs, _ = venv.reset(seed=4)
+        obs, *_ = venv.step(np.zeros((3, 1), np.float32))
+        core = plant_of(venv)
+        S = sensed_section(core, core.sensor_state())
+        if noise:
+            np.testing.assert_array_equal(S[:, 0], core.recent_apexes(1)[:, 0])
+            assert np.abs(S[:, 0] - core.S[:, 0]).max() < 1e-12 and (S[:, 1] == 0).all()
+            assert np.abs(S[:, 2:] - core.S[:, 2:]).max() > 1e-6  # the rest stays sensed
+        else:
+            np.testing.assert_array_equal(S, core.S)
+        venv.close()

@@ -151,7 +151,7 @@ def test_the_policy_acts_from_the_observation_row_by_row(tiny_run):
     np.testing.assert_array_equal(one, pol.forward(obs))
     # outside the LQR's window an action is one of the fvi model's candidates
     a = pol.forward(obs)[:, 0]
-    far = pol.controller.fvi.rew.q(TableLookahead.section_state(obs)) >= 1.0
+    far = pol.controller.fvi.rew.q(pol.controller.section_state(obs)) >= 1.0
     assert far.sum() > 10
     assert np.isin(a[far], pol.controller.fvi.cands.astype(np.float64)).all()
     seeds = [20000, 20001, 20002]
@@ -249,3 +249,67 @@ def test_a_filtered_policy_acts_row_by_row_and_needs_a_reset(tiny_run, tmp_path)
         tabulate.export(out, tmp_path / "neg", sensor_noise=-1e-4)
     with pytest.raises(ValueError, match="sensor_noise"):
         TableLookahead(pol.table, pol._fvi, 1.0, sensor_noise=float("nan"))
+
+
+# ----------------------------------------------------------------------------------------------
+# the apex section: rows on (y, r, rdot, phi), the policy reads y from the apex record
+# ----------------------------------------------------------------------------------------------
+APEX = {"decision": "apex"}
+
+
+def test_apex_rows_hold_the_exact_jump_and_jacobians_that_predict_a_perturbed_one():
+    venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=6, vectorization_mode="vector_entry_point",
+                        **APEX)
+    venv.reset(seed=11)
+    for _ in range(15):
+        venv.step(np.zeros((6, 1), np.float32))
+    core = plant_of(venv, "test")
+    snap, settings = core.snapshot(), core.settings
+    venv.close()
+    cols = [0, 2, 3, 4]
+    rows = table_rows(snap, settings, CANDS, eps=1e-6, rows=4)
+    np.testing.assert_array_equal(rows["X"], snap["S"][:, cols])
+    assert np.abs(snap["S"][:, 1]).max() < 1e-12  # on the section: ydot = 0
+    rng = np.random.default_rng(0)
+    d = 1e-4 * rng.standard_normal((6, 4)) * np.array([1.0, 0.3, 0.3, 0.15])
+    moved = {k: v.copy() for k, v in snap.items()}
+    moved["S"][:, cols] += d
+    Fm, okm = OneBeat(settings, CANDS)(moved)
+    lin = rows["F"] + np.einsum("nckl,nl->nck", rows["J"], d)
+    e_lin, e_const = np.abs(lin - Fm).max(-1), np.abs(rows["F"] - Fm).max(-1)
+    good = okm & rows["ok"] & (e_const > 1e-6)
+    assert good.sum() >= 20
+    assert np.median(e_lin[good] / e_const[good]) < 0.05
+
+
+def test_an_apex_table_policy_reads_the_height_from_the_apex_record(tmp_path):
+    from agents import fvi
+
+    value = tmp_path / "fvi_apex"
+    fvi.train(fvi.FVIConfig(rounds=1, env_kwargs=APEX, n_random_envs=4, n_near=40, iters_first=2,
+                            iters=1, epochs=1, eval_episodes=2, hidden=8), value, progress=False)
+    out = tmp_path / "table_apex"
+    tabulate.train(tabulate.TableConfig(value=str(value), rounds=1, n_envs=3, eval_episodes=2),
+                   out, progress=False)
+    model = json.loads((out / "model.json").read_text())
+    assert model["section_columns"] == [0, 2, 3, 4] and "apex height" in model["features"]
+    with np.load(out / "rows_000.npz") as d:
+        assert len(d["X"]) > 0 and np.abs(d["X"][:, 2]).max() > 1e-3  # rdot is a coordinate
+    tabulate.export(out, tmp_path / "exported", sensor_noise=1e-4)
+    pol = agents.load_policy(tmp_path / "exported")
+    assert pol.env_kwargs == APEX
+    venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                        obs_noise=1e-4, **APEX)
+    obs, _ = venv.reset(seed=5)
+    c = pol.batch(2)
+    x = c.section_state(obs)
+    np.testing.assert_allclose(x[:, 0], obs[:, 6].astype(np.float64) * 2.0 + 3.0)
+    np.testing.assert_allclose(x[:, 1:], obs[:, [2, 3, 4]].astype(np.float64) * [0.3, 0.6, 0.15]
+                               + [1.1, 0.0, 0.15])
+    assert c.filter.R[0, 0] < 1e-12 < c.filter.R[1, 1]  # the apex record is read as exact
+    c.reset([0, 1])
+    a = c.act_batch(obs)
+    assert a.shape == (2, 1) and np.isfinite(a).all()
+    venv.close()
+    with pytest.raises(ValueError, match=r"shape \(n, >= 7\)"):
+        c.section_state(np.zeros((2, 5), np.float32))

@@ -30,6 +30,11 @@ predicted: contact makes that part of the map rough), so the estimate takes ``y`
 sensed (model variance ``_Y_VAR``) and filters ``r`` and ``phi``; a ``phi`` that is not observed
 (it reads exactly its scaled centre) is the model's prediction, corrected through its coupling
 to the sensed ``r``.
+
+On the apex section (an fvi model of ``decision="apex"``: the state ``(y, r, rdot, phi)``,
+``ydot = 0``) the rows and the policy use those columns, and the policy reads the height from the
+observation's newest apex height (the apex it stands at: exact in the env's sensor model, whose
+noise is on the state only) instead of the sensed ``y``.
 """
 
 from __future__ import annotations
@@ -39,7 +44,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from lce_jump_env.plant import OBS_CENTER, OBS_SCALE, SECTION_IDX
+from lce_jump_env.plant import OBS_CENTER, OBS_SCALE, SECTION_COLUMNS, SECTION_IDX
 
 __all__ = ["BeatTable", "TableLookahead", "SectionFilter", "table_rows", "save_rows",
            "best_candidate", "TABLE_FILE"]
@@ -53,21 +58,28 @@ _J_MAX = 6.0e4
 _MODEL_VAR = np.array([10.0, 10.0, 2e-6, 2e-6]) ** 2
 #: the variance of a sensor reading that carries no information (phi when not observed)
 _BLIND_VAR = 1e6
+#: the columns of the apex section (y, r, rdot, phi), and the observation column of the newest
+#: apex height
+_APEX_COLS = list(SECTION_COLUMNS["apex"][0])
+_OBS_APEX = 6
+#: the variance of the height read from the apex record (exact but for float32's rounding)
+_APEX_VAR = 1e-7 ** 2
 
 
 def table_rows(snap: dict[str, np.ndarray], settings: Any, cands: np.ndarray, eps: float = 1e-5,
                rows: int = 256) -> dict[str, np.ndarray]:
-    """The table rows of the states of a :meth:`~lce_jump_env.plant.BalloonBatch.snapshot` at
-    maxima of ``r``: ``X`` (n, 4), the successors ``F`` (n, C, 4), their Jacobians ``J``
-    (n, C, 4, 4) by forward differences of step ``eps`` in each section coordinate, and ``ok``
-    (n, C), every one of the five beats simulated without a numerical failure."""
+    """The table rows of the states of a :meth:`~lce_jump_env.plant.BalloonBatch.snapshot` on
+    the section of the env's decision (maxima of ``r``, or apexes): ``X`` (n, 4), the successors
+    ``F`` (n, C, 4), their Jacobians ``J`` (n, C, 4, 4) by forward differences of step ``eps`` in
+    each section coordinate, and ``ok`` (n, C), every one of the five beats simulated without a
+    numerical failure."""
     from .lookahead import OneBeat
 
     beat = OneBeat(settings, np.asarray(cands, np.float32), rows=rows)
-    X = snap["S"][:, SECTION_IDX].copy()
+    X = snap["S"][:, beat.cols].copy()
     F0, ok = beat(snap)
     J = np.empty(F0.shape + (4,))
-    for k, col in enumerate(SECTION_IDX):
+    for k, col in enumerate(beat.cols):
         moved = {key: v.copy() for key, v in snap.items()}
         moved["S"][:, col] += eps
         Fk, okk = beat(moved)
@@ -196,12 +208,14 @@ class SectionFilter:
     """
 
     def __init__(self, table: BeatTable, cands: np.ndarray, noise: float,
-                 phi_prior: tuple[float, float]):
+                 phi_prior: tuple[float, float], cols: Sequence[int] = SECTION_IDX):
         from lce_jump_env.params import check_number
 
         self.table, self.cands = table, np.sort(np.asarray(cands, np.float64))
         self.noise = check_number("sensor_noise", noise, low=0)
-        self.R = np.diag((max(self.noise, 1e-12) * OBS_SCALE[SECTION_IDX]) ** 2)
+        self.R = np.diag((max(self.noise, 1e-12) * OBS_SCALE[list(cols)]) ** 2)
+        if list(cols) == _APEX_COLS:  # the height read from the apex record
+            self.R[0, 0] = _APEX_VAR
         self.phi_prior = (float(phi_prior[0]), float(phi_prior[1]))
         self.reset(0)
 
@@ -271,24 +285,32 @@ class TableLookahead:
         if self.hold_q > 0 and fvi.K is None:
             raise ValueError("TableLookahead: hold_q needs the section LQR's gain 'K' in the "
                              "fvi model")
+        #: the section's state columns (the fvi model's); at an apex y is the apex record
+        self.cols = list(fvi.cols)
+        self.apex = self.cols == _APEX_COLS
         self.filter = None
         if sensor_noise is not None:
             phi = table.X[:, 3]
             self.filter = SectionFilter(table, fvi.cands, sensor_noise,
-                                        (float(phi.mean()), float(phi.std())))
+                                        (float(phi.mean()), float(phi.std())), self.cols)
 
     def reset(self, seeds: Sequence[int]) -> None:
         if self.filter is not None:
             self.filter.reset(len(seeds))
 
-    @staticmethod
-    def section_state(obs: np.ndarray) -> np.ndarray:
-        """The section state ``(y, ydot, r, phi)`` the observation shows (unscaled)."""
+    def section_state(self, obs: np.ndarray) -> np.ndarray:
+        """The section state ``(y, ydot, r, phi)`` the observation shows (unscaled); at an apex
+        ``(y, r, rdot, phi)`` with ``y`` the newest apex height."""
         o = np.asarray(obs)
-        if o.ndim != 2 or o.shape[1] < 5:
-            raise ValueError(f"observations of shape (n, >= 5) expected, got {o.shape}")
-        c = SECTION_IDX
-        return o[:, c].astype(np.float64) * OBS_SCALE[c] + OBS_CENTER[c]
+        if o.ndim != 2 or o.shape[1] < (_OBS_APEX + 1 if self.apex else 5):
+            raise ValueError(f"observations of shape (n, >= {_OBS_APEX + 1 if self.apex else 5}) "
+                             f"expected, got {o.shape}")
+        c = self.cols
+        x = o[:, c].astype(np.float64) * OBS_SCALE[c] + OBS_CENTER[c]
+        if self.apex:
+            x[:, 0] = o[:, _OBS_APEX].astype(np.float64) * OBS_SCALE[_OBS_APEX] \
+                + OBS_CENTER[_OBS_APEX]
+        return x
 
     def estimate(self, obs: np.ndarray) -> np.ndarray:
         """The section state the controller acts on: sensed, or filtered (``sensor_noise``).

@@ -2,7 +2,9 @@
 that :mod:`agents.fvi` trains).
 
 The state is the section state ``x = (y, ydot, r, phi)`` at a maximum of ``r``, where the
-one-decision-per-cycle env acts; :class:`OneBeat` simulates ``x' = F(x, a)`` for every candidate
+one-decision-per-cycle env acts (or ``(y, r, rdot, phi)`` at an apex, where the one-decision-per-apex
+env acts; there the height is read from the apex record, exact in the env's sensor model, and
+``ydot = 0``); :class:`OneBeat` simulates ``x' = F(x, a)`` for every candidate
 action on copies of the env's :class:`~lce_jump_env.plant.BalloonBatch`; the reward
 (:class:`OrbitReward`) is ``exp(-q(x'))``, ``q`` the scaled LQR cost-to-go of the deviation from
 the orbit (:func:`lqr_cost`), and :class:`FVIController` takes the best ``r + gamma V``.
@@ -17,22 +19,23 @@ import numpy as np
 
 from lce_jump_env.plant import SECTION_IDX, BalloonBatch, plant_of
 
-from .section import periodic_orbit, section_model
+from .section import periodic_orbit, section_layout, section_model
 from .lqr import dlqr
 
 __all__ = ["lqr_cost", "periodic_cost", "OrbitReward", "OneBeat", "value_net", "predict_value", "check_cycle_env",
-           "FVIController"]
+           "check_section_env", "FVIController"]
 
 
-def lqr_cost(env_id: str) -> dict[str, Any]:
+def lqr_cost(env_id: str, env_kwargs: dict | None = None) -> dict[str, Any]:
     """The orbit ``x*``, the LQR cost-to-go matrix ``P`` (``Q = I``, ``R = 1e-4``) and ``rho``,
-    the ``q = d P d`` at which ``|K d| = 1`` first happens (the band's edge)."""
-    mdl = section_model(env_id)
+    the ``q = d P d`` at which ``|K d| = 1`` first happens (the band's edge), on the section of
+    the env's decision mode (``section_columns``: its state columns)."""
+    mdl = section_model(env_id, env_kwargs=env_kwargs)
     _, P = dlqr(mdl.A, mdl.B, np.eye(4), np.array([[1e-4]]))
     K = mdl.K
     rho = 1.0 / float(K @ np.linalg.solve(P, K))
     return {"x_star": mdl.x_star.tolist(), "P": P.tolist(), "rho": rho, "K": K.tolist(),
-            "section_residual": mdl.residual}
+            "section_residual": mdl.residual, "section_columns": list(mdl.cols)}
 
 
 #: the deviation (per section coordinate, times ``HOLD_SCALE``) at which ``q = 1`` for a stable
@@ -123,6 +126,8 @@ class OneBeat:
 
     def __init__(self, settings: Any, cands: np.ndarray, rows: int = 256):
         self.cands = np.asarray(cands, np.float32)
+        #: the state columns of the section of the env's decision mode
+        self.cols = section_layout(settings.decision, "the one-beat model")[0]
         self.per = max(1, rows)
         self.sim = BalloonBatch(self.per * self.cands.size, settings, parallel=True)
 
@@ -137,7 +142,7 @@ class OneBeat:
             m = rows.size * C
             sim.restore(snap, slice(0, m), np.repeat(rows, C))
             sim.step(np.tile(self.cands, rows.size), slice(0, m))
-            out[rows] = sim.section_state(slice(0, m)).reshape(rows.size, C, 4)
+            out[rows] = sim.section_state(slice(0, m), self.cols).reshape(rows.size, C, 4)
             ok[rows] = sim.ok[:m].reshape(rows.size, C)
         return out, ok
 
@@ -163,14 +168,33 @@ def predict_value(net: Any, rew: OrbitReward, X: np.ndarray) -> np.ndarray:
     return v.reshape(X.shape[:-1])
 
 
-def check_cycle_env(plant: BalloonBatch, env_id: str) -> None:
-    """Raise a ``ValueError`` unless ``plant`` decides once per cycle on one action."""
-    if plant.settings.decision != "cycle":
+def check_section_env(plant: BalloonBatch, env_id: str) -> list[int]:
+    """Raise a ``ValueError`` unless ``plant`` decides once per section (per cycle or per apex)
+    on one action; its section's state columns otherwise."""
+    if plant.settings.decision not in ("cycle", "apex"):
         raise ValueError(f"{env_id}: fitted value iteration needs decision='cycle' (one decision "
-                         "per maximum of r, e.g. LCEBalloonJumpCycle-v0)")
+                         "per maximum of r, e.g. LCEBalloonJumpCycle-v0) or decision='apex' "
+                         "(one per apex of a jump)")
     if plant.settings.act_dim != 1:
         raise ValueError(f"{env_id}: one action dimension needed, this env has "
                          f"{plant.settings.act_dim}")
+    return section_layout(plant.settings.decision)[0]
+
+
+#: the former name (it checked for one decision per cycle only)
+check_cycle_env = check_section_env
+
+
+def sensed_section(plant: BalloonBatch, S: np.ndarray) -> np.ndarray:
+    """A sensed state ``S`` (n, 5) as a planner at the section of ``plant``'s decision takes it:
+    at an apex the height is the apex just recorded (exact: the env's sensor noise is on the
+    state, not on the apex record) and ``ydot = 0`` (the section); at a maximum of ``r`` as
+    sensed (and as sensed without sensor noise: the state, to the last bit). Modifies ``S`` in
+    place and returns it."""
+    if plant.settings.decision == "apex" and plant.settings.obs_noise > 0:
+        S[:, 0] = plant.recent_apexes(1)[:, 0]
+        S[:, 1] = 0.0
+    return S
 
 
 def plant_for_fvi(venv: Any) -> BalloonBatch:
@@ -205,6 +229,8 @@ class FVIController:
         self.rng = np.random.default_rng([seed, 17])
         self.core = self.beat = None
         self._layers = None
+        #: the state columns of the section the model was built on (r max: y, ydot, r, phi)
+        self.cols = [int(c) for c in model.get("section_columns", SECTION_IDX)]
 
     def hold_law(self, x: np.ndarray) -> np.ndarray:
         """The action near the orbit, ``clip(hold_action - K_i (x - x*_i), -1, 1)`` at the
@@ -244,7 +270,11 @@ class FVIController:
 
     def attach(self, venv: Any) -> None:
         self.core = plant_for_fvi(venv)
-        check_cycle_env(self.core, self.model.get("env_id", "env"))
+        cols = check_section_env(self.core, self.model.get("env_id", "env"))
+        if cols != self.cols:
+            raise ValueError(f"this fvi model acts on the section columns {self.cols}, the env "
+                             f"(decision={self.core.settings.decision!r}) on {cols}: make the "
+                             f"env with the model's env_kwargs")
         self.beat = OneBeat(self.core.settings, self.cands, rows=self.core.n)
         self.phi_hat = None if self.core.settings.observe_phi else np.full(self.core.n, 0.15)
 
@@ -257,13 +287,14 @@ class FVIController:
             raise RuntimeError("FVIController.attach(venv) must be called before act_batch")
         # the sensed state (noise, nominal model); without phi, the model's own prediction
         snap = self.core.snapshot(sensed=True, phi=self.phi_hat)
+        sensed_section(self.core, snap["S"])
         Xn, ok = self.beat(snap)
         Q = self.rew(Xn) + self.gamma * self.value(Xn)
         Q[~ok] = -np.inf
         best = np.argmax(Q, axis=1)
         a = self.cands[best].astype(float)
         if self.hold_q > 0:  # near the orbit: the section LQR on the sensed section state
-            x = snap["S"][:, SECTION_IDX]
+            x = snap["S"][:, self.cols]
             near = self.rew.q(x) < self.hold_q
             a = np.where(near, self.hold_law(x), a)
         if self.explore_eps:

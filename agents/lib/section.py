@@ -18,7 +18,34 @@ from lce_jump_env.envs.tasks import ORBIT_2505
 
 from .lqr import dlqr
 
-__all__ = ["SectionModel", "section_model", "PeriodicOrbit", "periodic_orbit", "SECTION_COLUMNS"]
+__all__ = ["SectionModel", "section_model", "PeriodicOrbit", "periodic_orbit", "SECTION_COLUMNS",
+           "DEVIATION_WEIGHTS", "section_layout", "full_states"]
+
+#: the scale of a deviation in each state column ``(y, ydot, r, rdot, phi)`` from an orbit (the
+#: start noise's, ``rdot`` as ``r``): at a maximum of ``r`` the section weights (1, 1, 0.3, 0.15)
+DEVIATION_WEIGHTS = np.array([1.0, 1.0, 0.3, 0.3, 0.15])
+
+
+def section_layout(decision: str, who: str = "a section model") -> tuple[list[int], int]:
+    """``(cols, zero)`` of a decision mode: the state columns of its section state and the one
+    the section fixes at 0 (``rdot`` at a maximum of ``r``, ``ydot`` at an apex)."""
+    if decision not in SECTION_COLUMNS:
+        raise ValueError(f"{who} needs decision='cycle' (one decision per maximum of r) or "
+                         f"decision='apex' (one per apex of a jump), not {decision!r}")
+    cols, zero = SECTION_COLUMNS[decision]
+    return list(cols), int(zero)
+
+
+def full_states(X: np.ndarray, decision: str = "cycle") -> np.ndarray:
+    """The states ``(y, ydot, r, rdot, phi)`` (n, 5) of section states ``X`` (n, 4) of a
+    decision mode: the fixed coordinate 0, ``y`` at least 0 (for ``reset(options={"state"})``)."""
+    cols, zero = section_layout(decision)
+    X = np.asarray(X, float).reshape(-1, 4)
+    S = np.zeros((len(X), 5))
+    S[:, cols] = X
+    S[:, zero] = 0.0
+    S[:, 0] = np.maximum(S[:, 0], 0.0)
+    return S
 
 
 @dataclass
