@@ -236,7 +236,7 @@ def main(argv: list[str] | None = None) -> int:
                     for cond in args.conditions:
                         if league == "planner" and cond != "nominal" \
                                 and task not in PLANNER_ROBUSTNESS:
-                            continue  # the planners' robustness (their CPU cost): main task only
+                            continue  # the planners' robustness (their CPU cost): period 1 only
                         key = f"v{CACHE_VERSION}/{task}/{name}/{cond}/{fp}"
                         if task_spec(task)["metric"] == "success":
                             # success needs a beating balloon: once a guard of the recorder

@@ -441,3 +441,26 @@ def test_tree_config_refuses_bad_values(kw, match):
 
     with pytest.raises((TypeError, ValueError), match=match):
         TreeConfig(**kw)
+
+
+def test_the_period_one_goal_names_a_policy_that_meets_both_numbers():
+    """The goal line prefers a policy with 90 % nominal and 80 % at 1e-4 noise to one with a
+    higher nominal rate that fails under noise; without such a policy it names the best nominal
+    one, not reached."""
+    from agents.lib.report import goals
+
+    def cell(k, n=20):
+        return {"episodes": [{"seed": i, "success": i < k, "holds": None, "on_target": 0.0,
+                              "apex_mean": 2.5, "episode_return": 0.0, "control_effort": 0.0,
+                              "stabilised_at": None} for i in range(n)]}
+
+    def ctrl(nom, noisy):
+        return {"league": "policy", "cells": {"nominal": cell(nom), "noise_1e-4": cell(noisy)}}
+
+    res = {"tasks": {"period1_cycle": {"controllers": {"table": ctrl(19, 13)}},
+                     "period1_apex": {"controllers": {"table": ctrl(18, 17)}}}}
+    line = next(x for x in goals(res) if "period 1 from the chaos" in x)
+    assert line.startswith("- **period 1 from the chaos**: reached") and "`period1_apex`" in line
+    res["tasks"]["period1_apex"]["controllers"]["table"] = ctrl(18, 15)
+    line = next(x for x in goals(res) if "period 1 from the chaos" in x)
+    assert "not reached" in line and "`period1_cycle`" in line and "65 %" in line

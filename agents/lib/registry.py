@@ -55,7 +55,8 @@ TASKS: dict[str, tuple[str, dict[str, Any]]] = {
     "height_apex": ("LCEBalloonJumpCycle-v0", {"task": "height", "decision": "apex"}),
 }
 #: tasks that evaluate the controllers trained for another (same env, other starts)
-MODELS_OF = {"hold": "period1_cycle", "capture": "period1_cycle"}
+MODELS_OF = {"hold": "period1_cycle", "capture": "period1_cycle",
+             "hold_apex": "period1_apex", "capture_apex": "period1_apex"}
 TASK_ENVS = {t: e for t, (e, _) in TASKS.items()}
 DEFAULT_TASKS = tuple(TASKS)
 #: robustness conditions: env options over the task's env
@@ -76,8 +77,9 @@ CONTROLLERS = CLASSICAL + ("ppo", "sac", "fqi", "table") + PLANNERS
 MPC_TASKS: dict[str, tuple[float | None, float, int]] = {
     "period1_cycle": (2.505, 1.0, 128), "period2_cycle": (None, 1.0, 64),
     "height_cycle": (None, 0.0, 64)}
-#: the tasks where the planners also run the robustness conditions (their CPU cost)
-PLANNER_ROBUSTNESS = ("period1_cycle",)
+#: the tasks where the planners also run the robustness conditions (their CPU cost): period 1
+#: from the chaos, at r max and at the apex
+PLANNER_ROBUSTNESS = ("period1_cycle", "period1_apex")
 ONLY_ON = {"apex_constant": ("height", "height_cycle", "height_apex"),
            "ogy_section": ("period1_cycle", "hold", "capture", "period1_apex", "hold_apex",
                            "capture_apex"),

@@ -235,6 +235,17 @@ GOALS = (("period 1 from the chaos", ("periodic", "period1_cycle", "coating", "d
          ("chaotic", ("chaotic",)))
 
 
+def _noise_success(cr: dict[str, Any]) -> float:
+    """The success rate of a controller's cell at 1e-4 sensor noise (NaN without one)."""
+    n4 = cr.get("cells", {}).get("noise_1e-4")
+    return summary(n4)["success"][0] if n4 else math.nan
+
+
+def _period1_ok(cr: dict[str, Any], v: float) -> bool:
+    """Whether a policy meets the period-1 goal: 90 % nominal and 80 % at 1e-4 noise."""
+    return bool(v >= 0.9 and _noise_success(cr) >= 0.8)
+
+
 def goals(res: dict[str, Any]) -> list[str]:
     """The issue's goals for policies, read off the cells (best policy per goal)."""
     L = ["## Goals for policies (no simulator at run time)", ""]
@@ -252,17 +263,18 @@ def goals(res: dict[str, Any]) -> list[str]:
                 s = summary(cr["cells"]["nominal"])
                 v = s["success"][0] if metric == "success" else s[metric][0]
                 c = cr.get("vs_best_constant", {}).get("nominal")
-                if best is None or v > best[0]:
-                    best = (v, task, name, s, c, cr)
+                # period 1: a policy that meets both of its numbers before a higher nominal one
+                key = (_period1_ok(cr, v) if goal == "period 1 from the chaos" else False, v)
+                if best is None or key > best[0]:
+                    best = (key, task, name, s, c, cr)
         if best is None:
             L.append(f"- **{goal}**: no policy evaluated.")
             continue
-        v, task, name, s, c, cr = best
+        (_, v), task, name, s, c, cr = best
         metric = task_spec(task)["metric"]
         if goal == "period 1 from the chaos":
-            n4 = cr["cells"].get("noise_1e-4")
-            r4 = summary(n4)["success"][0] if n4 else math.nan
-            ok = v >= 0.9 and r4 >= 0.8
+            r4 = _noise_success(cr)
+            ok = _period1_ok(cr, v)
             txt = (f"best policy `{name}` on `{task}`: {_pct(s['success'])}, under noise 1e-4 "
                    f"{'-' if not math.isfinite(r4) else f'{100 * r4:.0f} %'} (goal: 90 % and 80 %)")
         elif goal == "period 2":
