@@ -14,7 +14,7 @@ LCEBalloonJumpCycle-v0:
   env_kwargs: {decision: apex}
   n_candidates: 21
   gamma: 0.95
-  rounds: 10
+  rounds: 5
   iters_first: 30
   iters: 15
   epochs: 6

@@ -363,3 +363,18 @@ def test_at_an_apex_a_planner_reads_the_height_from_the_apex_record():
         else:
             np.testing.assert_array_equal(S, core.S)
         venv.close()
+
+
+def test_a_run_killed_after_its_last_round_is_finished_by_a_rerun(tmp_path, capsys):
+    """A run killed between rounds (its meta without a final status) that already has the
+    config's rounds is marked finished by the rerun, which adds nothing (the CLI reports it)."""
+    out = tmp_path / "run"
+    fvi.train(fvi.FVIConfig(rounds=1, **TINY), out, progress=False)
+    meta = json.loads((out / "meta.json").read_text())
+    for k in ("status", "best_eval_success"):
+        meta.pop(k)
+    (out / "meta.json").write_text(json.dumps(meta))
+    m = fvi.train(fvi.FVIConfig(rounds=1, **TINY), out, progress=False)
+    assert m["status"] == "finished" and m["best_eval_success"] == m["rounds"][0]["eval_success"]
+    assert len(m["rounds"]) == 1
+    assert json.loads((out / "meta.json").read_text())["status"] == "finished"

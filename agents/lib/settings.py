@@ -46,7 +46,8 @@ def open_run(cfg: Any, out: str | Path) -> tuple[Path, Path, Path, dict[str, Any
     """``(out, config.json, meta.json, finished)`` of a round-based run folder (``agents.fvi``,
     ``agents.fqi``, ``agents.tabulate``): the folder is made, other settings than ``cfg`` are
     refused (:func:`check_same_run`), and ``finished`` is the run's ``meta`` when it already has
-    ``cfg.rounds`` rounds (nothing to add), else ``None``."""
+    ``cfg.rounds`` rounds (nothing to add; a run killed after its last round, whose ``meta``
+    has no final status, is marked finished then), else ``None``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     cpath, mpath = out / "config.json", out / "meta.json"
@@ -54,6 +55,12 @@ def open_run(cfg: Any, out: str | Path) -> tuple[Path, Path, Path, dict[str, Any
     if mpath.is_file():
         meta = json.loads(mpath.read_text())
         if cfg.rounds <= len(meta["rounds"]):
+            if meta.get("status") != "finished":  # killed between rounds: nothing is missing
+                meta["status"] = "finished"
+                evals = [r["eval_success"] for r in meta["rounds"] if "eval_success" in r]
+                if evals:
+                    meta.setdefault("best_eval_success", max(evals))
+                mpath.write_text(json.dumps(meta, indent=2))
             return out, cpath, mpath, meta
     return out, cpath, mpath, None
 
