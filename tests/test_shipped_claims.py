@@ -105,3 +105,24 @@ def test_the_period_2_table_policy_lands_true_period_2_where_the_best_constant_l
     assert 0.2 < c.mean() < 0.8, c.mean()
     only_t, only_c = int((s & ~c).sum()), int((c & ~s).sum())
     assert binomtest(only_t, only_t + only_c).pvalue < 0.01, (only_t, only_c)
+
+
+def test_the_apex_table_policy_reaches_period_1_from_the_chaos_also_under_sensor_noise():
+    """64 seeds of period1_apex (from the chaos, one decision per apex): the shipped apex table
+    policy lands (nearly) all on the period-1 orbit, at 1e-4 sensor noise too (its height is the
+    apex record; the noise on r, rdot and phi costs nothing), where a = 0 lands none; the cycle
+    section's table keeps about 2/3 at 1e-4 (docs/benchmark_additions/table)."""
+    pol = _model("table_period1_apex")
+    assert not pol.needs_simulator and pol.env_kwargs == {"decision": "apex"}
+    assert pol.sensor_noise is not None  # its filter predicts phi when phi is not observed
+    seeds = list(range(EVAL_SEED, EVAL_SEED + 64))
+    s = np.array([bool(o.success) for o in run_episodes(pol, seeds)])
+    n4 = np.array([bool(o.success) for o in run_episodes(pol, seeds, env_kwargs={"obs_noise": 1e-4})])
+    blind = np.array([bool(o.success) for o in run_episodes(pol, seeds[:32],
+                                                            env_kwargs={"observe_phi": False})])
+    assert blind.mean() >= 0.85, blind.mean()
+    const = ConstantPolicy("best_constant", pol.env_id, {"decision": "apex"}, [0.0], "a = 0")
+    c = np.array([bool(o.success) for o in run_episodes(const, seeds)])
+    assert c.sum() == 0
+    assert s.mean() >= 0.9, s.mean()
+    assert n4.mean() >= 0.85, n4.mean()

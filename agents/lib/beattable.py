@@ -34,7 +34,8 @@ to the sensed ``r``.
 On the apex section (an fvi model of ``decision="apex"``: the state ``(y, r, rdot, phi)``,
 ``ydot = 0``) the rows and the policy use those columns, and the policy reads the height from the
 observation's newest apex height (the apex it stands at: exact in the env's sensor model, whose
-noise is on the state only) instead of the sensed ``y``.
+noise is on the state only) instead of the sensed ``y``. Its filter takes ``r`` and ``rdot`` as
+sensed too and filters ``phi`` only (:data:`_APEX_MODEL_VAR`).
 """
 
 from __future__ import annotations
@@ -64,6 +65,10 @@ _APEX_COLS = list(SECTION_COLUMNS["apex"][0])
 _OBS_APEX = 6
 #: the variance of the height read from the apex record (exact but for float32's rounding)
 _APEX_VAR = 1e-7 ** 2
+#: the model variances on the apex section (y, r, rdot, phi): only phi is filtered. The apex's
+#: time comes from the bouncing, so r and rdot at the next apex are as rough as y (filtering
+#: them too cost 4 points at 1e-4 noise on 128 selection seeds); phi relaxes smoothly
+_APEX_MODEL_VAR = np.array([10.0, 10.0, 10.0, 2e-6]) ** 2
 
 
 def table_rows(snap: dict[str, np.ndarray], settings: Any, cands: np.ndarray, eps: float = 1e-5,
@@ -214,8 +219,10 @@ class SectionFilter:
         self.table, self.cands = table, np.sort(np.asarray(cands, np.float64))
         self.noise = check_number("sensor_noise", noise, low=0)
         self.R = np.diag((max(self.noise, 1e-12) * OBS_SCALE[list(cols)]) ** 2)
-        if list(cols) == _APEX_COLS:  # the height read from the apex record
+        self.model_var = _MODEL_VAR
+        if list(cols) == _APEX_COLS:  # the height read from the apex record; phi filtered
             self.R[0, 0] = _APEX_VAR
+            self.model_var = _APEX_MODEL_VAR
         self.phi_prior = (float(phi_prior[0]), float(phi_prior[1]))
         self.reset(0)
 
@@ -244,7 +251,7 @@ class SectionFilter:
         if i.size:
             pred, J, ok = self.table.predict_at(self.m[i], self.a[i], self.cands)
             ok &= np.isfinite(pred).all(1) & np.isfinite(J).all((1, 2))
-            Pp = J @ self.P[i] @ J.transpose(0, 2, 1) + np.diag(_MODEL_VAR)
+            Pp = J @ self.P[i] @ J.transpose(0, 2, 1) + np.diag(self.model_var)
             zi = z[i]
             zi[blind[i], 3] = pred[blind[i], 3]  # no innovation where phi is not read
             S = Pp + R[i]
