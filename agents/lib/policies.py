@@ -368,9 +368,12 @@ class TablePolicy(Policy):
         hold = ("the section LQR" if self._fvi.K.ndim == 1 else
                 f"the constant a = {self._fvi.hold_action:g} (a stable period-{len(self._fvi.K)} "
                 f"orbit)")
+        apex = list(self._fvi.cols) == [0, 2, 3, 4]
         filt = ("" if self.sensor_noise is None else
-                f"; the state estimated by a Kalman filter on the table's own prediction "
-                f"(sensor noise {self.sensor_noise:g} assumed)")
+                f"; {'phi' if apex else 'the state'} estimated by a Kalman filter on the "
+                f"table's own prediction (sensor noise {self.sensor_noise:g} assumed)")
+        if apex:
+            filt = f"; at each apex (y, r, rdot, phi), y the apex record{filt}"
         self.description = (
             f"fvi's lookahead ({self.table.n_candidates} actions) through a table of the beat "
             f"({len(self.table)} states: exact successors and Jacobians, the nearest one's "
