@@ -166,8 +166,8 @@ def _near_orbit(env_id: str, xs: np.ndarray, n: int, seed: int,
 
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
                         **(env_kwargs or {}))
-    decision = plant_for_fvi(venv).settings.decision
-    cols = check_section_env(plant_for_fvi(venv), env_id)
+    core = plant_for_fvi(venv)
+    cols, decision = check_section_env(core, env_id), core.settings.decision
     rng = np.random.default_rng([seed, 3])
     sc = rng.choice([1e-3, 3e-3, 1e-2, 3e-2, 1e-1], n)[:, None] * DEVIATION_WEIGHTS[cols]
     pts = np.asarray(xs, float)

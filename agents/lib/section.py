@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lce_jump_env.plant import SECTION_COLUMNS, plant_of
+from lce_jump_env.plant import SECTION_COLUMNS, plant_of, section_columns
 from lce_jump_env.envs.tasks import ORBIT_2505
 
 from .lqr import dlqr
@@ -29,11 +29,8 @@ DEVIATION_WEIGHTS = np.array([1.0, 1.0, 0.3, 0.3, 0.15])
 def section_layout(decision: str, who: str = "a section model") -> tuple[list[int], int]:
     """``(cols, zero)`` of a decision mode: the state columns of its section state and the one
     the section fixes at 0 (``rdot`` at a maximum of ``r``, ``ydot`` at an apex)."""
-    if decision not in SECTION_COLUMNS:
-        raise ValueError(f"{who} needs decision='cycle' (one decision per maximum of r) or "
-                         f"decision='apex' (one per apex of a jump), not {decision!r}")
-    cols, zero = SECTION_COLUMNS[decision]
-    return list(cols), int(zero)
+    cols = section_columns(decision, who)  # the ValueError that names the modes
+    return cols, int(SECTION_COLUMNS[decision][1])
 
 
 def full_states(X: np.ndarray, decision: str = "cycle") -> np.ndarray:
