@@ -126,3 +126,32 @@ def test_the_apex_table_policy_reaches_period_1_from_the_chaos_also_under_sensor
     assert c.sum() == 0
     assert s.mean() >= 0.9, s.mean()
     assert n4.mean() >= 0.85, n4.mean()
+
+
+def test_the_apex_table_keeps_1e4_noise_without_the_apex_record_but_not_1e3():
+    """What makes the apex policy robust: reading y from the noisy state instead of the apex
+    record keeps 1e-4 noise (the apex section itself is robust) but not 1e-3, where the exact
+    record is what keeps it (32 benchmark seeds)."""
+    from agents.lib.beattable import TableLookahead
+    from agents.lib.controllers import rollout
+    from lce_jump_env.plant import OBS_CENTER, OBS_SCALE
+
+    pol = _model("table_period1_apex")
+
+    class NoisyY(TableLookahead):
+        def section_state(self, obs):
+            x = super().section_state(obs)
+            x[:, 0] = obs[:, 0].astype(np.float64) * OBS_SCALE[0] + OBS_CENTER[0]
+            return x
+
+    def rate(ctrl, noise):
+        eps = rollout(pol.env_id, ctrl, EVAL_SEED, 32,
+                      env_kwargs={**pol.env_kwargs, "obs_noise": noise})
+        return np.mean([bool(e.success) for e in eps])
+
+    def noisy_y():
+        return NoisyY(pol.table, pol._fvi, pol.hold_q, pol.sensor_noise)
+
+    assert rate(noisy_y(), 1e-4) >= 0.85
+    record, blurred = rate(pol.batch(32), 1e-3), rate(noisy_y(), 1e-3)
+    assert record >= 0.9 and blurred <= record - 0.2, (record, blurred)
