@@ -27,7 +27,8 @@ Each round is evaluated on seeds ``eval_seed ..`` (not the benchmark's); the bes
 net is ``best_value.pt``. The run folder keeps ``config.json``, ``meta.json`` (rounds, their
 evaluations, the wall time, the command, the package version and commit), ``value.pt``,
 ``best_value.pt``, ``model.json`` (what the controller needs besides the net) and ``data.npz``
-(the transitions, for resuming; not needed to act). A rerun of the same command continues after
+(the transitions, for resuming; not needed to act) and ``rng.pt`` (the minibatch generator's
+state, so that a resumed run is bit-identical to an uninterrupted one). A rerun of the same command continues after
 the last finished round; Ctrl-C keeps every finished round.
 """
 
@@ -241,6 +242,8 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
         X, Xn, ok = d["X"], d["Xn"], d["ok"]
         net = value_net(cfg.hidden)
         net.load_state_dict(torch.load(out / "value.pt", weights_only=True))
+        if (out / "rng.pt").is_file():  # carry on the minibatch order where the last round left it
+            gen.set_state(torch.load(out / "rng.pt", weights_only=True))
     else:
         orbit = (lookahead.periodic_cost(cfg.env_id, int(cfg.orbit["period"]),
                                          float(cfg.orbit["action"]), cfg.env_kwargs)
@@ -281,6 +284,7 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
             succ, ret = _success(cfg.env_id, lookahead.FVIController(net, model), cfg.eval_seed,
                                  cfg.eval_episodes, cfg.env_kwargs)
             torch.save(net.state_dict(), out / "value.pt")
+            torch.save(gen.get_state(), out / "rng.pt")
             if succ >= best:
                 best = succ
                 torch.save(net.state_dict(), out / "best_value.pt")

@@ -47,7 +47,8 @@ def test_tiny_run_writes_its_folder_and_resumes(tmp_path):
     out = tmp_path / "run"
     m1 = fvi.train(fvi.FVIConfig(rounds=1, **TINY), out, progress=False)
     assert [r["round"] for r in m1["rounds"]] == [0]
-    for f in ("config.json", "meta.json", "model.json", "value.pt", "best_value.pt", "data.npz"):
+    for f in ("config.json", "meta.json", "model.json", "value.pt", "best_value.pt", "data.npz",
+              "rng.pt"):
         assert (out / f).is_file(), f
     n0 = m1["rounds"][0]["states"]
     assert n0 == 4 * gym.spec("LCEBalloonJumpCycle-v0").max_episode_steps + 40
@@ -67,6 +68,24 @@ def test_tiny_run_writes_its_folder_and_resumes(tmp_path):
     ctrl = FVIController.load(dest)
     assert ctrl.cands.size == 21 and ctrl.gamma == 0.95
     assert not (dest / "data.npz").exists()
+
+
+def test_a_resumed_run_is_bit_identical_to_an_uninterrupted_one(tmp_path):
+    import torch
+
+    whole, split = tmp_path / "whole", tmp_path / "split"
+    fvi.train(fvi.FVIConfig(rounds=2, **TINY), whole, progress=False)
+    fvi.train(fvi.FVIConfig(rounds=1, **TINY), split, progress=False)
+    fvi.train(fvi.FVIConfig(rounds=2, **TINY), split, progress=False)
+    a = torch.load(whole / "value.pt", weights_only=True)
+    b = torch.load(split / "value.pt", weights_only=True)
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    (split / "rng.pt").unlink()  # without the generator's state the minibatches differ
+    fvi.train(fvi.FVIConfig(rounds=1, **TINY), tmp_path / "again", progress=False)
+    (tmp_path / "again" / "rng.pt").unlink()
+    fvi.train(fvi.FVIConfig(rounds=2, **TINY), tmp_path / "again", progress=False)
+    c = torch.load(tmp_path / "again" / "value.pt", weights_only=True)
+    assert not all(torch.equal(a[k], c[k]) for k in a)
 
 
 def test_load_and_attach_errors(tmp_path):
