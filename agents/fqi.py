@@ -29,8 +29,9 @@ metric (the mean apex height on the height task, the success rate on the periodi
 mean return otherwise); the best round's
 net is ``best_q.pt``. The run folder keeps ``config.json``, ``meta.json`` (rounds, evaluations,
 wall time, commands, package version and commit), ``q.pt``, ``best_q.pt``, ``model.json`` (what
-the policy needs besides the net) and ``data.npz`` (the transitions, for resuming; not needed
-to act). A rerun of the same command continues after the last finished round; Ctrl-C keeps
+the policy needs besides the net), ``data.npz`` (the transitions, for resuming; not needed
+to act) and ``rng.pt`` (the minibatch generator's state, so that a resumed run is bit-identical
+to an uninterrupted one). A rerun of the same command continues after the last finished round; Ctrl-C keeps
 every finished round.
 """
 
@@ -38,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -53,7 +55,7 @@ from .lib.provenance import command_line, export_files
 from .lib.policies import QPolicy
 from .lib.qpolicy import beat_transitions, q_net, section_features
 from .lib.settings import (check_fitting_settings, check_levels, load_settings_file, open_run,
-                           run_meta, settings_from_dict)
+                           restore_generator, run_meta, save_generator, settings_from_dict)
 
 __all__ = ["FQIConfig", "load_config", "train", "export"]
 
@@ -202,13 +204,13 @@ def _check_env(venv: Any, env_id: str) -> list[int]:
     return cols
 
 
-def _evaluate(folder: Path, cfg: FQIConfig) -> float:
-    """The primary metric of the greedy policy saved as ``q.pt`` in ``folder`` on the
+def _evaluate(folder: Path, cfg: FQIConfig, weights: str = "q.pt") -> float:
+    """The primary metric of the greedy policy saved as ``weights`` in ``folder`` on the
     evaluation seeds: the mean apex height on the height task, the success rate on the
     periodic tasks, the mean return otherwise."""
     from .lib.episodes import run_episodes
 
-    pol = QPolicy(folder, weights="q.pt")
+    pol = QPolicy(folder, weights=weights)
     outs = run_episodes(pol, list(range(cfg.eval_seed, cfg.eval_seed + cfg.eval_episodes)))
     task = cfg.env_kwargs.get("task", "periodic")
     if task == "height":
@@ -251,6 +253,7 @@ def train(cfg: FQIConfig, out: str | Path, progress: bool = True,
     if done:
         data = dict(np.load(dfile))
         net.load_state_dict(torch.load(out / "q.pt", weights_only=True))
+        restore_generator(gen, out)  # the minibatch order carries on where the last round left it
     t0, wall0 = time.time(), float(meta["wall_seconds_total"])
     best = max((r["eval"] for r in meta["rounds"]), default=-np.inf)
     bar = tqdm(total=cfg.rounds, initial=min(done, cfg.rounds), desc="fqi rounds",
@@ -269,12 +272,14 @@ def train(cfg: FQIConfig, out: str | Path, progress: bool = True,
             net.train()
             loss = _fit(net, data, cfg, cfg.iters_first if rnd == 0 else cfg.iters, gen, cols)
             net.eval()
-            torch.save(net.state_dict(), out / "q.pt")
-            score = _evaluate(out, cfg)
+            torch.save(net.state_dict(), out / "q_round.pt")  # q.pt only holds finished rounds
+            score = _evaluate(out, cfg, "q_round.pt")
+            os.replace(out / "q_round.pt", out / "q.pt")
             if score >= best:
                 best = score
                 torch.save(net.state_dict(), out / "best_q.pt")
             np.savez(dfile, **data)
+            save_generator(gen, out)
             meta["rounds"].append({"round": rnd, "states": int(len(data["X"])),
                                    "loss": round(loss, 5), "eval": round(score, 4),
                                    "wall_seconds": round(time.time() - t1, 1)})

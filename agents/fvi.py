@@ -53,7 +53,8 @@ from .lib.lookahead import (OneBeat, OrbitReward, check_cycle_env, check_section
                             plant_for_fvi, predict_value, value_net)
 from .lib.section import DEVIATION_WEIGHTS, full_states
 from .lib.provenance import command_line, export_files
-from .lib.settings import (check_fitting_settings, load_settings_file, open_run, run_meta,
+from .lib.settings import (check_fitting_settings, load_settings_file, open_run,
+                           restore_generator, run_meta, save_generator,
                            settings_from_dict)
 
 __all__ = ["FVIConfig", "train", "export", "hold_window"]
@@ -242,8 +243,7 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
         X, Xn, ok = d["X"], d["Xn"], d["ok"]
         net = value_net(cfg.hidden)
         net.load_state_dict(torch.load(out / "value.pt", weights_only=True))
-        if (out / "rng.pt").is_file():  # carry on the minibatch order where the last round left it
-            gen.set_state(torch.load(out / "rng.pt", weights_only=True))
+        restore_generator(gen, out)  # the minibatch order carries on where the last round left it
     else:
         orbit = (lookahead.periodic_cost(cfg.env_id, int(cfg.orbit["period"]),
                                          float(cfg.orbit["action"]), cfg.env_kwargs)
@@ -284,11 +284,11 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
             succ, ret = _success(cfg.env_id, lookahead.FVIController(net, model), cfg.eval_seed,
                                  cfg.eval_episodes, cfg.env_kwargs)
             torch.save(net.state_dict(), out / "value.pt")
-            torch.save(gen.get_state(), out / "rng.pt")
             if succ >= best:
                 best = succ
                 torch.save(net.state_dict(), out / "best_value.pt")
             np.savez(dfile, X=X, Xn=Xn, ok=ok)
+            save_generator(gen, out)
             meta["rounds"].append({"round": rnd, "states": int(len(X)), "loss": round(loss, 5),
                                    "eval_success": succ, "eval_return": round(ret, 2),
                                    "wall_seconds": round(time.time() - t1, 1)})

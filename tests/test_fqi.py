@@ -60,8 +60,9 @@ def tiny_run(tmp_path_factory):
 
 def test_a_run_writes_its_folder_resumes_and_exports(tiny_run, tmp_path):
     out, meta = tiny_run
-    for f in ("config.json", "meta.json", "model.json", "q.pt", "best_q.pt", "data.npz"):
+    for f in ("config.json", "meta.json", "model.json", "q.pt", "best_q.pt", "data.npz", "rng.pt"):
         assert (out / f).is_file(), f
+    assert not (out / "q_round.pt").exists()  # the round's net is q.pt once it is evaluated
     assert [r["round"] for r in meta["rounds"]] == [0] and meta["status"] == "finished"
     assert math.isfinite(meta["rounds"][0]["eval"])
     n0 = meta["rounds"][0]["states"]
@@ -81,6 +82,16 @@ def test_a_run_writes_its_folder_resumes_and_exports(tiny_run, tmp_path):
     assert pol.env_kwargs == {"task": "height"}  # evaluated on the task, not the training reward
     with pytest.raises(FileNotFoundError, match="lacks"):
         fqi.export(tmp_path / "nothing", tmp_path / "x")
+
+
+def test_a_resumed_run_is_bit_identical_to_an_uninterrupted_one(tmp_path):
+    import torch
+
+    fqi.train(fqi.FQIConfig(**{**TINY, "rounds": 2}), tmp_path / "whole", progress=False)
+    fqi.train(fqi.FQIConfig(**TINY), tmp_path / "split", progress=False)
+    fqi.train(fqi.FQIConfig(**{**TINY, "rounds": 2}), tmp_path / "split", progress=False)
+    a, b = (torch.load(tmp_path / d / "q.pt", weights_only=True) for d in ("whole", "split"))
+    assert all(torch.equal(a[k], b[k]) for k in a)
 
 
 def test_the_policy_is_greedy_on_its_net_and_batch_invariant(tiny_run):

@@ -10,7 +10,7 @@ from typing import Any, Mapping, TypeVar
 from lce_jump_env.params import check_number
 
 __all__ = ["settings_from_dict", "check_same_run", "open_run", "run_meta", "check_fitting_settings",
-           "check_levels"]
+           "check_levels", "save_generator", "restore_generator"]
 
 T = TypeVar("T")
 
@@ -63,6 +63,22 @@ def open_run(cfg: Any, out: str | Path) -> tuple[Path, Path, Path, dict[str, Any
                 mpath.write_text(json.dumps(meta, indent=2))
             return out, cpath, mpath, meta
     return out, cpath, mpath, None
+
+
+def save_generator(gen: Any, out: Path) -> None:
+    """Keep a torch generator's state in the run folder ``out`` (``rng.pt``), after a round."""
+    import torch
+
+    torch.save(gen.get_state(), out / "rng.pt")
+
+
+def restore_generator(gen: Any, out: Path) -> None:
+    """Set ``gen`` to the state :func:`save_generator` kept in ``out``, so that a resumed run
+    draws what an uninterrupted one would; a folder without ``rng.pt`` (older runs) leaves it."""
+    import torch
+
+    if (out / "rng.pt").is_file():
+        gen.set_state(torch.load(out / "rng.pt", weights_only=True))
 
 
 def run_meta(mpath: Path, algo: str, env_id: str, command: str, **versions: Any) -> dict[str, Any]:
