@@ -33,6 +33,17 @@ def test_config_rejects_bad_settings_by_name():
     assert MPCConfig(horizon=2, hold=3, tail=4).length == 10
 
 
+@pytest.mark.parametrize("env_kwargs, hold, tail", [({}, 7, 28), ({"decision": "cycle"}, 1, 4),
+                                                   ({"decision": "apex"}, 1, 4)])
+def test_the_expert_plans_in_blocks_of_a_beat(env_kwargs, hold, tail):
+    """Seven decisions of 0.5 make a beat of the fixed-step env; one decision does on the
+    cycle and apex variants."""
+    from agents.lib.mpc import expert_for
+
+    cfg = expert_for("LCEBalloonJump-v0", env_kwargs, PERIODIC_TARGET, 4).cfg
+    assert (cfg.hold, cfg.tail, cfg.n_candidates) == (hold, tail, 4)
+
+
 def test_needs_the_numba_vector_env():
     c = MPCController(n_candidates=4)
     with pytest.raises(TypeError, match="vector_entry_point"):

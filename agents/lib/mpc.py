@@ -263,7 +263,8 @@ class MPCController:
 def expert_for(env_id: str, env_kwargs: dict[str, Any], h_target: float | None, candidates: int,
                horizon: int = 8, w_pair: float = 1.0, **extra: Any) -> MPCController:
     """The MPC expert of ``env_id``: one plan per beating cycle (7 decisions of 0.5, or one
-    decision of the cycle variant), ``horizon`` cycles ahead."""
+    decision of the cycle or apex variants, which decide once per beat or per jump),
+    ``horizon`` cycles ahead."""
     import gymnasium as gym
 
     kw = {**(gym.spec(env_id).kwargs or {}), **env_kwargs}
@@ -271,6 +272,6 @@ def expert_for(env_id: str, env_kwargs: dict[str, Any], h_target: float | None, 
     period, _, _ = task_targets(task)
     common = dict(n_candidates=candidates, horizon=horizon, h_target=h_target, lag=period,
                   w_pair=w_pair, **extra)
-    if kw.get("decision", "fixed") == "cycle":
+    if kw.get("decision", "fixed") in ("cycle", "apex"):
         return MPCController(hold=1, tail=4, **common)
     return MPCController(**common)
