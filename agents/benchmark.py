@@ -50,7 +50,7 @@ from .lib.policies import Policy, load_policy
 from .lib.registry import (CACHE_VERSION, CONDITIONS, CONTROLLERS, DEFAULT_TASKS, EVAL_SEED,
                            MODELS_OF, PLANNER_ROBUSTNESS, PLANNERS, TASKS, ConstantPolicy,
                            controller_for, env_of, model_folders, task_spec, tune)
-from .lib.report import compare, goals, write_outputs
+from .lib.report import compare, goals, training_lines, write_outputs
 
 # the benchmark's library names here before agents.lib.registry and agents.lib.report: for one
 # release, with a DeprecationWarning
@@ -172,7 +172,15 @@ def main(argv: list[str] | None = None) -> int:
                          "outcomes, episode by episode (needs pip install -e '.[ray]')")
     ap.add_argument("--scaling", action="store_true",
                     help="only print how a cell's wall time grows with its seeds, and exit")
+    ap.add_argument("--training", action="store_true",
+                    help="only print the training time of every model folder in --models, "
+                         "against the 60-minute budget of a policy, and exit")
     args = ap.parse_args(argv)
+    if args.training:
+        if not Path(args.models).is_dir():
+            ap.error(f"--models {args.models}: no such folder of trained models")
+        print("\n".join(training_lines(Path(args.models))))
+        return 0
     if args.scaling:
         import lce_jump_env  # noqa: F401 - registers the env ids
 
@@ -289,7 +297,7 @@ def main(argv: list[str] | None = None) -> int:
     wall = time.perf_counter() - t_start
     cmd = "python -m agents.benchmark" + ("" if argv is None and len(sys.argv) <= 1 else " " + " ".join(
         sys.argv[1:] if argv is None else argv))
-    write_outputs(res, out, cmd, args.seeds, args.planner_seeds, args.conditions, wall)
+    write_outputs(res, out, cmd, args.seeds, args.planner_seeds, args.conditions, wall, models)
     print(f"benchmark: wrote {out / 'benchmark.md'} and {out / 'benchmark.csv'} "
           f"({wall:.0f} s)")
     for line in goals(res)[2:-1]:

@@ -464,3 +464,39 @@ def test_the_period_one_goal_names_a_policy_that_meets_both_numbers():
     res["tasks"]["period1_apex"]["controllers"]["table"] = ctrl(18, 15)
     line = next(x for x in goals(res) if "period 1 from the chaos" in x)
     assert "not reached" in line and "`period1_cycle`" in line and "65 %" in line
+
+
+def test_training_time_adds_a_tables_value_and_names_what_is_missing(tmp_path, capsys):
+    from agents import benchmark
+    from agents.lib.provenance import training_time
+
+    def folder(name, secs, model=None, zip_=False):
+        d = tmp_path / name
+        d.mkdir()
+        (d / "meta.json").write_text(json.dumps({"algo": name.split("_")[0],
+                                                 "wall_seconds_total": secs}))
+        if model is not None:
+            (d / "model.json").write_text(json.dumps(model))
+        if zip_:
+            (d / "model.zip").write_bytes(b"")
+        return d
+
+    folder("fvi_p", 3000.0, {"gamma": 0.95})
+    tab = folder("table_p", 900.0, {"kind": "table", "value_from": "agents/models/fvi_p"})
+    folder("ppo_p", 600.0, zip_=True)
+    t = training_time(tab)
+    assert t["builds_on"] == "fvi_p" and t["policy"]
+    assert t["minutes"] == 15.0 and t["total_minutes"] == 65.0
+    assert not training_time(tmp_path / "fvi_p")["policy"]  # a planner
+    assert benchmark.main(["--training", "--models", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "| table_p | policy | tabulate" not in out  # the algo is the meta's
+    assert "| table_p | policy | table | 15.0 | fvi_p | 65.0 | **no** |" in out
+    assert "| ppo_p | policy | ppo | 10.0 | - | 10.0 | yes |" in out
+    assert "1 of 2 policies train within the budget; over it: `table_p`." in out
+    (tmp_path / "fvi_p" / "meta.json").unlink()
+    with pytest.raises(FileNotFoundError, match="fvi_p.*training time is unknown"):
+        training_time(tab)
+    (tab / "meta.json").write_text("{}")
+    with pytest.raises(ValueError, match="wall_seconds_total"):
+        training_time(tab)

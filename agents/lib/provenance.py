@@ -11,7 +11,11 @@ from typing import Any, Sequence
 
 import lce_jump_env
 
-__all__ = ["git_commit", "provenance", "export_files", "read_model_json", "command_line"]
+__all__ = ["git_commit", "provenance", "export_files", "read_model_json", "command_line",
+           "training_time", "BUDGET_MINUTES"]
+
+#: the issue's training budget of a shipped policy, wall minutes on the 2-core machine
+BUDGET_MINUTES = 60.0
 
 
 def git_commit() -> str:
@@ -75,3 +79,34 @@ def command_line(module: str, argv: Sequence[str] | None = None) -> str:
 
     args = sys.argv[1:] if argv is None else argv
     return f"python -m {module} " + " ".join(shlex.quote(a) for a in args)
+
+
+def training_time(folder: str | Path) -> dict[str, Any]:
+    """What training the model ``folder`` took, from the ``meta.json`` its run wrote:
+    ``{"name", "algo", "policy", "minutes", "builds_on", "total_minutes"}``. A table
+    (``agents.tabulate``) builds on the fvi value it looks ahead on (``value_from`` in its
+    ``model.json``, found beside ``folder`` by name), so its total adds that model's time;
+    ``policy`` is False for a planner (an fvi value, which simulates at run time). A
+    ``FileNotFoundError`` or ``ValueError`` names a folder without a readable time."""
+    d = Path(folder)
+    try:
+        meta = json.loads((d / "meta.json").read_text())
+        secs = float(meta["wall_seconds_total"])
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{d} has no meta.json: not a trained model folder") from None
+    except (ValueError, KeyError, TypeError) as e:
+        raise ValueError(f"{d / 'meta.json'}: no readable wall_seconds_total ({e})") from None
+    model = json.loads((d / "model.json").read_text()) if (d / "model.json").is_file() else {}
+    algo = str(meta.get("algo", model.get("kind", "?")))
+    out = {"name": d.name, "algo": algo, "minutes": secs / 60.0, "builds_on": None,
+           "policy": (d / "model.zip").is_file() or model.get("kind") in ("fqi", "table")}
+    total = secs / 60.0
+    if model.get("kind") == "table" and model.get("value_from"):
+        base = d.parent / Path(str(model["value_from"])).name
+        if not (base / "meta.json").is_file():
+            raise FileNotFoundError(f"{d}: the fvi value it builds on ({model['value_from']}) is "
+                                    f"not beside it as {base.name}; its training time is unknown")
+        total += training_time(base)["total_minutes"]
+        out["builds_on"] = base.name
+    out["total_minutes"] = total
+    return out

@@ -95,7 +95,7 @@ def _primary(s: dict[str, Any], metric: str) -> str:
 
 
 def write_outputs(res: dict[str, Any], out: Path, command: str, n_seeds: int, n_planner: int,
-                  conditions: list[str], wall: float) -> None:
+                  conditions: list[str], wall: float, models: Path | None = None) -> None:
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     for task, tr in res["tasks"].items():
@@ -203,6 +203,8 @@ def write_outputs(res: dict[str, Any], out: Path, command: str, n_seeds: int, n_
                       f"g = {m['g']:.3f}, RMS residual {m['resid']:.3f} on {m['n_points']} points."]
             L.append("")
     L += timing_lines(res, n_seeds)
+    if models is not None and Path(models).is_dir():
+        L += training_lines(Path(models))
     if NOTES.is_file():
         L += [NOTES.read_text().rstrip(), ""]
     L += ["## Figures", ""] + [f"![{f}](figures/{f})" for f in figs] + [""]
@@ -226,6 +228,33 @@ def timing_lines(res: dict[str, Any], n_seeds: int) -> list[str]:
     for name, v in sorted(per.items(), key=lambda x: np.median(x[1])):
         L.append(f"| {name} | {np.median(v):.4f} | {len(v)} |")
     return L + [""]
+
+
+def training_lines(models: Path) -> list[str]:
+    """The training time of every model folder under ``models`` (read from the ``meta.json``
+    its run wrote; a table's total includes the fvi value it is built on), and which policies
+    are within the issue's budget of :data:`BUDGET_MINUTES` minutes."""
+    from .provenance import BUDGET_MINUTES, training_time
+
+    rows = [training_time(d) for d in sorted(Path(models).iterdir()) if (d / "meta.json").is_file()]
+    if not rows:
+        return []
+    L = ["## Training time", "",
+         f"Wall minutes of each shipped model's training run on the 2-core machine, from its "
+         f"`meta.json` (a table's total adds the fvi value it looks ahead on); the budget of a "
+         f"policy is {BUDGET_MINUTES:.0f} min. Regenerate: `python -m agents.benchmark --training`.",
+         "", "| model | kind | algo | minutes | builds on | total | within budget |",
+         "|---|---|---|---|---|---|---|"]
+    for t in rows:
+        within = t["total_minutes"] <= BUDGET_MINUTES
+        L.append(f"| {t['name']} | {'policy' if t['policy'] else 'planner'} | {t['algo']} | "
+                 f"{t['minutes']:.1f} | {t['builds_on'] or '-'} | {t['total_minutes']:.1f} | "
+                 f"{'yes' if within else '**no**'} |")
+    over = [t["name"] for t in rows if t["policy"] and t["total_minutes"] > BUDGET_MINUTES]
+    n_pol = sum(t["policy"] for t in rows)
+    L += ["", f"{n_pol - len(over)} of {n_pol} policies train within the budget"
+          + (f"; over it: {', '.join(f'`{o}`' for o in over)}." if over else "."), ""]
+    return L
 
 
 GOALS = (("period 1 from the chaos", ("periodic", "period1_cycle", "coating", "dual",
