@@ -8,14 +8,18 @@
 # (agents.tabulate --value) looks ahead on. Retrain and export:
 #   python -m agents.fvi --config configs/fvi_period2_cycle.yaml --out runs/fvi_period2_cycle
 #   python -m agents.fvi --out runs/fvi_period2_cycle --export agents/models/fvi_period2_cycle
-# Rounds are chosen on the seeds 10000.. (never the benchmark's 20000..).
+# Rounds are chosen on the seeds 10000.. (never the benchmark's 20000..): 7 rounds, the first
+# to reach 100 % of them is round 6 (29.7 min on the 2-core machine). The shipped value is
+# rounds 0-6 of a rerun of this config with 10 rounds, stopped after round 6: the same
+# computation (a run is deterministic: its losses equal an earlier 10-round run's to the last
+# recorded digit).
 
 LCEBalloonJumpCycle-v0:
   env_kwargs: {task_kwargs: {period: 2}}
   orbit: {period: 2, action: -0.8}
   n_candidates: 21
   gamma: 0.95
-  rounds: 10
+  rounds: 7
   iters_first: 30
   iters: 15
   epochs: 6

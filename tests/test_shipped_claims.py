@@ -155,3 +155,14 @@ def test_the_apex_table_keeps_1e4_noise_without_the_apex_record_but_not_1e3():
     assert rate(noisy_y(), 1e-4) >= 0.85
     record, blurred = rate(pol.batch(32), 1e-3), rate(noisy_y(), 1e-3)
     assert record >= 0.9 and blurred <= record - 0.2, (record, blurred)
+
+
+@pytest.mark.parametrize("name", ["table_period1_apex", "table_period2_cycle", "fqi_height_cycle",
+                                  "ppo_chaotic"])
+def test_the_policies_that_reach_the_goals_trained_within_the_budget(name):
+    """The policy each of the issue's goals is reached by trained in at most 60 minutes, by the
+    wall time its run recorded (a table's with the fvi value it is built on)."""
+    from agents.lib.provenance import BUDGET_MINUTES, training_time
+
+    t = training_time(MODELS / name)
+    assert t["policy"] and t["total_minutes"] <= BUDGET_MINUTES, t
