@@ -6,13 +6,14 @@
 # what it exceeds the offset 5 by, no light cost. Retrain and export:
 #   python -m agents.fqi --config configs/fqi_height_apex.yaml --out runs/fqi_height_apex
 #   python -m agents.fqi --export runs/fqi_height_apex agents/models/fqi_height_apex
-# Rounds are chosen by the mean apex on the selection seeds 50000.. (never the benchmark's).
+# Rounds are chosen by the mean apex on the selection seeds 50000.. (never the benchmark's):
+# round 4 of 5 (28.4 min on the 2-core machine).
 
 LCEBalloonJumpCycle-v0:
   env_kwargs: {task: height, decision: apex, task_kwargs: {w_light: 0.0, offset: 5.0}}
   levels: [-1.0, 1.0]
   gamma: 0.95
-  rounds: 6
+  rounds: 5
   iters_first: 40
   iters: 20
   epochs: 2

@@ -158,7 +158,7 @@ def test_the_apex_table_keeps_1e4_noise_without_the_apex_record_but_not_1e3():
 
 
 @pytest.mark.parametrize("name", ["table_period1_apex", "table_period2_cycle", "fqi_height_cycle",
-                                  "ppo_chaotic"])
+                                  "fqi_height_apex", "ppo_chaotic"])
 def test_the_policies_that_reach_the_goals_trained_within_the_budget(name):
     """The policy each of the issue's goals is reached by trained in at most 60 minutes, by the
     wall time its run recorded (a table's with the fvi value it is built on)."""
