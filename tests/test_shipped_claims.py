@@ -166,3 +166,14 @@ def test_the_policies_that_reach_the_goals_trained_within_the_budget(name):
 
     t = training_time(MODELS / name)
     assert t["policy"] and t["total_minutes"] <= BUDGET_MINUTES, t
+
+
+def test_of_the_shipped_policies_only_the_superseded_r_max_table_is_over_the_budget():
+    """README: of the shipped policies only table_period1_cycle (superseded for the period-1
+    goal by the apex table) trained for more than 60 minutes."""
+    from agents.lib.provenance import BUDGET_MINUTES, training_time
+
+    times = [training_time(d) for d in sorted(MODELS.iterdir()) if (d / "meta.json").is_file()]
+    over = {t["name"] for t in times if t["policy"] and t["total_minutes"] > BUDGET_MINUTES}
+    assert over == {"table_period1_cycle"}, over
+    assert sum(t["policy"] for t in times) == 15
