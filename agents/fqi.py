@@ -31,8 +31,8 @@ net is ``best_q.pt``. The run folder keeps ``config.json``, ``meta.json`` (round
 wall time, commands, package version and commit), ``q.pt``, ``best_q.pt``, ``model.json`` (what
 the policy needs besides the net), ``data.npz`` (the transitions, for resuming; not needed
 to act) and ``rng.pt`` (the minibatch generator's state, so that a resumed run is bit-identical
-to an uninterrupted one). A rerun of the same command continues after the last finished round; Ctrl-C keeps
-every finished round.
+to an uninterrupted one). A rerun of the same command continues after the last finished round;
+Ctrl-C keeps every finished round.
 """
 
 from __future__ import annotations

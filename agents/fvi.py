@@ -28,8 +28,8 @@ net is ``best_value.pt``. The run folder keeps ``config.json``, ``meta.json`` (r
 evaluations, the wall time, the command, the package version and commit), ``value.pt``,
 ``best_value.pt``, ``model.json`` (what the controller needs besides the net) and ``data.npz``
 (the transitions, for resuming; not needed to act) and ``rng.pt`` (the minibatch generator's
-state, so that a resumed run is bit-identical to an uninterrupted one). A rerun of the same command continues after
-the last finished round; Ctrl-C keeps every finished round.
+state, so that a resumed run is bit-identical to an uninterrupted one). A rerun of the same
+command continues after the last finished round; Ctrl-C keeps every finished round.
 """
 
 from __future__ import annotations

@@ -242,7 +242,8 @@ def training_lines(models: Path) -> list[str]:
     L = ["## Training time", "",
          f"Wall minutes of each shipped model's training run on the 2-core machine, from its "
          f"`meta.json` (a table's total adds the fvi value it looks ahead on); the budget of a "
-         f"policy is {BUDGET_MINUTES:.0f} min. Regenerate: `python -m agents.benchmark --training`.",
+         f"policy is {BUDGET_MINUTES:.0f} min. Regenerate: "
+         f"`python -m agents.benchmark --training`.",
          "", "| model | kind | algo | minutes | builds on | total | within budget |",
          "|---|---|---|---|---|---|---|"]
     for t in rows:
