@@ -1,8 +1,8 @@
 """Training, evaluation and benchmarking of controllers for the LCE balloon envs.
 
-``agents.load_policy(path)`` loads any shipped controller (``agents/models/*``) for one env:
-``gym.make(policy.env_id, **policy.env_kwargs)``, ``policy.reset(seed, env)``,
-``policy.act(obs, info)``; ``policy.needs_simulator`` marks the planners.
+These are the repository's scripts, run from its root. The controllers they train and judge
+are in the installed package: ``lce_jump_env.load_policy(name_or_folder)``
+(:mod:`lce_jump_env.control`).
 
 Scripts (each ``python -m agents.<name> --help``):
 
@@ -18,20 +18,7 @@ Scripts (each ``python -m agents.<name> --help``):
   distillation into PPO, hyperparameter and seed searches;
 - :mod:`agents.policies`: print what a saved controller is (``--to-npz``).
 
-What the scripts share is the library :mod:`agents.lib` (scripts import it and never each
-other); every controller and planner steps the physics through
-:class:`lce_jump_env.BalloonBatch` only. The modules that sat here before the library
-(``agents.controllers``, ``agents.config``, ``agents.mpc``, ...) are shims that warn
-(``DeprecationWarning``) for one release.
+What the scripts share is the library :mod:`agents.lib` (scripts import it, the package's
+:mod:`lce_jump_env.control` and ``lce_jump_env``, never each other); every controller and
+planner steps the physics through :class:`lce_jump_env.BalloonBatch` only.
 """
-
-__all__ = ["load_policy"]
-
-
-def __getattr__(name: str):
-    # ``agents.load_policy(path)``: imported on first use (it brings numba and the SB3 loader)
-    if name == "load_policy":
-        from .lib.policies import load_policy
-
-        return load_policy
-    raise AttributeError(f"module 'agents' has no attribute {name!r}")

@@ -2,7 +2,7 @@
 
     python -m agents.benchmark [--tasks ...] [--seeds 200] [--planner-seeds 20]
         [--conditions nominal noise_1e-4 noise_1e-3 no_phi mismatch] [--controllers ...]
-        [--models agents/models] [--out docs] [--cache runs/benchmark_cache.json] [--fresh]
+        [--models lce_jump_env/models] [--out docs] [--cache runs/benchmark_cache.json] [--fresh]
 
 Every controller runs one episode on each evaluation seed (``EVAL_SEED ..``; the sampling
 planner ``mpc`` on the first ``--planner-seeds`` of them), through :mod:`agents.lib.episodes`: all
@@ -44,18 +44,12 @@ import numpy as np
 
 from lce_jump_env.distributed import DistributedError, maybe_ray, ray_address
 
-from .lib.compat import moved
 from .lib.episodes import hold_steps_for, run_episodes
-from .lib.policies import Policy, load_policy
+from lce_jump_env.control.policies import Policy, load_policy
 from .lib.registry import (CACHE_VERSION, CONDITIONS, CONTROLLERS, DEFAULT_TASKS, EVAL_SEED,
                            MODELS_OF, PLANNER_ROBUSTNESS, PLANNERS, TASKS, ConstantPolicy,
                            controller_for, env_of, model_folders, task_spec, tune)
 from .lib.report import compare, goals, training_lines, write_outputs
-
-# the benchmark's library names here before agents.lib.registry and agents.lib.report: for one
-# release, with a DeprecationWarning
-__getattr__ = moved(__name__, "agents.lib.registry", {n: "agents.lib.report" for n in (
-    "summary", "timing_lines", "GOALS", "plots")})
 
 
 # ----------------------------------------------------------------------------------------------
@@ -162,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--planner-seeds", type=int, default=10,
                     help="seeds for the sampling planner mpc (the first of the same list)")
     ap.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS))
-    ap.add_argument("--models", default="agents/models")
+    ap.add_argument("--models", default="lce_jump_env/models")
     ap.add_argument("--out", default="docs")
     ap.add_argument("--cache", default="runs/benchmark_cache.json")
     ap.add_argument("--fresh", action="store_true", help="ignore the cache")

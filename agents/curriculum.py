@@ -7,7 +7,7 @@
 Stabilising a period-1 orbit out of chaos asks a policy for two things at once: to hold an
 unstable orbit, and to find its way onto it. Trained from the chaotic start alone PPO meets the
 orbit too rarely to learn either. The curriculum starts episodes where the task is easy first:
-on the states of model-predictive episodes (:class:`agents.lib.mpc.MPCController`, on seeds apart
+on the states of model-predictive episodes (:class:`lce_jump_env.control.mpc.MPCController`, on seeds apart
 from training and evaluation), ``d`` beats before that episode captured the orbit, with the
 allowed ``d`` growing from 0 to ``max_depth`` over the first ``ramp`` of training; a fraction
 ``p_default`` of the episodes always starts from the task's own start (chaos). The expert only
@@ -25,8 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from .lib.compat import moved_names
-from .lib.mpc import PERIODIC_TARGET, expert_for
+from lce_jump_env.control.mpc import PERIODIC_TARGET, expert_for
 
 #: first seed of the pool's MPC episodes (training 0.., evaluation 10000.., benchmark 20000..)
 POOL_SEED = 40_000
@@ -87,10 +86,6 @@ def main(argv: list[str] | None = None) -> int:
           f"{int((pool['beats_to_capture'] >= 0).sum())} start states in {out} "
           f"({time.time() - t0:.0f} s)")
     return 0
-
-
-# the sampler's names here before agents.lib.starts: for one release, with a DeprecationWarning
-__getattr__ = moved_names(__name__, {n: "agents.lib.starts" for n in ("StartSampler", "make_callback")})
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Distil a planner into a reactive categorical policy (DAgger with the planner's action values).
 
-    python -m agents.distill [--expert agents/models/fvi_period1_cycle] [--out runs/distill]
+    python -m agents.distill [--expert lce_jump_env/models/fvi_period1_cycle] [--out runs/distill]
                              [--rounds 8] [--obs-noise 0] [--seed 0]
 
 Why: the planner :mod:`agents.fvi` stabilises period 1 from the chaos (one-step lookahead on the
@@ -18,12 +18,12 @@ learns the planner's whole vector of action values, not only its choice:
   expert, round ``k`` follows the student with probability ``1 - beta_k`` per decision, and the
   data of all rounds are kept;
 - the student's observation is the env's, plus the orbit's deviation features of
-  :class:`agents.lib.features.OrbitFeatures` at two scales (the run's ``vec_env_wrapper``), so that
+  :class:`lce_jump_env.control.features.OrbitFeatures` at two scales (the run's ``vec_env_wrapper``), so that
   it resolves deviations of 1e-4 near the orbit and the attractor far from it.
 
 The student is saved as a Stable-Baselines3 PPO model on the env with ``action_levels = C``
 (a ``Discrete(C)`` action space; level ``k`` is ``-1 + 2 k / (C - 1)``, the expert's
-candidates): ``agents.load_policy`` loads it, ``agents.train --resume DIR`` fine-tunes it with
+candidates): ``lce_jump_env.load_policy`` loads it, ``agents.train --resume DIR`` fine-tunes it with
 PPO (the config's PPO keys), and it needs no simulator. The run folder keeps ``config.yaml``
 (the Zoo block), ``model.zip`` (the best round's student), ``meta.json`` (the rounds under
 ``distill``: their evaluations, the wall time, the commands; the version and commit),
@@ -48,8 +48,8 @@ import numpy as np
 from lce_jump_env.params import check_number
 
 from .lib.config import dump_yaml, load_config
-from .lib.features import wrapper_transform
-from .lib.lookahead import FVIController
+from lce_jump_env.control.features import wrapper_transform
+from lce_jump_env.control.lookahead import FVIController
 from .lib.provenance import command_line, provenance
 from .lib.settings import settings_from_dict
 from .lib.metrics import strict_json
@@ -64,7 +64,7 @@ class DistillConfig:
 
     config: str = "configs/distill_period1_cycle.yaml"
     env_id: str = "LCEBalloonJumpCycle-v0"
-    expert: str = "agents/models/fvi_period1_cycle"
+    expert: str = "lce_jump_env/models/fvi_period1_cycle"
     obs_noise: float = 0.0
     rounds: int = 8
     n_envs: int = 256
@@ -306,7 +306,7 @@ def export_sb3(student: _Student, ppo: Any, cfg: DistillConfig, out: Path) -> No
 
     from lce_jump_env.envs.vector import make_sb3_vec_env
 
-    from .lib.features import wrap_vec_env
+    from lce_jump_env.control.features import wrap_vec_env
 
     venv = wrap_vec_env(make_sb3_vec_env(cfg.env_id, n_envs=ppo.n_envs, **ppo.env_kwargs),
                         ppo.vec_env_wrapper)

@@ -4,10 +4,10 @@
         (MODEL_DIR: an SB3 run or exported model, or an agents.fvi run or model folder)
     python -m agents.evaluate mpc [--env LCEBalloonJump-v0] [--candidates 128] [--episodes 5]
 
-``mpc`` instead of a folder evaluates the model-predictive planner (:mod:`agents.lib.mpc`; for the
+``mpc`` instead of a folder evaluates the model-predictive planner (:mod:`lce_jump_env.control.mpc`; for the
 periodic task it targets the h = 2.505 period-1 orbit) on ``--env``.
 
-``MODEL_DIR`` is any folder :func:`agents.load_policy` reads (an SB3 run or exported model:
+``MODEL_DIR`` is any folder :func:`lce_jump_env.load_policy` reads (an SB3 run or exported model:
 ``model.zip``, ``vecnormalize.npz``, ``config.yaml``; or an ``agents.fvi`` folder); the env id
 and kwargs come from it. Plots go to ``runs/eval/<name>`` unless ``--out`` says otherwise. Prints a metrics table
 (per episode and the mean, controlled and uncontrolled on the same seeds) and saves
@@ -24,11 +24,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
-from .lib.controllers import Batch, Constant, rollout
+from lce_jump_env.control.controllers import Batch, Constant, rollout
 from .lib.metrics import episode_metrics
-from .lib.tasks import task_of, task_targets
+from lce_jump_env.control.tasks import task_of, task_targets
 
 SHOWN = ("success", "returns_to_stabilise", "return_error", "apex_mean", "period", "zero_one_K",
          "control_effort", "episode_return")
@@ -64,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.model_dir == "mpc":
         return evaluate_mpc(args)
     d = Path(args.model_dir)
-    from .lib.policies import load_policy
+    from lce_jump_env.control.policies import load_policy
 
     try:
         policy = load_policy(d, trust_pickle=args.trust_pickle)
@@ -129,7 +128,7 @@ def check_spaces(policy: Any) -> None:
 def evaluate_mpc(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
-    from .lib.mpc import PERIODIC_TARGET, expert_for
+    from lce_jump_env.control.mpc import PERIODIC_TARGET, expert_for
 
     try:
         gym.spec(args.env)

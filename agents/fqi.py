@@ -2,9 +2,9 @@
 
     python -m agents.fqi --config configs/fqi_height_cycle.yaml --out runs/fqi_height_cycle
     python -m agents.fqi --out DIR --rounds N        # continues a run after its last round
-    python -m agents.fqi --export DIR agents/models/fqi_height_cycle
+    python -m agents.fqi --export DIR lce_jump_env/models/fqi_height_cycle
 
-Why: on the height task the tree planner (:mod:`agents.lib.tree`) jumps far higher than the
+Why: on the height task the tree planner (:mod:`lce_jump_env.control.tree`) jumps far higher than the
 best constant by searching bang-bang sequences on the simulator, while PPO plateaus at about
 +10 %: the best action is a discontinuous function of the state, which a Gaussian or
 categorical policy fitted by policy gradients averages away. Here the simulator is used only
@@ -16,12 +16,12 @@ for training, as a generative model (Ernst et al. 2005, tree-based batch mode RL
   apex of a jump (``decision='apex'``: ``configs/fqi_height_apex.yaml``), and it is in the
   observation;
 - for every sampled state, each action level is simulated for one beat on copies of the env's
-  batch (:func:`agents.lib.qpolicy.beat_transitions`): the next state and the env's reward;
+  batch (:func:`lce_jump_env.control.qpolicy.beat_transitions`): the next state and the env's reward;
 - ``Q(x, a)`` (an MLP with one output per level) is fitted to
   ``r(x, a) + gamma max_a' Q(x', a')`` (``fail_value`` where the simulation failed), on states
   of the attractor under random light and (each later round) those the current greedy policy
   visits with ``explore_eps`` random levels (the data grow as in DAgger);
-- the policy is ``argmax_a Q(x, a)`` of the observation (:class:`agents.lib.qpolicy.QPolicy`):
+- the policy is ``argmax_a Q(x, a)`` of the observation (:class:`lce_jump_env.control.qpolicy.QPolicy`):
   no simulator at run time.
 
 Each round is evaluated on seeds ``eval_seed ..`` (not the benchmark's) by the task's primary
@@ -47,14 +47,14 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from lce_jump_env.params import check_number
+from lce_jump_env.params import check_levels, check_number
 from lce_jump_env.plant import section_columns
 
-from .lib.lookahead import plant_for_fvi
+from lce_jump_env.control.lookahead import plant_for_fvi
 from .lib.provenance import command_line, export_files
-from .lib.policies import QPolicy
-from .lib.qpolicy import beat_transitions, q_net, section_features
-from .lib.settings import (check_fitting_settings, check_levels, load_settings_file, open_run,
+from lce_jump_env.control.policies import QPolicy
+from lce_jump_env.control.qpolicy import beat_transitions, q_net, section_features
+from .lib.settings import (check_fitting_settings, load_settings_file, open_run,
                            restore_generator, run_meta, save_generator, settings_from_dict)
 
 __all__ = ["FQIConfig", "load_config", "train", "export"]

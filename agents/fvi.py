@@ -20,7 +20,7 @@ planning RL uses it (Sutton & Barto, ch. 8; Ernst et al. 2005 for fitted iterati
   attractor under random light, near the orbit, and (each later round) those the current
   policy visits with ``explore_eps`` random actions (the data grow as in DAgger);
 - the policy is one-step lookahead: simulate the ``n_candidates`` actions for one beat on
-  copies of the env's core (21 beats per decision; the MPC of :mod:`agents.lib.mpc` simulates
+  copies of the env's core (21 beats per decision; the MPC of :mod:`lce_jump_env.control.mpc` simulates
   about 4,600) and take the best ``r + gamma V``.
 
 Each round is evaluated on seeds ``eval_seed ..`` (not the benchmark's); the best round's value
@@ -46,23 +46,17 @@ import numpy as np
 
 from lce_jump_env.params import check_number
 
-from .lib.controllers import rollout, section_model
-from .lib import lookahead
-from .lib.compat import moved_names
-from .lib.lookahead import (OneBeat, OrbitReward, check_cycle_env, check_section_env,
+from lce_jump_env.control.controllers import rollout, section_model
+from lce_jump_env.control import lookahead
+from lce_jump_env.control.lookahead import (OneBeat, OrbitReward, check_section_env,
                             plant_for_fvi, predict_value, value_net)
-from .lib.section import DEVIATION_WEIGHTS, full_states
+from lce_jump_env.control.section import DEVIATION_WEIGHTS, full_states
 from .lib.provenance import command_line, export_files
 from .lib.settings import (check_fitting_settings, load_settings_file, open_run,
                            restore_generator, run_meta, save_generator,
                            settings_from_dict)
 
 __all__ = ["FVIConfig", "train", "export", "hold_window"]
-
-# the controller's names here before agents.lib.lookahead: for one release, with a
-# DeprecationWarning
-__getattr__ = moved_names(__name__, {n: "agents.lib.lookahead"
-                                     for n in ("FVIController", "lqr_cost")})
 
 
 @dataclass(frozen=True)
@@ -74,7 +68,7 @@ class FVIConfig:
     env_kwargs: dict = field(default_factory=dict)
     #: the orbit the reward targets: ``{}`` the period-1 one (h = 2.505) held by the section LQR;
     #: ``{"period": k, "action": a}`` a stable period-k orbit of the constant ``a``
-    #: (:func:`agents.lib.lookahead.periodic_cost`), held by that constant
+    #: (:func:`lce_jump_env.control.lookahead.periodic_cost`), held by that constant
     orbit: dict = field(default_factory=dict)
     n_candidates: int = 21
     gamma: float = 0.95
@@ -116,21 +110,6 @@ class FVIConfig:
 
 
 # ----------------------------------------------------------------------------------------------
-# the orbit, the reward, the one-beat model and the controller: agents.lib.lookahead (the former
-# private names below stay for old imports)
-# ----------------------------------------------------------------------------------------------
-_Reward = OrbitReward
-_value_net = value_net
-_predict = predict_value
-_check_cycle_env = check_cycle_env
-_core = plant_for_fvi
-
-
-def _snapshot(core: Any, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
-    return core.snapshot(rows)
-
-
-# ----------------------------------------------------------------------------------------------
 # training
 # ----------------------------------------------------------------------------------------------
 def _collect(env_id: str, n: int, seed: int, ctrl: Any = None, p_zero: float = 0.3,
@@ -162,7 +141,7 @@ def _collect(env_id: str, n: int, seed: int, ctrl: Any = None, p_zero: float = 0
 def _near_orbit(env_id: str, xs: np.ndarray, n: int, seed: int,
                 env_kwargs: dict | None = None) -> dict[str, np.ndarray]:
     """Snapshots of ``n`` section states near the orbit (deviations 1e-3 .. 1e-1 times
-    :data:`~agents.lib.section.DEVIATION_WEIGHTS`; around each of its states in turn when ``xs``
+    :data:`~lce_jump_env.control.section.DEVIATION_WEIGHTS`; around each of its states in turn when ``xs``
     holds several)."""
     import gymnasium as gym
 
@@ -320,7 +299,7 @@ def hold_window(env_id: str = "LCEBalloonJumpCycle-v0", scales: Sequence[float] 
     LQR, started at the orbit perturbed by ``scale * (1, 1, 0.3, 0.15) * N(0, 1)``."""
     import torch
 
-    from .lib.controllers import Batch, SectionOGY
+    from lce_jump_env.control.controllers import Batch, SectionOGY
 
     model = {**lookahead.lqr_cost(env_id), "gamma": 0.95, "n_candidates": 21, "hidden": 1}
     zero = torch.nn.Sequential(torch.nn.Linear(5, 1))
@@ -344,7 +323,7 @@ def _rollout_from(env_id: str, ctrl: Any, states: np.ndarray, seed: int,
                   env_kwargs: dict | None = None) -> float:
     import gymnasium as gym
 
-    from .lib.controllers import row_info
+    from lce_jump_env.control.controllers import row_info
 
     n = len(states)
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
@@ -369,13 +348,13 @@ def _rollout_from(env_id: str, ctrl: Any, states: np.ndarray, seed: int,
     return float(succ.mean())
 
 
-def speed(model_dir: str | Path = "agents/models/fvi_period1_cycle", episodes: int = 4,
+def speed(model_dir: str | Path = "lce_jump_env/models/fvi_period1_cycle", episodes: int = 4,
           repeats: int = 3, seed: int = 20_000) -> list[tuple[str, float, int]]:
     """Median wall time of ``episodes`` batched episodes of the cycle variant under ``fvi`` and
-    under the planner of :mod:`agents.lib.mpc` (its benchmark setting), after one warm-up each
+    under the planner of :mod:`lce_jump_env.control.mpc` (its benchmark setting), after one warm-up each
     (fvi: the median of ``repeats`` runs; mpc, about 30 s a run: one run):
     ``[(name, seconds, simulated beats per decision)]``."""
-    from .lib.mpc import PERIODIC_TARGET, expert_for
+    from lce_jump_env.control.mpc import PERIODIC_TARGET, expert_for
 
     env_id = "LCEBalloonJumpCycle-v0"
     makers = {"fvi": lambda: lookahead.FVIController.load(model_dir),
@@ -410,8 +389,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="only measure how far from the orbit lookahead and LQR still hold it")
     ap.add_argument("--export", metavar="DIR",
                     help="copy the run's best round (what the controller needs, a few hundred kB) "
-                         "to DIR, e.g. agents/models/fvi_period1_cycle, and exit")
-    ap.add_argument("--speed", metavar="MODEL_DIR", nargs="?", const="agents/models/fvi_period1_cycle",
+                         "to DIR, e.g. lce_jump_env/models/fvi_period1_cycle, and exit")
+    ap.add_argument("--speed", metavar="MODEL_DIR", nargs="?", const="lce_jump_env/models/fvi_period1_cycle",
                     help="only time 4 episodes under the fvi value of MODEL_DIR against the planner")
     args = ap.parse_args(argv)
     if args.speed:

@@ -4,7 +4,7 @@
         [--n-envs 16] [--seed 0] [--run-dir DIR] [--h-target 5.89]
     python -m agents.train --resume DIR [--total-timesteps N]      # PPO fine-tuning afterwards
 
-Round 0 runs the expert (:class:`agents.lib.mpc.MPCController`) itself; every later round runs the
+Round 0 runs the expert (:class:`lce_jump_env.control.mpc.MPCController`) itself; every later round runs the
 current policy and asks the expert, at every state the *policy* visits, what it would do
 (Ross, Gordon & Bagnell 2011). The expert plans from the state alone (no warm start, the same
 candidate noise at every plan) and pays ``--w-prior * (a - policy(s))**2`` for departing from
@@ -34,11 +34,10 @@ import numpy as np
 
 from .lib.config import ConfigError, dump_yaml, load_config
 from .lib.provenance import command_line, provenance
-from .lib.tasks import task_of
+from lce_jump_env.control.tasks import task_of
 from .lib.metrics import strict_json
-from .lib import mpc as planner
-from .lib.compat import moved_names
-from .lib.normalizer import NPZ_NAME, save_vecnormalize
+from lce_jump_env.control import mpc as planner
+from lce_jump_env.control.normalizer import NPZ_NAME, save_vecnormalize
 
 #: first seed of the DAgger rollouts (apart from training 0.., evaluation 10000.., benchmark 20000..)
 DAGGER_SEED = 30_000
@@ -69,7 +68,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                     help="the teacher: the CEM planner, OGY on the full section map (cycle "
                          "variant; clean labels near the h = 2.505 orbit), or the one-step "
                          "lookahead of an agents.fvi value (cycle variant; see --fvi-model)")
-    ap.add_argument("--fvi-model", default="agents/models/fvi_period1_cycle",
+    ap.add_argument("--fvi-model", default="lce_jump_env/models/fvi_period1_cycle",
                     help="with --expert fvi: the agents.fvi run or model folder")
     ap.add_argument("--curriculum", metavar="POOL",
                     help="start the rollouts on this start-state pool (agents.curriculum); kept in "
@@ -99,7 +98,7 @@ class FVIExpert:
     labels from the chaos to the orbit (cycle variant)."""
 
     def __init__(self, folder: str | Path):
-        from .lib.lookahead import FVIController
+        from lce_jump_env.control.lookahead import FVIController
 
         self.ctrl = FVIController.load(folder)
         self.cfg = f"FVIController({Path(folder).name}, {self.ctrl.cands.size} actions)"
@@ -115,11 +114,11 @@ class FVIExpert:
 
 
 class SectionExpert:
-    """The full-section-map OGY (:class:`agents.lib.controllers.SectionOGY`) as a batch expert:
+    """The full-section-map OGY (:class:`lce_jump_env.control.controllers.SectionOGY`) as a batch expert:
     clean, deterministic labels near the orbit (and the nominal light elsewhere)."""
 
     def __init__(self, env_id: str):
-        from .lib.controllers import SectionOGY, section_model
+        from lce_jump_env.control.controllers import SectionOGY, section_model
 
         self.ctrl = SectionOGY(section_model(env_id), window=1.0)
         self.cfg = f"SectionOGY(K={self.ctrl.model.K.round(2).tolist()}, window=1)"
@@ -265,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
                              "p_default": args.curriculum_default}
     (run / "config.yaml").write_text(dump_yaml({**rec, **cfg.to_block()}, sort_keys=False))
 
-    from .lib.features import wrap_vec_env, wrapper_transform
+    from lce_jump_env.control.features import wrap_vec_env, wrapper_transform
 
     venv = wrap_vec_env(make_sb3_vec_env(cfg.env_id, n_envs=cfg.n_envs, **cfg.env_kwargs),
                         cfg.vec_env_wrapper)
@@ -334,11 +333,6 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{status}: DAgger in {wall:.0f} s; model in {run}. Fine-tune with PPO:\n"
           f"  python -m agents.train --resume {run} --total-timesteps N")
     return 130 if status == "interrupted" else 0
-
-
-# the planner's names here before agents.lib.mpc: for one release, with a DeprecationWarning
-__getattr__ = moved_names(__name__, {n: "agents.lib.mpc" for n in
-                                     ("PERIODIC_TARGET", "MPCController", "expert_for")})
 
 
 if __name__ == "__main__":

@@ -2,9 +2,8 @@
 
     python -m agents.policies FOLDER... [--to-npz]
 
-The loader and the policy protocol are :mod:`agents.lib.policies` (``agents.load_policy``);
-their old names here (``agents.policies.load_policy``, ...) still work for one release with a
-``DeprecationWarning``.
+The loader and the policy protocol are :mod:`lce_jump_env.control.policies`
+(``lce_jump_env.load_policy``).
 """
 
 from __future__ import annotations
@@ -12,10 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Sequence
 
-from .lib.compat import moved
-from .lib.policies import load_policy as _load_policy
-
-__getattr__ = moved(__name__, "agents.lib.policies")
+from lce_jump_env.control.policies import load_policy as _load_policy
 
 
 def _main(argv: Sequence[str] | None = None) -> int:
@@ -27,7 +23,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("folders", nargs="+")
     ap.add_argument("--to-npz", action="store_true")
     args = ap.parse_args(argv)
-    from .lib.normalizer import save_vecnormalize
+    from lce_jump_env.control.normalizer import save_vecnormalize
 
     for f in args.folders:
         d = Path(f)

@@ -1,16 +1,16 @@
 """Tabulate the one-beat map where an fvi controller goes: a policy for period 1 from the chaos.
 
-    python -m agents.tabulate [--value agents/models/fvi_period1_cycle] [--out runs/table_period1_cycle]
+    python -m agents.tabulate [--value lce_jump_env/models/fvi_period1_cycle] [--out runs/table_period1_cycle]
     python -m agents.tabulate --out DIR --rounds N       # continues a run after its last round
-    python -m agents.tabulate --export DIR agents/models/table_period1_cycle [--hold-q 3]
+    python -m agents.tabulate --export DIR lce_jump_env/models/table_period1_cycle [--hold-q 3]
 
 Why: the one-step lookahead of :mod:`agents.fvi` reaches period 1 from the chaos on 96 % of the
 benchmark's seeds, but it simulates its 21 candidate actions from the env's exact state: a
 planner. Learned policies (PPO, SAC, fqi, a distilled Q) stay below 20 %. Here the planner's
-simulator is replaced by a table of the beat (:mod:`agents.lib.beattable`): exact successors and
+simulator is replaced by a table of the beat (:mod:`lce_jump_env.control.beattable`): exact successors and
 Jacobians of every candidate at sampled section states, and the local-linear prediction from the
 nearest row. The policy looks ahead through the table on the fvi value and acts from the
-observation alone (:class:`agents.lib.policies.TablePolicy`).
+observation alone (:class:`lce_jump_env.control.policies.TablePolicy`).
 
 The rows are the states that matter, gathered as in DAgger (Ross et al. 2011):
 
@@ -45,9 +45,11 @@ import numpy as np
 
 from lce_jump_env.params import check_number
 
-from .lib.beattable import (TABLE_FILE, BeatTable, TableLookahead, best_candidate, save_rows,
+from lce_jump_env.control.beattable import (TABLE_FILE, BeatTable, TableLookahead, best_candidate, save_rows,
                              table_rows)
-from .lib.provenance import command_line, export_files, read_model_json
+from lce_jump_env.control.folder import read_model_json
+
+from .lib.provenance import command_line, export_files
 from .lib.settings import open_run, run_meta, settings_from_dict
 
 __all__ = ["TableConfig", "train", "export"]
@@ -58,7 +60,7 @@ class TableConfig:
     """Settings of :func:`train` (see the module docstring)."""
 
     #: the fvi model (or run) folder whose value and candidates the policy uses
-    value: str = "agents/models/fvi_period1_cycle"
+    value: str = "lce_jump_env/models/fvi_period1_cycle"
     rounds: int = 8
     n_envs: int = 256
     #: the forward-difference step of the Jacobians (in the section state's units)
@@ -102,7 +104,7 @@ def _collect(env_id: str, ctrl: Any, n: int, seed: int, hold_q: float, fvi: Any,
     outside the LQR's window."""
     import gymnasium as gym
 
-    from .lib.lookahead import plant_for_fvi
+    from lce_jump_env.control.lookahead import plant_for_fvi
 
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
                         **(env_kwargs or {}))
@@ -140,7 +142,7 @@ def _load_rows(out: Path, upto: int) -> list[dict[str, np.ndarray]]:
 
 
 def _fvi_model(value: str) -> tuple[Any, dict[str, Any], Path]:
-    from .lib.lookahead import FVIController
+    from lce_jump_env.control.lookahead import FVIController
 
     d = Path(value)
     _, model = read_model_json(d, "agents.fvi")
@@ -158,8 +160,8 @@ def train(cfg: TableConfig, out: str | Path, progress: bool = True,
     import torch
     from tqdm import tqdm
 
-    from .lib.controllers import rollout
-    from .lib.lookahead import FVIController
+    from lce_jump_env.control.controllers import rollout
+    from lce_jump_env.control.lookahead import FVIController
 
     out, cpath, mpath, finished = open_run(cfg, out)
     if finished is not None:
@@ -246,7 +248,7 @@ def export(run: str | Path, dest: str | Path, hold_q: float | None = None,
     ``hold_q``: the policy's LQR window, if other than the run's (the rows lie outside the
     run's; a wider window hands over earlier, which costs nothing without noise and helps
     under it). ``sensor_noise``: the observation noise (in observation scales) the policy's
-    filter assumes (:class:`agents.lib.beattable.SectionFilter`); None: no filter, the policy
+    filter assumes (:class:`lce_jump_env.control.beattable.SectionFilter`); None: no filter, the policy
     acts on the sensed state."""
     run = Path(run)
     mp = run / "meta.json"

@@ -16,27 +16,20 @@ folder holds ``train.lock`` (the pid): a second training into the same folder is
 A run folder holds ``config.yaml`` (the resolved RL Zoo block), ``command.txt``, ``meta.json``
 (package version, git commit, library versions, wall time, status; strict JSON, ``null`` for a
 missing value), ``model.zip``, ``vecnormalize.npz`` (the normaliser's statistics, data only: see
-:mod:`agents.lib.normalizer`), ``monitor.csv``, ``eval/`` (``evaluations.npz``,
+:mod:`lce_jump_env.control.normalizer`), ``monitor.csv``, ``eval/`` (``evaluations.npz``,
 ``chaos_metrics.jsonl``), ``best/``, ``checkpoints/`` and ``tb/``. ``--resume`` reads the
 normaliser from ``vecnormalize.npz``; a run that has only SB3's ``vecnormalize.pkl`` (a pickle,
 which runs code when loaded) resumes only with ``--trust-pickle``. ``--export DIR`` copies the best model (or the final one), its
-normaliser and the run's records to ``DIR`` (how ``agents/models/`` is made).
+normaliser and the run's records to ``DIR`` (how ``lce_jump_env/models/`` is made).
 
-The runner is :func:`agents.lib.training.run_training`; its names here (``make_envs``,
-``parse_args``, ``task_of``, ``git_commit``, ...) work for one release with a
-``DeprecationWarning``.
+The runner is :func:`agents.lib.training.run_training`.
 """
 
 from __future__ import annotations
 
 import sys
 
-from .lib.compat import moved
 from .lib.training import run_training
-
-__getattr__ = moved(__name__, "agents.lib.training", {
-    "git_commit": "agents.lib.provenance", "provenance": "agents.lib.provenance",
-    "task_of": "agents.lib.tasks", "task_targets": "agents.lib.tasks"})
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -38,7 +38,7 @@ from typing import Any
 from lce_jump_env.distributed import DistributedError, maybe_ray, ray_address, ray_session
 
 from .lib.config import ALGOS, ConfigError, dump_yaml, load_config, read_yaml
-from .lib.tasks import task_of
+from lce_jump_env.control.tasks import task_of
 
 METRIC = "mean_reward"
 

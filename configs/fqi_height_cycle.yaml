@@ -1,11 +1,11 @@
-# The shipped agents/models/fqi_height_cycle: fitted Q iteration (agents.fqi) on the height task
+# The shipped lce_jump_env/models/fqi_height_cycle: fitted Q iteration (agents.fqi) on the height task
 # with one decision per beating cycle. The simulator is the training's generative model only:
 # each sampled section state's beat is simulated under both bang-bang levels, and the policy is
 # the greedy action of the fitted Q of the observation's section state (no simulator at run
 # time). Each apex pays what it exceeds the offset 5 by (the mean-apex objective of
 # configs/ppo_height_g995.yaml), no light cost. Retrain and export:
 #   python -m agents.fqi --config configs/fqi_height_cycle.yaml --out runs/fqi_height_cycle
-#   python -m agents.fqi --export runs/fqi_height_cycle agents/models/fqi_height_cycle
+#   python -m agents.fqi --export runs/fqi_height_cycle lce_jump_env/models/fqi_height_cycle
 # Rounds are chosen by the mean apex on the selection seeds 50000.. (never the benchmark's).
 
 LCEBalloonJumpCycle-v0:

@@ -7,7 +7,7 @@
 # controller may hold with the section LQR. The value is the one the table policy
 # (agents.tabulate --value) looks ahead on. Retrain and export:
 #   python -m agents.fvi --config configs/fvi_period1_apex.yaml --out runs/fvi_period1_apex
-#   python -m agents.fvi --out runs/fvi_period1_apex --export agents/models/fvi_period1_apex
+#   python -m agents.fvi --out runs/fvi_period1_apex --export lce_jump_env/models/fvi_period1_apex
 # Rounds are chosen on the seeds 10000.. (never the benchmark's 20000..).
 
 LCEBalloonJumpCycle-v0:

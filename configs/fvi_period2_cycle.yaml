@@ -1,13 +1,13 @@
-# agents/models/fvi_period2_cycle: fitted value iteration (agents.fvi) toward the stable
+# lce_jump_env/models/fvi_period2_cycle: fitted value iteration (agents.fvi) toward the stable
 # period-2 orbit of the constant a = -0.8 (I = 0.47; section states found by Newton on F^2,
-# agents.lib.section.periodic_orbit; apex heights 1.76 and 3.21), on the cycle variant with the
+# lce_jump_env.control.section.periodic_orbit; apex heights 1.76 and 3.21), on the cycle variant with the
 # period-2 task (which judges the rounds). The reward is exp(-q) of the next section state, q the
 # least over the orbit's two states of the periodic-Lyapunov cost of the deviation, 1 at
 # deviations of 1e-2 (where 99 % of the starts converge under the constant); near the orbit the
 # controller holds the constant. The value is the one the table policy of period 2
 # (agents.tabulate --value) looks ahead on. Retrain and export:
 #   python -m agents.fvi --config configs/fvi_period2_cycle.yaml --out runs/fvi_period2_cycle
-#   python -m agents.fvi --out runs/fvi_period2_cycle --export agents/models/fvi_period2_cycle
+#   python -m agents.fvi --out runs/fvi_period2_cycle --export lce_jump_env/models/fvi_period2_cycle
 # Rounds are chosen on the seeds 10000.. (never the benchmark's 20000..): 7 rounds, the first
 # to reach 100 % of them is round 6 (29.7 min on the 2-core machine). The shipped value is
 # rounds 0-6 of a rerun of this config with 10 rounds, stopped after round 6: the same

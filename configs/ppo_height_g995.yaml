@@ -1,10 +1,10 @@
-# The shipped agents/models/ppo_height_cycle: PPO on the height task with one decision per
+# The shipped lce_jump_env/models/ppo_height_cycle: PPO on the height task with one decision per
 # beating cycle, on the mean-apex objective of configs/ppo_height_offset.yaml (each jump pays
 # what it exceeds the offset 5 by, no light cost), with a longer horizon (gamma 0.995) and
 # twice the steps (5 M). 48 min on the 2-core machine at a load of 5-13; the exported model is
 # the run's best by its training evaluation (32 episodes, seeds 10000..).
 #   python -m agents.train --algo ppo --env LCEBalloonJumpCycle-v0 --config configs/ppo_height_g995.yaml \
-#       --seed 2 --eval-episodes 32 --export agents/models/ppo_height_cycle
+#       --seed 2 --eval-episodes 32 --export lce_jump_env/models/ppo_height_cycle
 # It was chosen among five height policies by their mean apex on 200 selection seeds
 # (50000..50199, apart from the benchmark's 20000..): this one 4.98, the earlier
 # configs/ppo_height_offset.yaml model 4.95, its seed-1 5 M run 4.95, this run's last model

@@ -1,6 +1,6 @@
 # PPO on the graded step "hold": starts within 1e-3 of the h = 2.505 period-1 orbit (cycle
 # decisions), observations with the orbit deviation magnified and the section LQR's action as a
-# feature (agents.lib.features), and the dense
+# feature (lce_jump_env.control.features), and the dense
 # training-time reward exp(-q/rho) of the section LQR's cost-to-go (w_lqr; the benchmark judges
 # the registered task's is_success).
 #   python -m agents.train --algo ppo --env LCEBalloonJumpHold-v0 --config configs/ppo_hold.yaml --run-dir runs/ppo_hold

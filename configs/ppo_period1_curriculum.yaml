@@ -2,7 +2,7 @@
 # - the reverse start-state curriculum of agents/curriculum.py (episodes start on states of
 #   model-predictive episodes, ever more beats before they captured the orbit),
 # - the deviation from the h = 2.505 period-1 orbit's section state as extra observations
-#   (y, ydot, r, phi at the maximum of r; agents/lib/features.py), so the feedback needs weights of order one,
+#   (y, ydot, r, phi at the maximum of r; lce_jump_env/control/features.py), so the feedback needs weights of order one,
 # - a training-time shaping term toward that orbit.
 # is_success, evaluation and the benchmark use the registered task and its own (chaotic) start.
 #   python -m agents.curriculum --env LCEBalloonJumpCycle-v0 --episodes 32 --out runs/pool_period1_cycle.npz

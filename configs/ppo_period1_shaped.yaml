@@ -1,6 +1,6 @@
 # PPO on the periodic task (k = 1, I = 0.51 +- 0.05) with one decision per beating cycle,
 # trained with a shaping term toward the least unstable period-1 orbit (h = 5.89, one jump per
-# two beats; found by python -m agents.orbit_search, targeted by agents/lib/mpc.py). The shaping
+# two beats; found by python -m agents.orbit_search, targeted by lce_jump_env/control/mpc.py). The shaping
 # changes the training reward only: is_success, the evaluation and the benchmark use the
 # registered task.
 #   python -m agents.train --algo ppo --env LCEBalloonJumpCycle-v0 --config configs/ppo_period1_shaped.yaml

@@ -2,14 +2,15 @@
 
 A numba simulator of the paper's model (:func:`simulate`), its analysis, and Gymnasium
 environments for controlling it; :class:`BalloonBatch` is the plant model of a batch of envs
-that every controller and planner steps and copies (:func:`plant_of` gives an env's).
+that every controller and planner steps and copies (:func:`plant_of` gives an env's);
+:func:`load_policy` loads a shipped controller by name (:func:`shipped_models`) or any saved
+one from its folder (:mod:`lce_jump_env.control`).
 """
 
 from .params import DEFAULT_STATE0, PARAM_NAMES, STATE_NAMES, BalloonParams, from_si
 from .plant import BalloonBatch, plant_of
 from .simulate import SimulationError, Trajectory, simulate
-
-__version__ = "0.1.0"
+from .version import __version__
 
 __all__ = [
     "BalloonBatch",
@@ -20,7 +21,9 @@ __all__ = [
     "SimulationError",
     "Trajectory",
     "from_si",
+    "load_policy",
     "plant_of",
+    "shipped_models",
     "simulate",
     "__version__",
 ]
@@ -47,3 +50,12 @@ def _register_envs() -> None:
 
 
 _register_envs()
+
+
+def __getattr__(name: str):
+    # the controllers are imported on first use (the network evaluator compiles with numba)
+    if name in ("load_policy", "shipped_models", "Policy"):
+        from . import control
+
+        return getattr(control, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

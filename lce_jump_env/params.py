@@ -17,6 +17,7 @@ from typing import Any, Mapping, NamedTuple
 import numpy as np
 
 __all__ = [
+    "check_levels",
     "BalloonParams",
     "PARAM_NAMES",
     "DEFAULT_STATE0",
@@ -237,6 +238,15 @@ def check_number(name: str, value: Any, *, integer: bool = False, low: float | N
     if high is not None and x > high:
         raise ValueError(f"{name} must be <= {high:g}, got {value!r}")
     return x
+
+
+def check_levels(name: str, levels: Any) -> None:
+    """``levels``: at least two distinct normalised actions in [-1, 1] (a ``ValueError`` naming
+    ``name`` otherwise)."""
+    if len(levels) < 2 or len(set(levels)) != len(levels):
+        raise ValueError(f"{name} must be at least two distinct actions, got {levels!r}")
+    for a in levels:
+        check_number(name, a, low=-1.0, high=1.0)
 
 
 def as_options(options: Any) -> dict[str, Any]:

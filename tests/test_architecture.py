@@ -9,6 +9,8 @@ import ast
 from pathlib import Path
 
 import pytest
+
+import lce_jump_env
 from importgraph import PACKAGES, ROOT, _cycles, _graph, _imports, _modules  # noqa: F401
 
 #: cycles that remain, each with the reason; a new cycle fails the test, and so does a listed
@@ -19,10 +21,10 @@ KNOWN_CYCLES: dict[frozenset[str], str] = {}
 def test_the_walker_sees_every_kind_of_import():
     g = _graph()
     assert "lce_jump_env.physics" in g["lce_jump_env.plant"]  # from . import physics as K
-    assert "lce_jump_env.plant" in g["agents.lib.mpc"]  # from lce_jump_env.plant import ...
-    assert "agents.lib.tasks" in g["agents.lib.mpc"]  # from .tasks import ...
-    assert "agents.lib.mpc" in g["agents.imitate"]  # from .lib import mpc as planner
-    assert "agents.lib.lookahead" in g["agents.fvi"]
+    assert "lce_jump_env.plant" in g["lce_jump_env.control.mpc"]  # from lce_jump_env.plant import ...
+    assert "lce_jump_env.control.tasks" in g["lce_jump_env.control.mpc"]  # from .tasks import ...
+    assert "lce_jump_env.control.mpc" in g["agents.imitate"]  # from lce_jump_env.control import mpc
+    assert "lce_jump_env.control.lookahead" in g["agents.fvi"]
     assert "lce_jump_env.envs.render" in g["lce_jump_env.envs.batch"]  # an import inside a method
     assert "lce_jump_env.series" in g["lce_jump_env.plant"]  # from .series import ...
     assert "lce_jump_env.physics" in g["lce_jump_env.analysis.periods"]  # from .. import physics
@@ -62,80 +64,29 @@ def test_the_import_graph_has_no_cycle():
     assert not gone, f"listed cycles that are gone (remove them from KNOWN_CYCLES): {gone}"
 
 
-@pytest.mark.parametrize("name", ["lce_jump_env.envs.env:BatchCore",
-                                  "lce_jump_env.envs.env:OBS_CENTER"])
-def test_old_import_paths_still_work(name):
+@pytest.mark.nojit
+def test_no_shims_are_left():
+    """0.2.0 removed the old import paths: no module of either package warns of a deprecation
+    or forwards names to another module from a module ``__getattr__`` (the lazy builders of
+    optional-dependency classes and the package root's lazy controllers remain), and the
+    former paths are gone."""
     import importlib
 
-    mod, attr = name.split(":")
-    assert getattr(importlib.import_module(mod), attr) is not None
-
-
-#: old path -> new path of names that moved into agents.lib (shims of a library module, and the
-#: former library names of scripts): each warns and gives the same object
-MOVED = {
-    "agents.controllers:SectionOGY": "agents.lib.controllers:SectionOGY",
-    "agents.controllers:dlqr": "agents.lib.controllers:dlqr",  # (agents.lib.lqr.dlqr)
-    "agents.policies:load_policy": "agents.lib.policies:load_policy",
-    "agents.policies:ObsNormalizer": "agents.lib.policies:ObsNormalizer",
-    "agents.config:TrainConfig": "agents.lib.config:TrainConfig",
-    "agents.metrics:episode_metrics": "agents.lib.metrics:episode_metrics",
-    "agents.stats:mcnemar": "agents.lib.stats:mcnemar",
-    "agents.features:OrbitFeatures": "agents.lib.features:OrbitFeatures",
-    "agents.features:ORBIT_STATE": "agents.lib.features:ORBIT_STATE",
-    "agents.normalizer:save_vecnormalize": "agents.lib.normalizer:save_vecnormalize",
-    "agents.runlock:RunLock": "agents.lib.runlock:RunLock",
-    "agents.episodes:run_episodes": "agents.lib.episodes:run_episodes",
-    "agents.callbacks:EVAL_KEYS": "agents.lib.callbacks:EVAL_KEYS",
-    "agents.mpc:MPCController": "agents.lib.mpc:MPCController",
-    "agents.mpc:_STATE_ARRAYS": "agents.lib.mpc:_STATE_ARRAYS",
-    "agents.train:task_of": "agents.lib.tasks:task_of",
-    "agents.train:git_commit": "agents.lib.provenance:git_commit",
-    "agents.train:make_envs": "agents.lib.training:make_envs",
-    "agents.train:EVAL_SEED": "agents.lib.training:EVAL_SEED",
-    "agents.imitate:expert_for": "agents.lib.mpc:expert_for",
-    "agents.imitate:PERIODIC_TARGET": "agents.lib.mpc:PERIODIC_TARGET",
-    "agents.curriculum:StartSampler": "agents.lib.starts:StartSampler",
-    "agents.fvi:FVIController": "agents.lib.lookahead:FVIController",
-    "agents.fvi:lqr_cost": "agents.lib.lookahead:lqr_cost",
-    "agents.benchmark:CLASSICAL": "agents.lib.registry:CLASSICAL",
-    "agents.benchmark:summary": "agents.lib.report:summary",
-    "agents.benchmark:plots": "agents.lib.report:plots",
-}
-
-
-@pytest.mark.parametrize("old", sorted(MOVED))
-def test_moved_names_warn_at_their_old_path_and_are_the_same_object(old):
-    import importlib
-
-    mod, attr = old.split(":")
-    new_mod, new_attr = MOVED[old].split(":")
-    new = getattr(importlib.import_module(new_mod), new_attr)
-    with pytest.warns(DeprecationWarning, match=f"{mod}.{attr} has moved to {new_mod}"):
-        got = getattr(importlib.import_module(mod), attr)
-    assert got is new
-
-
-def test_an_old_from_import_warns_at_the_importing_line():
-    import warnings
-
-    with warnings.catch_warnings(record=True) as w:
-        warnings.simplefilter("always")
-        from agents.controllers import Constant  # noqa: F401
-    assert [x.category for x in w] == [DeprecationWarning]
-    assert w[0].filename == __file__  # stacklevel: the line that imports, not the shim
-
-
-def test_an_unknown_name_at_an_old_path_is_an_attribute_error():
-    import agents.mpc
-    import agents.train
-
-    with pytest.raises(AttributeError, match="no attribute 'nope'"):
-        agents.mpc.nope  # noqa: B018
-    with pytest.raises(AttributeError, match="no attribute 'nope'"):
-        agents.train.nope  # noqa: B018
-    with pytest.raises(ImportError):
-        from agents.imitate import nope  # noqa: F401
+    bad = []
+    for mod, path in _modules().items():
+        src = path.read_text()
+        if "DeprecationWarning" in src:
+            bad.append(f"{mod}: warns of a deprecation")
+        for n in ast.parse(src, str(path)).body:
+            if isinstance(n, ast.FunctionDef) and n.name == "__getattr__":
+                body = ast.get_source_segment(src, n)
+                if "import_module" in body or "moved" in body:
+                    bad.append(f"{mod}: forwards names in __getattr__")
+    assert not bad, "shims left:\n" + "\n".join(bad)
+    for old in ("lce_jump_env.env", "lce_jump_env.sweeps", "agents.controllers", "agents.mpc",
+                "agents.lib.compat", "lce_jump_env._moved"):
+        with pytest.raises(ModuleNotFoundError):
+            importlib.import_module(old)
 
 
 # ---------------------------------------------------------------------------- agents' layers
@@ -146,10 +97,6 @@ SCRIPTS = frozenset({"agents.benchmark", "agents.compare", "agents.curriculum", 
                      "agents.evaluate", "agents.fqi", "agents.fvi", "agents.imitate",
                      "agents.orbit_search", "agents.policies", "agents.tabulate", "agents.train",
                      "agents.tune"})
-#: modules of ``agents/`` that are only an old import path (``agents.lib.compat.moved``)
-SHIMS = frozenset({"agents.callbacks", "agents.config", "agents.controllers", "agents.episodes",
-                   "agents.features", "agents.metrics", "agents.mpc", "agents.normalizer",
-                   "agents.runlock", "agents.stats"})
 MAX_LINES = 800
 
 
@@ -193,21 +140,23 @@ def test_scripts_import_only_the_library_of_agents():
 def test_the_library_imports_no_script_and_nothing_outside_it():
     g = _graph()
     lib = [m for m in g if m == "agents.lib" or m.startswith("agents.lib.")]
-    assert "agents.lib.mpc" in lib and "agents.lib.registry" in lib
+    assert "agents.lib.episodes" in lib and "agents.lib.registry" in lib
     bad = [f"{m} imports {t}" for m in sorted(lib) for t in sorted(g[m])
            if t.split(".")[0] == "agents" and not t.startswith("agents.lib")]
     assert not bad, "\n".join(bad)
 
 
-def test_the_top_level_of_agents_is_scripts_and_shims():
+def test_the_top_level_of_agents_is_scripts():
     top = {m for m in _agents_modules() if m.count(".") == 1 and not m.startswith("agents.lib")}
-    assert top - SCRIPTS - SHIMS == set(), "a library module outside agents/lib"
-    for m in SHIMS:
-        path = ROOT / Path(*m.split(".")).with_suffix(".py")
-        body = [n for n in ast.parse(path.read_text()).body
-                if not (isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant))]
-        assert len(body) == 2 and isinstance(body[0], ast.ImportFrom) and \
-            body[0].module == "lib.compat", f"{m} is not a shim of agents.lib.compat.moved"
+    assert top - SCRIPTS == set(), "a library module outside agents/lib"
+
+
+def test_the_package_does_not_import_agents():
+    """The installed package stands alone: nothing in ``lce_jump_env`` imports ``agents``."""
+    g = _graph()
+    bad = [f"{m} imports {t}" for m in sorted(g) if m.split(".")[0] == "lce_jump_env"
+           for t in sorted(g[m]) if t.split(".")[0] == "agents"]
+    assert not bad, "\n".join(bad)
 
 
 @pytest.mark.parametrize("pkg", ["agents"])
@@ -225,15 +174,14 @@ def test_every_shipped_model_loads_without_a_deprecation_warning():
     import warnings
 
     pytest.importorskip("torch")
-    import agents
 
-    folders = sorted(d for d in (ROOT / "agents" / "models").iterdir()
+    folders = sorted(d for d in (ROOT / "lce_jump_env" / "models").iterdir()
                      if (d / "model.zip").is_file() or (d / "model.json").is_file())
     assert len(folders) >= 10
     with warnings.catch_warnings():
         warnings.filterwarnings("error", "agents", DeprecationWarning)  # ours (not a library's)
         for d in folders:
-            pol = agents.load_policy(d)
+            pol = lce_jump_env.load_policy(d)
             assert pol.env_id.startswith("LCEBalloonJump")
 
 

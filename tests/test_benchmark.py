@@ -11,12 +11,12 @@ import pytest
 
 import agents
 import lce_jump_env  # noqa: F401
-from agents.lib.controllers import DelayedFeedback
+from lce_jump_env.control.controllers import DelayedFeedback
 from agents.lib.episodes import hold_steps_for, run_episodes, run_single
-from agents.lib.policies import ControllerPolicy, ObsNormalizer, SB3Policy, load_policy, mlp_forward
+from lce_jump_env.control.policies import ControllerPolicy, ObsNormalizer, SB3Policy, load_policy, mlp_forward
 from agents.lib.stats import mcnemar, paired_bootstrap, wilson_ci
 
-MODELS = Path(__file__).resolve().parent.parent / "agents" / "models"
+MODELS = Path(__file__).resolve().parent.parent / "lce_jump_env" / "models"
 
 
 def _same(a, b):
@@ -35,7 +35,7 @@ def _same(a, b):
 def test_sb3_policy_batched_equals_one_env_per_seed():
     """The seeds of the issue where a torch batch pass flipped outcomes: batched and one
     gym.make env per seed agree seed by seed, including 240 beats past the limit."""
-    pol = agents.load_policy(MODELS / "ppo_period2_cycle")
+    pol = lce_jump_env.load_policy(MODELS / "ppo_period2_cycle")
     seeds = list(range(20000, 20006))
     hold = hold_steps_for(pol.env_id, pol.env_kwargs)
     batched = run_episodes(pol, seeds, hold_steps=hold)
@@ -312,7 +312,7 @@ def test_hold_and_capture_variants_start_near_the_orbit():
 
 def test_section_lqr_holds_the_hold_variant():
     """The graded step's premise: the section LQR holds most starts within 1e-3."""
-    from agents.lib.controllers import SectionOGY, section_model
+    from lce_jump_env.control.controllers import SectionOGY, section_model
 
     m = section_model("LCEBalloonJumpCycle-v0")
     pol = ControllerPolicy("lqr", "LCEBalloonJumpHold-v0", {}, lambda: SectionOGY(m, window=1.0))
@@ -323,7 +323,7 @@ def test_section_lqr_holds_the_hold_variant():
 def test_lqr_reward_of_the_orbit_features_wrapper():
     """Training mode of configs/ppo_hold.yaml: the dense reward exp(-q/rho) is large near the
     orbit and vanishes on the chaos; the observation transform does not depend on it."""
-    from agents.lib.features import OrbitFeaturesVecEnv, wrapper_transform
+    from lce_jump_env.control.features import OrbitFeaturesVecEnv, wrapper_transform
     from lce_jump_env.envs.vector import make_sb3_vec_env
 
     def bonus(env_id):
@@ -394,10 +394,10 @@ def test_every_registered_controller_builds_from_the_registry():
 
 # ---------------------------------------------------------------------------- the tree search
 def test_tree_search_is_batch_invariant_and_scores_what_a_copy_pays():
-    """The planner ``tree`` (agents.lib.tree): batched equals one env per seed; its score of a
+    """The planner ``tree`` (lce_jump_env.control.tree): batched equals one env per seed; its score of a
     sequence is the sum of ``h - offset`` over the apexes a copy of the env makes under it."""
-    from agents.lib.policies import PlannerPolicy
-    from agents.lib.tree import TreeConfig, TreeSearchController
+    from lce_jump_env.control.policies import PlannerPolicy
+    from lce_jump_env.control.tree import TreeConfig, TreeSearchController
     from lce_jump_env.plant import plant_of
 
     pol = PlannerPolicy("tree", "LCEBalloonJumpCycle-v0", {"task": "height"},
@@ -437,7 +437,7 @@ def test_tree_search_is_batch_invariant_and_scores_what_a_copy_pays():
                                        ({"offset": float("nan")}, "offset"),
                                        ({"depth": 8, "levels": (-1.0, 0.0, 1.0)}, "4096")])
 def test_tree_config_refuses_bad_values(kw, match):
-    from agents.lib.tree import TreeConfig
+    from lce_jump_env.control.tree import TreeConfig
 
     with pytest.raises((TypeError, ValueError), match=match):
         TreeConfig(**kw)
@@ -482,7 +482,7 @@ def test_training_time_adds_a_tables_value_and_names_what_is_missing(tmp_path, c
         return d
 
     folder("fvi_p", 3000.0, {"gamma": 0.95})
-    tab = folder("table_p", 900.0, {"kind": "table", "value_from": "agents/models/fvi_p"})
+    tab = folder("table_p", 900.0, {"kind": "table", "value_from": "lce_jump_env/models/fvi_p"})
     folder("ppo_p", 600.0, zip_=True)
     t = training_time(tab)
     assert t["builds_on"] == "fvi_p" and t["policy"]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.lib.controllers import (Batch, Constant, DelayedFeedback, OGYController, RandomController,
+from lce_jump_env.control.controllers import (Batch, Constant, DelayedFeedback, OGYController, RandomController,
                                 ReturnMap, fit_return_map, rollout)
 from agents.lib.metrics import episode_metrics, mean_ci, returns_to_stabilise, wilson_ci
 
@@ -123,7 +123,7 @@ def test_newton_finds_the_stable_period1_orbit_and_the_env_holds_it():
 
 def test_benchmark_task_envs():
     from agents.lib.registry import DEFAULT_TASKS, env_of
-    from agents.lib.tasks import task_of, task_targets
+    from lce_jump_env.control.tasks import task_of, task_targets
 
     assert task_targets(task_of(*env_of("period2_cycle")))[0] == 2
     assert task_targets(task_of(*env_of("period2")))[0] == 2
@@ -136,7 +136,7 @@ def test_section_ogy_holds_the_period1_orbit_it_is_built_on():
     h = 2.505 orbit from its fixed point, and the fixed point is one of the exact map."""
     import gymnasium as gym
 
-    from agents.lib.controllers import SectionOGY, section_model
+    from lce_jump_env.control.controllers import SectionOGY, section_model
 
     m = section_model()
     assert m.residual < 1e-10
@@ -182,7 +182,7 @@ def test_section_model_at_the_apexes_has_the_orbits_floquet_multiplier_and_its_l
     does not depend on the section), and the apex LQR holds the orbit the constant loses."""
     import gymnasium as gym
 
-    from agents.lib.controllers import SectionOGY, section_model
+    from lce_jump_env.control.controllers import SectionOGY, section_model
 
     kw = {"decision": "apex"}
     m = section_model(env_kwargs=kw)
@@ -214,9 +214,9 @@ def test_the_apex_lqr_holds_more_starts_than_the_r_max_lqr_on_the_same_seeds():
     """The graded step hold (starts within 1e-3 of the h = 2.505 orbit), 60 seeds paired: the
     LQR of the apex section loses none that the LQR of the r-max section holds, and holds more
     (the benchmark's 200 seeds: 98 % against 92 %, McNemar 11:0)."""
-    from agents.lib.controllers import SectionOGY, section_model
+    from lce_jump_env.control.controllers import SectionOGY, section_model
     from agents.lib.episodes import run_episodes
-    from agents.lib.policies import ControllerPolicy
+    from lce_jump_env.control.policies import ControllerPolicy
 
     seeds = list(range(20000, 20060))
     m_r, m_a = section_model(), section_model(env_kwargs={"decision": "apex"})
@@ -233,7 +233,7 @@ def test_section_model_refuses_a_start_it_cannot_simulate():
     """Newton from a wild start (rdot = 1000 at an apex) steps to states the integrator cannot
     follow; a failed row keeps its state, which Newton would take for a fixed point (it did,
     with residual 0): it is refused by name instead. A non-physical start is refused by the env."""
-    from agents.lib.controllers import section_model
+    from lce_jump_env.control.controllers import section_model
 
     with pytest.raises(ValueError, match="could not be simulated"):
         section_model(env_kwargs={"decision": "apex"}, x0=[3.0, 1.4, 1e3, 0.2])

@@ -107,14 +107,14 @@ def test_soft_targets():
 
 def test_exported_student_loads_as_a_policy(tmp_path):
     """A student exported as an SB3 PPO model (``agents.distill.export_sb3``) loads with
-    ``agents.load_policy``, acts with the levels of its most likely class on the continuous
+    ``lce_jump_env.load_policy``, acts with the levels of its most likely class on the continuous
     env, and matches the student's own argmax; run_episodes == run_single seed by seed."""
     import torch
 
     import agents
     from agents.distill import DistillConfig, _Student, export_sb3
     from agents.lib.episodes import run_episodes, run_single
-    from agents.lib.features import wrapper_transform
+    from lce_jump_env.control.features import wrapper_transform
 
     cfg = DistillConfig()
     ppo = cfg.ppo()
@@ -124,7 +124,7 @@ def test_exported_student_loads_as_a_policy(tmp_path):
     F = wrapper_transform(ppo.vec_env_wrapper)(obs)
     st = _Student(ppo, F.shape[1], 21)
     export_sb3(st, ppo, cfg, tmp_path)
-    pol = agents.load_policy(tmp_path)
+    pol = lce_jump_env.load_policy(tmp_path)
     assert pol.env_id == cfg.env_id and "action_levels" not in pol.env_kwargs
     a = pol.batch(8).act_batch(obs)
     assert np.array_equal(a[:, 0], LEVELS[st.logits(F).argmax(1)].astype(np.float64))
@@ -160,7 +160,7 @@ def test_evaluate_checks_a_categorical_policy(tmp_path):
     ppo = cfg.ppo()
     st = _Student(ppo, 10 + 9, 21)
     export_sb3(st, ppo, cfg, tmp_path)
-    pol = agents.load_policy(tmp_path)
+    pol = lce_jump_env.load_policy(tmp_path)
     check_spaces(pol)
     pol.layers[-1] = (pol.layers[-1][0][:20], pol.layers[-1][1][:20], pol.layers[-1][2])
     with pytest.raises(ValueError, match="actions"):

@@ -1,4 +1,4 @@
-"""Fitted Q iteration (agents.fqi) and its policy (agents.lib.qpolicy.QPolicy): the exact beat
+"""Fitted Q iteration (agents.fqi) and its policy (lce_jump_env.control.qpolicy.QPolicy): the exact beat
 transitions it trains on, a run that resumes and exports, a policy that acts from the
 observation alone and row by row, and the errors of bad settings and broken folders."""
 
@@ -14,8 +14,8 @@ import agents
 import lce_jump_env  # noqa: F401
 from agents import fqi
 from agents.lib.episodes import run_episodes, run_single
-from agents.lib.policies import QPolicy
-from agents.lib.qpolicy import beat_transitions, obs_features, section_features
+from lce_jump_env.control.policies import QPolicy
+from lce_jump_env.control.qpolicy import beat_transitions, obs_features, section_features
 from lce_jump_env.plant import plant_of, section_columns
 
 HEIGHT = {"task": "height", "task_kwargs": {"w_light": 0.0, "offset": 5.0}}
@@ -77,7 +77,7 @@ def test_a_run_writes_its_folder_resumes_and_exports(tiny_run, tmp_path):
         fqi.train(fqi.FQIConfig(**{**TINY, "gamma": 0.9}), out, progress=False)
     dest = fqi.export(out, tmp_path / "model")
     assert not (dest / "data.npz").exists()
-    pol = agents.load_policy(dest)
+    pol = lce_jump_env.load_policy(dest)
     assert isinstance(pol, QPolicy) and not pol.needs_simulator
     assert pol.env_kwargs == {"task": "height"}  # evaluated on the task, not the training reward
     with pytest.raises(FileNotFoundError, match="lacks"):
@@ -96,7 +96,7 @@ def test_a_resumed_run_is_bit_identical_to_an_uninterrupted_one(tmp_path):
 
 def test_the_policy_is_greedy_on_its_net_and_batch_invariant(tiny_run):
     out, _ = tiny_run
-    pol = agents.load_policy(out)
+    pol = lce_jump_env.load_policy(out)
     rng = np.random.default_rng(0)
     obs = rng.normal(size=(40, 7)).astype(np.float32)
     net = pol.net
@@ -124,7 +124,7 @@ def test_an_apex_run_acts_on_the_apex_section_state(tmp_path):
     assert model["decision"] == "apex" and model["section_columns"] == [0, 2, 3, 4]
     data = np.load(out / "data.npz")
     assert np.abs(data["X"][:, 1] - 0.0).max() > 0.1  # rdot, not ydot (= 0 at an apex)
-    pol = agents.load_policy(out)
+    pol = lce_jump_env.load_policy(out)
     assert pol.cols == [0, 2, 3, 4] and pol.env_kwargs == {"task": "height", "decision": "apex"}
     obs = np.random.default_rng(1).normal(size=(30, 7)).astype(np.float32)
     with torch.no_grad():
@@ -171,7 +171,7 @@ def test_broken_model_folders_say_what_is_wrong(tiny_run, tmp_path):
     broken.mkdir()
     (broken / "model.json").write_text("{not json")
     with pytest.raises(ValueError, match="not valid JSON"):
-        agents.load_policy(broken)
+        lce_jump_env.load_policy(broken)
     bad = tmp_path / "kind"
     bad.mkdir()
     (bad / "model.json").write_text(json.dumps({"kind": "other"}))
@@ -181,7 +181,7 @@ def test_broken_model_folders_say_what_is_wrong(tiny_run, tmp_path):
     nofile.mkdir()
     (nofile / "model.json").write_text((out / "model.json").read_text())
     with pytest.raises(FileNotFoundError, match="best_q.pt"):
-        agents.load_policy(nofile)
+        lce_jump_env.load_policy(nofile)
     wrong = tmp_path / "wrong"
     wrong.mkdir()
     m = json.loads((out / "model.json").read_text())
@@ -190,7 +190,7 @@ def test_broken_model_folders_say_what_is_wrong(tiny_run, tmp_path):
     with pytest.raises(ValueError, match="does not fit"):
         QPolicy(wrong)
     with pytest.raises(ValueError, match="observations of shape"):
-        agents.load_policy(out).forward(np.zeros(7, np.float32))
+        lce_jump_env.load_policy(out).forward(np.zeros(7, np.float32))
 
 
 def test_evaluate_runs_a_fitted_q_folder(tiny_run, tmp_path, capsys):

@@ -10,13 +10,15 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+import lce_jump_env
+
 pytest.importorskip("torch")
 
 from agents import fvi  # noqa: E402
-from agents.lib.controllers import rollout  # noqa: E402
-from agents.lib.lookahead import FVIController  # noqa: E402
+from lce_jump_env.control.controllers import rollout  # noqa: E402
+from lce_jump_env.control.lookahead import FVIController  # noqa: E402
 
-MODEL = Path(__file__).resolve().parents[1] / "agents" / "models" / "fvi_period1_cycle"
+MODEL = Path(__file__).resolve().parents[1] / "lce_jump_env" / "models" / "fvi_period1_cycle"
 TINY = dict(n_random_envs=4, n_near=40, iters_first=2, iters=1, epochs=1, eval_episodes=2,
             n_policy_envs=2, hidden=16)
 
@@ -142,7 +144,7 @@ def test_shipped_value_stabilises_period_one_from_chaos():
     eps = rollout("LCEBalloonJumpCycle-v0", FVIController.load(MODEL), 20_000, 4)
     assert sum(bool(e.success) for e in eps) >= 3
     assert all(e.actions.std() > 0 for e in eps)  # it controls: the light is not held
-    from agents.lib.controllers import Batch, Constant
+    from lce_jump_env.control.controllers import Batch, Constant
 
     free = rollout("LCEBalloonJumpCycle-v0", Batch(lambda: Constant(0.0), 4), 20_000, 4)
     assert not any(e.success for e in free)  # the same seeds left alone stay chaotic
@@ -156,7 +158,7 @@ def test_evaluate_runs_on_the_fvi_folder(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "fvi" in out and "uncontrolled" in out
     assert (tmp_path / "evaluate_time.png").is_file() and (tmp_path / "evaluate_poincare.png").is_file()
-    # a planner plans on one env too (agents.load_policy): the first episode as a video
+    # a planner plans on one env too (lce_jump_env.load_policy): the first episode as a video
     assert main([str(MODEL), "--episodes", "1", "--seed", "20000", "--video",
                  "--out", str(tmp_path / "v")]) == 0
     assert list((tmp_path / "v" / "video").glob("*.mp4"))
@@ -181,10 +183,10 @@ def test_dagger_takes_fvi_as_its_expert(tmp_path, capsys):
 
 @pytest.mark.skipif(not (MODEL / "model.json").is_file(), reason="no shipped fvi model")
 def test_speed_table_counts_the_simulated_beats(monkeypatch):
-    from agents.lib import mpc
+    from lce_jump_env.control import mpc
 
     # a tiny planner keeps the test short; the beat count follows its settings
-    monkeypatch.setattr("agents.lib.mpc.expert_for",
+    monkeypatch.setattr("lce_jump_env.control.mpc.expert_for",
                         lambda *a, **k: mpc.MPCController(n_candidates=2, horizon=1, hold=1, tail=0,
                                                           iters=1))
     rows = {n: (t, b) for n, t, b in fvi.speed(MODEL, episodes=1, repeats=1)}
@@ -200,13 +202,13 @@ P2_ENV = {"task_kwargs": {"period": 2}}
 
 @pytest.fixture(scope="module")
 def p2_cost():
-    from agents.lib.lookahead import periodic_cost
+    from lce_jump_env.control.lookahead import periodic_cost
 
     return periodic_cost("LCEBalloonJumpCycle-v0", 2, -0.8, P2_ENV)
 
 
 def test_the_period_two_orbit_of_a_constant_is_found_and_is_stable(p2_cost):
-    from agents.lib.section import periodic_orbit
+    from lce_jump_env.control.section import periodic_orbit
 
     orb = periodic_orbit(env_kwargs=P2_ENV)
     x1, x2 = orb.points
@@ -215,7 +217,7 @@ def test_the_period_two_orbit_of_a_constant_is_found_and_is_stable(p2_cost):
     # the map carries each state to the other (A: its Jacobians, the product's eigenvalues)
     np.testing.assert_allclose(np.linalg.eigvals(orb.A[1] @ orb.A[0]), orb.multipliers)
     # the periodic Lyapunov equation of the cost, and q = 1 at deviations of HOLD_SCALE
-    from agents.lib.lookahead import HOLD_SCALE, HOLD_WEIGHTS, OrbitReward
+    from lce_jump_env.control.lookahead import HOLD_SCALE, HOLD_WEIGHTS, OrbitReward
 
     P, A = np.asarray(p2_cost["P"]), orb.A
     for i in range(2):
@@ -261,7 +263,7 @@ def test_a_tiny_period_two_run_targets_both_states_and_names_its_task(tmp_path):
     m = json.loads((out / "model.json").read_text())
     assert np.asarray(m["x_star"]).shape == (2, 4) and m["hold_action"] == -0.8
     assert m["env_kwargs"] == P2_ENV
-    pol = agents.load_policy(fvi.export(out, tmp_path / "model"))
+    pol = lce_jump_env.load_policy(fvi.export(out, tmp_path / "model"))
     assert pol.env_kwargs == P2_ENV and pol.needs_simulator
 
 
@@ -299,8 +301,8 @@ def test_the_cli_reads_a_zoo_layout_config(tmp_path, capsys):
 
 
 def test_an_orbit_that_is_not_there_or_not_stable_is_refused():
-    from agents.lib.lookahead import periodic_cost
-    from agents.lib.section import periodic_orbit
+    from lce_jump_env.control.lookahead import periodic_cost
+    from lce_jump_env.control.section import periodic_orbit
 
     # a = 0 is chaotic: no run settles on a period-2 orbit
     with pytest.raises(ValueError, match="settles on a period-2 orbit"):
@@ -314,7 +316,7 @@ def test_an_orbit_that_is_not_there_or_not_stable_is_refused():
     x0 = np.array(ORBIT_2505)[[0, 1, 2, 4]]
     orb = periodic_orbit(period=1, action=0.0, x0=x0)
     assert orb.residual < 1e-10 and np.abs(orb.multipliers).max() > 2.0
-    import agents.lib.lookahead as la
+    import lce_jump_env.control.lookahead as la
 
     real = la.periodic_orbit
     la.periodic_orbit = lambda *a, **k: orb
@@ -329,7 +331,7 @@ def test_an_orbit_that_is_not_there_or_not_stable_is_refused():
 # the apex section (decision="apex": the state (y, r, rdot, phi), ydot = 0)
 # ----------------------------------------------------------------------------------------------
 def test_section_layout_and_full_states():
-    from agents.lib.section import DEVIATION_WEIGHTS, full_states, section_layout
+    from lce_jump_env.control.section import DEVIATION_WEIGHTS, full_states, section_layout
 
     assert section_layout("cycle") == ([0, 1, 2, 4], 3)
     assert section_layout("apex") == ([0, 2, 3, 4], 1)
@@ -365,7 +367,7 @@ def test_a_tiny_apex_run_acts_on_the_apex_section(tmp_path):
 def test_at_an_apex_a_planner_reads_the_height_from_the_apex_record():
     """Under sensor noise the apex-section planner takes y from the (exact) apex record and
     ydot = 0; without noise the sensed state is the state to the last bit."""
-    from agents.lib.lookahead import sensed_section
+    from lce_jump_env.control.lookahead import sensed_section
     from lce_jump_env.plant import plant_of
 
     for noise in (1e-4, 0.0):

@@ -176,7 +176,7 @@ def test_vecnormalize_npz_round_trip_is_data_only(tmp_path):
     pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.lib.normalizer import NPZ_KEYS, load_vecnormalize, read_stats, save_vecnormalize
+    from lce_jump_env.control.normalizer import NPZ_KEYS, load_vecnormalize, read_stats, save_vecnormalize
     from lce_jump_env.envs.vector import make_sb3_vec_env
 
     vn = VecNormalize(make_sb3_vec_env("LCEBalloonJump-v0", n_envs=2), gamma=0.97, clip_obs=5.0)
@@ -195,7 +195,7 @@ def test_vecnormalize_npz_round_trip_is_data_only(tmp_path):
     obs = np.random.default_rng(0).normal(size=(2, vn.observation_space.shape[0]))
     assert np.array_equal(back.normalize_obs(obs), vn.normalize_obs(obs))
     # shape and content are checked
-    from agents.lib.normalizer import NormalizerError
+    from lce_jump_env.control.normalizer import NormalizerError
 
     d = dict(np.load(path))
     d["obs_mean"] = d["obs_mean"][:-1]
@@ -233,7 +233,7 @@ def test_resume_reads_the_npz_not_the_pickle(tmp_path):
     pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.lib.normalizer import save_vecnormalize
+    from lce_jump_env.control.normalizer import save_vecnormalize
     from agents.lib.training import make_envs
     from lce_jump_env.envs.vector import make_sb3_vec_env
 
@@ -534,7 +534,7 @@ def test_human_render_extra(monkeypatch):
 
 def test_gitignore_covers_what_the_commands_write():
     p = subprocess.run(["git", "check-ignore", "logs/x", "runs/x", "eval_plots/x", "jump.png",
-                        "agents/models/ppo_height/eval_plots/a.png"], cwd=ROOT, capture_output=True,
+                        "lce_jump_env/models/ppo_height/eval_plots/a.png"], cwd=ROOT, capture_output=True,
                        text=True)
     if p.returncode == 128:
         pytest.skip("not a git checkout")

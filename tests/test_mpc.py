@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 import lce_jump_env  # noqa: F401  (registers the envs)
-from agents.lib.controllers import Batch, Constant, rollout
-from agents.lib.mpc import _STATE_ARRAYS, PERIODIC_TARGET, MPCConfig, MPCController
-from lce_jump_env import physics as K
+from lce_jump_env.control.controllers import Batch, Constant, rollout
+from lce_jump_env.plant import STATE_ARRAYS
+from lce_jump_env.control.mpc import PERIODIC_TARGET, MPCConfig, MPCController
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -38,7 +38,7 @@ def test_config_rejects_bad_settings_by_name():
 def test_the_expert_plans_in_blocks_of_a_beat(env_kwargs, hold, tail):
     """Seven decisions of 0.5 make a beat of the fixed-step env; one decision does on the
     cycle and apex variants."""
-    from agents.lib.mpc import expert_for
+    from lce_jump_env.control.mpc import expert_for
 
     cfg = expert_for("LCEBalloonJump-v0", env_kwargs, PERIODIC_TARGET, 4).cfg
     assert (cfg.hold, cfg.tail, cfg.n_candidates) == (hold, tail, 4)
@@ -62,9 +62,9 @@ def test_copies_are_exact_and_leave_the_env_alone():
     c = MPCController(n_candidates=3, horizon=2, hold=2, tail=1, iters=1)
     c.attach(venv)
     c.reset([5, 6])
-    before = {name: getattr(venv.core, name).copy() for name in _STATE_ARRAYS}
+    before = {name: getattr(venv.core, name).copy() for name in STATE_ARRAYS}
     c.act_batch(None, [])
-    for name in _STATE_ARRAYS:  # planning touched only the private copies
+    for name in STATE_ARRAYS:  # planning touched only the private copies
         np.testing.assert_array_equal(getattr(venv.core, name), before[name])
     # a copy driven by the same actions as the env follows it bit for bit
     acts = np.array([[0.7], [-0.4]])
@@ -199,7 +199,7 @@ def test_training_with_a_curriculum_starts_from_the_pool(tmp_path):
 
 
 def test_orbit_features_are_the_scaled_clipped_deviation():
-    from agents.lib.features import ORBIT_STATE, OrbitFeatures, parse_wrappers, wrapper_transform
+    from lce_jump_env.control.features import ORBIT_STATE, OrbitFeatures, parse_wrappers, wrapper_transform
     from lce_jump_env.envs.env import OBS_CENTER, OBS_SCALE
 
     f = OrbitFeatures(scale=0.01, clip=5.0)
@@ -232,7 +232,7 @@ def test_config_rejects_a_bad_vec_env_wrapper(tmp_path):
 
 def test_section_ogy_dagger_labels_are_the_controllers_actions(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from agents.lib.controllers import SectionOGY, section_model
+    from lce_jump_env.control.controllers import SectionOGY, section_model
     from agents.lib.starts import StartSampler
     from agents.imitate import SectionExpert, rollout_round
 
@@ -251,7 +251,7 @@ def test_section_ogy_dagger_labels_are_the_controllers_actions(tmp_path):
 
 def test_distance_shaping_adds_to_the_reward_only_in_training():
     pytest.importorskip("stable_baselines3")
-    from agents.lib.features import OrbitFeaturesVecEnv, parse_wrappers
+    from lce_jump_env.control.features import OrbitFeaturesVecEnv, parse_wrappers
     from lce_jump_env.envs.vector import make_sb3_vec_env
 
     plain = OrbitFeaturesVecEnv(make_sb3_vec_env("LCEBalloonJumpCycle-v0", n_envs=2))

@@ -12,14 +12,14 @@ from agents.lib.episodes import run_episodes
 from agents.lib.registry import ConstantPolicy, EVAL_SEED
 from agents.lib.stats import paired_bootstrap
 
-MODELS = Path(__file__).resolve().parent.parent / "agents" / "models"
+MODELS = Path(__file__).resolve().parent.parent / "lce_jump_env" / "models"
 
 
 def _model(name):
     d = MODELS / name
     if not d.is_dir():
         pytest.fail(f"{d} is not shipped")
-    return agents.load_policy(d)
+    return lce_jump_env.load_policy(d)
 
 
 def test_fqi_at_the_apex_jumps_higher_than_the_constant_and_than_fqi_per_cycle():
@@ -38,51 +38,13 @@ def test_fqi_at_the_apex_jumps_higher_than_the_constant_and_than_fqi_per_cycle()
     assert paired_bootstrap(h, hc, seed=0).low > 0, (h.mean(), hc.mean())
 
 
-def test_the_table_policy_reaches_period_1_from_the_chaos_where_every_constant_fails():
-    """64 seeds of period1_cycle (from the chaos): the table policy lands most of them on the
-    period-1 orbit, where the best constant (a = 0) lands none."""
-    pol = _model("table_period1_cycle")
-    assert not pol.needs_simulator
-    seeds = list(range(EVAL_SEED, EVAL_SEED + 64))
-    s = np.array([bool(o.success) for o in run_episodes(pol, seeds)])
-    const = ConstantPolicy("best_constant", pol.env_id, {}, [0.0], "a = 0")
-    c = np.array([bool(o.success) for o in run_episodes(const, seeds)])
-    assert c.sum() == 0
-    assert s.mean() >= 0.85, s.mean()  # 95 % on all 200 (docs/benchmark_additions/table)
-
-
-def test_the_table_policy_keeps_period_1_with_phi_unobserved():
-    """With phi unobserved (it reads its scaled centre) the shipped table policy's filter
-    predicts it: 64 seeds land as without (95 % on all 200 in docs/benchmark_additions/table);
-    without the filter the same table lands none."""
-    from agents.lib.beattable import TableLookahead
-
-    pol = _model("table_period1_cycle")
-    assert pol.sensor_noise is not None
-    seeds = list(range(EVAL_SEED, EVAL_SEED + 64))
-    kw = {"observe_phi": False}
-    s = np.array([bool(o.success) for o in run_episodes(pol, seeds, env_kwargs=kw)])
-    assert s.mean() >= 0.85, s.mean()
-
-    class Unfiltered(type(pol)):
-        def __init__(self, base):
-            self.__dict__.update(base.__dict__)
-
-        def batch(self, n):
-            return TableLookahead(self.table, self._fvi, self.hold_q, None)
-
-    u = np.array([bool(o.success) for o in run_episodes(Unfiltered(pol), seeds[:16],
-                                                        env_kwargs=kw)])
-    assert u.sum() == 0
-
-
 def test_the_period_2_table_policy_lands_true_period_2_where_the_best_constant_lands_half():
     """64 seeds of period2_cycle (from the chaos at I = 0.51): the shipped table policy lands
     (nearly) all on the period-2 orbit of a = -0.8 (its returns alternate: not period 1, which
     the task's criterion would also count), the best constant (a = -0.8) about half; paired."""
     from scipy.stats import binomtest
 
-    from agents.lib.controllers import rollout
+    from lce_jump_env.control.controllers import rollout
 
     pol = _model("table_period2_cycle")
     assert not pol.needs_simulator and pol.env_kwargs == {"task_kwargs": {"period": 2}}
@@ -132,8 +94,8 @@ def test_the_apex_table_keeps_1e4_noise_without_the_apex_record_but_not_1e3():
     """What makes the apex policy robust: reading y from the noisy state instead of the apex
     record keeps 1e-4 noise (the apex section itself is robust) but not 1e-3, where the exact
     record is what keeps it (32 benchmark seeds)."""
-    from agents.lib.beattable import TableLookahead
-    from agents.lib.controllers import rollout
+    from lce_jump_env.control.beattable import TableLookahead
+    from lce_jump_env.control.controllers import rollout
     from lce_jump_env.plant import OBS_CENTER, OBS_SCALE
 
     pol = _model("table_period1_apex")
@@ -168,12 +130,12 @@ def test_the_policies_that_reach_the_goals_trained_within_the_budget(name):
     assert t["policy"] and t["total_minutes"] <= BUDGET_MINUTES, t
 
 
-def test_of_the_shipped_policies_only_the_superseded_r_max_table_is_over_the_budget():
-    """README: of the shipped policies only table_period1_cycle (superseded for the period-1
-    goal by the apex table) trained for more than 60 minutes."""
+def test_every_shipped_policy_trained_within_the_budget():
+    """README: every shipped policy trained in at most 60 minutes (the superseded r-max table,
+    trained for 74, is no longer shipped)."""
     from agents.lib.provenance import BUDGET_MINUTES, training_time
 
     times = [training_time(d) for d in sorted(MODELS.iterdir()) if (d / "meta.json").is_file()]
     over = {t["name"] for t in times if t["policy"] and t["total_minutes"] > BUDGET_MINUTES}
-    assert over == {"table_period1_cycle"}, over
-    assert sum(t["policy"] for t in times) == 15
+    assert over == set(), over
+    assert sum(t["policy"] for t in times) == 14

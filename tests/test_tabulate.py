@@ -1,4 +1,4 @@
-"""The table of the beat (agents.lib.beattable) and its policy (agents.tabulate, TablePolicy):
+"""The table of the beat (lce_jump_env.control.beattable) and its policy (agents.tabulate, TablePolicy):
 exact successors, Jacobians that predict a perturbed beat, the stored precision, a run that
 resumes and exports, a policy that acts from the observation alone and row by row, and the
 errors of bad settings and broken folders."""
@@ -13,13 +13,13 @@ import pytest
 import agents
 import lce_jump_env  # noqa: F401
 from agents import tabulate
-from agents.lib.beattable import BeatTable, TableLookahead, table_rows
+from lce_jump_env.control.beattable import BeatTable, TableLookahead, table_rows
 from agents.lib.episodes import run_episodes, run_single
-from agents.lib.lookahead import FVIController, OneBeat
-from agents.lib.policies import TablePolicy
+from lce_jump_env.control.lookahead import FVIController, OneBeat
+from lce_jump_env.control.policies import TablePolicy
 from lce_jump_env.plant import SECTION_IDX, plant_of
 
-FVI = Path(__file__).resolve().parent.parent / "agents" / "models" / "fvi_period1_cycle"
+FVI = Path(__file__).resolve().parent.parent / "lce_jump_env" / "models" / "fvi_period1_cycle"
 TINY = dict(value=str(FVI), rounds=1, n_envs=3, eval_episodes=2)
 CANDS = np.linspace(-1, 1, 5)
 
@@ -112,19 +112,19 @@ def test_a_run_writes_its_folder_resumes_and_exports(tiny_run, tmp_path):
     assert not list(dest.glob("rows_*"))
     m = json.loads((dest / "model.json").read_text())
     assert m["kind"] == "table" and m["table_rows"] == meta2["rounds"][m["table_round"]]["rows"]
-    pol = agents.load_policy(dest)
+    pol = lce_jump_env.load_policy(dest)
     assert isinstance(pol, TablePolicy) and not pol.needs_simulator
     assert len(pol.table) == m["table_rows"]
     with pytest.raises(FileNotFoundError, match="meta.json"):
         tabulate.export(tmp_path / "nothing", tmp_path / "x")
     wide = tabulate.export(out, tmp_path / "wide", hold_q=3.0)
-    assert agents.load_policy(wide).controller.hold_q == 3.0
+    assert lce_jump_env.load_policy(wide).controller.hold_q == 3.0
     with pytest.raises(ValueError, match="hold_q"):
         tabulate.export(out, tmp_path / "neg", hold_q=-1.0)
 
 
 def test_keep_disagree_keeps_only_the_states_where_the_table_decides_otherwise(tmp_path):
-    from agents.lib.beattable import best_candidate
+    from lce_jump_env.control.beattable import best_candidate
 
     out = tmp_path / "dis"
     kw = {**TINY, "rounds": 2, "n_envs": 4, "keep": "disagree"}
@@ -144,7 +144,7 @@ def test_keep_disagree_keeps_only_the_states_where_the_table_decides_otherwise(t
 def test_the_policy_acts_from_the_observation_row_by_row(tiny_run):
     out, _ = tiny_run
     tabulate.export(out, out.parent / "exported")
-    pol = agents.load_policy(out.parent / "exported")
+    pol = lce_jump_env.load_policy(out.parent / "exported")
     rng = np.random.default_rng(3)
     obs = rng.normal(size=(25, 7)).astype(np.float32) * 0.5
     one = np.concatenate([pol.forward(obs[i:i + 1]) for i in range(len(obs))])
@@ -235,7 +235,7 @@ def test_a_filtered_policy_acts_row_by_row_and_needs_a_reset(tiny_run, tmp_path)
     out, _ = tiny_run
     dest = tabulate.export(out, tmp_path / "filtered", sensor_noise=1e-4)
     assert json.loads((dest / "model.json").read_text())["sensor_noise"] == 1e-4
-    pol = agents.load_policy(dest)
+    pol = lce_jump_env.load_policy(dest)
     assert pol.sensor_noise == 1e-4 and "Kalman" in pol.description
     seeds = [20000, 20001, 20002]
     kw = {"obs_noise": 1e-4}
@@ -296,7 +296,7 @@ def test_an_apex_table_policy_reads_the_height_from_the_apex_record(tmp_path):
     with np.load(out / "rows_000.npz") as d:
         assert len(d["X"]) > 0 and np.abs(d["X"][:, 2]).max() > 1e-3  # rdot is a coordinate
     tabulate.export(out, tmp_path / "exported", sensor_noise=1e-4)
-    pol = agents.load_policy(tmp_path / "exported")
+    pol = lce_jump_env.load_policy(tmp_path / "exported")
     assert pol.env_kwargs == APEX
     venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=2, vectorization_mode="vector_entry_point",
                         obs_noise=1e-4, **APEX)

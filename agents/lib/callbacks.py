@@ -26,7 +26,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
 
 from .metrics import episode_metrics, strict_json
-from .normalizer import NPZ_NAME, save_vecnormalize
+from lce_jump_env.control.normalizer import NPZ_NAME, save_vecnormalize
 
 __all__ = ["ChaosRecorder", "ChaosMetricsCallback", "SaveNormalizerCallback", "EVAL_KEYS",
            "find_wrapper"]
@@ -162,7 +162,7 @@ class ChaosMetricsCallback(BaseCallback):
 
 class SaveNormalizerCallback(BaseCallback):
     """Save the training env's ``VecNormalize`` statistics as ``vecnormalize.npz`` (data only,
-    :mod:`agents.lib.normalizer`) in ``save_dir`` (use as ``callback_on_new_best``, beside
+    :mod:`lce_jump_env.control.normalizer`) in ``save_dir`` (use as ``callback_on_new_best``, beside
     ``best_model.zip``)."""
 
     def __init__(self, save_dir: str, verbose: int = 0):

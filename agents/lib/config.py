@@ -29,6 +29,8 @@ from typing import Any, Callable, Mapping
 
 import yaml
 
+from lce_jump_env.control.folder import ConfigError
+
 __all__ = ["ALGOS", "ConfigError", "TrainConfig", "load_config", "algo_class", "linear_schedule",
            "read_yaml", "dump_yaml"]
 
@@ -52,8 +54,6 @@ UNIT_KWARGS = ("gamma", "gae_lambda", "tau")
 RESERVED = ("env", "policy", "tensorboard_log", "seed", "device", "verbose", "_init_setup_model")
 
 
-class ConfigError(ValueError):
-    """A config file or block that cannot be used (the message says why)."""
 
 
 class _NoAliasLoader(yaml.SafeLoader):
@@ -191,7 +191,7 @@ class TrainConfig:
                 raise ConfigError(f"{w}: {name} must be a mapping, got {v!r}")
             setattr(self, name, _coerce(f"{w}: {name}", dict(v)))
         if self.vec_env_wrapper is not None:
-            from .features import parse_wrappers
+            from lce_jump_env.control.features import parse_wrappers
 
             try:
                 parse_wrappers(self.vec_env_wrapper)

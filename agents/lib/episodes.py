@@ -4,7 +4,7 @@
 chunks of ``chunk`` envs) and returns an :class:`Outcome` per seed; :func:`run_single` runs the
 same episodes one ``gymnasium.make`` env at a time through the single-env protocol
 (``policy.reset``, ``policy.act``). The two agree seed by seed, bit for bit, for every policy of
-:mod:`agents.lib.policies` (tested): an outcome never depends on how many episodes run together.
+:mod:`lce_jump_env.control.policies` (tested): an outcome never depends on how many episodes run together.
 
 Past the episode's time limit the episode goes on for ``hold_steps`` more decisions under the
 same policy, which asks whether the orbit reached still holds after the limit (the return and
@@ -163,7 +163,7 @@ def run_episodes(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any
     own), e.g. the robustness options ``obs_noise``, ``observe_phi``, ``param_jitter``."""
     import gymnasium as gym
 
-    from .controllers import row_info
+    from lce_jump_env.control.controllers import row_info
 
     seeds = [int(s) for s in seeds]
     kw = _env_kwargs(policy, env_kwargs, base_kwargs)

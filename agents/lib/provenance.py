@@ -11,7 +11,7 @@ from typing import Any, Sequence
 
 import lce_jump_env
 
-__all__ = ["git_commit", "provenance", "export_files", "read_model_json", "command_line",
+__all__ = ["git_commit", "provenance", "export_files", "command_line",
            "training_time", "BUDGET_MINUTES"]
 
 #: the issue's training budget of a shipped policy, wall minutes on the 2-core machine
@@ -55,20 +55,6 @@ def export_files(run: str | Path, dest: str | Path, need: tuple[str, ...], scrip
     for f in need:
         shutil.copy2(run / f, dest / f)
     return dest
-
-
-def read_model_json(folder: str | Path, script: str) -> tuple[Path, dict[str, Any]]:
-    """``(path, contents)`` of the ``model.json`` of a ``script`` run or model folder; a
-    ``FileNotFoundError`` says how to train one, a ``ValueError`` names broken JSON."""
-    d = Path(folder)
-    mj = d / "model.json"
-    if not mj.is_file():
-        raise FileNotFoundError(f"{mj} is missing: not an {script} model folder (train one "
-                                f"with python -m {script} --out {d})")
-    try:
-        return mj, json.loads(mj.read_text())
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{mj} is not valid JSON: {e}") from None
 
 
 def command_line(module: str, argv: Sequence[str] | None = None) -> str:

@@ -9,7 +9,7 @@ a controller: add its name to :data:`CLASSICAL` (acts from the observation) or
 with :data:`ONLY_ON` / :data:`ONE_D` if it applies to some tasks only, and give it a branch in
 :func:`controller_for` that returns ``(policy, setting, fingerprint)`` (or
 ``(None, reason, "")`` where it does not apply). A trained model needs no code: a folder
-``agents/models/<name>_<task>`` is found by :func:`model_folders`.
+``lce_jump_env/models/<name>_<task>`` is found by :func:`model_folders`.
 
 The classical controllers are tuned here too (:func:`tune`: the constant sweep, the feedback
 gain, the OGY fit, on the tuning seeds).
@@ -24,10 +24,10 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .controllers import (Constant, DelayedFeedback, OGYController, RandomController, ReturnMap,
+from lce_jump_env.control.controllers import (Constant, DelayedFeedback, OGYController, RandomController, ReturnMap,
                           collect_returns, fit_return_map)
 from .episodes import run_episodes
-from .policies import ControllerPolicy, PlannerPolicy, Policy, load_policy
+from lce_jump_env.control.policies import ControllerPolicy, PlannerPolicy, Policy, load_policy
 
 EVAL_SEED = 20_000
 TUNE_SEED = 900
@@ -85,7 +85,7 @@ ONLY_ON = {"apex_constant": ("height", "height_cycle", "height_apex"),
                            "capture_apex"),
            "tree": ("height_cycle",)}
 ONE_D = ("delayed_feedback", "ogy", "ogy_section", "mpc", "tree")
-#: the tree search's settings (:class:`agents.lib.tree.TreeConfig`): bang-bang, 8 beats ahead (256
+#: the tree search's settings (:class:`lce_jump_env.control.tree.TreeConfig`): bang-bang, 8 beats ahead (256
 #: sequences; depth 6 jumps +17 % over the best constant, depth 8 far more: the gain is not
 #: monotone in the depth, as high jumps are prepared over several beats)
 TREE_DEPTH, TREE_LEVELS = 8, (-1.0, 1.0)  # controllers of one action
@@ -292,7 +292,7 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path
         return (ControllerPolicy(name, env_id, kw, lambda: OGYController(mdl, window=0.6)),
                 f"h* = {mdl.h_star:.3f}, m = {mdl.m}, fit RMS {mdl.resid:.2f}", json.dumps(m))
     if name == "ogy_section":
-        from .controllers import SectionOGY, section_model
+        from lce_jump_env.control.controllers import SectionOGY, section_model
 
         mdl = section_model(env_id, env_kwargs=kw)
         where = ("(y, r, rdot, phi) at each apex" if tuple(mdl.cols) == (0, 2, 3, 4)
@@ -303,7 +303,7 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path
     if name == "mpc":
         if task not in MPC_TASKS:
             return None, f"only on {', '.join(MPC_TASKS)}", ""
-        from .mpc import expert_for
+        from lce_jump_env.control.mpc import expert_for
 
         h, w_pair, cand = MPC_TASKS[task]
         probe = expert_for(env_id, kw, h, cand, w_pair=w_pair)
@@ -313,7 +313,7 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path
         return (PlannerPolicy("mpc", env_id, kw,
                               lambda n: expert_for(env_id, kw, h, cand, w_pair=w_pair), s), s, s)
     if name == "tree":
-        from .tree import TreeConfig, TreeSearchController
+        from lce_jump_env.control.tree import TreeConfig, TreeSearchController
 
         cfg = TreeConfig(depth=TREE_DEPTH, levels=TREE_LEVELS)
         s = (f"every sequence of a in {{{', '.join(f'{a:+g}' for a in cfg.levels)}}} over "
@@ -325,7 +325,7 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path
     if name == "fvi_lqr":  # the fvi model of the task, handing over to the LQR near the orbit
         if "fvi" not in own and "fvi" not in alias:
             return None, f"no fvi model ({models}/fvi_{of} missing)", ""
-        from .lookahead import FVIController
+        from lce_jump_env.control.lookahead import FVIController
 
         d = own.get("fvi", alias.get("fvi"))
         base = load_policy(d)

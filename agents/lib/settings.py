@@ -10,7 +10,7 @@ from typing import Any, Mapping, TypeVar
 from lce_jump_env.params import check_number
 
 __all__ = ["settings_from_dict", "check_same_run", "open_run", "run_meta", "check_fitting_settings",
-           "check_levels", "save_generator", "restore_generator"]
+           "save_generator", "restore_generator"]
 
 T = TypeVar("T")
 
@@ -116,15 +116,6 @@ def check_fitting_settings(cfg: Any) -> None:
     check_number(f"{name}.lr", cfg.lr, low=0, strict=True)
     if not 0 < check_number(f"{name}.gamma", cfg.gamma) < 1:
         raise ValueError(f"{name}.gamma must lie in (0, 1), got {cfg.gamma!r}")
-
-
-def check_levels(name: str, levels: Any) -> None:
-    """``levels``: at least two distinct normalised actions in [-1, 1] (a ``ValueError`` naming
-    ``name`` otherwise)."""
-    if len(levels) < 2 or len(set(levels)) != len(levels):
-        raise ValueError(f"{name} must be at least two distinct actions, got {levels!r}")
-    for a in levels:
-        check_number(name, a, low=-1.0, high=1.0)
 
 
 def load_settings_file(path: str | None, what: str) -> dict[str, Any]:

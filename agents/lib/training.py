@@ -18,9 +18,9 @@ from typing import Any
 
 from .config import ALGOS, ConfigError, TrainConfig, algo_class, dump_yaml, load_config, read_yaml
 from .provenance import provenance
-from .tasks import task_of, task_targets
+from lce_jump_env.control.tasks import task_of, task_targets
 from .metrics import strict_json
-from .normalizer import NPZ_NAME, PKL_NAME, NormalizerError, load_vecnormalize, save_vecnormalize
+from lce_jump_env.control.normalizer import NPZ_NAME, PKL_NAME, NormalizerError, load_vecnormalize, save_vecnormalize
 from .runlock import RunLock, RunLockedError
 
 #: first seed of the evaluation episodes (training envs use ``seed .. seed + n_envs - 1``)
@@ -43,7 +43,7 @@ def make_envs(cfg: TrainConfig, seed: int, n_eval_envs: int, run: Path, resuming
 
     task = task_of(cfg.env_id, cfg.env_kwargs)
     keys = ("episode_mean_apex_height", "episode_period") + (("is_success",) if task.has_success else ())
-    from .features import wrap_vec_env
+    from lce_jump_env.control.features import wrap_vec_env
 
     venv = make_sb3_vec_env(cfg.env_id, n_envs=cfg.n_envs, **cfg.env_kwargs)
     venv.seed(seed)
@@ -75,7 +75,7 @@ def make_envs(cfg: TrainConfig, seed: int, n_eval_envs: int, run: Path, resuming
                     f"a pickle runs any code it holds. If you made this run yourself, pass "
                     f"--trust-pickle (the next save writes {NPZ_NAME}, which needs no trust); "
                     f"otherwise do not resume it")
-            from .normalizer import load_vecnormalize_pickle
+            from lce_jump_env.control.normalizer import load_vecnormalize_pickle
 
             venv = load_vecnormalize_pickle(pkl, venv)
             venv.training = True

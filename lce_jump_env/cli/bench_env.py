@@ -22,7 +22,7 @@ from typing import Callable
 import gymnasium as gym
 import numpy as np
 
-import lce_jump_env  # noqa: F401  (registers the envs)
+from ..version import __version__
 
 ENV_ID = "LCEBalloonJump-v0"
 
@@ -162,7 +162,7 @@ def main(argv: list[str] | None = None) -> None:
     sync = bench_sync(args.num_envs, args.sync_batch_steps, max(1, args.repeats // 2))
     rows.append((f"SyncVectorEnv of single envs, {args.num_envs} envs", sync))
 
-    print(f"lce_jump_env {lce_jump_env.__version__}, {ENV_ID}, control_dt = {dt}, "
+    print(f"lce_jump_env {__version__}, {ENV_ID}, control_dt = {dt}, "
           f"{os.cpu_count()} cores, numba threads = {__import__('numba').get_num_threads()}, "
           f"threading layer = {__import__('numba').threading_layer()}, "
           f"load average before = {load:.2f}, {args.stat} of {args.repeats} runs")

@@ -14,7 +14,7 @@ from gymnasium import spaces
 
 from .. import physics as K
 from ..params import DEFAULT_STATE0, PARAM_NAMES, BalloonParams, as_options, as_state, check_number
-from ..plant import EV_ROWS, HIST_LEN, OBS_CLIP, PERIOD_MAX, BalloonBatch
+from ..plant import HIST_LEN, OBS_CLIP, PERIOD_MAX
 from .tasks import Task, make_task
 
 __all__ = ["EnvSettings", "CONTROLS", "DECISIONS", "ENV_RTOL", "ENV_ATOL", "START_NOISE_SCALE"]
@@ -27,15 +27,9 @@ DECISIONS = {"fixed": K.DEC_FIXED, "cycle": K.DEC_CYCLE, "apex": K.DEC_APEX}
 ENV_RTOL = 1e-8
 ENV_ATOL = 1e-8
 _H_MAX = 0.5
-# the former private names of the constants now public in lce_jump_env.plant
-_HIST = HIST_LEN
-_EV_ROWS = EV_ROWS
-_PERIOD_MAX = PERIOD_MAX
 
 STEP = K.STEP
 
-#: the batch of envs under its former name
-BatchCore = BalloonBatch
 #: relative sizes of ``start_noise`` on ``(y, ydot, r, rdot, phi)`` (``rdot`` stays on the section)
 START_NOISE_SCALE = np.array([1.0, 1.0, 0.3, 0.0, 0.15])
 

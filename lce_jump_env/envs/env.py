@@ -5,7 +5,7 @@ the arrays the step kernel reads, and :class:`~lce_jump_env.plant.BalloonBatch` 
 plant model, :mod:`lce_jump_env.plant`) holds the state of a batch of envs and runs the kernel
 (:mod:`lce_jump_env.physics`). The single env is a batch of one; the vector envs of
 :mod:`lce_jump_env.envs.vector` are the same batch with more rows, so one env gives identical results
-alone or in a batch. ``BatchCore`` is the batch's former name (an alias). The settings and
+alone or in a batch. The settings and
 constants are in :mod:`.core`.
 """
 
@@ -20,12 +20,10 @@ from .. import physics as K
 from ..params import BalloonParams, as_real_array
 from ..plant import (OBS_CENTER, OBS_CLIP, OBS_NAMES, OBS_SCALE, STATE_ARRAYS,  # noqa: F401
                      BalloonBatch)
-from ..simulate import SimulationError  # noqa: F401 - re-exported (was defined for this module)
-from .core import (_EV_ROWS, _H_MAX, _HIST, _PERIOD_MAX, CONTROLS, DECISIONS,  # noqa: F401
-                   ENV_ATOL, ENV_RTOL, START_NOISE_SCALE, STEP, BatchCore, EnvSettings, _param_ranges,
-                   _pos)
+from .core import (CONTROLS, DECISIONS, STEP,
+                   EnvSettings)
 
-__all__ = ["LCEBalloonJumpEnv", "EnvSettings", "BalloonBatch", "BatchCore", "CONTROLS", "DECISIONS",
+__all__ = ["LCEBalloonJumpEnv", "EnvSettings", "BalloonBatch", "CONTROLS", "DECISIONS",
            "STATE_ARRAYS", "OBS_CENTER", "OBS_SCALE", "OBS_CLIP", "OBS_NAMES"]
 
 

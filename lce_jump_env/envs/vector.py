@@ -364,6 +364,3 @@ def __getattr__(name: str) -> Any:
         return _sb3_class()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-
-#: the former name of :class:`lce_jump_env.envs.batch.VecBatch` here
-_Batch = VecBatch

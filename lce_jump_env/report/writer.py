@@ -77,7 +77,7 @@ class ReportWriter:
 
     # -- the whole report ---------------------------------------------------------------
     def write_report(self, total: float) -> None:
-        from .. import __version__
+        from ..version import __version__
 
         cfg = self.cfg
         try:

@@ -1,6 +1,0 @@
-"""Moved to :mod:`agents.lib.controllers`; this old path works for one release with a
-``DeprecationWarning``."""
-
-from .lib.compat import moved
-
-__getattr__ = moved(__name__, "agents.lib.controllers")
