@@ -9,7 +9,7 @@ import pytest
 
 import lce_jump_env
 from lce_jump_env import BalloonBatch, plant_of
-from lce_jump_env.envs.env import BatchCore, LCEBalloonJumpEnv
+from lce_jump_env.envs.env import LCEBalloonJumpEnv
 from lce_jump_env.plant import HIST_LEN, OK, SECTION_IDX, STATE_ARRAYS
 from lce_jump_env.envs.vector import LCEBalloonJumpVectorEnv
 
@@ -20,8 +20,8 @@ def _venv(n: int = 3, env_id: str = "LCEBalloonJumpCycle-v0", **kw) -> LCEBalloo
     return venv
 
 
-def test_the_old_name_is_the_same_class_and_the_envs_hold_one():
-    assert BatchCore is BalloonBatch and lce_jump_env.BalloonBatch is BalloonBatch
+def test_the_envs_hold_a_plant():
+    assert lce_jump_env.BalloonBatch is BalloonBatch
     env = LCEBalloonJumpEnv(warmup=1.0)
     assert plant_of(env) is env.core and env.core.n == 1
     assert plant_of(gym.make("LCEBalloonJump-v0", warmup=1.0)) is not None  # through wrappers
