@@ -430,9 +430,11 @@ def check_env(policy: Policy, env: Any) -> None:
 
     from lce_jump_env.envs.core import EnvSettings
 
+    folder = getattr(policy, "folder", None)
+    label = f"{policy.name} ({Path(folder).name})" if folder is not None else policy.name
     have = getattr(getattr(env, "unwrapped", env), "settings", None)
     if not isinstance(have, EnvSettings):
-        raise ValueError(f"{policy.name} controls the balloon env {policy.env_id}; got "
+        raise ValueError(f"{label} controls the balloon env {policy.env_id}; got "
                          f"{getattr(env, 'spec', None) and env.spec.id or type(env).__name__}, "
                          f"which is not a balloon env")
     kw = {**(gym.spec(policy.env_id).kwargs or {}), **policy.env_kwargs}
@@ -442,7 +444,7 @@ def check_env(policy: Policy, env: Any) -> None:
             for k in _PROBLEM if getattr(want, k) != getattr(have, k)]
     if diff:
         kws = f" with {policy.env_kwargs}" if policy.env_kwargs else ""
-        raise ValueError(f"{policy.name} was made for gym.make({policy.env_id!r}{kws}), and this "
+        raise ValueError(f"{label} was made for gym.make({policy.env_id!r}{kws}), and this "
                          f"env differs in " + "; ".join(diff) + " (make its env with "
                          f"gym.make(policy.env_id, **policy.env_kwargs); the start, the sensor "
                          f"and the plant's perturbations may differ)")
