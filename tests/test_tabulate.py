@@ -191,7 +191,9 @@ def test_a_missing_or_wrong_value_model_is_named(tmp_path):
         TablePolicy(bad)
 
 
-SHIPPED = FVI.parent / "table_period1_cycle"
+#: a shipped table on the r-max section (the period-2 one: its rows cover the states its policy
+#: visits from the chaos)
+SHIPPED = FVI.parent / "table_period2_cycle"
 
 
 def _filtered_run(env_kwargs, n=8, beats=30, seed=20000):
@@ -199,8 +201,8 @@ def _filtered_run(env_kwargs, n=8, beats=30, seed=20000):
     with a filter that assumes 1e-4 of sensor noise."""
     pol = TablePolicy(SHIPPED)
     c = TableLookahead(pol.table, pol._fvi, pol.hold_q, sensor_noise=1e-4)
-    venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=n, vectorization_mode="vector_entry_point",
-                        **env_kwargs)
+    venv = gym.make_vec(pol.env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                        **pol.env_kwargs, **env_kwargs)
     obs, _ = venv.reset(seed=seed)
     core = plant_of(venv, "test")
     c.reset(list(range(n)))
