@@ -40,7 +40,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -52,6 +51,7 @@ from lce_jump_env.plant import section_columns
 
 from lce_jump_env.control.lookahead import plant_for_fvi
 from .lib.provenance import command_line, export_files
+from .lib.rounds import Rounds
 from lce_jump_env.control.policies import QPolicy
 from lce_jump_env.control.qpolicy import beat_transitions, q_net, section_features
 from .lib.settings import (check_fitting_settings, load_settings_file, open_run,
@@ -225,7 +225,6 @@ def train(cfg: FQIConfig, out: str | Path, progress: bool = True,
     """Run (or continue) fitted Q iteration into ``out``; returns ``meta``."""
     import gymnasium as gym
     import torch
-    from tqdm import tqdm
 
     out, cpath, mpath, finished = open_run(cfg, out)
     if finished is not None:
@@ -248,54 +247,38 @@ def train(cfg: FQIConfig, out: str | Path, progress: bool = True,
     gen = torch.Generator().manual_seed(cfg.seed)
     levels = np.asarray(cfg.levels, np.float32).astype(np.float64)
     net = q_net(cfg.hidden, levels.size)
-    done = len(meta["rounds"])
     dfile = out / "data.npz"
-    if done:
+    data: dict[str, np.ndarray] = {}
+    if meta["rounds"]:
         data = dict(np.load(dfile))
         net.load_state_dict(torch.load(out / "q.pt", weights_only=True))
         restore_generator(gen, out)  # the minibatch order carries on where the last round left it
-    t0, wall0 = time.time(), float(meta["wall_seconds_total"])
-    best = max((r["eval"] for r in meta["rounds"]), default=-np.inf)
-    bar = tqdm(total=cfg.rounds, initial=min(done, cfg.rounds), desc="fqi rounds",
-               disable=not progress)
-    status = "finished"
-    try:
-        for rnd in range(done, cfg.rounds):
-            t1 = time.time()
-            if rnd == 0:
-                data = _collect(cfg, cfg.n_random_envs, cfg.seed * 1000 + 1)
-            else:  # states the current greedy policy visits, with exploration
-                net.eval()
-                new = _collect(cfg, cfg.n_policy_envs, cfg.seed * 1000 + 100 + rnd,
-                               _Greedy(net, levels, cfg.explore_eps, cfg.seed + rnd, cols))
-                data = {k: np.concatenate([data[k], new[k]]) for k in data}
-            net.train()
-            loss = _fit(net, data, cfg, cfg.iters_first if rnd == 0 else cfg.iters, gen, cols)
+    runner = Rounds(meta, mpath, cfg.rounds, desc="fqi rounds", score="eval",
+                    best_name="best_eval", progress=progress)
+
+    def one_round(rnd: int) -> tuple[dict[str, Any], dict[str, Any]]:
+        nonlocal data
+        if rnd == 0:
+            data = _collect(cfg, cfg.n_random_envs, cfg.seed * 1000 + 1)
+        else:  # states the current greedy policy visits, with exploration
             net.eval()
-            torch.save(net.state_dict(), out / "q_round.pt")  # q.pt only holds finished rounds
-            score = _evaluate(out, cfg, "q_round.pt")
-            os.replace(out / "q_round.pt", out / "q.pt")
-            if score >= best:
-                best = score
-                torch.save(net.state_dict(), out / "best_q.pt")
-            np.savez(dfile, **data)
-            save_generator(gen, out)
-            meta["rounds"].append({"round": rnd, "states": int(len(data["X"])),
-                                   "loss": round(loss, 5), "eval": round(score, 4),
-                                   "wall_seconds": round(time.time() - t1, 1)})
-            meta["wall_seconds_total"] = round(wall0 + time.time() - t0, 1)
-            mpath.write_text(json.dumps(meta, indent=2))
-            bar.update()
-            bar.set_postfix(eval=f"{score:.3f}", states=len(data["X"]))
-    except KeyboardInterrupt:
-        status = "interrupted"
-    finally:
-        bar.close()
-    meta["status"] = status
-    meta["best_eval"] = None if not np.isfinite(best) else best
-    meta["wall_seconds_total"] = round(wall0 + time.time() - t0, 1)
-    mpath.write_text(json.dumps(meta, indent=2))
-    return meta
+            new = _collect(cfg, cfg.n_policy_envs, cfg.seed * 1000 + 100 + rnd,
+                           _Greedy(net, levels, cfg.explore_eps, cfg.seed + rnd, cols))
+            data = {k: np.concatenate([data[k], new[k]]) for k in data}
+        net.train()
+        loss = _fit(net, data, cfg, cfg.iters_first if rnd == 0 else cfg.iters, gen, cols)
+        net.eval()
+        torch.save(net.state_dict(), out / "q_round.pt")  # q.pt only holds finished rounds
+        score = _evaluate(out, cfg, "q_round.pt")
+        os.replace(out / "q_round.pt", out / "q.pt")
+        if runner.improves(score):
+            torch.save(net.state_dict(), out / "best_q.pt")
+        np.savez(dfile, **data)
+        save_generator(gen, out)
+        return ({"states": int(len(data["X"])), "loss": round(loss, 5), "eval": round(score, 4)},
+                {"eval": f"{score:.3f}", "states": len(data["X"])})
+
+    return runner.run(one_round)
 
 
 def export(run: str | Path, dest: str | Path) -> Path:

@@ -52,6 +52,7 @@ from lce_jump_env.control.lookahead import (OneBeat, OrbitReward, check_section_
                             plant_for_fvi, predict_value, value_net)
 from lce_jump_env.control.section import DEVIATION_WEIGHTS, full_states
 from .lib.provenance import command_line, export_files
+from .lib.rounds import Rounds
 from .lib.settings import (check_fitting_settings, load_settings_file, open_run,
                            restore_generator, run_meta, save_generator,
                            settings_from_dict)
@@ -195,7 +196,6 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
     """Run (or continue) fitted value iteration into ``out``; returns ``meta``."""
     import gymnasium as gym
     import torch
-    from tqdm import tqdm
 
     out, cpath, mpath, finished = open_run(cfg, out)
     if finished is not None:
@@ -213,10 +213,8 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
     gen = torch.Generator().manual_seed(cfg.seed)
     cands = np.linspace(-1, 1, cfg.n_candidates).astype(np.float32)
     beat = OneBeat(settings, cands)
-    t0, wall0 = time.time(), float(meta["wall_seconds_total"])
-    done = len(meta["rounds"])
     mfile, dfile = out / "model.json", out / "data.npz"
-    if done:
+    if meta["rounds"]:
         model = json.loads(mfile.read_text())
         d = np.load(dfile)
         X, Xn, ok = d["X"], d["Xn"], d["ok"]
@@ -243,47 +241,33 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
         net = value_net(cfg.hidden)
     rew = OrbitReward(model)
     mfile.write_text(json.dumps(model, indent=2))
-    best = max((r["eval_success"] for r in meta["rounds"]), default=-1.0)
-    bar = tqdm(total=cfg.rounds, initial=min(done, cfg.rounds), desc="fvi rounds",
-               disable=not progress)
-    status = "finished"
-    try:
-        for rnd in range(done, cfg.rounds):
-            t1 = time.time()
-            if rnd > 0:  # states the current policy visits, with exploration
-                ctrl = lookahead.FVIController(net, model, explore_eps=cfg.explore_eps,
-                                               seed=cfg.seed + rnd)
-                snap = _collect(cfg.env_id, cfg.n_policy_envs, cfg.seed * 1000 + 100 + rnd, ctrl,
-                                env_kwargs=cfg.env_kwargs)
-                Xn2, ok2 = beat(snap)
-                X = np.concatenate([X, snap["S"][:, cols]])
-                Xn, ok = np.concatenate([Xn, Xn2]), np.concatenate([ok, ok2])
-            loss = _fit(net, rew, X, Xn, ok, cfg, cfg.iters_first if rnd == 0 else cfg.iters, gen)
-            net.eval()
-            succ, ret = _success(cfg.env_id, lookahead.FVIController(net, model), cfg.eval_seed,
-                                 cfg.eval_episodes, cfg.env_kwargs)
-            torch.save(net.state_dict(), out / "value.pt")
-            if succ >= best:
-                best = succ
-                torch.save(net.state_dict(), out / "best_value.pt")
-            np.savez(dfile, X=X, Xn=Xn, ok=ok)
-            save_generator(gen, out)
-            meta["rounds"].append({"round": rnd, "states": int(len(X)), "loss": round(loss, 5),
-                                   "eval_success": succ, "eval_return": round(ret, 2),
-                                   "wall_seconds": round(time.time() - t1, 1)})
-            meta["wall_seconds_total"] = round(wall0 + time.time() - t0, 1)
-            mpath.write_text(json.dumps(meta, indent=2))
-            bar.update()
-            bar.set_postfix(eval_success=f"{succ:.2f}", states=len(X))
-    except KeyboardInterrupt:
-        status = "interrupted"
-    finally:
-        bar.close()
-    meta["status"] = status
-    meta["best_eval_success"] = best
-    meta["wall_seconds_total"] = round(wall0 + time.time() - t0, 1)
-    mpath.write_text(json.dumps(meta, indent=2))
-    return meta
+    runner = Rounds(meta, mpath, cfg.rounds, desc="fvi rounds", score="eval_success",
+                    best_name="best_eval_success", progress=progress)
+
+    def one_round(rnd: int) -> tuple[dict[str, Any], dict[str, Any]]:
+        nonlocal X, Xn, ok
+        if rnd > 0:  # states the current policy visits, with exploration
+            ctrl = lookahead.FVIController(net, model, explore_eps=cfg.explore_eps,
+                                           seed=cfg.seed + rnd)
+            snap = _collect(cfg.env_id, cfg.n_policy_envs, cfg.seed * 1000 + 100 + rnd, ctrl,
+                            env_kwargs=cfg.env_kwargs)
+            Xn2, ok2 = beat(snap)
+            X = np.concatenate([X, snap["S"][:, cols]])
+            Xn, ok = np.concatenate([Xn, Xn2]), np.concatenate([ok, ok2])
+        loss = _fit(net, rew, X, Xn, ok, cfg, cfg.iters_first if rnd == 0 else cfg.iters, gen)
+        net.eval()
+        succ, ret = _success(cfg.env_id, lookahead.FVIController(net, model), cfg.eval_seed,
+                             cfg.eval_episodes, cfg.env_kwargs)
+        torch.save(net.state_dict(), out / "value.pt")
+        if runner.improves(succ):
+            torch.save(net.state_dict(), out / "best_value.pt")
+        np.savez(dfile, X=X, Xn=Xn, ok=ok)
+        save_generator(gen, out)
+        return ({"states": int(len(X)), "loss": round(loss, 5), "eval_success": succ,
+                 "eval_return": round(ret, 2)},
+                {"eval_success": f"{succ:.2f}", "states": len(X)})
+
+    return runner.run(one_round)
 
 
 def export(run: str | Path, dest: str | Path) -> Path:

@@ -36,7 +36,6 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -50,6 +49,7 @@ from lce_jump_env.control.beattable import (TABLE_FILE, BeatTable, TableLookahea
 from lce_jump_env.control.folder import read_model_json
 
 from .lib.provenance import command_line, export_files
+from .lib.rounds import Rounds
 from .lib.settings import open_run, run_meta, settings_from_dict
 
 __all__ = ["TableConfig", "train", "export"]
@@ -158,7 +158,6 @@ def train(cfg: TableConfig, out: str | Path, progress: bool = True,
           command: str | None = None) -> dict[str, Any]:
     """Run (or continue) the tabulation into ``out``; returns ``meta``."""
     import torch
-    from tqdm import tqdm
 
     from lce_jump_env.control.controllers import rollout
     from lce_jump_env.control.lookahead import FVIController
@@ -181,56 +180,39 @@ def train(cfg: TableConfig, out: str | Path, progress: bool = True,
     meta = run_meta(mpath, "tabulate", env_id, command or "agents.tabulate.train",
                     torch=torch.__version__)
     fvi = FVIController.load(out, hold_q=cfg.hold_q)
-    done = len(meta["rounds"])
-    parts = _load_rows(out, done)
-    scale = np.asarray(meta["scale"]) if done else None
-    t0, wall0 = time.time(), float(meta["wall_seconds_total"])
-    best = max((r["eval_success"] for r in meta["rounds"]), default=-1.0)
-    bar = tqdm(total=cfg.rounds, initial=min(done, cfg.rounds), desc="tabulate rounds",
-               disable=not progress)
-    status = "finished"
-    try:
-        for rnd in range(done, cfg.rounds):
-            t1 = time.time()
-            if rnd == 0:  # the planner's states
-                teacher = FVIController.load(out, hold_q=cfg.hold_q)
-                rows = _collect(env_id, teacher, cfg.n_envs, _seeds(cfg, rnd), cfg.hold_q, fvi,
-                                env_kw)
-                scale = rows["X"].std(axis=0)
-                visited = len(rows["X"])
-                meta["scale"] = scale.tolist()
-            else:  # the states the policy of the rows so far visits
-                pol = TableLookahead(BeatTable.concat(parts, scale), fvi, cfg.hold_q)
-                rows = _collect(env_id, pol, cfg.n_envs, _seeds(cfg, rnd), cfg.hold_q, fvi,
-                                env_kw)
-                visited = len(rows["X"])
-                if cfg.keep == "disagree":  # the states where the table decides otherwise
-                    exact = best_candidate(fvi, rows["F"].astype(np.float32).astype(np.float64),
-                                           rows["ok"])
-                    rows = {k: v[pol.choice(rows["X"]) != exact] for k, v in rows.items()}
-            save_rows(_rows_file(out, rnd), rows)
-            parts = _load_rows(out, rnd + 1)  # act on what is stored
+    parts = _load_rows(out, len(meta["rounds"]))
+    scale = np.asarray(meta["scale"]) if meta["rounds"] else None
+    runner = Rounds(meta, mpath, cfg.rounds, desc="tabulate rounds", score="eval_success",
+                    best_name="best_eval_success", progress=progress)
+
+    def one_round(rnd: int) -> tuple[dict[str, Any], dict[str, Any]]:
+        nonlocal parts, scale
+        if rnd == 0:  # the planner's states
+            teacher = FVIController.load(out, hold_q=cfg.hold_q)
+            rows = _collect(env_id, teacher, cfg.n_envs, _seeds(cfg, rnd), cfg.hold_q, fvi, env_kw)
+            scale = rows["X"].std(axis=0)
+            visited = len(rows["X"])
+            meta["scale"] = scale.tolist()
+        else:  # the states the policy of the rows so far visits
             pol = TableLookahead(BeatTable.concat(parts, scale), fvi, cfg.hold_q)
-            eps = rollout(env_id, pol, cfg.eval_seed, cfg.eval_episodes, env_kwargs=env_kw)
-            succ = float(np.mean([bool(e.success) for e in eps]))
-            best = max(best, succ)
-            meta["rounds"].append({"round": rnd, "rows": int(sum(len(p["X"]) for p in parts)),
-                                   "new_rows": int(len(rows["X"])), "visited": visited,
-                                   "eval_success": succ,
-                                   "wall_seconds": round(time.time() - t1, 1)})
-            meta["wall_seconds_total"] = round(wall0 + time.time() - t0, 1)
-            mpath.write_text(json.dumps(meta, indent=2))
-            bar.update()
-            bar.set_postfix(eval_success=f"{succ:.3f}", rows=meta["rounds"][-1]["rows"])
-    except KeyboardInterrupt:
-        status = "interrupted"
-    finally:
-        bar.close()
-    meta["status"] = status
-    meta["best_eval_success"] = best if meta["rounds"] else None
-    meta["wall_seconds_total"] = round(wall0 + time.time() - t0, 1)
-    mpath.write_text(json.dumps(meta, indent=2))
-    return meta
+            rows = _collect(env_id, pol, cfg.n_envs, _seeds(cfg, rnd), cfg.hold_q, fvi, env_kw)
+            visited = len(rows["X"])
+            if cfg.keep == "disagree":  # the states where the table decides otherwise
+                exact = best_candidate(fvi, rows["F"].astype(np.float32).astype(np.float64),
+                                       rows["ok"])
+                rows = {k: v[pol.choice(rows["X"]) != exact] for k, v in rows.items()}
+        save_rows(_rows_file(out, rnd), rows)
+        parts = _load_rows(out, rnd + 1)  # act on what is stored
+        pol = TableLookahead(BeatTable.concat(parts, scale), fvi, cfg.hold_q)
+        eps = rollout(env_id, pol, cfg.eval_seed, cfg.eval_episodes, env_kwargs=env_kw)
+        succ = float(np.mean([bool(e.success) for e in eps]))
+        runner.improves(succ)
+        n_rows = int(sum(len(p["X"]) for p in parts))
+        return ({"rows": n_rows, "new_rows": int(len(rows["X"])), "visited": visited,
+                 "eval_success": succ},
+                {"eval_success": f"{succ:.3f}", "rows": n_rows})
+
+    return runner.run(one_round)
 
 
 def best_round(meta: dict[str, Any]) -> int:

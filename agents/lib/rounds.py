@@ -1,0 +1,78 @@
+"""The round loop of the round-based trainers (:mod:`agents.fvi`, :mod:`agents.fqi`,
+:mod:`agents.tabulate`): what they share around the work of one round.
+
+    runner = Rounds(meta, mpath, cfg.rounds, desc="fvi rounds", score="eval_success",
+                    best_name="best_eval_success", progress=progress)
+    meta = runner.run(one_round)       # one_round(rnd) -> (record, postfix)
+
+A round's record (its fields after ``"round"``) is appended to ``meta["rounds"]`` with its
+``wall_seconds``, and ``meta.json`` is written after every round, so an interrupted run resumes
+after its last finished round (:func:`agents.lib.settings.open_run`). Ctrl-C ends the run as
+``"interrupted"`` with every finished round kept. ``meta["wall_seconds_total"]`` counts every
+invocation, and ``meta[best_name]`` is the best score (None before the first round).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+__all__ = ["Rounds"]
+
+
+class Rounds:
+    """The rounds ``len(meta["rounds"])`` .. ``total - 1`` of a run whose ``meta.json`` is
+    ``mpath``; ``score`` names the field of a round's record that :meth:`improves` ranks."""
+
+    def __init__(self, meta: dict[str, Any], mpath: Path, total: int, *, desc: str, score: str,
+                 best_name: str, progress: bool = True):
+        self.meta, self.mpath, self.total = meta, Path(mpath), int(total)
+        self.desc, self.score, self.best_name, self.progress = desc, score, best_name, progress
+        self.best = max((r[score] for r in meta["rounds"]), default=None)
+        self._t0, self._wall0 = time.time(), float(meta["wall_seconds_total"])
+
+    @property
+    def done(self) -> int:
+        """The rounds already in the run."""
+        return len(self.meta["rounds"])
+
+    def improves(self, score: float) -> bool:
+        """Whether ``score`` is at least the best so far (a later round wins a tie); it then
+        becomes the best."""
+        if self.best is None or score >= self.best:
+            self.best = score
+            return True
+        return False
+
+    def _write(self) -> None:
+        self.meta["wall_seconds_total"] = round(self._wall0 + time.time() - self._t0, 1)
+        self.mpath.write_text(json.dumps(self.meta, indent=2))
+
+    def run(self, one_round: Callable[[int], tuple[dict[str, Any], dict[str, Any]]]
+            ) -> dict[str, Any]:
+        """Run the rounds left (``one_round(rnd)`` returns the round's record and the progress
+        bar's postfix); returns ``meta`` with its status."""
+        from tqdm import tqdm
+
+        bar = tqdm(total=self.total, initial=min(self.done, self.total), desc=self.desc,
+                   disable=not self.progress)
+        status = "finished"
+        try:
+            for rnd in range(self.done, self.total):
+                t1 = time.time()
+                record, postfix = one_round(rnd)
+                self.meta["rounds"].append({"round": rnd, **record,
+                                            "wall_seconds": round(time.time() - t1, 1)})
+                self._write()
+                bar.update()
+                bar.set_postfix(**postfix)
+        except KeyboardInterrupt:
+            status = "interrupted"
+        finally:
+            bar.close()
+        self.meta["status"] = status
+        self.meta[self.best_name] = self.best
+        self._write()
+        return self.meta
