@@ -35,7 +35,7 @@ __all__ = [
 def _register_envs() -> None:
     import gymnasium
 
-    from .envs.tasks import VARIANTS
+    from .envs.variants import VARIANTS
 
     for env_id, (kwargs, max_steps) in VARIANTS.items():
         if env_id in gymnasium.registry:

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import lce_jump_env  # noqa: F401  (registers the envs)
-from lce_jump_env.envs.tasks import VARIANTS
+from lce_jump_env.envs.variants import VARIANTS
 from lce_jump_env.envs.vector import LCEBalloonJumpVectorEnv
 
 DIGESTS = {
@@ -32,6 +32,14 @@ DIGESTS = {
     'LCEBalloonJumpTargetHeight-v0': '674c37c7ea4fc4bc',
     'LCEBalloonJumpHold-v0': '67d2ec19421c51b8',
     'LCEBalloonJumpCapture-v0': 'bf57deb62fb0262a',
+    # 0.2.0: the variants where the benchmark's results live (each equal to its former
+    # override of Cycle-v0, Hold-v0 or Capture-v0: tests/test_variants.py)
+    'LCEBalloonJumpApex-v0': 'd70d35e3c8e9db6b',
+    'LCEBalloonJumpPeriod2Cycle-v0': '8d469c7c914d200a',
+    'LCEBalloonJumpHeightCycle-v0': 'aeee3290702eff4b',
+    'LCEBalloonJumpHeightApex-v0': 'a190c01a32a93c6c',
+    'LCEBalloonJumpApexHold-v0': '52efcefc447c91eb',
+    'LCEBalloonJumpApexCapture-v0': '79ecd4f844c0bd5e',
 }
 
 

@@ -12,9 +12,9 @@ import pytest
 import lce_jump_env  # noqa: F401  (registers the envs)
 from lce_jump_env import physics as K
 from lce_jump_env.analysis import detect_period
+from lce_jump_env.envs.variants import VARIANTS
 from lce_jump_env.envs.tasks import (
     TASKS,
-    VARIANTS,
     ChaoticTask,
     HeightTask,
     PeriodicTask,

@@ -1,6 +1,7 @@
 """The Gymnasium layer: the envs over the plant model :class:`~lce_jump_env.plant.BalloonBatch`.
 
-* :mod:`.tasks` -- the reward tasks and the registered variants (``VARIANTS``);
+* :mod:`.tasks` -- the reward tasks;
+* :mod:`.variants` -- the registered ids, built from axes (``VARIANTS``);
 * :mod:`.core` -- :class:`~.core.EnvSettings` (the validated kwargs) and the env's constants;
 * :mod:`.env` -- :class:`~.env.LCEBalloonJumpEnv`, the single env (a batch of one);
 * :mod:`.batch` -- :class:`~.batch.VecBatch`, what the vector front ends share;

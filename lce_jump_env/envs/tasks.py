@@ -19,8 +19,7 @@ plain Python, and the tests check the two agree.
 Every per-return value of the control tasks lies in [0, 1], so ending an episode early (which
 only a numerical failure can do) never pays.
 
-This module also holds :data:`VARIANTS`, the registered environment ids and their JSON-able
-kwargs; ``lce_jump_env/__init__.py`` registers them on import.
+The registered ids are built from axes in :mod:`.variants`.
 """
 
 from __future__ import annotations
@@ -42,7 +41,6 @@ __all__ = [
     "TASKS",
     "make_task",
     "reference_return_reward",
-    "VARIANTS",
     "ORBIT_2505",
     "DEFAULT_EPISODE_TIME",
 ]
@@ -307,33 +305,13 @@ def reference_return_reward(task: Task, history: np.ndarray) -> tuple[float, flo
 
 
 # ----------------------------------------------------------------------------------------------
-# Registered variants
+# What the registered variants (:mod:`.variants`) share
 # ----------------------------------------------------------------------------------------------
 #: Default episode length in simulated time (about 118 beating cycles and 108 jumps).
 DEFAULT_EPISODE_TIME = 400.0
-_DT = 0.5  # default control_dt: about 7 decisions per 3.4-unit beating cycle
-_STEPS = int(DEFAULT_EPISODE_TIME / _DT)  # 800
-_CYCLE_STEPS = 120  # one decision per beating cycle: ~118 cycles in 400 time units
 
 #: The period-1 jumping orbit of one jump per beat at I = 0.51 (apex h = 2.505, Floquet
 #: multiplier -2.34): its state ``(y, ydot, r, rdot, phi)`` at a maximum of ``r``, the fixed
-#: point of the cycle variant's section map at a = 0 (``agents.controllers.section_model``:
+#: point of the cycle variant's section map at a = 0 (``lce_jump_env.control.section.section_model``:
 #: Newton on exact copies of the env's core, residual 4e-14).
 ORBIT_2505 = (1.4134855461311024, 1.3583321852160082, 1.405539986274484, 0.0, 0.2304215431741128)
-_NEAR = {"task": "periodic", "decision": "cycle", "start_state": list(ORBIT_2505), "warmup": 0.0}
-
-#: id -> (kwargs, max_episode_steps). Every entry is JSON-able.
-VARIANTS: dict[str, tuple[dict[str, Any], int]] = {
-    # the default: stabilise period-1 jumping out of chaos with the light intensity
-    "LCEBalloonJump-v0": ({}, _STEPS),
-    "LCEBalloonJumpPeriod2-v0": ({"task": "periodic", "task_kwargs": {"period": 2}}, _STEPS),
-    "LCEBalloonJumpCycle-v0": ({"task": "periodic", "decision": "cycle"}, _CYCLE_STEPS),
-    "LCEBalloonJumpCoating-v0": ({"task": "periodic", "control": "painting_radius"}, _STEPS),
-    "LCEBalloonJumpDual-v0": ({"task": "periodic", "control": "both"}, _STEPS),
-    "LCEBalloonJumpHeight-v0": ({"task": "height"}, _STEPS),
-    "LCEBalloonJumpChaotic-v0": ({"task": "chaotic", "intensity_band": 0.04}, _STEPS),
-    "LCEBalloonJumpTargetHeight-v0": ({"task": "target_height"}, _STEPS),
-    # graded steps toward period 1 from the chaos: start near the h = 2.505 orbit
-    "LCEBalloonJumpHold-v0": ({**_NEAR, "start_noise": 1e-3}, _CYCLE_STEPS),
-    "LCEBalloonJumpCapture-v0": ({**_NEAR, "start_noise": 1e-2}, _CYCLE_STEPS),
-}
