@@ -1545,7 +1545,7 @@ def event_integrate_resumable(s, mode, mem, t0, t_end, p, rtol, atol, h0, h_max,
     ``s``, ``mode``, ``mem``, ``t`` and ``h_next``) then take the same steps and give the same
     states and events bit for bit, provided no output grid is requested (``dt_out <= 0``; an
     output buffer's room limits the steps) and the step budget is not spent. The step floor
-    that reports ``STEP_UNDERFLOW`` scales with ``t_end``: it decides failures only.
+    that reports ``STEP_UNDERFLOW`` scales with the current ``t``, never with ``t_end``.
     """
     return _event_core(s, mode, mem, True, t0, t_end, p, h0, out_k,
                        StepControl(rtol, atol, h_max, max_steps, stop_kind),
@@ -1617,7 +1617,6 @@ def _event_core(s, mode, mem, resumable, t0, t_end, p, h0, out_k, ctl, grid, rec
     n_out_max = out.shape[0]
     n_ev_max = ev.shape[0]
     status = DONE
-    h_min = 1e-14 * max(1.0, abs(t_end))
     _f4(t, z, p, t_a, phi_a, lit, contact, False, 0.0, K, 0)
     while t < t_end:
         if n_acc + n_rej >= max_steps:
@@ -1654,7 +1653,9 @@ def _event_core(s, mode, mem, resumable, t0, t_end, p, h0, out_k, ctl, grid, rec
                     aimed = True
             else:
                 aimed = False
-            if h < h_min:
+            # the floor is ~45 ulps of the current t, not of t_end: a longer horizon must not
+            # stop a run that a shorter one integrates
+            if h < 1e-14 * max(1.0, abs(t)):
                 status = STEP_UNDERFLOW
                 break
             continue
