@@ -13,7 +13,7 @@ from . import physics as ph
 from .params import BalloonParams, as_params, as_state
 
 __all__ = ["simulate", "Trajectory", "SimulationError", "EVENT_RTOL", "EVENT_ATOL",
-           "EVENT_RTOL_FAST", "H_MAX"]
+           "EVENT_RTOL_FAST", "H_MAX", "MAX_EVENTS", "EVENT_RATE"]
 
 #: Default tolerances of the event integrator (see ``lce-jump bench`` for the speed-accuracy
 #: curve behind this choice).
@@ -140,6 +140,13 @@ MAX_OUTPUT_BYTES = 1 << 30
 MAX_T_SPAN = 1e12
 #: largest number of RK4 steps of one run
 MAX_RK4_STEPS = 1 << 53
+#: most events one run keeps (default of ``simulate(..., max_events=)``): 7 floats each, 0.56 GB,
+#: and twice that for a moment while the blocks are joined at the end
+MAX_EVENTS = 10_000_000
+#: events per time unit the check before a run assumes: a beating cycle (about 3.7 time units)
+#: has six (apex, contact on and off, light on and off, r maximum); over the paper's ranges
+#: (``analysis.PAPER_RANGES``, each end, I = 0.5 otherwise) the most is 1.8
+EVENT_RATE = 2.0
 #: largest ``dt * omega_c`` RK4 accepts, ``omega_c`` the contact's frequency (below); RK4 is
 #: unstable on an oscillation above 2.83, and above 1 it resolves an impact in under ~3 steps
 RK4_CONTACT_LIMIT = 1.0
@@ -168,6 +175,19 @@ def _check_output_size(t_from: float, t_end: float, dt_out: float) -> None:
             f"a transient, a shorter run, or events_only=True")
 
 
+def _check_events(t_from: float, t_end: float, max_events: float) -> None:
+    n = EVENT_RATE * (t_end - t_from)
+    size = n * ph.N_EV_COLS * 8
+    size_text = f"{size / 1e9:.3g} GB" if size >= 1e8 else f"{size / 1e6:.3g} MB"
+    if n > max_events:
+        raise ValueError(
+            f"the run keeps its events from t = {t_from:g} to {t_end:g}: about {n:.3g} events "
+            f"({EVENT_RATE:g} per time unit, {size_text}), above the "
+            f"limit max_events = {max_events:.3g} (simulate.MAX_EVENTS): choose a shorter run "
+            f"or a longer transient (nothing before it is kept), or raise max_events "
+            f"(lce-jump simulate --max-events)")
+
+
 def _raise_status(status: int, t: float, method: str) -> None:
     hint = {
         ph.NONFINITE: "the parameters may make the dynamics blow up",
@@ -179,6 +199,13 @@ def _raise_status(status: int, t: float, method: str) -> None:
                           f"{ph.STATUS_NAMES[status]}; {hint}")
 
 
+def _raise_events(n: int, t: float, max_events: float, method: str) -> None:
+    raise SimulationError(f"{method} integration stopped at t = {t:.6g}: {n} events kept, above "
+                          f"the limit max_events = {max_events:.3g} (this run has more than "
+                          f"{EVENT_RATE:g} per time unit): choose a shorter run or a longer "
+                          f"transient, or raise max_events (lce-jump simulate --max-events)")
+
+
 class _Rows:
     """A growable list of row blocks: nothing is ever copied until the end."""
 
@@ -186,10 +213,12 @@ class _Rows:
         self.cols = cols
         self.blocks: list[np.ndarray] = []
         self.buf = np.empty((_BLOCK if enabled else 0, cols))
+        self.n = 0
 
     def keep(self, n: int) -> None:
         if n:
             self.blocks.append(self.buf[:n].copy())
+            self.n += n
 
     def array(self) -> np.ndarray:
         return np.concatenate(self.blocks) if self.blocks else np.empty((0, self.cols))
@@ -211,6 +240,7 @@ def simulate(
     transient: float = 0.0,
     locate_switch: bool = False,
     max_steps: int | None = None,
+    max_events: float = MAX_EVENTS,
 ) -> Trajectory:
     """Simulate the LCE balloon from ``t0`` to ``t_end``.
 
@@ -236,14 +266,18 @@ def simulate(
         Spacing of the stored time history (rounded to a multiple of ``dt`` for RK4). ``None``
         stores every RK4 step.
     events_only : bool
-        Store only the events (apexes, contacts, switches, radius maxima): constant memory in the
-        length of the run.
+        Store only the events (apexes, contacts, switches, radius maxima): about 2 per time unit,
+        112 bytes, so memory grows with the run (bounded by ``max_events``).
     transient : float
         Nothing before ``t0 + transient`` is stored.
     locate_switch : bool
         RK4 only: split the step that crosses ``R_p`` at the crossing.
     max_steps : int or None
         Budget of integrator steps (default: unlimited for RK4, 1e4 per time unit for event).
+    max_events : float
+        Most events the run may keep (default :data:`MAX_EVENTS`; ``math.inf``: no limit). A
+        run expected to keep more (:data:`EVENT_RATE` per time unit after the transient) is
+        refused before it starts, and one that keeps more stops with a :class:`SimulationError`.
 
     Returns
     -------
@@ -264,6 +298,10 @@ def simulate(
     if not (math.isfinite(transient) and transient >= 0):
         raise ValueError(f"transient must be >= 0, got {transient!r}")
     record_from = t0 + transient
+    max_events = float(max_events)
+    if not max_events >= 1:
+        raise ValueError(f"max_events must be >= 1 (math.inf for no limit), got {max_events!r}")
+    _check_events(max(record_from, t0), t_end, max_events)
     if method not in ("event", "rk4"):
         raise ValueError(f"unknown method {method!r}; expected 'event' or 'rk4'")
     if dt_out is not None and not events_only:
@@ -306,6 +344,8 @@ def simulate(
             outs.keep(n_out)
             evs.keep(n_ev)
             done += k
+            if evs.n > max_events:
+                _raise_events(evs.n, t0 + done * dt, max_events, "rk4")
             if status not in (ph.DONE, ph.OUT_FULL, ph.EV_FULL):
                 _raise_status(status, t0 + done * dt, "rk4")
             if status == ph.DONE:
@@ -333,6 +373,8 @@ def simulate(
                 record_from, ph.ALL_EVENTS, budget - n_steps - n_rej, -1)
             outs.keep(n_out)
             evs.keep(n_ev)
+            if evs.n > max_events:
+                _raise_events(evs.n, t, max_events, "event")
             n_steps += n_acc
             n_rej += n_r
             if status == ph.DONE:

@@ -6,8 +6,9 @@ import argparse
 import json
 import sys
 
-from .common import (CLIError, _json_default, add_model_args, check_positive, check_writable,
-                     params_from_args, parse_state)
+from ..simulate import MAX_EVENTS
+from .common import (CLIError, _json_default, add_model_args, check_positive,
+                     check_writable, params_from_args, parse_state)
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -21,6 +22,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise CLIError(f"--transient must be in [0, t_end), got {args.transient}")
     check_positive(args.period_tol, "--period-tol")
     check_writable(args.plot, "--plot")
+    if not args.max_events >= 1:
+        raise CLIError(f"--max-events must be >= 1 (inf for no limit), got {args.max_events:g}")
     from .. import physics as ph
 
     kernel = ph.rk4_integrate if args.method == "rk4" else ph.event_integrate
@@ -28,7 +31,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     try:
         tr = simulate(p, args.t_end, method=args.method, dt=args.dt, state0=state0, rtol=rtol,
                       atol=rtol, transient=args.transient, events_only=args.plot is None,
-                      dt_out=args.dt_out)
+                      dt_out=args.dt_out, max_events=args.max_events)
     except (ValueError, SimulationError) as e:
         raise CLIError(str(e)) from None
     h = tr.apex_heights
@@ -74,4 +77,7 @@ def register(sub) -> None:
     sp.add_argument("--period-tol", type=float, default=1e-6, help="tolerance of the period detection (default 1e-6)")
     sp.add_argument("--json", action="store_true", help="print JSON (apex_times, apex_heights, period, ...)")
     sp.add_argument("--plot", metavar="OUT.png", help="write a time-history plot")
+    sp.add_argument("--max-events", type=float, default=MAX_EVENTS,
+                    help=f"most events the run may keep, about 2 per time unit after the "
+                         f"transient, 56 bytes each (default {MAX_EVENTS:.0e}; inf: no limit)")
     sp.set_defaults(func=cmd_simulate)
