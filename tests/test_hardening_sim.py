@@ -99,3 +99,79 @@ def test_simulate_cli_refuses_a_run_of_too_many_events(capsys):
     assert time.perf_counter() - t0 < 5.0
     assert cli(["simulate", "--t-end", "100", "--max-events", "50"]) == 2
     assert "above the limit max_events = 50" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- 14: huge sweeps
+HUGE = [
+    (["regime-map", "--x", "I", ".45", ".55", "1000", "--y", "C0", ".35", ".45", "1000"],
+     "--x x --y = 1000 x 1000 cells x 1 start(s) is 1e+06 run(s) of 4000 time units"),
+    (["bifurcation", "--param", "I", "--start", "0.45", "--stop", "0.55", "--num", "1e9"],
+     "--num 1000000000 x --starts 1 is 1e+09 run(s)"),
+    (["chaos", "--starts", "1e8"], "--starts 100000000 is 1e+08 run(s)"),
+    (["basin", "--y0", "1.2", "4", "1e5", "--r0", "0.8", "1.6", "1e5"],
+     "--y0 x --r0 = 100000 x 100000 starts is 1e+10 run(s)"),
+    (["bifurcation", "--param", "I", "--start", "0.45", "--stop", "0.55", "--num", "3",
+      "--t-end", "1e11", "--transient", "0"], "3 run(s) of 1e+11 time units"),
+]
+
+
+@pytest.mark.parametrize("argv, what", HUGE)
+def test_huge_sweeps_are_refused_with_their_estimate(argv, what, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    t0 = time.perf_counter()
+    assert cli(argv + ["--no-cache", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert what in err, err
+    assert "above the limit of 4 GB and 2 h of CPU time" in err and "--no-limit" in err
+    assert " of memory and up to " in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert time.perf_counter() - t0 < 5.0  # refused before allocating anything
+    assert not list(tmp_path.iterdir())
+
+
+def test_no_limit_goes_on(capsys, monkeypatch):
+    from lce_jump_env.analysis import runs
+
+    # a limit lowered below a small sweep: refused, then run with --no-limit
+    monkeypatch.setattr(runs, "MAX_SWEEP_CPU_SECONDS", 1e-6)
+    argv = ["bifurcation", "--param", "I", "--start", "0.47", "--stop", "0.5", "--num", "2",
+            "--t-end", "60", "--transient", "20", "--no-cache", "--no-progress",
+            "--allow-failures"]  # (60 time units are too few to classify)
+    assert cli(argv) == 2
+    assert "--num 2 x --starts 1 is 2 run(s) of 60 time units" in capsys.readouterr().err
+    assert cli(argv + ["--no-limit"]) == 0
+    out, err = capsys.readouterr()
+    assert "2 value(s) x 1 start(s)" in out and "estimate: --num 2 x --starts 1" in err
+
+
+def test_the_estimate_bounds_the_measured_memory_and_time():
+    from lce_jump_env.analysis import runs, sweeps as sw
+
+    st = sw.SweepSettings(t_end=200.0, transient=100.0, keep=50, stop_converged=False)
+    vals = np.linspace(0.45, 0.55, 128)
+    sw.bifurcation("I", vals[:2], settings=st, progress=False)  # compiled before measuring
+    tracemalloc.start()
+    c0 = time.process_time()
+    sw.bifurcation("I", vals, settings=st, progress=False)
+    cpu = time.process_time() - c0
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    est = runs.estimate_sweep(vals.size, 64, st)
+    assert peak < est.bytes < 10 * peak, (peak, est.bytes)
+    # time: an upper estimate within a factor that a loaded machine keeps
+    assert cpu / 20 < est.cpu_seconds < 20 * cpu, (cpu, est.cpu_seconds)
+    # the sizes scale as they should, and a request of any size is estimated at once
+    big = runs.estimate_sweep(1e12, 1e6, st)
+    assert big.bytes > 1e3 * est.bytes and big.over_limit
+    with pytest.raises(runs.SweepTooLarge, match="1e\\+12 run"):
+        big.check("the request")
+
+
+def test_counts_accept_exponent_form():
+    from lce_jump_env.cli.common import count_arg
+
+    assert count_arg("1e5") == 100000 and count_arg("12") == 12
+    with pytest.raises(Exception, match="whole number"):
+        count_arg("1.5")
+    with pytest.raises(Exception, match="whole number"):
+        count_arg("inf")

@@ -24,7 +24,8 @@ from ..distributed import current_executor
 from ..params import as_state
 from .periods import MAX_PERIOD, PERIOD_TOL, Regime, classify
 
-__all__ = ["SweepSettings", "RunSummary", "perturbed_starts", "run_many"]
+__all__ = ["SweepSettings", "RunSummary", "perturbed_starts", "run_many", "SweepEstimate",
+           "SweepTooLarge", "estimate_sweep", "MAX_SWEEP_BYTES", "MAX_SWEEP_CPU_SECONDS"]
 
 
 @dataclass(frozen=True)
@@ -82,6 +83,96 @@ class RunSummary:
     section_tail: np.ndarray  # (m, 2): y, ydot at the last m maxima of r
     apex_tail: np.ndarray  # (m,): the last m apex heights
     status: int = 0
+
+
+# --------------------------------------------------------------------------------------------
+# What a sweep will cost, before anything is allocated
+# --------------------------------------------------------------------------------------------
+#: time units the batch kernel integrates per CPU second at the default tolerance (measured:
+#: 8 runs of 2000 time units each at I = 0.47, 0.5 and 0.51, no early stop, on the project's
+#: 2-core machine under load: 1.5e5 to 1.65e5)
+UNITS_PER_CPU_SECOND = 1.5e5
+#: bytes one finished run holds in a sweep (its summary and its share of the sweep's arrays:
+#: 2.2 kB at the tracemalloc peak of bifurcation, regime-map and basin sweeps of 200 to 800
+#: runs; the tails of ``keep`` points come on top)
+RUN_BYTES = 4096
+#: events per time unit a row in flight keeps (apexes, maxima of r, light-ons: half of
+#: :data:`~lce_jump_env.simulate.EVENT_RATE`) until it is summarised
+ROW_EVENT_RATE = 1.0
+#: largest sweep :meth:`SweepEstimate.check` lets through: estimated peak memory (bytes) ...
+MAX_SWEEP_BYTES = 4e9
+#: ... and estimated computing time (CPU seconds: an hour on two cores)
+MAX_SWEEP_CPU_SECONDS = 7200.0
+
+
+class SweepTooLarge(ValueError):
+    """A sweep's estimated memory or time is above the limits of :func:`estimate_sweep`."""
+
+
+@dataclass(frozen=True)
+class SweepEstimate:
+    """What a sweep of ``runs`` runs, ``block_rows`` of them integrated together, will cost:
+    ``bytes`` of peak memory and ``cpu_seconds`` of computing (both upper estimates: runs that
+    settle on a periodic orbit stop early)."""
+
+    runs: int
+    block_rows: int
+    t_end: float
+    bytes: float
+    cpu_seconds: float
+
+    @property
+    def over_limit(self) -> bool:
+        return self.bytes > MAX_SWEEP_BYTES or self.cpu_seconds > MAX_SWEEP_CPU_SECONDS
+
+    def describe(self, cores: int | None = None) -> str:
+        cores = cores or numba.get_num_threads()
+        return (f"{self.runs:.3g} run(s) of {self.t_end:g} time units: about "
+                f"{_size(self.bytes)} of memory and up to {_duration(self.cpu_seconds)} of CPU "
+                f"time ({_duration(self.cpu_seconds / cores)} on {cores} core(s))")
+
+    def check(self, what: str, flag: str = "--no-limit") -> None:
+        """Raise :class:`SweepTooLarge` naming ``what`` (the requested size), the estimate, the
+        limits and ``flag`` (how to go on) if the estimate is above a limit."""
+        if self.over_limit:
+            raise SweepTooLarge(
+                f"{what} is {self.describe()}, above the limit of {_size(MAX_SWEEP_BYTES)} and "
+                f"{_duration(MAX_SWEEP_CPU_SECONDS)} of CPU time: choose fewer runs or a shorter "
+                f"--t-end, or pass {flag} to go on")
+
+
+def _size(b: float) -> str:
+    return f"{b / 1e9:.3g} GB" if b >= 1e8 else f"{b / 1e6:.3g} MB"
+
+
+def _duration(s: float) -> str:
+    if s < 120:
+        return f"{s:.3g} s"
+    if s < 7200:
+        return f"{s / 60:.3g} min"
+    if s < 86400 * 3:
+        return f"{s / 3600:.3g} h"
+    return f"{s / 86400:.3g} days"
+
+
+def estimate_sweep(runs: float, block_rows: float, settings: SweepSettings) -> SweepEstimate:
+    """Peak memory and CPU time of ``runs`` runs of ``settings``, integrated ``block_rows`` at a
+    time (the rows of one kernel call: their events are held until they are summarised).
+
+    Pure arithmetic on the sizes, so a request of any size is estimated at once: the sweep
+    commands call it before they allocate anything (:meth:`SweepEstimate.check`).
+    """
+    st = settings
+    runs = float(runs)
+    rows = float(min(max(block_rows, 1), max(runs, 1)))
+    seg = min(st.check_every, st.t_end) if st.stop_converged else st.t_end
+    keep = min(st.keep, ROW_EVENT_RATE * st.t_end + 64)
+    per_run = RUN_BYTES + 3 * 8 * keep
+    per_row = ph.N_EV_COLS * 8 * ((1.5 * seg + 64) + ROW_EVENT_RATE * st.t_end)
+    # the step count grows like tol^(-1/8) (DOP853's order); measured at the default 1e-10
+    cost = max(1.0, (1e-10 / min(st.rtol, st.atol)) ** 0.125)
+    return SweepEstimate(int(runs), int(rows), st.t_end, runs * per_run + rows * per_row,
+                         runs * st.t_end * cost / UNITS_PER_CPU_SECOND)
 
 
 def perturbed_starts(n: int, state0=None, eps: float = 1e-9, seed: int = 0) -> np.ndarray:

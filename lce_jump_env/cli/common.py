@@ -15,7 +15,7 @@ from ..params import PARAM_NAMES, STATE_NAMES, BalloonParams
 from ..report.common import json_default as _json_default  # noqa: F401 - the commands' JSON
 
 __all__ = ["CLIError", "parse_sets", "params_from_args", "parse_state", "add_model_args",
-           "check_writable", "check_positive"]
+           "check_writable", "check_positive", "count_arg"]
 
 
 class CLIError(Exception):
@@ -102,3 +102,18 @@ def check_positive(value: float, option: str) -> float:
     if not (math.isfinite(value) and value > 0):
         raise CLIError(f"{option} must be a finite positive number, got {value:g}")
     return value
+
+
+def count_arg(text: str) -> int:
+    """An argparse ``type`` for counts: a whole number, also in exponent form (``1e5``)."""
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if not (math.isfinite(x) and x == int(x)):
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}")
+    return int(x)

@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from ..params import PARAM_NAMES
-from .common import (CLIError, _json_default, add_model_args, check_writable, params_from_args,
-                     parse_state)
+from .common import (CLIError, _json_default, add_model_args, check_writable,
+                     count_arg, params_from_args, parse_state)
 
 __all__ = ["register", "default_cache_dir", "add_ray_arg", "ray_for"]
 
@@ -51,7 +51,31 @@ def _add_sweep_args(p: argparse.ArgumentParser, t_end: float, transient: float) 
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--allow-failures", action="store_true",
                    help="exit 0 even when some integrations failed (they are reported as 'failed')")
+    p.add_argument("--no-limit", action="store_true",
+                   help="run even when the estimated memory or CPU time is above the limits "
+                        "(4 GB, 2 CPU hours)")
     add_ray_arg(p)
+
+
+#: sweeps estimated to take longer than this (CPU seconds) print their estimate first
+_SAY_ESTIMATE = 60.0
+
+
+def _check_size(args: argparse.Namespace, what: str, runs: float, block_rows: float,
+                st) -> None:
+    """Estimate the sweep (:func:`~lce_jump_env.analysis.runs.estimate_sweep`) before anything
+    is allocated: refuse it above the limits unless ``--no-limit``, print a long one's
+    estimate on stderr."""
+    from ..analysis.runs import SweepTooLarge, estimate_sweep
+
+    est = estimate_sweep(runs, block_rows, st)
+    if not args.no_limit:
+        try:
+            est.check(what)
+        except SweepTooLarge as e:
+            raise CLIError(str(e)) from None
+    if est.over_limit or est.cpu_seconds > _SAY_ESTIMATE:
+        print(f"  estimate: {what} is {est.describe()}", file=sys.stderr, flush=True)
 
 
 def add_ray_arg(p: argparse.ArgumentParser) -> None:
@@ -168,6 +192,9 @@ def cmd_bifurcation(args: argparse.Namespace) -> int:
         raise CLIError(f"--points must be >= 1, got {args.points}")
     base = params_from_args(args)
     st = _settings(args, keep=max(args.points, 1))
+    _check_size(args, f"--num {args.num} x --starts {args.starts}", args.num * args.starts,
+                args.starts if args.continuation else max(1, 64 // args.starts) * args.starts,
+                st)
     values = np.linspace(args.start, args.stop, args.num)
     if args.reverse:
         values = values[::-1]
@@ -294,6 +321,8 @@ def cmd_chaos(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.eps) and args.eps >= 0):
         raise CLIError(f"--eps must be a finite number >= 0 (the size of the start "
                        f"perturbations), got {args.eps:g}")
+    # the run from the start, the Lyapunov pair, and the ensemble (one block)
+    _check_size(args, f"--starts {args.starts}", args.starts + 3, args.starts, st)
     from ..simulate import SimulationError
 
     try:
@@ -337,14 +366,16 @@ def cmd_chaos(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------------------------
 # basin and regime-map
 # --------------------------------------------------------------------------------------------
-def _grid_arg(text: list[str], name: str) -> np.ndarray:
+def _grid_arg(text: list[str], name: str) -> tuple[float, float, int]:
+    """``START STOP NUM`` checked, not yet allocated (``np.linspace(*grid)`` after the size
+    check)."""
     try:
-        a, b, n = float(text[0]), float(text[1]), int(text[2])
-    except (ValueError, IndexError):
+        a, b, n = float(text[0]), float(text[1]), count_arg(text[2])
+    except (ValueError, IndexError, argparse.ArgumentTypeError):
         raise CLIError(f"{name} expects START STOP NUM, got {' '.join(text)}") from None
     if not (math.isfinite(a) and math.isfinite(b)) or not a < b or n < 1:
         raise CLIError(f"{name}: need finite START < STOP and NUM >= 1, got {a:g} {b:g} {n}")
-    return np.linspace(a, b, n)
+    return a, b, n
 
 
 def cmd_basin(args: argparse.Namespace) -> int:
@@ -353,12 +384,15 @@ def cmd_basin(args: argparse.Namespace) -> int:
 
     p = params_from_args(args)
     st = _settings(args, keep=20)
-    y0 = _grid_arg(args.y0, "--y0")
-    r0 = _grid_arg(args.r0, "--r0")
-    if r0[0] <= 0:
+    gy = _grid_arg(args.y0, "--y0")
+    gr = _grid_arg(args.r0, "--r0")
+    if gr[0] <= 0:
         raise CLIError("--r0 must stay positive")
     check_writable(args.output, "-o/--output")
     check_writable(args.json, "--json")
+    _check_size(args, f"--y0 x --r0 = {gy[2]} x {gr[2]} starts", gy[2] * gr[2],
+                max(1, 64 // gr[2]) * gr[2], st)
+    y0, r0 = np.linspace(*gy), np.linspace(*gr)
     t0 = time.perf_counter()
     cache = _cache_dir(args)
     with ray_for(args):
@@ -397,15 +431,21 @@ def cmd_regime_map(args: argparse.Namespace) -> int:
             raise CLIError(f"unknown parameter {nm!r}; valid names: {', '.join(PARAM_NAMES)}")
     if args.x[0] == args.y[0]:
         raise CLIError("--x and --y must name different parameters")
-    xs = _grid_arg(args.x[1:], "--x")
-    ys = _grid_arg(args.y[1:], "--y")
+    gx = _grid_arg(args.x[1:], "--x")
+    gy = _grid_arg(args.y[1:], "--y")
     try:
-        for nm, v in ((args.x[0], xs[0]), (args.x[0], xs[-1]), (args.y[0], ys[0]), (args.y[0], ys[-1])):
+        for nm, v in ((args.x[0], gx[0]), (args.x[0], gx[1]), (args.y[0], gy[0]), (args.y[0], gy[1])):
             base.replace(**{nm: float(v)})
     except (TypeError, ValueError) as e:
         raise CLIError(str(e)) from None
     check_writable(args.output, "-o/--output")
     check_writable(args.json, "--json")
+    if args.starts < 1:
+        raise CLIError(f"--starts must be >= 1, got {args.starts}")
+    n_row = gx[2] * args.starts
+    _check_size(args, f"--x x --y = {gx[2]} x {gy[2]} cells x {args.starts} start(s)",
+                gy[2] * n_row, max(1, 64 // n_row) * n_row, st)
+    xs, ys = np.linspace(*gx), np.linspace(*gy)
     t0 = time.perf_counter()
     state0 = parse_state(args.state0)
     cache = _cache_dir(args)
@@ -453,9 +493,9 @@ def register(subparsers) -> None:
     sp.add_argument("--param", required=True, help=f"parameter to sweep ({', '.join(PARAM_NAMES)})")
     sp.add_argument("--start", type=float, required=True, help="first value")
     sp.add_argument("--stop", type=float, required=True, help="last value")
-    sp.add_argument("--num", type=int, default=201, help="number of values (default 201)")
+    sp.add_argument("--num", type=count_arg, default=201, help="number of values (default 201)")
     sp.add_argument("--reverse", action="store_true", help="sweep from --stop down to --start")
-    sp.add_argument("--starts", type=int, default=1,
+    sp.add_argument("--starts", type=count_arg, default=1,
                     help="runs per value: the start and starts-1 perturbations of y0 by --eps (default 1)")
     sp.add_argument("--eps", type=float, default=1e-9, help="size of the start perturbations (default 1e-9)")
     sp.add_argument("--seed", type=int, default=0, help="seed of the perturbations")
@@ -487,7 +527,7 @@ def register(subparsers) -> None:
     sp = subparsers.add_parser(
         "chaos", help="regime, conditional Lyapunov exponent and 0-1 test at one parameter set")
     add_model_args(sp)
-    sp.add_argument("--starts", type=int, default=1, help="also classify an ensemble of this many starts")
+    sp.add_argument("--starts", type=count_arg, default=1, help="also classify an ensemble of this many starts")
     sp.add_argument("--eps", type=float, default=1e-9, help="perturbation of the ensemble's starts")
     sp.add_argument("--json", action="store_true", help="print JSON")
     _add_sweep_args(sp, 5000.0, 1000.0)
@@ -514,7 +554,7 @@ def register(subparsers) -> None:
                     metavar=("NAME", "A", "B", "N"), help="y parameter grid (default C0 0.35 0.45 41)")
     sp.add_argument("-o", "--output", metavar="FIG.png", help="write the map")
     sp.add_argument("--json", metavar="OUT.json", help="write the grid of regimes")
-    sp.add_argument("--starts", type=int, default=1,
+    sp.add_argument("--starts", type=count_arg, default=1,
                     help="starts per cell: state0 and N-1 perturbed by --eps in y; cells whose "
                          "starts disagree are reported multistable (default 1)")
     sp.add_argument("--eps", type=float, default=1e-9, help="perturbation of the extra starts")
