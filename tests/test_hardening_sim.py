@@ -175,3 +175,44 @@ def test_counts_accept_exponent_form():
         count_arg("1.5")
     with pytest.raises(Exception, match="whole number"):
         count_arg("inf")
+
+
+# ---------------------------------------------------------------- 18: the plot extra
+def _no_matplotlib(monkeypatch):
+    for name in [m for m in sys.modules if m == "matplotlib" or m.startswith("matplotlib.")]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib now fails
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["simulate", "--t-end", "50", "--plot", "j.png"], "--plot"),
+    (["bifurcation", "--param", "I", "--start", "0.47", "--stop", "0.5", "--num", "2",
+      "--t-end", "60", "--transient", "20", "-o", "b.png", "--no-cache", "--no-progress"],
+     "-o/--output"),
+    (["basin", "--y0", "1.2", "2", "2", "--r0", "1", "1.2", "2", "--t-end", "60", "--transient",
+      "20", "-o", "b.png", "--no-cache", "--no-progress"], "-o/--output"),
+    (["regime-map", "--x", "I", "0.45", "0.5", "2", "--y", "C0", "0.35", "0.4", "2",
+      "--t-end", "60", "--transient", "20", "-o", "r.png", "--no-cache", "--no-progress"],
+     "-o/--output"),
+    (["reproduce", "--quick", "-o", "figs", "--no-cache"], "lce-jump reproduce"),
+    (["transients", "-o", "figs"], "lce-jump transients"),
+])
+def test_a_missing_plot_extra_is_found_before_computing(argv, option, capsys, tmp_path,
+                                                        monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    _no_matplotlib(monkeypatch)
+    import lce_jump_env.analysis.runs as runs
+
+    sim = sys.modules["lce_jump_env.simulate"]  # the module (the package's name is the function)
+
+    def computing(*a, **k):
+        raise AssertionError("computed before the check")
+
+    monkeypatch.setattr(sim, "simulate", computing)
+    monkeypatch.setattr(runs, "_integrate_rows", computing)
+    assert cli(argv) == 2
+    err = capsys.readouterr().err
+    assert f"{option} writes figures, which need matplotlib: pip install 'lce_jump_env[plot]'" \
+        in err, err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert not list(tmp_path.iterdir())

@@ -15,7 +15,7 @@ from ..params import PARAM_NAMES, STATE_NAMES, BalloonParams
 from ..report.common import json_default as _json_default  # noqa: F401 - the commands' JSON
 
 __all__ = ["CLIError", "parse_sets", "params_from_args", "parse_state", "add_model_args",
-           "check_writable", "check_positive", "count_arg"]
+           "check_writable", "check_positive", "check_plotting", "count_arg"]
 
 
 class CLIError(Exception):
@@ -102,6 +102,17 @@ def check_positive(value: float, option: str) -> float:
     if not (math.isfinite(value) and value > 0):
         raise CLIError(f"{option} must be a finite positive number, got {value:g}")
     return value
+
+
+def check_plotting(what: str, drop: bool = True) -> None:
+    """Raise :class:`CLIError` unless matplotlib (the ``plot`` extra) can be imported; ``what``
+    (an option, or a command with ``drop=False``) writes the figures. Called before computing,
+    so a missing extra costs nothing."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise CLIError(f"{what} writes figures, which need matplotlib: pip install "
+                       f"'lce_jump_env[plot]'" + (f", or drop {what}" if drop else "")) from None
 
 
 def count_arg(text: str) -> int:

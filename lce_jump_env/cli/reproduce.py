@@ -9,12 +9,14 @@ import time
 from pathlib import Path
 
 from ..report.reproduction import QUICK, ReproduceConfig, _Reproduction
+from .common import check_plotting
 from .sweeps import _cache_dir, add_ray_arg, ray_for
 
 __all__ = ["register", "cmd_reproduce"]
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
+    check_plotting("lce-jump reproduce", drop=False)
     cfg = QUICK if args.quick else ReproduceConfig()
     out = Path(args.output)
     if args.report:

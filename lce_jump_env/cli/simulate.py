@@ -7,7 +7,7 @@ import json
 import sys
 
 from ..simulate import MAX_EVENTS
-from .common import (CLIError, _json_default, add_model_args, check_positive,
+from .common import (CLIError, _json_default, add_model_args, check_plotting, check_positive,
                      check_writable, params_from_args, parse_state)
 
 
@@ -22,6 +22,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise CLIError(f"--transient must be in [0, t_end), got {args.transient}")
     check_positive(args.period_tol, "--period-tol")
     check_writable(args.plot, "--plot")
+    if args.plot:
+        check_plotting("--plot")
     if not args.max_events >= 1:
         raise CLIError(f"--max-events must be >= 1 (inf for no limit), got {args.max_events:g}")
     from .. import physics as ph

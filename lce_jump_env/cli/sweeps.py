@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..params import PARAM_NAMES
-from .common import (CLIError, _json_default, add_model_args, check_writable,
+from .common import (CLIError, _json_default, add_model_args, check_plotting, check_writable,
                      count_arg, params_from_args, parse_state)
 
 __all__ = ["register", "default_cache_dir", "add_ray_arg", "ray_for"]
@@ -195,6 +195,8 @@ def cmd_bifurcation(args: argparse.Namespace) -> int:
     _check_size(args, f"--num {args.num} x --starts {args.starts}", args.num * args.starts,
                 args.starts if args.continuation else max(1, 64 // args.starts) * args.starts,
                 st)
+    if args.output:
+        check_plotting("-o/--output")
     values = np.linspace(args.start, args.stop, args.num)
     if args.reverse:
         values = values[::-1]
@@ -392,6 +394,8 @@ def cmd_basin(args: argparse.Namespace) -> int:
     check_writable(args.json, "--json")
     _check_size(args, f"--y0 x --r0 = {gy[2]} x {gr[2]} starts", gy[2] * gr[2],
                 max(1, 64 // gr[2]) * gr[2], st)
+    if args.output:
+        check_plotting("-o/--output")
     y0, r0 = np.linspace(*gy), np.linspace(*gr)
     t0 = time.perf_counter()
     cache = _cache_dir(args)
@@ -445,6 +449,8 @@ def cmd_regime_map(args: argparse.Namespace) -> int:
     n_row = gx[2] * args.starts
     _check_size(args, f"--x x --y = {gx[2]} x {gy[2]} cells x {args.starts} start(s)",
                 gy[2] * n_row, max(1, 64 // n_row) * n_row, st)
+    if args.output:
+        check_plotting("-o/--output")
     xs, ys = np.linspace(*gx), np.linspace(*gy)
     t0 = time.perf_counter()
     state0 = parse_state(args.state0)

@@ -13,7 +13,7 @@ from pathlib import Path
 from ..analysis.transients import LongSettings
 from ..report.paper import PAPER_DIAGRAMS
 from ..report.transients import DIAGRAMS, SHORT, run_stage, to_json, write_section
-from .common import CLIError, _json_default
+from .common import CLIError, _json_default, check_plotting
 
 __all__ = ["register", "cmd_transients"]
 
@@ -33,6 +33,7 @@ def cmd_transients(args: argparse.Namespace) -> int:
         raise CLIError(f"--horizon: {e}") from None
     if args.starts < 1 or args.num < 2:
         raise CLIError("--starts must be >= 1 and --num >= 2")
+    check_plotting("lce-jump transients", drop=False)
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
