@@ -216,3 +216,51 @@ def test_a_missing_plot_extra_is_found_before_computing(argv, option, capsys, tm
         in err, err
     assert err.count("\n") == 1 and "Traceback" not in err
     assert not list(tmp_path.iterdir())
+
+
+# ---------------------------------------------------------------- 19: the license, the build
+def _pyproject():
+    import tomllib
+
+    return tomllib.loads((ROOT / "pyproject.toml").read_text())
+
+
+def test_license_is_an_spdx_string_and_the_build_needs_a_setuptools_that_reads_it():
+    d = _pyproject()
+    assert d["project"]["license"] == "MIT"  # not the deprecated table {text = "MIT"}
+    req = [r for r in d["build-system"]["requires"] if r.startswith("setuptools")]
+    assert len(req) == 1
+    from packaging.specifiers import SpecifierSet
+
+    spec = SpecifierSet(req[0][len("setuptools"):])
+    # SPDX license strings (PEP 639) need setuptools 77; a build with 76 would fail
+    assert "77.0" in spec and "76.9" not in spec and "68.0" not in spec
+
+
+@pytest.mark.slow
+def test_the_package_builds_a_wheel_with_the_spdx_license(tmp_path):
+    # with the installed setuptools, if it meets the build requirement (no index needed)
+    import setuptools
+    from packaging.version import Version
+
+    if Version(setuptools.__version__) < Version("77"):
+        pytest.skip(f"setuptools {setuptools.__version__} is older than the build needs")
+    import shutil
+
+    src = tmp_path / "src"  # a copy: the build's own folders stay out of the checkout
+    src.mkdir()
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / name, src / name)
+    shutil.copytree(ROOT / "lce_jump_env", src / "lce_jump_env",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    p = subprocess.run([sys.executable, "-m", "pip", "wheel", str(src), "--no-deps",
+                        "--no-build-isolation", "-w", str(tmp_path), "-q"],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    import zipfile
+
+    (whl,) = tmp_path.glob("lce_jump_env-*.whl")
+    with zipfile.ZipFile(whl) as z:
+        meta = next(n for n in z.namelist() if n.endswith(".dist-info/METADATA"))
+        text = z.read(meta).decode()
+    assert "License-Expression: MIT" in text
