@@ -102,16 +102,21 @@ def test_simulate_cli_refuses_a_run_of_too_many_events(capsys):
 
 
 # ---------------------------------------------------------------- 14: huge sweeps
+SWEEP = ["--no-cache", "--no-progress"]
 HUGE = [
-    (["regime-map", "--x", "I", ".45", ".55", "1000", "--y", "C0", ".35", ".45", "1000"],
+    (["regime-map", "--x", "I", ".45", ".55", "1000", "--y", "C0", ".35", ".45", "1000", *SWEEP],
      "--x x --y = 1000 x 1000 cells x 1 start(s) is 1e+06 run(s) of 4000 time units"),
-    (["bifurcation", "--param", "I", "--start", "0.45", "--stop", "0.55", "--num", "1e9"],
+    (["bifurcation", "--param", "I", "--start", "0.45", "--stop", "0.55", "--num", "1e9", *SWEEP],
      "--num 1000000000 x --starts 1 is 1e+09 run(s)"),
-    (["chaos", "--starts", "1e8"], "--starts 100000000 is 1e+08 run(s)"),
-    (["basin", "--y0", "1.2", "4", "1e5", "--r0", "0.8", "1.6", "1e5"],
+    (["chaos", "--starts", "1e8", *SWEEP], "--starts 100000000 is 1e+08 run(s)"),
+    (["basin", "--y0", "1.2", "4", "1e5", "--r0", "0.8", "1.6", "1e5", *SWEEP],
      "--y0 x --r0 = 100000 x 100000 starts is 1e+10 run(s)"),
     (["bifurcation", "--param", "I", "--start", "0.45", "--stop", "0.55", "--num", "3",
-      "--t-end", "1e11", "--transient", "0"], "3 run(s) of 1e+11 time units"),
+      "--t-end", "1e11", "--transient", "0", *SWEEP], "3 run(s) of 1e+11 time units"),
+    (["transients", "--num", "1e9", "-o", "figs"], "x --num 1000000000 to --horizon 50000 is"),
+    (["transients", "--horizon", "1e11", "-o", "figs"], "to --horizon 1e+11 is 1.37e+03 run(s)"),
+    (["reproduce", "--transients", "--horizon", "1e11", "-o", "figs", "--no-cache"],
+     "x --num 201 to --horizon 1e+11 is"),
 ]
 
 
@@ -119,10 +124,11 @@ HUGE = [
 def test_huge_sweeps_are_refused_with_their_estimate(argv, what, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     t0 = time.perf_counter()
-    assert cli(argv + ["--no-cache", "--no-progress"]) == 2
+    assert cli(argv) == 2
     err = capsys.readouterr().err
     assert what in err, err
     assert "above the limit of 4 GB and 2 h of CPU time" in err and "--no-limit" in err
+    assert "a shorter --horizon" in err if "horizon" in what else "a shorter --t-end" in err
     assert " of memory and up to " in err
     assert err.count("\n") == 1 and "Traceback" not in err
     assert time.perf_counter() - t0 < 5.0  # refused before allocating anything

@@ -131,14 +131,15 @@ class SweepEstimate:
                 f"{_size(self.bytes)} of memory and up to {_duration(self.cpu_seconds)} of CPU "
                 f"time ({_duration(self.cpu_seconds / cores)} on {cores} core(s))")
 
-    def check(self, what: str, flag: str = "--no-limit") -> None:
+    def check(self, what: str, flag: str = "--no-limit", length: str = "--t-end") -> None:
         """Raise :class:`SweepTooLarge` naming ``what`` (the requested size), the estimate, the
-        limits and ``flag`` (how to go on) if the estimate is above a limit."""
+        limits, ``length`` (the option of a run's length) and ``flag`` (how to go on) if the
+        estimate is above a limit."""
         if self.over_limit:
             raise SweepTooLarge(
                 f"{what} is {self.describe()}, above the limit of {_size(MAX_SWEEP_BYTES)} and "
                 f"{_duration(MAX_SWEEP_CPU_SECONDS)} of CPU time: choose fewer runs or a shorter "
-                f"--t-end, or pass {flag} to go on")
+                f"{length}, or pass {flag} to go on")
 
 
 def _size(b: float) -> str:
@@ -155,20 +156,25 @@ def _duration(s: float) -> str:
     return f"{s / 86400:.3g} days"
 
 
-def estimate_sweep(runs: float, block_rows: float, settings: SweepSettings) -> SweepEstimate:
+def estimate_sweep(runs: float, block_rows: float, settings: SweepSettings, *,
+                   held: float | None = None, run_extra: float = 0.0) -> SweepEstimate:
     """Peak memory and CPU time of ``runs`` runs of ``settings``, integrated ``block_rows`` at a
     time (the rows of one kernel call: their events are held until they are summarised).
 
-    Pure arithmetic on the sizes, so a request of any size is estimated at once: the sweep
-    commands call it before they allocate anything (:meth:`SweepEstimate.check`).
+    ``held`` is how many time units of events a row in flight holds (default its whole run,
+    ``settings.t_end``; the long runs of :mod:`.transients` keep a window), ``run_extra`` the
+    bytes a finished run holds beyond a summary. Pure arithmetic on the sizes, so a request of
+    any size is estimated at once: the sweep commands call it before they allocate anything
+    (:meth:`SweepEstimate.check`).
     """
     st = settings
     runs = float(runs)
     rows = float(min(max(block_rows, 1), max(runs, 1)))
+    held = st.t_end if held is None else min(float(held), st.t_end)
     seg = min(st.check_every, st.t_end) if st.stop_converged else st.t_end
     keep = min(st.keep, ROW_EVENT_RATE * st.t_end + 64)
-    per_run = RUN_BYTES + 3 * 8 * keep
-    per_row = ph.N_EV_COLS * 8 * ((1.5 * seg + 64) + ROW_EVENT_RATE * st.t_end)
+    per_run = RUN_BYTES + 3 * 8 * keep + float(run_extra)
+    per_row = ph.N_EV_COLS * 8 * ((1.5 * seg + 64) + ROW_EVENT_RATE * held)
     # the step count grows like tol^(-1/8) (DOP853's order); measured at the default 1e-10
     cost = max(1.0, (1e-10 / min(st.rtol, st.atol)) ** 0.125)
     return SweepEstimate(int(runs), int(rows), st.t_end, runs * per_run + rows * per_row,

@@ -18,6 +18,11 @@ __all__ = ["register", "cmd_reproduce"]
 def cmd_reproduce(args: argparse.Namespace) -> int:
     check_plotting("lce-jump reproduce", drop=False)
     cfg = QUICK if args.quick else ReproduceConfig()
+    if args.transients:
+        from ..report.transients import DIAGRAMS
+        from .transients import check_size
+
+        check_size(args.horizon, cfg.starts, cfg.num, DIAGRAMS, cfg.rtol, args.no_limit)
     out = Path(args.output)
     if args.report:
         report = Path(args.report)
@@ -94,5 +99,8 @@ def register(subparsers) -> None:
                          "machine at a load average of 3.7 (160 CPU seconds)")
     sp.add_argument("--horizon", type=float, default=50000.0,
                     help="horizon of --transients (default 50000)")
+    sp.add_argument("--no-limit", action="store_true",
+                    help="run --transients even when its estimated memory or CPU time is above "
+                         "the limits (4 GB, 2 CPU hours)")
     add_ray_arg(sp)
     sp.set_defaults(func=cmd_reproduce)
