@@ -129,7 +129,7 @@ def test_huge_sweeps_are_refused_with_their_estimate(argv, what, capsys, tmp_pat
     assert what in err, err
     assert "above the limit of 4 GB and 2 h of CPU time" in err and "--no-limit" in err
     assert "a shorter --horizon" in err if "horizon" in what else "a shorter --t-end" in err
-    assert " of memory and up to " in err
+    assert " of memory and " in err and " of CPU time (" in err
     assert err.count("\n") == 1 and "Traceback" not in err
     assert time.perf_counter() - t0 < 5.0  # refused before allocating anything
     assert not list(tmp_path.iterdir())
@@ -164,7 +164,7 @@ def test_the_estimate_bounds_the_measured_memory_and_time():
     tracemalloc.stop()
     est = runs.estimate_sweep(vals.size, 64, st)
     assert peak < est.bytes < 10 * peak, (peak, est.bytes)
-    # time: an upper estimate within a factor that a loaded machine keeps
+    # time: 0.7x the CPU time here (measured); within a factor that a loaded machine keeps
     assert cpu / 20 < est.cpu_seconds < 20 * cpu, (cpu, est.cpu_seconds)
     # the sizes scale as they should, and a request of any size is estimated at once
     big = runs.estimate_sweep(1e12, 1e6, st)

@@ -112,8 +112,10 @@ class SweepTooLarge(ValueError):
 @dataclass(frozen=True)
 class SweepEstimate:
     """What a sweep of ``runs`` runs, ``block_rows`` of them integrated together, will cost:
-    ``bytes`` of peak memory and ``cpu_seconds`` of computing (both upper estimates: runs that
-    settle on a periodic orbit stop early)."""
+    ``bytes`` of peak memory (an upper estimate: 1.2-2x the tracemalloc peak of sweeps of 128
+    runs) and ``cpu_seconds`` of computing at :data:`UNITS_PER_CPU_SECOND` (0.7-1x the measured
+    CPU time of those sweeps without early stops: short runs pay a fixed cost per call, and
+    runs that settle on a periodic orbit stop early, so a sweep of those takes less)."""
 
     runs: int
     block_rows: int
@@ -128,7 +130,7 @@ class SweepEstimate:
     def describe(self, cores: int | None = None) -> str:
         cores = cores or numba.get_num_threads()
         return (f"{self.runs:.3g} run(s) of {self.t_end:g} time units: about "
-                f"{_size(self.bytes)} of memory and up to {_duration(self.cpu_seconds)} of CPU "
+                f"{_size(self.bytes)} of memory and {_duration(self.cpu_seconds)} of CPU "
                 f"time ({_duration(self.cpu_seconds / cores)} on {cores} core(s))")
 
     def check(self, what: str, flag: str = "--no-limit", length: str = "--t-end") -> None:
