@@ -266,8 +266,8 @@ def simulate(
         Spacing of the stored time history (rounded to a multiple of ``dt`` for RK4). ``None``
         stores every RK4 step.
     events_only : bool
-        Store only the events (apexes, contacts, switches, radius maxima): about 2 per time unit,
-        112 bytes, so memory grows with the run (bounded by ``max_events``).
+        Store only the events (apexes, contacts, switches, radius maxima): about 2 per time unit
+        (112 bytes), so memory grows with the length of the run, up to ``max_events``.
     transient : float
         Nothing before ``t0 + transient`` is stored.
     locate_switch : bool

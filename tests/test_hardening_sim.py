@@ -105,12 +105,12 @@ def test_simulate_cli_refuses_a_run_of_too_many_events(capsys):
 SWEEP = ["--no-cache", "--no-progress"]
 HUGE = [
     (["regime-map", "--x", "I", ".45", ".55", "1000", "--y", "C0", ".35", ".45", "1000", *SWEEP],
-     "--x x --y = 1000 x 1000 cells x 1 start(s) is 1e+06 run(s) of 4000 time units"),
+     "a --x/--y grid of 1000 x 1000 cells x 1 start(s) is 1e+06 run(s) of 4000 time units"),
     (["bifurcation", "--param", "I", "--start", "0.45", "--stop", "0.55", "--num", "1e9", *SWEEP],
      "--num 1000000000 x --starts 1 is 1e+09 run(s)"),
     (["chaos", "--starts", "1e8", *SWEEP], "--starts 100000000 is 1e+08 run(s)"),
     (["basin", "--y0", "1.2", "4", "1e5", "--r0", "0.8", "1.6", "1e5", *SWEEP],
-     "--y0 x --r0 = 100000 x 100000 starts is 1e+10 run(s)"),
+     "a --y0/--r0 grid of 100000 x 100000 starts is 1e+10 run(s)"),
     (["bifurcation", "--param", "I", "--start", "0.45", "--stop", "0.55", "--num", "3",
       "--t-end", "1e11", "--transient", "0", *SWEEP], "3 run(s) of 1e+11 time units"),
     (["transients", "--num", "1e9", "-o", "figs"], "x --num 1000000000 to --horizon 50000 is"),

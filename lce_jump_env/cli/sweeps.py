@@ -392,7 +392,7 @@ def cmd_basin(args: argparse.Namespace) -> int:
         raise CLIError("--r0 must stay positive")
     check_writable(args.output, "-o/--output")
     check_writable(args.json, "--json")
-    _check_size(args, f"--y0 x --r0 = {gy[2]} x {gr[2]} starts", gy[2] * gr[2],
+    _check_size(args, f"a --y0/--r0 grid of {gy[2]} x {gr[2]} starts", gy[2] * gr[2],
                 max(1, 64 // gr[2]) * gr[2], st)
     if args.output:
         check_plotting("-o/--output")
@@ -438,7 +438,8 @@ def cmd_regime_map(args: argparse.Namespace) -> int:
     gx = _grid_arg(args.x[1:], "--x")
     gy = _grid_arg(args.y[1:], "--y")
     try:
-        for nm, v in ((args.x[0], gx[0]), (args.x[0], gx[1]), (args.y[0], gy[0]), (args.y[0], gy[1])):
+        for nm, v in ((args.x[0], gx[0]), (args.x[0], gx[1]), (args.y[0], gy[0]),
+                      (args.y[0], gy[1])):
             base.replace(**{nm: float(v)})
     except (TypeError, ValueError) as e:
         raise CLIError(str(e)) from None
@@ -447,7 +448,7 @@ def cmd_regime_map(args: argparse.Namespace) -> int:
     if args.starts < 1:
         raise CLIError(f"--starts must be >= 1, got {args.starts}")
     n_row = gx[2] * args.starts
-    _check_size(args, f"--x x --y = {gx[2]} x {gy[2]} cells x {args.starts} start(s)",
+    _check_size(args, f"a --x/--y grid of {gx[2]} x {gy[2]} cells x {args.starts} start(s)",
                 gy[2] * n_row, max(1, 64 // n_row) * n_row, st)
     if args.output:
         check_plotting("-o/--output")
