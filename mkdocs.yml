@@ -1,0 +1,96 @@
+site_name: lce_jump_env
+site_description: >-
+  A simulator, its analysis and Gymnasium environments for the light-driven, self-jumping
+  liquid crystal elastomer balloon of Sun, Dai, Li & Xu (Polymers 2023)
+docs_dir: docs
+strict: true
+# the docstrings' Sphinx roles shown as code (not a page)
+hooks:
+  - docs/hooks.py
+exclude_docs: |
+  hooks.py
+
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - navigation.top
+    - content.code.copy
+    - search.highlight
+
+validation:
+  # every broken link, anchor or nav entry is a warning, and --strict makes a warning fail
+  nav:
+    omitted_files: warn
+    not_found: warn
+    absolute_links: warn
+  links:
+    not_found: warn
+    anchors: warn
+    absolute_links: warn
+    unrecognized_links: warn
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - tables
+  - toc:
+      permalink: true
+      # GitHub's anchors, so that a link that works on GitHub works here (docs/reproduction.md)
+      slugify: !!python/object/apply:pymdownx.slugs.slugify {kwds: {case: lower}}
+  - pymdownx.highlight
+  - pymdownx.superfences
+  # docs/changelog.md includes the repository's CHANGELOG.md (paths relative to the repository
+  # root: build from there); a missing file fails the build
+  - pymdownx.snippets:
+      check_paths: true
+
+plugins:
+  - search
+  # the API reference (docs/api/) is read from the source by griffe's static analysis: nothing
+  # of the package is imported (no numba compile, no display for matplotlib or pygame)
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            members_order: source
+            filters: ["!^_"]
+
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - The simulator: simulator.md
+  - The environments: env.md
+  - Controllers: controllers.md
+  - Training: training.md
+  - Reproduction of the paper: reproduction.md
+  - Benchmark:
+      - The benchmark: benchmark.md
+      # the runs the main report cites for the rows it does not hold (the shipped period-2 and
+      # apex tables, fvi_lqr, the height planners), each with the command that made it
+      - "Additions: period 1 at r max (fvi_lqr)": benchmark_additions/period1/benchmark.md
+      - "Additions: period 1 at r max (table)": benchmark_additions/table/benchmark.md
+      - "Additions: the apex section (LQR)": benchmark_additions/apex/benchmark.md
+      - "Additions: period 1 at the apex (table)": benchmark_additions/apex_table/benchmark.md
+      - "Additions: period 2 (shipped table)": benchmark_additions/period2/benchmark.md
+      - "Additions: height per beat": benchmark_additions/height/benchmark.md
+      - "Additions: height at the apex": benchmark_additions/height_apex/benchmark.md
+  - Scaling out on Ray: scaling.md
+  - Hardening (bad input): hardening.md
+  - Changelog: changelog.md
+  - API reference:
+      - lce_jump_env: api/index.md
+      - lce_jump_env.params: api/params.md
+      - lce_jump_env.simulate: api/simulate.md
+      - lce_jump_env.plant: api/plant.md
+      - lce_jump_env.envs.env: api/envs.env.md
+      - lce_jump_env.envs.vector: api/envs.vector.md
+      - lce_jump_env.envs.tasks: api/envs.tasks.md
+      - lce_jump_env.analysis: api/analysis.md
+      - lce_jump_env.control: api/control.md
+      - lce_jump_env.control.policies: api/control.policies.md
+      - lce_jump_env.control.controllers: api/control.controllers.md
