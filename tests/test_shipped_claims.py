@@ -1,5 +1,6 @@
-"""The README's claims of the shipped fqi and table policies, on the first seeds of the
-benchmark's list (its full 200 seeds: docs/benchmark_additions/height_apex and .../table)."""
+"""The claims of docs/controllers.md (and the README's results table) on the shipped fqi and
+table policies, on the first seeds of the benchmark's list (its full 200 seeds:
+docs/benchmark_additions/height_apex, .../period2 and .../apex_table)."""
 
 from pathlib import Path
 
@@ -131,8 +132,8 @@ def test_the_policies_that_reach_the_goals_trained_within_the_budget(name):
 
 
 def test_every_shipped_policy_trained_within_the_budget():
-    """README: every shipped policy trained in at most 60 minutes (the superseded r-max table,
-    trained for 74, is no longer shipped)."""
+    """docs/controllers.md: every shipped policy trained in at most 60 minutes (the superseded
+    r-max table, trained for 74, is no longer shipped)."""
     from agents.lib.provenance import BUDGET_MINUTES, training_time
 
     times = [training_time(d) for d in sorted(MODELS.iterdir()) if (d / "meta.json").is_file()]
