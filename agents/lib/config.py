@@ -29,7 +29,7 @@ from typing import Any, Callable, Mapping
 
 import yaml
 
-from lce_jump_env.control.folder import ConfigError
+from lce_jump_env.control.folder import ConfigError, read_yaml
 
 __all__ = ["ALGOS", "ConfigError", "TrainConfig", "load_config", "algo_class", "linear_schedule",
            "read_yaml", "dump_yaml"]
@@ -56,50 +56,12 @@ RESERVED = ("env", "policy", "tensorboard_log", "seed", "device", "verbose", "_i
 
 
 
-class _NoAliasLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that refuses anchors and aliases.
-
-    An alias expands to the whole node it names, so a few lines of nested aliases ("billion
-    laughs") become billions of nodes once :func:`_coerce` walks them. A training config never
-    needs them, and refusing them at parse time costs nothing.
-    """
-
-    def compose_node(self, parent, index):  # noqa: D102 (PyYAML hook)
-        if self.check_event(yaml.AliasEvent):
-            event = self.peek_event()
-            raise ConfigError(f"line {event.start_mark.line + 1}: YAML aliases (*{event.anchor}) are "
-                              f"not allowed in a config; write the values out")
-        event = self.peek_event()
-        if getattr(event, "anchor", None) is not None:
-            raise ConfigError(f"line {event.start_mark.line + 1}: YAML anchors (&{event.anchor}) are "
-                              f"not allowed in a config; write the values out")
-        return super().compose_node(parent, index)
-
-
 class _NoAliasDumper(yaml.SafeDumper):
     """``yaml.SafeDumper`` that writes repeated objects out instead of as anchors and aliases
     (so every file the scripts write reads back through :func:`read_yaml`)."""
 
     def ignore_aliases(self, data):  # noqa: D102 (PyYAML hook)
         return True
-
-
-def read_yaml(path: str | Path) -> Any:
-    """The data of the YAML file ``path``, read safely: no Python objects, no anchors or aliases
-    (:class:`ConfigError` naming the file and line otherwise)."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as e:
-        raise ConfigError(f"{path}: cannot read: {e}") from None
-    try:
-        return yaml.load(text, Loader=_NoAliasLoader)
-    except ConfigError as e:
-        raise ConfigError(f"{path}: {e}") from None
-    except yaml.YAMLError as e:
-        raise ConfigError(f"{path}: not valid YAML: {e}") from None
-    except RecursionError:
-        raise ConfigError(f"{path}: nested too deeply to be a config") from None
 
 
 def dump_yaml(data: Any, **kwargs: Any) -> str:

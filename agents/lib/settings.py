@@ -123,12 +123,12 @@ def load_settings_file(path: str | None, what: str) -> dict[str, Any]:
     mapping, or the RL Zoo layout (one block under the env id, which becomes ``env_id``)."""
     if path is None:
         return {}
-    import yaml
+    from lce_jump_env.control.folder import read_yaml
 
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"config {path!r} not found")
-    d = yaml.safe_load(p.read_text()) or {}
+    d = read_yaml(p) or {}
     if not isinstance(d, dict):
         raise ValueError(f"{path}: expected a mapping of {what} settings, got "
                          f"{type(d).__name__}")

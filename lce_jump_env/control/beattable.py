@@ -53,6 +53,10 @@ __all__ = ["BeatTable", "TableLookahead", "SectionFilter", "table_rows", "save_r
 TABLE_FILE = "table.npz"
 _FIELDS = ("X", "F", "J", "ok")
 _J_MAX = 6.0e4
+#: the largest magnitude of a section state in a table (X, and F where the beat was simulated):
+#: the shipped tables stay within 10, and no observable state lies beyond 30 (the clip of the
+#: observation: OBS_CENTER +- OBS_CLIP * OBS_SCALE)
+_F_BOUND = 100.0
 #: the filter's model variances per beat of (y, ydot, r, phi): y and ydot are taken as sensed
 #: (the table's y misses by 1e-3 - 1 on one beat in eight, where the contact makes the beat
 #: rough), r and phi as predicted to 2e-6 (99.9 % of the table policy's own beats: < 2e-6)
@@ -178,15 +182,49 @@ class BeatTable:
                   scale=self.scale)
 
     @classmethod
-    def load(cls, path: str | Path) -> "BeatTable":
+    def load(cls, path: str | Path, n_candidates: int | None = None) -> "BeatTable":
+        """The table of the file ``path`` (what :meth:`save` writes), read as untrusted data:
+        at most :data:`~lce_jump_env.control.folder.MAX_TABLE_BYTES` inflated (checked
+        before inflating), every array finite and of the table's shapes, ``n_candidates``
+        (when given: those of the fvi model it serves) candidates, the successors of the
+        simulated beats within :data:`_F_BOUND` of the states (a
+        :class:`~lce_jump_env.control.folder.ModelFolderError` otherwise)."""
+        from .folder import MAX_TABLE_BYTES, ModelFolderError, read_npz
+
         p = Path(path)
         if not p.is_file():
             raise FileNotFoundError(f"{p} is missing: build a table with python -m agents.tabulate")
-        with np.load(p) as d:
-            missing = [k for k in (*_FIELDS, "scale") if k not in d.files]
-            if missing:
-                raise ValueError(f"{p} lacks {missing}: not a table of agents.tabulate")
-            return cls(d["X"], d["F"], d["J"], d["ok"], d["scale"])
+        try:
+            d = read_npz(p, str(p), MAX_TABLE_BYTES, (*_FIELDS, "scale"))
+        except ModelFolderError as e:
+            if "lacks the arrays" in str(e):
+                raise ModelFolderError(f"{e}: not a table of agents.tabulate") from None
+            raise
+        X, F, J, ok, scale = (d[k] for k in (*_FIELDS, "scale"))
+        for k, v in (("X", X), ("F", F), ("J", J), ("scale", scale)):
+            if v.dtype.kind != "f" or not np.isfinite(v).all():
+                raise ModelFolderError(f"{p}: {k} must be finite floating-point numbers (dtype "
+                                       f"{v.dtype}); the file is damaged or edited")
+        if ok.dtype != np.bool_:
+            raise ModelFolderError(f"{p}: ok must be booleans, has dtype {ok.dtype}")
+        n = len(X) if X.ndim == 2 else -1
+        C = F.shape[1] if F.ndim == 3 else -1
+        if n < 1 or X.shape[1:] != (4,) or F.shape != (n, C, 4) or J.shape != (n, C, 4, 4) \
+                or ok.shape != (n, C):
+            raise ModelFolderError(f"{p}: X {X.shape}, F {F.shape}, J {J.shape}, ok {ok.shape} "
+                                   f"do not fit n >= 1 rows of C candidates: expected (n, 4), "
+                                   f"(n, C, 4), (n, C, 4, 4), (n, C)")
+        if n_candidates is not None and C != n_candidates:
+            raise ModelFolderError(f"{p}: a table of {C} candidates, but its fvi model has "
+                                   f"{n_candidates}")
+        if np.abs(X).max() > _F_BOUND or np.abs(F[ok]).max(initial=0.0) > _F_BOUND:
+            raise ModelFolderError(f"{p}: section states beyond +-{_F_BOUND:g} (X or the "
+                                   f"successors F of simulated beats): not a table of this "
+                                   f"balloon; the file is damaged or edited")
+        try:
+            return cls(X, F, J, ok, scale)
+        except ValueError as e:
+            raise ModelFolderError(f"{p}: {e}") from None
 
     @classmethod
     def concat(cls, parts: Sequence[dict[str, np.ndarray]], scale: np.ndarray) -> "BeatTable":

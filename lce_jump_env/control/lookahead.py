@@ -198,6 +198,46 @@ def plant_for_fvi(venv: Any) -> BalloonBatch:
     return plant_of(venv, "fitted value iteration")
 
 
+def check_model(model: dict[str, Any], mj: Path, d: Path) -> tuple[str, dict[str, Any]]:
+    """``(env_id, env_kwargs)`` of an fvi (or table) ``model.json``, every entry checked
+    (a :class:`~lce_jump_env.control.folder.ModelFolderError` naming it otherwise): a registered
+    env id with valid options and a section, the orbit ``x_star`` (4,) or (k, 4) and its cost
+    matrices ``P``, ``rho > 0``, the gains ``K``, ``gamma`` in (0, 1), 2 to
+    :data:`~lce_jump_env.control.folder.MAX_LEVELS` candidates, the width of the value net,
+    the feature ``scale`` and the section columns of the env's decision."""
+    from .folder import (MAX_HIDDEN, MAX_LEVELS, ModelFolderError, check_array, check_float,
+                         check_int, model_env, section_columns_of)
+
+    env_id, env_kwargs, settings = model_env(model, mj, d, "LCEBalloonJumpCycle-v0")
+    if settings.decision not in ("cycle", "apex"):
+        raise ModelFolderError(f"{mj}: {env_id} with {env_kwargs} decides at "
+                               f"{settings.decision!r}; an fvi model needs decision='cycle' or "
+                               f"'apex'")
+    section_columns_of(model, mj, settings)
+    for key in ("x_star", "P", "rho", "gamma", "n_candidates", "hidden"):
+        if key not in model:
+            raise ModelFolderError(f"{mj}: no {key!r} entry: not a model.json of agents.fvi")
+    x = check_array(model["x_star"], f"{mj}: x_star", bound=1e6)
+    if x.shape != (4,) and not (x.ndim == 2 and x.shape[1] == 4 and 1 <= len(x) <= 64):
+        raise ModelFolderError(f"{mj}: x_star must be a section state (4,) or an orbit of them "
+                               f"(k, 4), has shape {x.shape}")
+    check_array(model["P"], f"{mj}: P", x.shape[:-1] + (4, 4), bound=1e300)
+    check_float(model["rho"], f"{mj}: rho", 0.0, open_low=True)
+    if "K" in model:
+        check_array(model["K"], f"{mj}: K", x.shape, bound=1e12)
+    check_float(model.get("hold_action", 0.0), f"{mj}: hold_action", -1.0, 1.0)
+    check_float(model["gamma"], f"{mj}: gamma", 0.0, 1.0, open_low=True)
+    if model["gamma"] == 1.0:
+        raise ModelFolderError(f"{mj}: gamma must be below 1, got 1")
+    check_int(model["n_candidates"], f"{mj}: n_candidates", 2, MAX_LEVELS)
+    check_int(model["hidden"], f"{mj}: hidden", 1, MAX_HIDDEN)
+    if "scale" in model:
+        sc = check_array(model["scale"], f"{mj}: scale", (4,), bound=1e12)
+        if not (sc > 0).all():
+            raise ModelFolderError(f"{mj}: scale must be 4 positive numbers, got {sc.tolist()}")
+    return env_id, env_kwargs
+
+
 class FVIController:
     """One-step lookahead with a learned value (batch controller for
     :func:`lce_jump_env.control.controllers.rollout`): at each decision the candidate actions are simulated
@@ -249,20 +289,35 @@ class FVIController:
 
     @classmethod
     def load(cls, folder: str | Path, best: bool = True, hold_q: float = 0.0) -> "FVIController":
-        """The controller of a run or model folder (``model.json`` + ``best_value.pt``)."""
-        import torch
-
-        from .folder import read_model_json
+        """The controller of a run or model folder (``model.json`` + ``best_value.pt``), every
+        entry checked (:func:`check_model`) and the weights' shapes and values checked before
+        the network is built (:mod:`lce_jump_env.control.folder`)."""
+        from .folder import check_layers, layer_shapes, load_weights, read_model_json
+        from .mlp import torch_layers
 
         d = Path(folder)
-        _, model = read_model_json(d, "agents.fvi")
+        mj, model = read_model_json(d, "agents.fvi")
+        env_id, env_kwargs = check_model(model, mj, d)
         wf = d / ("best_value.pt" if best and (d / "best_value.pt").is_file() else "value.pt")
         if not wf.is_file():
             raise FileNotFoundError(f"{wf} is missing: the run has no finished round")
-        net = value_net(int(model["hidden"]))
-        net.load_state_dict(torch.load(wf, weights_only=True))
+        hidden = int(model["hidden"])
+        state = load_weights(wf, str(wf))
+        want = [(hidden, 5), (hidden, hidden), (hidden, hidden), (1, hidden)]
+        have = layer_shapes(state, "", str(wf))
+        if have != want or len(state) != 2 * len(want):
+            from .folder import ModelFolderError
+
+            raise ModelFolderError(f"{wf} does not fit the value network of {mj}: layers "
+                                   f"(out, in) {have}, the model declares {want}")
+        net = value_net(hidden)
+        net.load_state_dict(state)
         net.eval()
-        return cls(net, model, hold_q=hold_q)
+        ctrl = cls(net, model, hold_q=hold_q)
+        ctrl._layers = torch_layers(net)
+        check_layers(ctrl._layers, str(wf), n_in=5, n_out=1)
+        ctrl.env_id, ctrl.env_kwargs = env_id, env_kwargs
+        return ctrl
 
     def attach(self, venv: Any) -> None:
         self.core = plant_for_fvi(venv)

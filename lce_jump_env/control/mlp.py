@@ -67,6 +67,11 @@ def mlp_forward(X: np.ndarray, layers: Sequence[tuple[np.ndarray, np.ndarray, in
         raise ValueError(f"mlp_forward: X must be 2-D (rows, features), got shape {X.shape}")
     h = np.ascontiguousarray(X.T)
     for W, b, act in layers:
+        # the kernel has no bounds check: a bias shorter than the weight's rows would be read
+        # past its end (garbage actions, or a crash)
+        if W.ndim != 2 or b.shape != (W.shape[0],):
+            raise ValueError(f"mlp_forward: a layer needs (out, in) weights and an (out,) bias, "
+                             f"got {W.shape} and {b.shape}")
         if h.shape[0] != W.shape[1]:
             raise ValueError(f"mlp_forward: a layer takes {W.shape[1]} inputs, got {h.shape[0]}")
         h = _dense_t(h, W, b, act)

@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from .folder import ModelFolderError
+
 __all__ = ["NPZ_NAME", "PKL_NAME", "NPZ_KEYS", "NormalizerError", "save_vecnormalize",
            "read_stats", "load_vecnormalize", "load_vecnormalize_pickle"]
 
@@ -37,7 +39,7 @@ NPZ_KEYS = ("obs_mean", "obs_var", "obs_count", "ret_mean", "ret_var", "ret_coun
             "clip_reward", "epsilon", "gamma", "norm_obs", "norm_reward")
 
 
-class NormalizerError(ValueError):
+class NormalizerError(ModelFolderError):
     """A normaliser file that cannot be used (the message says why and what to do)."""
 
 
@@ -63,15 +65,13 @@ def read_stats(path: str | Path, obs_shape: tuple[int, ...] | None = None) -> di
     """The arrays of the npz ``path``, checked: exactly :data:`NPZ_KEYS`, numeric, finite, the
     scalars scalar, the variances and counts non-negative and (when given) ``obs_mean`` and
     ``obs_var`` of shape ``obs_shape``."""
+    from .folder import MAX_STATS_BYTES, ModelFolderError, read_npz
+
     path = Path(path)
     try:
-        with np.load(path, allow_pickle=False) as z:
-            d = {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError) as e:
-        raise NormalizerError(f"{path}: not a readable vecnormalize.npz ({e})") from None
-    except Exception as e:  # zipfile.BadZipFile and friends from a garbled file
-        raise NormalizerError(f"{path}: not a readable vecnormalize.npz "
-                              f"({type(e).__name__}: {e})") from None
+        d = read_npz(path, str(path), MAX_STATS_BYTES)
+    except ModelFolderError as e:
+        raise NormalizerError(f"{e} (not a readable vecnormalize.npz)") from None
     if set(d) != set(NPZ_KEYS):
         raise NormalizerError(f"{path}: expected the arrays {list(NPZ_KEYS)}, found {sorted(d)}")
     for k, v in d.items():
@@ -89,6 +89,15 @@ def read_stats(path: str | Path, obs_shape: tuple[int, ...] | None = None) -> di
                               f"but the env's observations have shape {tuple(obs_shape)}")
     if np.any(d["obs_var"] < 0) or d["ret_var"] < 0 or d["obs_count"] < 0 or d["ret_count"] < 0:
         raise NormalizerError(f"{path}: negative variance or count")
+    # the transform is clip((obs - mean) / sqrt(var + epsilon), -clip_obs, clip_obs): a clip
+    # <= 0 maps every observation to one value, and epsilon = 0 with a zero variance divides
+    # by zero
+    for k in ("clip_obs", "clip_reward", "epsilon"):
+        if not d[k] > 0:
+            raise NormalizerError(f"{path}: {k} must be > 0, got {float(d[k])!r}: the file is "
+                                  f"damaged or edited")
+    if not 0 < d["gamma"] <= 1:
+        raise NormalizerError(f"{path}: gamma must lie in (0, 1], got {float(d['gamma'])!r}")
     return d
 
 

@@ -61,6 +61,7 @@ _PROBLEM = ("task", "control", "decision", "control_dt", "params", "param_ranges
 
 # the batch-invariant MLP forward pass: lce_jump_env.control.mlp (imported here from its old place)
 from .mlp import ACT_NAMES as _ACT_NAMES, ACT_NONE, mlp_forward, torch_layers  # noqa: E402,F401
+from .folder import MAX_LEVELS, model_env, section_columns_of  # noqa: E402
 
 
 # ----------------------------------------------------------------------------------------------
@@ -92,7 +93,8 @@ class ObsNormalizer:
         return np.clip((o - self.mean) / self.scale, -self.clip, self.clip)
 
 
-def _obs_normalizer(d: Path, trust_pickle: bool) -> ObsNormalizer | None:
+def _obs_normalizer(d: Path, trust_pickle: bool, where: Path | None = None
+                   ) -> ObsNormalizer | None:
     npz, pkl = d / "vecnormalize.npz", d / "vecnormalize.pkl"
     if npz.is_file():
         return ObsNormalizer.load(npz)
@@ -100,7 +102,7 @@ def _obs_normalizer(d: Path, trust_pickle: bool) -> ObsNormalizer | None:
         if not trust_pickle:
             raise PermissionError(
                 f"{pkl} is a pickle, and loading a pickle runs code from it. Convert a file you "
-                f"made yourself with `python -m agents.policies --to-npz {d}` (or pass "
+                f"made yourself with `python -m agents.policies --to-npz {where or d}` (or pass "
                 f"trust_pickle=True / --trust-pickle); never for a folder from someone else")
         import pickle
 
@@ -169,76 +171,111 @@ class SB3Policy(Policy):
     level and returns the normalised action of that level."""
 
     def __init__(self, folder: str | Path, trust_pickle: bool = False):
-        import torch
-        import yaml
+        from .folder import (MAX_ARCHIVE_BYTES, ModelFolderError, check_env_id, check_env_kwargs,
+                             check_int, check_layers, load_weights, open_zip)
 
         d = Path(folder)
-        zp = d / "model.zip"
-        if not zp.is_file():
-            raise FileNotFoundError(f"{zp} is missing: not a trained SB3 run folder")
-        cfg_p = d / "config.yaml"
-        if not cfg_p.is_file():
-            raise FileNotFoundError(f"{cfg_p} is missing: the policy's env and architecture are "
-                                    f"read from the run's config.yaml (agents.train writes it)")
-        rec = yaml.safe_load(cfg_p.read_text()) or {}
-        try:
-            algo, env_id = rec["algo"], rec["env_id"]
-        except KeyError as e:
-            raise ValueError(f"{cfg_p}: no {e.args[0]!r} entry") from None
-        block = rec.get(env_id, {}) or {}
-        try:
-            with zipfile.ZipFile(zp) as z:
-                state = torch.load(io.BytesIO(z.read("policy.pth")), weights_only=True,
-                                   map_location="cpu")
-        except (zipfile.BadZipFile, KeyError, RuntimeError, EOFError) as e:
-            raise ValueError(f"{zp}: not a readable SB3 model ({type(e).__name__}: {e})") from None
+        run = _sb3_run(d)
+        algo, env_id, block, zp, where = (run["algo"], run["env_id"], run["block"], run["zip"],
+                                          run["where"])
+        if algo not in ("ppo", "sac"):
+            raise ModelFolderError(f"{where}: algo {algo!r} not supported (ppo or sac)")
+        check_env_id(env_id, f"{where}: env_id")
+        env_kwargs = block.get("env_kwargs") or {}
+        settings = check_env_kwargs(env_id, env_kwargs, f"{where}")
+        for key, have in (("task", settings.task.name),):
+            if key in run and run[key] is not None and run[key] != have:
+                raise ModelFolderError(f"{where}: {key} {run[key]!r}, but {env_id} with "
+                                       f"{env_kwargs} is the {have!r} task: the config was "
+                                       f"edited; use the folder as it was trained")
+        meta = run["meta"]
+        for key, have in (("env_id", env_id), ("algo", algo)):
+            if key in meta and meta[key] != have:
+                raise ModelFolderError(f"{where} names {key} {have!r}, but the run's meta.json "
+                                       f"{meta[key]!r}: the folder was edited after training; "
+                                       f"use the folder as it was trained")
+        with open_zip(zp, str(zp), MAX_ARCHIVE_BYTES, "SB3 model") as z:
+            try:
+                raw = z.read("policy.pth")
+            except KeyError:
+                raise ModelFolderError(f"{zp}: not a readable SB3 model (no policy.pth in it)"
+                                       ) from None
+            except Exception as e:  # a damaged member: zlib or CRC errors
+                raise ModelFolderError(f"{zp}: not a readable SB3 model ({type(e).__name__}: "
+                                       f"{e})") from None
+        state = load_weights(raw, f"{zp}:policy.pth", MAX_ARCHIVE_BYTES)
         pk = block.get("policy_kwargs") or {}
+        if not isinstance(pk, dict):
+            raise ModelFolderError(f"{where}: policy_kwargs must be a mapping, got {pk!r:.80}")
+        odd = sorted(k for k in pk if k in ("features_extractor_class", "share_features_extractor")
+                     and pk[k] not in (None, True))
+        if odd:
+            raise ModelFolderError(f"{where}: policy_kwargs {odd} are not supported (an MLP "
+                                   f"policy on the observation is read)")
         act_name = str(pk.get("activation_fn", "tanh" if algo == "ppo" else "relu"))
         act_name = act_name.split(".")[-1].lower()
         if act_name not in _ACT_NAMES:
-            raise ValueError(f"{cfg_p}: activation {pk.get('activation_fn')!r} not supported "
-                             f"(expected one of {sorted(_ACT_NAMES)})")
+            raise ModelFolderError(f"{where}: activation {pk.get('activation_fn')!r} not "
+                                   f"supported (expected one of {sorted(_ACT_NAMES)})")
         act = _ACT_NAMES[act_name]
-        if algo == "ppo":
-            hidden = torch_layers(None, state, "mlp_extractor.policy_net.", act)
-            head = [(state["action_net.weight"].double().numpy().copy(),
-                     state["action_net.bias"].double().numpy().copy(), ACT_NONE)]
-            self.squash = False
-        elif algo == "sac":
-            hidden = torch_layers(None, state, "actor.latent_pi.", act)
-            head = [(state["actor.mu.weight"].double().numpy().copy(),
-                     state["actor.mu.bias"].double().numpy().copy(), ACT_NONE)]
-            self.squash = True
-        else:
-            raise ValueError(f"{cfg_p}: algo {algo!r} not supported (ppo or sac)")
+        hid, out = (("mlp_extractor.policy_net.", "action_net.") if algo == "ppo"
+                    else ("actor.latent_pi.", "actor.mu."))
+        from .folder import layer_shapes
+
+        layer_shapes(state, hid, str(zp))  # every hidden weight with a bias that fits it
+        try:
+            hidden = torch_layers(None, state, hid, act)
+            head = [(state[out + "weight"].double().numpy().copy(),
+                     state[out + "bias"].double().numpy().copy(), ACT_NONE)]
+        except KeyError as e:
+            raise ModelFolderError(f"{zp}: not a {algo} MLP policy (no {e.args[0]} in its "
+                                   f"policy.pth)") from None
+        self.squash = algo == "sac"
         self.layers = hidden + head
-        levels = int((block.get("env_kwargs") or {}).get("action_levels") or 0)
+        levels = check_int(env_kwargs.get("action_levels") or 0,
+                           f"{where}: env_kwargs.action_levels", 0, MAX_LEVELS)
+        if levels == 1:
+            raise ModelFolderError(f"{where}: action_levels 1 is no choice (0: continuous, or "
+                                   f">= 2 levels)")
         if levels and algo != "ppo":
-            raise ValueError(f"{cfg_p}: a discrete action (action_levels) needs ppo, not {algo}")
+            raise ModelFolderError(f"{where}: a discrete action (action_levels) needs ppo, not "
+                                   f"{algo}")
         #: the band's levels of a categorical policy (trained with ``action_levels``), which it
         #: returns as the normalised actions they stand for (None: a continuous policy)
         self.levels = np.linspace(-1.0, 1.0, levels).astype(np.float32).astype(np.float64) \
             if levels else None
         from .features import wrapper_transform
 
-        self.transform = wrapper_transform(block.get("vec_env_wrapper"))
-        self.norm = _obs_normalizer(d, trust_pickle)
+        try:
+            self.transform = wrapper_transform(block.get("vec_env_wrapper"))
+        except (TypeError, ValueError) as e:
+            raise ModelFolderError(f"{where}: vec_env_wrapper: {e}") from None
+        n_in = settings.obs_dim
+        if self.transform is not None:
+            n_in = self.transform(np.zeros((1, n_in), np.float32)).shape[1]
+        check_layers(self.layers, f"{zp}", n_in=n_in,
+                     n_out=levels if levels else settings.act_dim)
+        self.norm = _obs_normalizer(run["norm_dir"], trust_pickle, d)
+        if self.norm is not None and (self.norm.mean.shape != (n_in,)
+                                      or self.norm.var.shape != (n_in,)):
+            raise ModelFolderError(f"{run['norm_dir']}: observation statistics of shape "
+                                   f"{self.norm.mean.shape}, but the network takes {n_in} "
+                                   f"inputs")
         norm_cfg = block.get("normalize")
         wants = bool(norm_cfg) and (not isinstance(norm_cfg, dict) or norm_cfg.get("norm_obs", True))
         if wants and self.norm is None:
-            raise FileNotFoundError(f"{d}: the run normalised its observations (config.yaml "
+            raise FileNotFoundError(f"{d}: the run normalised its observations ({where.name} "
                                     f"'normalize'), but vecnormalize.npz is missing")
         self.name, self.algo, self.folder = f"{algo}", algo, d
         self.env_id = env_id
         # a categorical policy acts with the levels' values on the continuous-action env (the
         # same plant steps, bit for bit), so it runs wherever a continuous policy runs
-        self.env_kwargs = {k: v for k, v in (block.get("env_kwargs") or {}).items()
-                           if k != "action_levels"}
-        meta_p = d / "meta.json"
-        meta = json.loads(meta_p.read_text()) if meta_p.is_file() else {}
+        self.env_kwargs = {k: v for k, v in env_kwargs.items() if k != "action_levels"}
         self.meta = meta
-        self.description = (f"{meta.get('num_timesteps', '?')} steps, "
-                            f"{meta.get('wall_seconds_total', float('nan')) / 60:.1f} min")
+        steps = meta.get("num_timesteps", "?")
+        wall = meta.get("wall_seconds_total")
+        wall = float(wall) if isinstance(wall, (int, float)) else float("nan")
+        self.description = f"{steps} steps, {wall / 60:.1f} min" + run.get("note", "")
 
     def forward(self, obs: np.ndarray) -> np.ndarray:
         """Deterministic actions of a batch of raw observations (n, obs_dim)."""
@@ -253,6 +290,80 @@ class SB3Policy(Policy):
 
     def batch(self, n: int) -> _SB3Batch:
         return _SB3Batch(self, n)
+
+
+def _sb3_run(d: Path) -> dict[str, Any]:
+    """Where an SB3 run folder keeps what :class:`SB3Policy` reads, checked: the layout of
+    :mod:`agents.train` (``model.zip``, ``config.yaml``, ``vecnormalize.npz``) or of RL Zoo
+    (``best_model.zip`` or ``<env_id>.zip``; ``<env_id>/config.yml``, ``<env_id>/args.yml`` and
+    ``<env_id>/vecnormalize.pkl``). Every file is read as data (:mod:`.folder`)."""
+    from .folder import ModelFolderError, parse_literal, read_meta, read_yaml
+
+    zoo = _zoo_params(d)
+    if zoo is None:
+        zp = d / "model.zip"
+        if not zp.is_file():
+            raise FileNotFoundError(f"{zp} is missing: not a trained SB3 run folder")
+        cfg_p = d / "config.yaml"
+        if not cfg_p.is_file():
+            raise FileNotFoundError(f"{cfg_p} is missing: the policy's env and architecture "
+                                    f"are read from the run's config.yaml (agents.train writes "
+                                    f"it)")
+        rec = read_yaml(cfg_p, ModelFolderError)
+        if not isinstance(rec, dict):
+            raise ModelFolderError(f"{cfg_p}: a mapping expected, got {type(rec).__name__}")
+        try:
+            algo, env_id = rec["algo"], rec["env_id"]
+        except KeyError as e:
+            raise ModelFolderError(f"{cfg_p}: no {e.args[0]!r} entry") from None
+        if not isinstance(env_id, str) or not isinstance(rec.get(env_id), dict):
+            raise ModelFolderError(f"{cfg_p}: no block for its env_id {env_id!r}: not a "
+                                   f"config.yaml of agents.train")
+        return {"algo": algo, "env_id": env_id, "block": rec[env_id], "zip": zp,
+                "where": cfg_p, "norm_dir": d, "meta": read_meta(d), "task": rec.get("task")}
+    params, args, cfg = zoo
+    env_id, algo = args.get("env"), args.get("algo")
+    zips = [d / "best_model.zip", d / f"{env_id}.zip"]
+    zp = next((z for z in zips if z.is_file()), None)
+    if zp is None:
+        raise FileNotFoundError(f"{d}: an RL Zoo run folder without its model (neither "
+                                f"best_model.zip nor {env_id}.zip)")
+    kw = args.get("env_kwargs") or {}
+    hp = {k: parse_literal(v, f"{params / 'config.yml'}: {k}") for k, v in cfg.items()}
+    for k in ("env_wrapper", "frame_stack", "vec_env_wrapper"):
+        if hp.get(k):
+            raise ModelFolderError(f"{params / 'config.yml'}: {k} {hp[k]!r} is not supported "
+                                   f"(the policy acts on the env's own observation)")
+    if hp.get("env_kwargs"):
+        kw = {**parse_literal(hp["env_kwargs"], "env_kwargs"), **kw}
+    block = {"env_kwargs": kw, "policy_kwargs": hp.get("policy_kwargs") or {},
+             "normalize": hp.get("normalize")}
+    return {"algo": algo, "env_id": env_id, "block": block, "zip": zp,
+            "where": params / "args.yml", "norm_dir": params, "meta": read_meta(d),
+            "note": f" (RL Zoo run, {zp.name})"}
+
+
+def _zoo_params(d: Path) -> tuple[Path, dict[str, Any], dict[str, Any]] | None:
+    """``(params folder, args, hyperparameters)`` of an RL Zoo run folder ``d`` (its
+    ``<env_id>/args.yml`` and ``config.yml``), or None when ``d`` is not one."""
+    from .folder import ModelFolderError, read_yaml
+
+    if (d / "model.zip").is_file():
+        return None
+    found = sorted(p.parent for p in d.glob("*/args.yml") if (p.parent / "config.yml").is_file())
+    if not found:
+        return None
+    if len(found) > 1:
+        raise ModelFolderError(f"{d}: several RL Zoo parameter folders ({', '.join(p.name for p in found)}); "
+                               f"pass a folder of one run")
+    params = found[0]
+    args, cfg = (read_yaml(params / f, ModelFolderError) for f in ("args.yml", "config.yml"))
+    if not isinstance(args, dict) or not isinstance(cfg, dict):
+        raise ModelFolderError(f"{params}: args.yml and config.yml must be mappings")
+    if args.get("env") != params.name:
+        raise ModelFolderError(f"{params / 'args.yml'}: env {args.get('env')!r:.80}, but the "
+                               f"folder is {params.name!r}: not an RL Zoo run as it was saved")
+    return params, args, cfg
 
 
 class PlannerPolicy(Policy):
@@ -285,6 +396,11 @@ class ControllerPolicy(Policy):
         return Batch(self.factory, n)
 
 
+def _num(v: Any, default: float) -> float:
+    """A number of a training record (``meta.json``), or ``default``."""
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else default
+
+
 class _QBatch:
     def __init__(self, pol: "QPolicy", n: int):
         self.pol = pol
@@ -302,50 +418,58 @@ class QPolicy(Policy):
     ``best_q.pt``; loading reads data only)."""
 
     def __init__(self, folder: str | Path, weights: str = "best_q.pt"):
-        import torch
-
-        from .qpolicy import q_net
-
-        from .folder import read_model_json
+        from .folder import (MAX_DEPTH, MAX_HIDDEN, ModelFolderError, check_array, check_float,
+                             check_int, check_layers, folder_file, layer_shapes, load_weights,
+                             read_meta, read_model_json)
+        from .qpolicy import obs_features, q_net
 
         d = Path(folder)
         mj, model = read_model_json(d, "agents.fqi")
         if model.get("kind") != "fqi":
-            raise ValueError(f"{mj}: kind {model.get('kind')!r}, expected 'fqi'")
-        wf = d / weights
+            raise ModelFolderError(f"{mj}: kind {model.get('kind')!r}, expected 'fqi'")
+        self.env_id, self.env_kwargs, settings = model_env(model, mj, d)
+        wf = folder_file(d, weights, f"{mj}: weights")
         if not wf.is_file():
             raise FileNotFoundError(f"{wf} is missing: the run has no finished round")
-        self.levels = np.asarray(model["levels"], np.float32).astype(np.float64)
-        state = torch.load(wf, weights_only=True, map_location="cpu")
-        net = q_net(int(model["hidden"]), self.levels.size, int(model.get("depth", 3)))
+        levels = model.get("levels")
+        if not isinstance(levels, list) or not 2 <= len(levels) <= MAX_LEVELS:
+            raise ModelFolderError(f"{mj}: levels must be a list of 2 to {MAX_LEVELS} actions, "
+                                   f"got {str(levels)[:80]}")
+        self.levels = np.asarray(check_array(levels, f"{mj}: levels", (None,), 1.0),
+                                 np.float32).astype(np.float64)
+        hidden = check_int(model.get("hidden"), f"{mj}: hidden", 1, MAX_HIDDEN)
+        depth = check_int(model.get("depth", 3), f"{mj}: depth", 1, MAX_DEPTH)
+        if "gamma" in model:
+            check_float(model["gamma"], f"{mj}: gamma", 0.0, 1.0, open_low=True)
+        state = load_weights(wf, str(wf))
+        want = [(hidden, 4)] + [(hidden, hidden)] * (depth - 1) + [(self.levels.size, hidden)]
+        have = layer_shapes(state, "", str(wf))
+        if have != want or len(state) != 2 * len(want):
+            raise ModelFolderError(f"{wf} does not fit the network of {mj}: layers (out, in) "
+                                   f"{have}, the model declares {want}")
+        net = q_net(hidden, self.levels.size, depth)
         try:
             net.load_state_dict(state)
         except RuntimeError as e:
-            raise ValueError(f"{wf} does not fit the network of {mj}: {e}") from None
+            raise ModelFolderError(f"{wf} does not fit the network of {mj}: "
+                                   f"{' '.join(str(e).split())[:200]}") from None
         self.net = net.eval()
         self.layers = torch_layers(net)
-        from .qpolicy import obs_features
-
+        check_layers(self.layers, str(wf), n_in=4, n_out=self.levels.size)
         #: the observation's columns of the section state (r max; those of an apex model in
         #: its ``model.json``)
-        self.cols = [int(c) for c in model.get("section_columns", SECTION_IDX)]
-        if len(self.cols) != 4 or not all(0 <= c < 5 for c in self.cols):
-            raise ValueError(f"{mj}: section_columns must be 4 state columns in 0..4, got "
-                             f"{model.get('section_columns')!r}")
+        self.cols = section_columns_of(model, mj, settings)
         #: the observation -> the net's input (its section columns), as ``SB3Policy.transform``
         self.transform = functools.partial(obs_features, cols=self.cols)
         self.model, self.folder = model, d
         self.name = "fqi"
-        self.env_id = model["env_id"]
-        self.env_kwargs = dict(model.get("env_kwargs") or {})
-        meta_p = d / "meta.json"
-        self.meta = json.loads(meta_p.read_text()) if meta_p.is_file() else {}
-        rounds = self.meta.get("rounds", [])
-        best = max(rounds, key=lambda r: r.get("eval", -np.inf)) if rounds else {}
+        self.meta = read_meta(d)
+        rounds = [r for r in self.meta.get("rounds", []) if isinstance(r, dict)]
+        best = max(rounds, key=lambda r: _num(r.get("eval"), -np.inf)) if rounds else {}
         self.description = (
             f"greedy on a fitted Q of the section state ({self.levels.size} levels), round "
             f"{best.get('round', '?')} of {len(rounds)}, "
-            f"{self.meta.get('wall_seconds_total', float('nan')) / 60:.1f} min")
+            f"{_num(self.meta.get('wall_seconds_total'), float('nan')) / 60:.1f} min")
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """``Q(x, a)`` of a batch of observations, (n, levels), row by row in float64."""
@@ -370,22 +494,26 @@ class TablePolicy(Policy):
         from .lookahead import FVIController
         from .folder import read_model_json
 
+        from .folder import MAX_LEVELS, ModelFolderError, check_float, folder_file, read_meta
+
         d = Path(folder)
         mj, model = read_model_json(d, "agents.tabulate")
         if model.get("kind") != "table":
-            raise ValueError(f"{mj}: kind {model.get('kind')!r}, expected 'table'")
-        self.table = BeatTable.load(d / model.get("table", TABLE_FILE))
-        self.hold_q = float(model.get("hold_q", 1.0))
+            raise ModelFolderError(f"{mj}: kind {model.get('kind')!r}, expected 'table'")
+        self.env_id, self.env_kwargs, _ = model_env(model, mj, d, "LCEBalloonJumpCycle-v0")
+        self.hold_q = check_float(model.get("hold_q", 1.0), f"{mj}: hold_q", 0.0, 1e6)
         sn = model.get("sensor_noise")
-        self.sensor_noise = None if sn is None else float(sn)
+        self.sensor_noise = None if sn is None else check_float(sn, f"{mj}: sensor_noise",
+                                                                0.0, 1.0)
         self._fvi = FVIController.load(d, hold_q=self.hold_q)
+        self.table = BeatTable.load(folder_file(d, model.get("table", TABLE_FILE), f"{mj}: table"),
+                                    n_candidates=self._fvi.cands.size)
+        if self.table.n_candidates > MAX_LEVELS:  # pragma: no cover - load refuses it first
+            raise ModelFolderError(f"{mj}: too many candidates")
         self.controller = self.batch(1)
         self.model, self.folder = model, d
         self.name = "table"
-        self.env_id = model.get("env_id", "LCEBalloonJumpCycle-v0")
-        self.env_kwargs = dict(model.get("env_kwargs", {}))
-        meta_p = d / "meta.json"
-        self.meta = json.loads(meta_p.read_text()) if meta_p.is_file() else {}
+        self.meta = read_meta(d)
         hold = ("the section LQR" if self._fvi.K.ndim == 1 else
                 f"the constant a = {self._fvi.hold_action:g} (a stable period-{len(self._fvi.K)} "
                 f"orbit)")
@@ -450,10 +578,17 @@ def check_env(policy: Policy, env: Any) -> None:
 
 def load_policy(path: str | Path, *, trust_pickle: bool = False) -> Policy:
     """The controller saved in ``path``, or the shipped one of that name
-    (:func:`shipped_models`): an :mod:`agents.train` run folder (SB3 PPO/SAC), an
+    (:func:`shipped_models`): an :mod:`agents.train` run folder (SB3 PPO/SAC), an RL Zoo run
+    folder (``best_model.zip`` or ``<env_id>.zip`` with ``<env_id>/config.yml``), an
     :mod:`agents.fqi` folder (a fitted Q, a policy), an :mod:`agents.tabulate` folder (a table
-    of the beat, a policy) or an :mod:`agents.fvi` folder (a planner). Raises
-    ``FileNotFoundError`` naming what is missing."""
+    of the beat, a policy) or an :mod:`agents.fvi` folder (a planner).
+
+    Every file is read as untrusted data (:mod:`lce_jump_env.control.folder`): a folder whose
+    contents cannot be used raises a :class:`~lce_jump_env.control.folder.ModelFolderError`
+    (a ``ValueError``) with a one-line message; a missing file a ``FileNotFoundError``; a
+    pickle without ``trust_pickle`` a ``PermissionError``."""
+    from .folder import ModelFolderError
+
     d = Path(path)
     if not d.exists() and len(d.parts) == 1 and (MODELS / d).is_dir():
         d = MODELS / d
@@ -463,29 +598,45 @@ def load_policy(path: str | Path, *, trust_pickle: bool = False) -> Policy:
                                 f"shipped one: {', '.join(shipped_models())}")
     if d.is_file():
         d = d.parent
-    if (d / "model.zip").is_file():
+    try:
+        return _load(d, trust_pickle)
+    except (ModelFolderError, OSError):
+        raise
+    except Exception as e:  # whatever else a crafted folder provokes: one line, no traceback
+        msg = " ".join(str(e).split())[:200]
+        raise ModelFolderError(f"{d}: not a usable model folder ({type(e).__name__}: {msg}); "
+                               f"use a folder written by this package's scripts") from None
+
+
+def _load(d: Path, trust_pickle: bool) -> Policy:
+    if (d / "model.zip").is_file() or _zoo_params(d) is not None:
         return SB3Policy(d, trust_pickle=trust_pickle)
     if (d / "model.json").is_file():
         from .lookahead import FVIController
 
-        from .folder import read_model_json
+        from .folder import ModelFolderError, read_meta, read_model_json
 
-        _, model = read_model_json(d, "agents.fvi")
+        mj, model = read_model_json(d, "agents.fvi")
         if model.get("kind") == "fqi":  # a fitted Q: a policy that acts from the observation
             return QPolicy(d)
         if model.get("kind") == "table":  # fvi's lookahead through a table: a policy
             return TablePolicy(d)
-        env_id = model.get("env_id", "LCEBalloonJumpCycle-v0")
-        FVIController.load(d)  # fail here, not at the first episode
-        meta = json.loads((d / "meta.json").read_text()) if (d / "meta.json").is_file() else {}
+        if model.get("kind", "fvi") != "fvi":
+            raise ModelFolderError(f"{mj}: kind {model.get('kind')!r:.40}, expected 'fqi', "
+                                   f"'table' or none (an fvi model)")
+        fv = FVIController.load(d)  # fail here, not at the first episode
+        env_id, env_kwargs = fv.env_id, fv.env_kwargs
+        meta = read_meta(d)
         # the round of best_value.pt: the last of the best evaluations (agents.fvi saves on >=)
-        best = max(meta.get("rounds", [{}]),
-                   key=lambda r: (r.get("eval_success", -1), r.get("round", -1)))
-        desc = (f"one-step lookahead ({model.get('n_candidates', '?')} actions x 1 beat on the "
+        rounds = [r for r in meta.get("rounds", [{}]) if isinstance(r, dict)] or [{}]
+        best = max(rounds, key=lambda r: (_num(r.get("eval_success"), -1),
+                                          _num(r.get("round"), -1)))
+        desc = (f"one-step lookahead ({fv.cands.size} actions x 1 beat on the "
                 f"simulator) on a value from fitted value iteration, round "
                 f"{best.get('round', '?')} of {len(meta.get('rounds', []))}, "
-                f"{meta.get('wall_seconds_total', float('nan')) / 60:.1f} min")
-        return PlannerPolicy("fvi", env_id, dict(model.get("env_kwargs", {})),
+                f"{_num(meta.get('wall_seconds_total'), float('nan')) / 60:.1f} min")
+        return PlannerPolicy("fvi", env_id, dict(env_kwargs),
                              lambda n: FVIController.load(d), desc)
     raise FileNotFoundError(f"{d}: neither model.zip (agents.train) nor model.json (agents.fvi) "
-                            f"is there")
+                            f"is there, nor an RL Zoo run (best_model.zip or <env_id>.zip with "
+                            f"<env_id>/config.yml and args.yml)")
