@@ -46,7 +46,7 @@ from lce_jump_env.distributed import DistributedError, maybe_ray, ray_address
 
 from .lib.episodes import hold_steps_for, run_episodes
 from lce_jump_env.control.policies import Policy, load_policy
-from .lib.registry import (CACHE_VERSION, CONDITIONS, CONTROLLERS, DEFAULT_TASKS, EVAL_SEED,
+from .lib.registry import (CACHE_VERSION, CANNOT_LOAD, CONDITIONS, CONTROLLERS, DEFAULT_TASKS, EVAL_SEED,
                            MODELS_OF, PLANNER_ROBUSTNESS, PLANNERS, TASKS, ConstantPolicy,
                            controller_for, env_of, model_folders, task_spec, tune)
 from .lib.report import compare, goals, training_lines, write_outputs
@@ -233,6 +233,9 @@ def main(argv: list[str] | None = None) -> int:
                     cr = {"setting": setting, "league": league, "cells": {}}
                     tr["controllers"][name] = cr
                     if pol is None:
+                        if setting.startswith(CANNOT_LOAD):
+                            print(f"benchmark: {name} on {task} skipped: {setting}",
+                                  file=sys.stderr)
                         continue
                     sd = pseeds if name == "mpc" else seeds
                     for cond in args.conditions:

@@ -68,8 +68,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         policy = load_policy(d, trust_pickle=args.trust_pickle)
         check_spaces(policy)
-    except (OSError, ValueError) as e:
-        print(f"error: {e}", file=sys.stderr)
+    except (OSError, ValueError) as e:  # ModelFolderError (a ValueError): one line
+        print(f"error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2
     env_id, env_kwargs = policy.env_id, policy.env_kwargs
     n = args.episodes

@@ -257,6 +257,11 @@ def model_folders(models: Path, task: str) -> dict[str, Path]:
     return out
 
 
+#: how the reason of a model folder that does not load begins (the benchmark reports it and
+#: goes on without that controller)
+CANNOT_LOAD = "cannot load"
+
+
 def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path
                    ) -> tuple[Policy | None, str, str]:
     """``(policy or None, setting or reason, fingerprint)`` of controller ``name`` on ``task``."""
@@ -328,8 +333,11 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path
         from lce_jump_env.control.lookahead import FVIController
 
         d = own.get("fvi", alias.get("fvi"))
-        base = load_policy(d)
-        fv = FVIController.load(d)
+        try:
+            base = load_policy(d)
+            fv = FVIController.load(d)
+        except (OSError, ValueError) as e:  # a bad folder is reported and skipped
+            return None, f"{CANNOT_LOAD} {d}: {' '.join(str(e).split())}", ""
         if fv.K.ndim == 1:
             s = (f"{base.description}; the section LQR where the sensed q < {FVI_HOLD_Q:g} "
                  f"(K = [{', '.join(f'{k:.0f}' for k in fv.K)}])")
@@ -347,8 +355,8 @@ def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path
         return None, f"not trained ({models}/{name}_{task} missing)", ""
     try:
         pol = load_policy(d)
-    except (OSError, ValueError) as e:
-        return None, f"cannot load {d}: {e}", ""
+    except (OSError, ValueError) as e:  # a bad folder is reported and skipped
+        return None, f"{CANNOT_LOAD} {d}: {' '.join(str(e).split())}", ""
     if (pol.env_id != base_env
             or evaluation_kwargs(pol.env_kwargs) != evaluation_kwargs(base_kw)):
         return None, (f"{d} was trained on {pol.env_id} {pol.env_kwargs}, not this task's "

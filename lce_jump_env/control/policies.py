@@ -188,12 +188,6 @@ class SB3Policy(Policy):
                 raise ModelFolderError(f"{where}: {key} {run[key]!r}, but {env_id} with "
                                        f"{env_kwargs} is the {have!r} task: the config was "
                                        f"edited; use the folder as it was trained")
-        meta = run["meta"]
-        for key, have in (("env_id", env_id), ("algo", algo)):
-            if key in meta and meta[key] != have:
-                raise ModelFolderError(f"{where} names {key} {have!r}, but the run's meta.json "
-                                       f"{meta[key]!r}: the folder was edited after training; "
-                                       f"use the folder as it was trained")
         with open_zip(zp, str(zp), MAX_ARCHIVE_BYTES, "SB3 model") as z:
             try:
                 raw = z.read("policy.pth")
@@ -253,8 +247,21 @@ class SB3Policy(Policy):
         n_in = settings.obs_dim
         if self.transform is not None:
             n_in = self.transform(np.zeros((1, n_in), np.float32)).shape[1]
-        check_layers(self.layers, f"{zp}", n_in=n_in,
-                     n_out=levels if levels else settings.act_dim)
+        check_layers(self.layers, f"{zp}")
+        have = (self.layers[0][0].shape[1], self.layers[-1][0].shape[0])
+        want = (n_in, levels if levels else settings.act_dim)
+        if have != want:
+            raise ModelFolderError(f"{zp}: the network takes {have[0]} inputs and gives "
+                                   f"{have[1]} outputs, but {env_id} {env_kwargs or ''} observes "
+                                   f"{want[0]} values and takes {want[1]} "
+                                   f"{'levels' if levels else 'actions'}: the model was "
+                                   f"trained on another env")
+        meta = run["meta"]
+        for key, val in (("env_id", env_id), ("algo", algo)):
+            if key in meta and meta[key] != val:
+                raise ModelFolderError(f"{where} names {key} {val!r}, but the run's meta.json "
+                                       f"{meta[key]!r}: the folder was edited after training; "
+                                       f"use the folder as it was trained")
         self.norm = _obs_normalizer(run["norm_dir"], trust_pickle, d)
         if self.norm is not None and (self.norm.mean.shape != (n_in,)
                                       or self.norm.var.shape != (n_in,)):
