@@ -296,6 +296,28 @@ def test_a_table_npz_that_demands_huge_memory_is_refused(tmp_path):
     assert time.perf_counter() - t0 < 8
 
 
+def test_nested_weights_archive_that_inflates_is_refused(tmp_path):
+    # model.zip itself is small, its policy.pth is a small zip that inflates to 80 MiB
+    inner = tmp_path / "inner.zip"
+    with zipfile.ZipFile(inner, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("archive/data.pkl", b"")
+    replace_member(inner, "archive/data/0", zeros=80 * 2**20)
+    d = copy("ppo_periodic", tmp_path)
+    replace_member(d / "model.zip", "policy.pth", inner.read_bytes())
+    with pytest.raises(ModelFolderError, match="policy.pth: its members would inflate to 80"):
+        load_policy(d)
+
+
+def test_an_object_array_in_an_npz_is_refused(tmp_path):
+    d = copy("ppo_periodic", tmp_path)
+    with np.load(d / "vecnormalize.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["obs_mean"] = np.array([object()] * arrays["obs_mean"].size, dtype=object)
+    np.savez(d / "vecnormalize.npz", **arrays)
+    with pytest.raises(ModelFolderError, match="obs_mean holds Python objects"):
+        load_policy(d)
+
+
 def test_every_shipped_archive_is_well_inside_its_bound():
     bounds = {"model.zip": F.MAX_ARCHIVE_BYTES, "vecnormalize.npz": F.MAX_STATS_BYTES,
               "table.npz": F.MAX_TABLE_BYTES, "best_q.pt": F.MAX_WEIGHTS_BYTES,
@@ -395,6 +417,18 @@ def test_tampered_fqi_values_are_refused(tmp_path, change, match):
         load_policy(d)
 
 
+@pytest.mark.parametrize("change, match", [
+    ({"hold_q": -1.0}, r"hold_q must be a finite number in \[0, 1e\+06\]"),
+    ({"sensor_noise": -0.1}, r"sensor_noise must be a finite number in \[0, 1\]"),
+    ({"n_candidates": 11}, "a table of 21 candidates, but its fvi model has 11"),
+])
+def test_tampered_table_values_are_refused(tmp_path, change, match):
+    d = copy("table_period1_apex", tmp_path)
+    edit_json(d / "model.json", **change)
+    with pytest.raises(ModelFolderError, match=match):
+        load_policy(d)
+
+
 @pytest.mark.parametrize("field, value, match", [
     ("clip_obs", -1.0, "clip_obs must be > 0"),
     ("epsilon", 0.0, "epsilon must be > 0"),
@@ -454,6 +488,13 @@ def test_nan_constants_in_model_json_are_refused(tmp_path):
     text = (d / "model.json").read_text()
     (d / "model.json").write_text(re.sub(r'"rho": [^,]+', '"rho": NaN', text))
     with pytest.raises(ModelFolderError, match="NaN is not a JSON number"):
+        load_policy(d)
+
+
+def test_deeply_nested_json_is_refused(tmp_path):
+    d = copy("fvi_period1_cycle", tmp_path)
+    (d / "model.json").write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(ModelFolderError, match="model.json is not valid JSON"):
         load_policy(d)
 
 

@@ -238,10 +238,9 @@ def parse_literal(text: Any, where: str) -> Any:
 # env ids and options
 # ----------------------------------------------------------------------------------------------
 def registered_ids() -> list[str]:
-    """The env ids this package registers (entry points in ``lce_jump_env.``)."""
+    """The env ids this package registers (entry points in ``lce_jump_env.``; the package's
+    ``__init__``, imported before this module, registers them)."""
     import gymnasium as gym
-
-    import lce_jump_env  # noqa: F401 - the registrations
 
     return sorted(k for k, s in gym.registry.items()
                   if isinstance(s.entry_point, str) and s.entry_point.startswith("lce_jump_env."))
