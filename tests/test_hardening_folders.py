@@ -374,6 +374,17 @@ def test_nan_in_a_value_or_q_net_is_refused(tmp_path, name, file, key):
         load_policy(d)
 
 
+def test_nan_in_a_sac_actor_is_refused(tmp_path):
+    d = copy("sac_periodic", tmp_path)
+
+    def poison(s):
+        s["actor.latent_pi.0.weight"][0, 0] = float("inf")
+
+    edit_policy_pth(d / "model.zip", poison)
+    with pytest.raises(ModelFolderError, match="layer 0 holds weights that are not finite"):
+        load_policy(d)
+
+
 def test_nan_in_logits_is_refused(tmp_path):
     # a NaN logit made argmax take the first level, always
     d = copy("ppo_discrete_height_cycle", tmp_path)
@@ -629,6 +640,17 @@ def test_code_in_an_rl_zoo_hyperparameter_is_refused_not_run(tmp_path):
     with pytest.raises(ModelFolderError, match="is not plain data.*never evaluated"):
         load_policy(run, trust_pickle=True)
     assert not marker.exists()
+
+
+def test_an_rl_zoo_run_naming_a_payload_package_does_not_import_it(payload, tmp_path):
+    # RL Zoo's enjoy imports the args' gym_packages; the loader reads the env id only
+    _, marker = payload
+    run = _zoo_folder(tmp_path, "best_model.zip")
+    args = run / "LCEBalloonJumpCycle-v0" / "args.yml"
+    args.write_text(args.read_text().replace("- lce_jump_env", "- h3_payload"))
+    assert "h3_payload" in args.read_text()
+    assert load_policy(run, trust_pickle=True).env_id == "LCEBalloonJumpCycle-v0"
+    assert not marker.exists() and "h3_payload" not in sys.modules
 
 
 @pytest.mark.slow

@@ -305,7 +305,7 @@ def model_env(model: dict[str, Any], mj: Path, d: Path,
     """``(env_id, env_kwargs, settings)`` of a ``model.json``, checked: a registered env id of
     this package (no ``module:`` prefix), env options that make valid settings, and the same
     env id as the run's ``config.json`` and ``meta.json`` where they name one."""
-    env_id = check_env_id(model.get("env_id", default), f"{mj}: env_id")
+    env_id = check_env_id(model.get("env_id", default), str(mj))
     kw = model.get("env_kwargs") or {}
     settings = check_env_kwargs(env_id, kw, f"{mj}")
     cfg = read_json(d / "config.json") if (d / "config.json").is_file() else {}

@@ -180,7 +180,7 @@ class SB3Policy(Policy):
                                           run["where"])
         if algo not in ("ppo", "sac"):
             raise ModelFolderError(f"{where}: algo {algo!r} not supported (ppo or sac)")
-        check_env_id(env_id, f"{where}: env_id")
+        check_env_id(env_id, str(where))
         env_kwargs = block.get("env_kwargs") or {}
         settings = check_env_kwargs(env_id, env_kwargs, f"{where}")
         for key, have in (("task", settings.task.name),):
@@ -304,7 +304,7 @@ def _sb3_run(d: Path) -> dict[str, Any]:
     :mod:`agents.train` (``model.zip``, ``config.yaml``, ``vecnormalize.npz``) or of RL Zoo
     (``best_model.zip`` or ``<env_id>.zip``; ``<env_id>/config.yml``, ``<env_id>/args.yml`` and
     ``<env_id>/vecnormalize.pkl``). Every file is read as data (:mod:`.folder`)."""
-    from .folder import ModelFolderError, parse_literal, read_meta, read_yaml
+    from .folder import ModelFolderError, check_env_id, parse_literal, read_meta, read_yaml
 
     zoo = _zoo_params(d)
     if zoo is None:
@@ -323,13 +323,14 @@ def _sb3_run(d: Path) -> dict[str, Any]:
             algo, env_id = rec["algo"], rec["env_id"]
         except KeyError as e:
             raise ModelFolderError(f"{cfg_p}: no {e.args[0]!r} entry") from None
-        if not isinstance(env_id, str) or not isinstance(rec.get(env_id), dict):
+        check_env_id(env_id, str(cfg_p))  # before anything reads the id
+        if not isinstance(rec.get(env_id), dict):
             raise ModelFolderError(f"{cfg_p}: no block for its env_id {env_id!r}: not a "
                                    f"config.yaml of agents.train")
         return {"algo": algo, "env_id": env_id, "block": rec[env_id], "zip": zp,
                 "where": cfg_p, "norm_dir": d, "meta": read_meta(d), "task": rec.get("task")}
     params, args, cfg = zoo
-    env_id, algo = args.get("env"), args.get("algo")
+    env_id, algo = check_env_id(args.get("env"), str(params / "args.yml")), args.get("algo")
     zips = [d / "best_model.zip", d / f"{env_id}.zip"]
     zp = next((z for z in zips if z.is_file()), None)
     if zp is None:
