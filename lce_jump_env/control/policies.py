@@ -27,21 +27,20 @@ Loading reads data only: the network weights from the ``policy.pth`` inside ``mo
 ``torch.load(weights_only=True)`` and the architecture from the run's ``config.yaml``; the
 observation statistics from ``vecnormalize.npz``. SB3's own ``.zip`` loader unpickles parts of
 the file, and ``vecnormalize.pkl`` is a pickle: a pickle from someone else is code, so it is
-read only with ``trust_pickle=True``.
+read only with ``trust_pickle=True``. Every file of a folder is read through
+:mod:`lce_jump_env.control.folder`, which checks it as untrusted data (env ids, sizes, shapes,
+values, paths) and raises a one-line :class:`~lce_jump_env.control.folder.ModelFolderError`.
+An RL Zoo run folder (``best_model.zip`` or ``<env_id>.zip``, ``<env_id>/config.yml`` and
+``args.yml``) is read too; its hyperparameter strings are parsed as data, never evaluated.
 """
 
 from __future__ import annotations
 
 import functools
-import io
-import json
-import zipfile
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
-
-from lce_jump_env.plant import SECTION_IDX
 
 __all__ = ["Policy", "SB3Policy", "QPolicy", "TablePolicy", "PlannerPolicy", "ControllerPolicy",
            "load_policy", "shipped_models", "check_env", "CONDITION_OPTIONS", "MODELS",
@@ -172,7 +171,7 @@ class SB3Policy(Policy):
 
     def __init__(self, folder: str | Path, trust_pickle: bool = False):
         from .folder import (MAX_ARCHIVE_BYTES, ModelFolderError, check_env_id, check_env_kwargs,
-                             check_int, check_layers, load_weights, open_zip)
+                             check_int, check_layers, layer_shapes, load_weights, open_zip)
 
         d = Path(folder)
         run = _sb3_run(d)
@@ -183,11 +182,11 @@ class SB3Policy(Policy):
         check_env_id(env_id, str(where))
         env_kwargs = block.get("env_kwargs") or {}
         settings = check_env_kwargs(env_id, env_kwargs, f"{where}")
-        for key, have in (("task", settings.task.name),):
-            if key in run and run[key] is not None and run[key] != have:
-                raise ModelFolderError(f"{where}: {key} {run[key]!r}, but {env_id} with "
-                                       f"{env_kwargs} is the {have!r} task: the config was "
-                                       f"edited; use the folder as it was trained")
+        task = run.get("task")  # the config's record of the task it trained on
+        if task is not None and task != settings.task.name:
+            raise ModelFolderError(f"{where}: task {task!r}, but {env_id} with {env_kwargs} is "
+                                   f"the {settings.task.name!r} task: the config was edited; "
+                                   f"use the folder as it was trained")
         with open_zip(zp, str(zp), MAX_ARCHIVE_BYTES, "SB3 model") as z:
             try:
                 raw = z.read("policy.pth")
@@ -214,8 +213,6 @@ class SB3Policy(Policy):
         act = _ACT_NAMES[act_name]
         hid, out = (("mlp_extractor.policy_net.", "action_net.") if algo == "ppo"
                     else ("actor.latent_pi.", "actor.mu."))
-        from .folder import layer_shapes
-
         layer_shapes(state, hid, str(zp))  # every hidden weight with a bias that fits it
         try:
             hidden = torch_layers(None, state, hid, act)
@@ -646,5 +643,5 @@ def _load(d: Path, trust_pickle: bool) -> Policy:
         return PlannerPolicy("fvi", env_id, dict(env_kwargs),
                              lambda n: FVIController.load(d), desc)
     raise FileNotFoundError(f"{d}: neither model.zip (agents.train) nor model.json (agents.fvi) "
-                            f"is there, nor an RL Zoo run (best_model.zip or <env_id>.zip with "
-                            f"<env_id>/config.yml and args.yml)")
+                            "is there, nor an RL Zoo run (best_model.zip or <env_id>.zip with "
+                            "<env_id>/config.yml and args.yml)")
