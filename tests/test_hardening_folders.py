@@ -206,6 +206,18 @@ def test_alias_bomb_in_a_model_folder_config_is_refused_at_once(tmp_path):
     assert time.perf_counter() - t0 < 1.0
 
 
+def test_a_python_tag_in_a_model_folder_config_is_refused_not_run(tmp_path):
+    d = copy("ppo_periodic", tmp_path)
+    marker = tmp_path / "TAG_RAN"
+    (d / "config.yaml").write_text(
+        (d / "config.yaml").read_text() + f"x: !!python/object/apply:pathlib.Path.touch "
+        f"[!!python/object/apply:pathlib.Path [{str(marker)!r}]]\n")
+    with pytest.raises(ModelFolderError, match="config.yaml: not valid YAML: could not "
+                                               "determine a constructor"):
+        load_policy(d)
+    assert not marker.exists()
+
+
 def test_one_yaml_loader_for_every_yaml_the_project_reads():
     pattern = re.compile(r"yaml\.(safe_load|load|full_load|unsafe_load|load_all|safe_load_all)"
                          r"\s*\(|Loader\s*=")
