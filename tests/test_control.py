@@ -19,6 +19,20 @@ from lce_jump_env.control.policies import MODELS, check_env
 ROOT = Path(__file__).resolve().parent.parent
 
 
+def test_a_policy_names_its_env_by_the_registered_id():
+    """A model trained on an override of an id names the id that is that override."""
+    from lce_jump_env.control.policies import registered_env
+
+    assert registered_env("LCEBalloonJumpCycle-v0", {"decision": "apex"}) == (
+        "LCEBalloonJumpApex-v0", {})
+    assert registered_env("LCEBalloonJumpCycle-v0", {"decision": "apex", "obs_noise": 1e-3}) == (
+        "LCEBalloonJumpApex-v0", {"obs_noise": 1e-3})
+    assert registered_env("LCEBalloonJumpHold-v0", {"decision": "apex"}) == (
+        "LCEBalloonJumpApexHold-v0", {})
+    assert registered_env("LCEBalloonJump-v0", {}) == ("LCEBalloonJump-v0", {})
+    assert lce_jump_env.load_policy("fqi_height_apex").env_id == "LCEBalloonJumpHeightApex-v0"
+
+
 @pytest.mark.nojit
 def test_the_shipped_models_are_listed_and_found_by_name():
     names = lce_jump_env.shipped_models()
@@ -99,7 +113,7 @@ def test_the_wheel_holds_the_controllers_and_they_load_outside_the_repository(tm
                                            "NUMBA_CACHE_DIR": str(tmp_path / "numba")})
     assert run.returncode == 0, run.stderr
     lines = run.stdout.split("\n")
-    assert lines[0] == "table_period1_apex LCEBalloonJumpCycle-v0 {'decision': 'apex'} True"
+    assert lines[0] == "table_period1_apex LCEBalloonJumpApex-v0 {} True"
     assert lines[1].startswith("ppo_chaotic LCEBalloonJumpChaotic-v0") and lines[1].endswith("True")
 
 

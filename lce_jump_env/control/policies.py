@@ -43,7 +43,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 __all__ = ["Policy", "SB3Policy", "QPolicy", "TablePolicy", "PlannerPolicy", "ControllerPolicy",
-           "load_policy", "shipped_models", "check_env", "CONDITION_OPTIONS", "MODELS",
+           "load_policy", "shipped_models", "check_env", "registered_env", "CONDITION_OPTIONS", "MODELS",
            "ObsNormalizer", "mlp_forward"]
 
 #: the controllers shipped with the package (``load_policy(name)`` finds them by name)
@@ -606,13 +606,36 @@ def load_policy(path: str | Path, *, trust_pickle: bool = False) -> Policy:
     if d.is_file():
         d = d.parent
     try:
-        return _load(d, trust_pickle)
+        pol = _load(d, trust_pickle)
     except (ModelFolderError, OSError):
         raise
     except Exception as e:  # whatever else a crafted folder provokes: one line, no traceback
         msg = " ".join(str(e).split())[:200]
         raise ModelFolderError(f"{d}: not a usable model folder ({type(e).__name__}: {msg}); "
                                f"use a folder written by this package's scripts") from None
+    pol.env_id, pol.env_kwargs = registered_env(pol.env_id, pol.env_kwargs)
+    return pol
+
+
+def registered_env(env_id: str, env_kwargs: dict[str, Any]) -> tuple[str, dict[str, Any]]:
+    """The same env as ``gym.make(env_id, **env_kwargs)`` named by the registered id that
+    says most of it (``("LCEBalloonJumpCycle-v0", {"decision": "apex"})`` is
+    ``("LCEBalloonJumpApex-v0", {})``): the id with the most options among those the env has,
+    and the same episode length."""
+    import gymnasium as gym
+
+    from lce_jump_env.envs.variants import VARIANTS
+
+    have = {**(gym.spec(env_id).kwargs or {}), **env_kwargs}
+    steps = gym.spec(env_id).max_episode_steps
+    fits = [(len(kw), v) for v, (kw, n) in VARIANTS.items()
+            if n == steps and all(k in have and have[k] == x for k, x in kw.items())
+            and all(k in kw for k in (gym.spec(env_id).kwargs or {}))]
+    if not fits:
+        return env_id, dict(env_kwargs)
+    best = max(fits)[1]
+    kw = VARIANTS[best][0]
+    return best, {k: v for k, v in have.items() if k not in kw}
 
 
 def _load(d: Path, trust_pickle: bool) -> Policy:
