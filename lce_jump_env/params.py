@@ -204,13 +204,17 @@ def as_state(state0: Any | None) -> np.ndarray:
     return s
 
 
-def as_real_array(x: Any, name: str = "action") -> np.ndarray:
+def as_real_array(x: Any, name: str = "action", allow_bool: bool = True) -> np.ndarray:
     """``x`` as a float64 array, refusing what would convert wrongly or cryptically: strings
     (``np.asarray("0.5", float)`` parses them), complex numbers (NumPy drops the imaginary part
-    with only a warning) and other non-numbers."""
+    with only a warning) and other non-numbers; with ``allow_bool=False`` also booleans
+    (``True`` is not the action 1 or the level 1)."""
     if isinstance(x, (str, bytes)):
         raise TypeError(f"{name} must be numbers, got the string {x!r}")
     a = np.asarray(x)
+    if not allow_bool and a.dtype.kind == "b":
+        raise TypeError(f"{name} must be numbers, not booleans: got {x!r} (pass 1.0 or the "
+                        f"integer level 1)")
     if a.dtype.kind not in "biuf":
         if a.dtype.kind == "O":
             try:  # a list of arrays or of Python numbers mixed with NumPy ones

@@ -41,6 +41,8 @@ HIST_LEN = 96
 EV_ROWS = 64
 #: the longest period the running period detection looks for
 PERIOD_MAX = 16
+#: the time over which ``drift`` reaches its full size (the default episode; held after it)
+DRIFT_TIME = 400.0
 
 # Observation scaling: (value - centre) / scale for y, ydot, r, rdot, phi, lit, apex height.
 # Chosen from the attractors of I in [0.4, 0.6]: the scaled values stay within about [-2, 4].
@@ -149,12 +151,22 @@ class BalloonBatch:
         self.PB[:] = pa
         self.EV = np.zeros((n, EV_ROWS, K.N_EV_COLS))
         self.OBS = np.zeros((n, settings.obs_dim), dtype=np.float32)
-        # sensor: the noise on the observed state (physical units) and its generators
+        # sensor: the noise on the observed state and on every recorded apex height (physical
+        # units; HNOISE is aligned with the ring buffer HIST) and its generators
         self.NOISE = np.zeros((n, 5))
+        self.HNOISE = np.zeros((n, HIST_LEN))
+        self._nseen = np.zeros(n, dtype=np.int64)
         self.sensor_rngs: list[np.random.Generator | None] = [None] * n
         self._noisy = np.zeros(n, dtype=bool)
         self._kernel = K.batch_run_blocks if self.parallel else K.serial_run_blocks
         self._disturbed = settings.disturbed
+        # the plant's slow drift (the episode's plant parameters and the relative drift of the
+        # lamp's intensity and of the substrate's stiffness reached at DRIFT_TIME), and the
+        # late decisions of event_jitter
+        self.PLANT = self.PB.copy()
+        self.DRIFT = np.zeros((n, 2))
+        self._drifting = settings.drift > 0
+        self._jittered = settings.event_jitter > 0
         #: the ``info`` keys of the task's three reward terms, and whether it has ``is_success``
         self.term_names = settings.task.term_names
         self.has_success = settings.task.has_success
@@ -194,7 +206,11 @@ class BalloonBatch:
 
     def run(self) -> None:
         """Run the job in ``JOB`` (skip, step with ``A``, reset) of every env in one call."""
+        if self._drifting:
+            self._drift(self.JOB == K.STEP)
         self._kernel(self._IB, self._FB, self.EV, self.OBS, self._CF, self._icfg, HIST_LEN)
+        if self._jittered:
+            self._late(np.flatnonzero(self.JOB == K.STEP))
         if self._disturbed:
             self._sense()
 
@@ -202,27 +218,98 @@ class BalloonBatch:
         """Step row 0 of a batch of one under ``action`` (a 1-d float array of ``act_dim``
         entries) in one kernel call: the single env's step. False (nothing done) if an entry is
         not finite."""
+        if self._drifting:
+            if not np.isfinite(action).all():
+                return False
+            self._drift(np.ones(1, dtype=bool))
         if not K.step_row0(self._IB, self._FB, self.EV, self.OBS, self._CF, self._icfg,
                            HIST_LEN, action):
             return False
+        if self._jittered:
+            self._late(np.zeros(1, dtype=np.int64))
         if self._disturbed:
             self._sense()
         return True
 
+    def _drift(self, rows: np.ndarray) -> None:
+        """With ``drift``: set the lamp's nominal intensity and the substrate's stiffness of the
+        ``rows`` about to step to their drifted values at the row's time (a linear drift from
+        the episode's plant to ``1 + DRIFT`` of it over :data:`DRIFT_TIME`, then held)."""
+        f = np.minimum(np.maximum(self.T[rows], 0.0) / DRIFT_TIME, 1.0)
+        self.PB[rows, K.I_] = self.PLANT[rows, K.I_] * (1.0 + self.DRIFT[rows, 0] * f)
+        self.P[rows, K.E_] = self.PLANT[rows, K.E_] * (1.0 + self.DRIFT[rows, 1] * f)
+
+    def _late(self, rows: np.ndarray) -> None:
+        """With ``event_jitter``: the decision of each of ``rows`` (just stepped to an event:
+        a maximum of ``r`` or an apex) is taken a time ``U(0, event_jitter)`` after the exact
+        event, drawn from the row's sensor generator: the rows go on under the same action
+        for that time. The step's reward, its apexes and its duration include the delay."""
+        st = self.settings
+        job = self.JOB.copy()
+        cf = self._CF.copy()
+        icfg = self._icfg.copy()
+        icfg[K.I_DECISION] = K.DEC_FIXED
+        for k in rows:
+            if self.DIAG[k, K.D_STATUS] != K.OK:
+                continue
+            cf[K.C_DT] = self.sensor_rngs[k].uniform(0.0, st.event_jitter)
+            rew, terms, diag = float(self.REW[k]), self.TERMS[k].copy(), self.DIAG[k].copy()
+            self.JOB[:] = K.SKIP
+            self.JOB[k] = K.STEP
+            K.serial_run_blocks(self._IB, self._FB, self.EV, self.OBS, cf, icfg, HIST_LEN)
+            self.CNT[k, K.K_NSTEP] -= 1  # one decision, in two kernel calls
+            self.REW[k] += rew
+            self.TERMS[k] += terms
+            d = self.DIAG[k]
+            if d[K.D_NAPEX] == 0:  # no apex in the delay: the step's last apex stays
+                d[K.D_APEX], d[K.D_ERR] = diag[K.D_APEX], diag[K.D_ERR]
+            d[K.D_NAPEX] += diag[K.D_NAPEX]
+            d[K.D_DT] += diag[K.D_DT]
+        self.JOB[:] = job
+
     def _sense(self) -> None:
         """Disturb the observations of the envs just run: Gaussian noise of ``obs_noise``
-        observation scales on ``(y, ydot, r, rdot, phi)``, and ``phi`` read as 0 (its scaled
-        centre) when not observed. ``NOISE`` keeps the noise in physical units, so that a
-        planner reading the state sees what the sensor saw (:meth:`sensor_state`)."""
+        observation scales on ``(y, ydot, r, rdot, phi)`` and on every apex height as it is
+        recorded (the height sensor that measures ``y`` measures the apexes: each apex is read
+        once, and the observation's apex columns show those readings), and ``phi`` read as 0
+        (its scaled centre) when not observed. ``NOISE`` and ``HNOISE`` keep the noise in
+        physical units, so that a planner reading the state sees what the sensor saw
+        (:meth:`sensor_state`, :meth:`sensed_apexes`). The coating flag (a photodiode's switch)
+        stays exact."""
         st = self.settings
         ran = self.JOB != K.SKIP
-        for k in np.flatnonzero(ran & self._noisy):
-            z = self.sensor_rngs[k].standard_normal(5) * st.obs_noise
-            self.NOISE[k] = z * OBS_SCALE[:5]
-            o = self.OBS[k, :5].astype(np.float64) + z
-            self.OBS[k, :5] = np.clip(o, -OBS_CLIP, OBS_CLIP)
+        if st.obs_noise > 0:
+            n_obs = st.n_obs_apexes
+            c6, s6 = OBS_CENTER[6], OBS_SCALE[6]
+            for k in np.flatnonzero(ran & self._noisy):
+                rng = self.sensor_rngs[k]
+                z = rng.standard_normal(5) * st.obs_noise
+                self.NOISE[k] = z * OBS_SCALE[:5]
+                o = self.OBS[k, :5].astype(np.float64) + z
+                self.OBS[k, :5] = np.clip(o, -OBS_CLIP, OBS_CLIP)
+                # the apexes recorded since the last reading (a reset starts the count at 0)
+                nh = int(self.CNT[k, K.K_NHIST])
+                new = min(nh - int(self._nseen[k]), HIST_LEN)
+                if new > 0:
+                    idx = np.arange(nh - new, nh) % HIST_LEN
+                    self.HNOISE[k, idx] = rng.standard_normal(new) * (st.obs_noise * s6)
+                self._nseen[k] = nh
+                m = min(nh, n_obs)
+                if m:
+                    idx = (nh - 1 - np.arange(m)) % HIST_LEN
+                    v = (self.HIST[k, idx] + self.HNOISE[k, idx] - c6) / s6
+                    self.OBS[k, 6:6 + m] = np.clip(v, -OBS_CLIP, OBS_CLIP)
         if not st.observe_phi:
             self.OBS[ran, 4] = 0.0
+
+    def sensed_apexes(self, rows: Rows = None) -> np.ndarray:
+        """The newest recorded apex height of ``rows`` as the sensor read it (float64; the
+        truth on an env without ``obs_noise``; NaN before the first apex)."""
+        idx = self._index(rows)
+        nh = self.CNT[idx, K.K_NHIST]
+        j = (nh - 1) % HIST_LEN
+        h = self.HIST[idx, j] + self.HNOISE[idx, j]
+        return np.where(nh > 0, h, np.nan)
 
     def sensor_state(self, rows: Sequence[int] | np.ndarray | None = None) -> np.ndarray:
         """The state ``(y, ydot, r, rdot, phi)`` as the sensor reads it (float64): the true
@@ -242,16 +329,18 @@ class BalloonBatch:
 
         ``sensed=True`` gives a planner's view instead of the truth: the state as the sensor
         reads it (:meth:`sensor_state`, ``phi`` replaced by the caller's estimate ``phi`` when
-        it is not observed) and, with ``param_jitter``, the nominal parameters in place of the
-        plant's. On an undisturbed env both views are equal.
+        it is not observed), the apex history as the sensor read it, and, with ``param_jitter``
+        or ``drift``, the nominal parameters in place of the plant's. On an undisturbed env both views are
+        equal.
         """
         idx = np.arange(self.n) if rows is None else np.asarray(rows)
         snap = {k: getattr(self, k)[idx].copy() for k in STATE_ARRAYS}
         if sensed:
             snap["S"] = self.sensor_state(idx)
+            snap["HIST"] += self.HNOISE[idx]
             if phi is not None:
                 snap["S"][:, 4] = phi
-            if self.settings.param_jitter > 0:
+            if self.settings.param_jitter > 0 or self.settings.drift > 0:
                 nom = self.settings.params.as_array()
                 snap["P"][:] = nom
                 snap["PB"][:] = nom
@@ -265,14 +354,20 @@ class BalloonBatch:
             getattr(self, k)[rows] = snap[k][s]
 
     def set_start(self, k: int, state: np.ndarray, params: np.ndarray, warmup: float,
-                  sensor_rng: np.random.Generator | None = None) -> None:
-        """Stage env ``k`` for a reset (then set ``JOB[k] = RESET`` and :meth:`run`)."""
+                  sensor_rng: np.random.Generator | None = None,
+                  drift: np.ndarray | None = None) -> None:
+        """Stage env ``k`` for a reset (then set ``JOB[k] = RESET`` and :meth:`run`); ``drift``
+        the relative drift of ``(I, E)`` the episode reaches (``drift`` option)."""
         self.S[k] = state
         self.PB[k] = params
+        self.PLANT[k] = params
+        self.DRIFT[k] = 0.0 if drift is None else drift
         self.W[k] = warmup
         self.sensor_rngs[k] = sensor_rng
-        self._noisy[k] = sensor_rng is not None
+        self._noisy[k] = sensor_rng is not None and self.settings.obs_noise > 0
         self.NOISE[k] = 0.0
+        self.HNOISE[k] = 0.0
+        self._nseen[k] = 0
 
     def reset_failed(self, idx: Sequence[int] | np.ndarray) -> None:
         """Raise a clear error if the warm-up of a freshly reset env failed."""

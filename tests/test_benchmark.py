@@ -177,7 +177,8 @@ def test_obs_noise_disturbs_the_sensor_not_the_plant():
         np.testing.assert_array_equal(clean.unwrapped.state, noisy.unwrapped.state)
     d = np.array(d)
     assert 0.7e-3 < d.std() < 1.3e-3 and abs(d.mean()) < 3e-4
-    np.testing.assert_array_equal(o0[5:], o1[5:])  # lit flag and apex heights untouched
+    assert o0[5] == o1[5]  # the coating flag stays exact (a photodiode's switch)
+    assert (o0[6:] != o1[6:]).all()  # the apex heights come from the height sensor: noised
     # the planner's view: the true state plus the same noise, in physical units
     core = noisy.unwrapped.core
     from lce_jump_env.envs.env import OBS_SCALE

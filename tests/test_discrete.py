@@ -147,7 +147,7 @@ def test_float_level_arrays_take_the_checked_path():
                      action_levels=21)
     v.reset(seed=0)
     with pytest.raises(ValueError, match="integer levels"):
-        v.step(np.array([[0.5], [1.0]]))
+        v.step(np.array([0.5, 1.0]))  # the declared shape of a Discrete batch: (num_envs,)
 
 
 def test_evaluate_checks_a_categorical_policy(tmp_path):

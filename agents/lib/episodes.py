@@ -9,6 +9,11 @@ same episodes one ``gymnasium.make`` env at a time through the single-env protoc
 Past the episode's time limit the episode goes on for ``hold_steps`` more decisions under the
 same policy, which asks whether the orbit reached still holds after the limit (the return and
 the other metrics are of the episode proper).
+
+A policy (``needs_simulator = False``) is handed only what its sensors tell it of the step's
+``info`` (:func:`lce_jump_env.control.controllers.policy_info`: the time, the apexes of the
+step, the coating flag and the apex height as sensed); a planner keeps the env's full
+``info``. The outcomes are computed from the truth.
 """
 
 from __future__ import annotations
@@ -163,7 +168,8 @@ def run_episodes(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any
     own), e.g. the robustness options ``obs_noise``, ``observe_phi``, ``param_jitter``."""
     import gymnasium as gym
 
-    from lce_jump_env.control.controllers import row_info
+    from lce_jump_env.control.controllers import policy_infos, row_info
+    from lce_jump_env.plant import plant_of
 
     seeds = [int(s) for s in seeds]
     kw = _env_kwargs(policy, env_kwargs, base_kwargs)
@@ -182,7 +188,17 @@ def run_episodes(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any
             ctrl.attach(venv)
         ctrl.reset(sd)
         needs_info = getattr(ctrl, "needs_info", True)
-        infos = [row_info(info, i) for i in range(n)] if needs_info else None
+        plant = plant_of(venv)
+
+        def given(info: dict[str, Any]) -> list[dict[str, Any]] | None:
+            # a policy reads what its sensors tell it; a planner keeps the env's full info
+            if not needs_info:
+                return None
+            if policy.needs_simulator:
+                return [row_info(info, i) for i in range(n)]
+            return policy_infos(info, plant)
+
+        infos = given(info)
         rec = _Recorder(n, steps, int(hold_steps))
         for k in range(total):
             a = np.clip(np.asarray(ctrl.act_batch(obs, infos), np.float64).reshape(n, -1), -1, 1)
@@ -192,8 +208,7 @@ def run_episodes(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any
             rec.record(k, a.astype(np.float32), r, np.asarray(term, bool), succ,
                        _masked(info, "apex_height", n),
                        np.asarray(info.get("episode_n_apexes", np.zeros(n)), float))
-            if needs_info:
-                infos = [row_info(info, i) for i in range(n)]
+            infos = given(info)
             if progress is not None:
                 progress.update(n)
             if not rec.alive.any():
@@ -210,6 +225,8 @@ def run_single(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any] 
     ``policy.reset(seed, env)`` and ``policy.act(obs, info)``."""
     import gymnasium as gym
 
+    from lce_jump_env.control.controllers import policy_info
+
     kw = _env_kwargs(policy, env_kwargs, base_kwargs)
     env_id = env_id or policy.env_id
     steps = int(steps or gym.spec(env_id).max_episode_steps)
@@ -219,9 +236,16 @@ def run_single(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any] 
         env = gym.make(env_id, max_episode_steps=total, **kw)
         obs, info = env.reset(seed=int(s))
         policy.reset(seed=int(s), env=env.unwrapped)
+        core = env.unwrapped.core
+
+        def given(info: dict[str, Any]) -> dict[str, Any]:
+            if policy.needs_simulator:
+                return info
+            return policy_info(info, core.sensed_apexes([0])[0])
+
         rec = _Recorder(1, steps, int(hold_steps))
         for k in range(total):
-            a = np.clip(np.asarray(policy.act(obs, info), np.float64).reshape(1, -1), -1, 1)
+            a = np.clip(np.asarray(policy.act(obs, given(info)), np.float64).reshape(1, -1), -1, 1)
             obs, r, term, trunc, info = env.step(a[0].astype(np.float32))
             succ = np.array([bool(info["is_success"])]) if "is_success" in info else None
             apex = np.array([info.get("apex_height", math.nan)], float)

@@ -63,8 +63,9 @@ _BLIND_VAR = 1e6
 #: apex height
 _APEX_COLS = list(SECTION_COLUMNS["apex"][0])
 _OBS_APEX = 6
-#: the variance of the height read from the apex record (exact but for float32's rounding)
-_APEX_VAR = 1e-7 ** 2
+#: the observation scale of the apex height (the filter's variance of the sensed apex record is
+#: that of the env's sensor: ``(noise * _APEX_SCALE) ** 2``)
+_APEX_SCALE = float(OBS_SCALE[_OBS_APEX])
 #: the model variances on the apex section (y, r, rdot, phi): only phi is filtered. The apex's
 #: time comes from the bouncing, so r and rdot at the next apex are as rough as y (filtering
 #: them too cost 4 points at 1e-4 noise on 128 selection seeds); phi relaxes smoothly
@@ -220,8 +221,8 @@ class SectionFilter:
         self.noise = check_number("sensor_noise", noise, low=0)
         self.R = np.diag((max(self.noise, 1e-12) * OBS_SCALE[list(cols)]) ** 2)
         self.model_var = _MODEL_VAR
-        if list(cols) == _APEX_COLS:  # the height read from the apex record; phi filtered
-            self.R[0, 0] = _APEX_VAR
+        if list(cols) == _APEX_COLS:  # the height read from the (sensed) apex record
+            self.R[0, 0] = (max(self.noise, 1e-12) * _APEX_SCALE) ** 2
             self.model_var = _APEX_MODEL_VAR
         self.phi_prior = (float(phi_prior[0]), float(phi_prior[1]))
         self.reset(0)

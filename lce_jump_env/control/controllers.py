@@ -33,7 +33,7 @@ from .batch import Batch  # noqa: F401 - public here too
 from .section import SectionModel, section_model  # noqa: F401 - public here too
 
 __all__ = ["Constant", "RandomController", "DelayedFeedback", "ReturnMap", "fit_return_map",
-           "OGYController", "Batch", "rollout", "Episode", "collect_returns"]
+           "OGYController", "Batch", "rollout", "policy_info", "policy_infos", "POLICY_INFO_KEYS", "Episode", "collect_returns"]
 
 
 class Constant:
@@ -215,10 +215,37 @@ def row_info(info: dict[str, Any], i: int) -> dict[str, Any]:
     return out
 
 
+#: the ``info`` keys a policy may read (what its sensors and its own clock tell it): the time,
+#: the apexes of the step (an event trigger), the coating flag (a photodiode's switch) and the
+#: sensed ``apex_height``; the rest of the env's ``info`` (the true apex height, the reward
+#: terms, ``is_success``, the episode metrics, the contact, the plant's actual intensity) is
+#: ground truth, kept for the evaluation and the planners
+POLICY_INFO_KEYS = ("t", "n_apexes", "lit")
+
+
+def policy_info(info: dict[str, Any], sensed_apex: float) -> dict[str, Any]:
+    """What a policy is handed of one env's step ``info`` (a single env's dict): the keys of
+    :data:`POLICY_INFO_KEYS` and, in a step that reached an apex, ``apex_height`` as the sensor
+    read it (``sensed_apex``: :meth:`lce_jump_env.plant.BalloonBatch.sensed_apexes`, the truth
+    without ``obs_noise``)."""
+    out = {k: info[k] for k in POLICY_INFO_KEYS if k in info}
+    if "apex_height" in info:
+        out["apex_height"] = float(sensed_apex)
+    return out
+
+
+def policy_infos(info: dict[str, Any], plant: Any) -> list[dict[str, Any]]:
+    """:func:`policy_info` of every env of a vector env's ``info`` (``plant`` its batch)."""
+    h = plant.sensed_apexes()
+    return [policy_info(row_info(info, i), h[i]) for i in range(plant.n)]
+
+
 def rollout(env_id: str, controller: Any, seed: int, n: int, env_kwargs: dict[str, Any] | None = None,
             max_steps: int | None = None) -> list[Episode]:
     """Run one episode on each of ``n`` envs (seeds ``seed .. seed + n - 1``) under
-    ``controller`` (an object with ``reset(seeds)`` and ``act_batch(obs, infos)``)."""
+    ``controller`` (an object with ``reset(seeds)`` and ``act_batch(obs, infos)``). The
+    controller is handed :func:`policy_infos` (no ground truth), a planner (one with
+    ``attach``, which reads the simulator) the env's full info."""
     import gymnasium as gym
 
     spec = gym.spec(env_id)
@@ -230,7 +257,10 @@ def rollout(env_id: str, controller: Any, seed: int, n: int, env_kwargs: dict[st
     if hasattr(controller, "attach"):  # model-based controllers plan on the env's own core
         controller.attach(venv)
     controller.reset(seeds)
+    plant = plant_of(venv)
     infos = [row_info(info, i) for i in range(n)]
+    planner = hasattr(controller, "attach")
+    seen = infos if planner else policy_infos(info, plant)
     alive = np.ones(n, bool)
     H: list[list[float]] = [[] for _ in range(n)]
     HT: list[list[float]] = [[] for _ in range(n)]
@@ -239,9 +269,10 @@ def rollout(env_id: str, controller: Any, seed: int, n: int, env_kwargs: dict[st
     succ: list[bool | None] = [None] * n
     failed = np.zeros(n, bool)
     for _ in range(steps):
-        a = np.clip(controller.act_batch(obs, infos), -1, 1).reshape(n, -1)
+        a = np.clip(controller.act_batch(obs, seen), -1, 1).reshape(n, -1)
         obs, r, term, trunc, info = venv.step(a.astype(np.float32))
         infos = [row_info(info, i) for i in range(n)]
+        seen = infos if planner else policy_infos(info, plant)
         ret += np.where(alive, r, 0.0)
         A.append(a[:, 0].copy())
         T.append([inf.get("t", np.nan) for inf in infos])

@@ -48,6 +48,8 @@ class VecBatch:
         self.episode_k01 = bool(episode_k01)
         self.rngs: list[np.random.Generator | None] = [None] * n
         self.steps = np.zeros(n, dtype=np.int64)
+        #: the plants drawn at each env's last reset (``param_jitter``: until one beats)
+        self.draws = np.ones(n, dtype=np.int64)
         self.has_reset = np.zeros(n, dtype=bool)
         #: whether every env has been reset once (``has_reset.all()``)
         self.all_reset = False
@@ -88,8 +90,9 @@ class VecBatch:
         for i, opt in zip(idx, options):
             if self.rngs[i] is None:
                 self.rngs[i] = seeding.np_random(None)[0]
-            s, pa, w = self.settings.draw_start(self.rngs[i], opt, self.nominal[i])
-            core.set_start(i, s, pa, w, self.settings.sensor_rng(self.rngs[i]))
+            ep = self.settings.draw_episode(self.rngs[i], opt, self.nominal[i])
+            core.set_start(i, ep.state, ep.params, ep.warmup, ep.sensor_rng, ep.drift)
+            self.draws[i] = ep.draws
             core.JOB[i] = K.RESET
             self.steps[i] = 0
             self.has_reset[i] = True
@@ -105,13 +108,25 @@ class VecBatch:
                 return
         A[:] = self.check_actions(actions)
 
+    @property
+    def action_shape(self) -> tuple[int, ...]:
+        """The declared shape of a batch of actions: ``(num_envs, act_dim)``, or ``(num_envs,)``
+        for a ``Discrete`` action (``action_levels`` with one control)."""
+        st = self.settings
+        if st.action_levels and st.act_dim == 1:
+            return (self.num_envs,)
+        return (self.num_envs, st.act_dim)
+
     def check_actions(self, actions: Any) -> np.ndarray:
-        a = as_real_array(actions, "actions")
-        shape = (self.num_envs, self.settings.act_dim)
+        """The checked actions as the core's ``(num_envs, act_dim)`` rows: of the declared
+        shape (:attr:`action_shape`, nothing else is reshaped), finite, not booleans."""
+        a = as_real_array(actions, "actions", allow_bool=False)
+        shape = self.action_shape
         if a.shape != shape:
-            if a.size != shape[0] * shape[1]:
-                raise ValueError(f"actions must have shape {shape}, got {a.shape}")
-            a = a.reshape(shape)
+            raise ValueError(f"actions must have shape {shape} ({self.num_envs} envs x "
+                             f"{self.settings.act_dim} controls{', one level each' if len(shape) == 1 else ''}), "
+                             f"got {a.shape}; build them with the env's action_space")
+        a = a.reshape(self.num_envs, self.settings.act_dim)
         if not np.isfinite(a).all():
             bad = np.flatnonzero(~np.isfinite(a).all(axis=1)).tolist()
             raise ValueError(f"actions must be finite; envs {bad} got NaN or inf")

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, NamedTuple, Sequence
 
 import numpy as np
 from gymnasium import spaces
@@ -17,7 +17,7 @@ from ..params import DEFAULT_STATE0, PARAM_NAMES, BalloonParams, as_options, as_
 from ..plant import HIST_LEN, OBS_CLIP, PERIOD_MAX
 from .tasks import Task, make_task
 
-__all__ = ["EnvSettings", "CONTROLS", "DECISIONS", "ENV_RTOL", "ENV_ATOL", "START_NOISE_SCALE"]
+__all__ = ["EnvSettings", "Episode", "plant_beats", "check_warmup", "CONTROLS", "DECISIONS", "ENV_RTOL", "ENV_ATOL", "START_NOISE_SCALE"]
 
 CONTROLS = {"intensity": K.CTRL_INTENSITY, "painting_radius": K.CTRL_RADIUS, "both": K.CTRL_BOTH}
 DECISIONS = {"fixed": K.DEC_FIXED, "cycle": K.DEC_CYCLE, "apex": K.DEC_APEX}
@@ -32,6 +32,49 @@ STEP = K.STEP
 
 #: relative sizes of ``start_noise`` on ``(y, ydot, r, rdot, phi)`` (``rdot`` stays on the section)
 START_NOISE_SCALE = np.array([1.0, 1.0, 0.3, 0.0, 0.15])
+
+# The bounds of the options (one validator per meaning, applied on every path that sets it).
+#: a sensor noise as large as the observation's scale hides the state entirely
+OBS_NOISE_MAX = 1.0
+#: decisions and the longest decision, in time units: beyond 1e3 (about 300 beats) ``t + dt``
+#: loses the integrator's step in rounding
+TIME_MAX = 1e3
+#: the finest decision step (the contact lasts about 0.065)
+CONTROL_DT_MIN = 1e-3
+#: the warm-up (the chaotic task's is 500)
+WARMUP_MAX = 1e4
+#: integrator tolerances: tighter than 1e-14 is below float64's resolution of the state, looser
+#: than 1e-3 is no longer an integration of a chaotic flow
+TOL_MIN, TOL_MAX = 1e-14, 1e-3
+#: ``init_noise`` and ``start_noise`` (relative sizes): the default start and the orbit's
+#: section state stay physical within 0.1
+START_NOISE_MAX = 0.1
+#: a discrete action's levels (the planners use 21)
+LEVELS_MAX = 1001
+#: ``event_jitter`` (time units): below the shortest decision (``C_MIN_CYCLE``), so a late
+#: decision never passes the next event
+EVENT_JITTER_MAX = 0.5
+#: draws of a beating plant before ``param_jitter`` gives up
+MAX_PLANT_DRAWS = 100
+#: the check that a drawn plant beats: from its start, under its nominal light, a light
+#: switch in the last ``BEAT_WINDOW`` of ``BEAT_CHECK_TIME`` (a plant whose beating dies does so
+#: within about 12 time units of the start; a beat lasts 3.4)
+BEAT_CHECK_TIME, BEAT_WINDOW = 40.0, 10.0
+
+
+def _bounded(name: str, v: Any, low: float, high: float, *, strict: bool = False,
+             why: str = "") -> float:
+    """A number in ``[low, high]`` (``(low, high]`` with ``strict``): a ``ValueError`` naming
+    the option, its range and why otherwise."""
+    x = check_number(name, v, low=low, strict=strict)
+    if x > high:
+        raise ValueError(f"{name} must be <= {high:g}, got {v!r}" + (f" ({why})" if why else ""))
+    return x
+
+
+def check_warmup(v: Any, name: str = "warmup") -> float:
+    """The warm-up in time units, in ``[0, WARMUP_MAX]``."""
+    return _bounded(name, v, 0.0, WARMUP_MAX, why="the chaotic task settles in 500")
 
 
 def _pos(name: str, v: Any, *, strict: bool = True, allow_none: bool = False) -> float | None:
@@ -63,6 +106,35 @@ def _param_ranges(ranges: Mapping[str, Sequence[float]] | None) -> dict[str, tup
     return out
 
 
+class Episode(NamedTuple):
+    """What a reset draws (:meth:`EnvSettings.draw_episode`): the start state, the plant's
+    parameter array, the warm-up, how many plants were drawn, the drift of ``(I, E)`` reached
+    at the end (None: no drift) and the sensor's generator (None: none)."""
+
+    state: np.ndarray
+    params: np.ndarray
+    warmup: float
+    draws: int
+    drift: np.ndarray | None
+    sensor_rng: np.random.Generator | None
+
+
+def plant_beats(params: np.ndarray, state: np.ndarray, settings: "EnvSettings") -> bool:
+    """Whether the plant of ``params`` beats from ``state`` under its nominal light: a light
+    switch in the last :data:`BEAT_WINDOW` of :data:`BEAT_CHECK_TIME` (the beating of ``r`` and
+    ``phi`` does not depend on the jumping; about a millisecond at the env's tolerances)."""
+    from ..simulate import SimulationError, simulate
+
+    try:
+        tr = simulate(BalloonParams(*np.asarray(params).tolist()), BEAT_CHECK_TIME,
+                      state0=state, events_only=True, rtol=settings.rtol, atol=settings.atol)
+    except SimulationError:
+        return False
+    ev = tr.events
+    sw = ev[(ev[:, 0] == K.LIGHT_ON) | (ev[:, 0] == K.LIGHT_OFF), 1]
+    return bool(sw.size) and sw[-1] > BEAT_CHECK_TIME - BEAT_WINDOW
+
+
 @dataclass
 class EnvSettings:
     """The validated configuration of an env (shared by every env of a batch).
@@ -91,6 +163,8 @@ class EnvSettings:
     start_state: np.ndarray | None = None
     start_noise: float = 0.0
     action_levels: int = 0
+    event_jitter: float = 0.0
+    drift: float = 0.0
     cfg: np.ndarray = field(repr=False, default=None)
     icfg: np.ndarray = field(repr=False, default=None)
     task_array: np.ndarray = field(repr=False, default=None)
@@ -129,6 +203,8 @@ class EnvSettings:
         start_state: Sequence[float] | None = None,
         start_noise: float = 0.0,
         action_levels: int = 0,
+        event_jitter: float = 0.0,
+        drift: float = 0.0,
     ) -> "EnvSettings":
         t = make_task(task, task_kwargs)
         if control not in CONTROLS:
@@ -170,25 +246,52 @@ class EnvSettings:
         if jit > 0:  # both ends of the jitter must be physical for every parameter
             BalloonParams(*(p.as_array() * (1 - jit)).tolist())
             BalloonParams(*(p.as_array() * (1 + jit)).tolist())
+        dr = _pos("drift", drift, strict=False)
+        if dr >= 0.5:
+            raise ValueError(f"drift is the largest relative drift of the lamp's intensity and "
+                             f"the substrate's stiffness over an episode (0.02 = 2 %); it must "
+                             f"be < 0.5, got {drift!r}")
         s0 = None if start_state is None else as_state(start_state)
-        s_noise = _pos("start_noise", start_noise, strict=False)
+        s_noise = _bounded("start_noise", start_noise, 0.0, START_NOISE_MAX,
+                           why="a relative size; the orbit's section state stays physical "
+                               "within 0.1 (LCEBalloonJumpCapture-v0 uses 0.01)")
         if s_noise > 0 and s0 is None:
             raise ValueError("start_noise perturbs start_state: pass start_state too")
         levels = check_number("action_levels", action_levels, integer=True, low=0)
-        if levels == 1:
-            raise ValueError("action_levels must be 0 (a continuous Box action) or >= 2 (a "
-                             "Discrete action over that many evenly spaced levels of the band)")
+        if levels == 1 or levels > LEVELS_MAX:
+            raise ValueError(f"action_levels must be 0 (a continuous Box action) or in [2, "
+                             f"{LEVELS_MAX}] (a Discrete action over that many evenly spaced "
+                             f"levels of the band), got {action_levels!r}")
+        ej = _bounded("event_jitter", event_jitter, 0.0, EVENT_JITTER_MAX,
+                      why="time units after the event; the shortest decision lasts 0.5")
+        if ej > 0 and decision not in ("cycle", "apex"):
+            raise ValueError(f"event_jitter delays the decisions taken at events: it needs "
+                             f"decision='cycle' or 'apex', not {decision!r}")
         if t.lag >= HIST_LEN:
             raise ValueError(f"the task looks back {t.lag} returns; at most {HIST_LEN - 1} are kept")
         s = cls(
             task=t, control=control, decision=decision,
-            control_dt=_pos("control_dt", control_dt), params=p, param_ranges=ranges,
-            intensity_band=ib, radius_band=rb, init_noise=_pos("init_noise", init_noise, strict=False),
-            warmup=_pos("warmup", t.default_warmup if warmup is None else warmup, strict=False),
-            n_obs_apexes=int(n_obs_apexes), max_cycle_time=_pos("max_cycle_time", max_cycle_time),
-            rtol=_pos("rtol", rtol), atol=_pos("atol", atol),
-            obs_noise=_pos("obs_noise", obs_noise, strict=False), observe_phi=bool(observe_phi),
-            param_jitter=jit, start_state=s0, start_noise=s_noise, action_levels=levels)
+            control_dt=_bounded("control_dt", control_dt, CONTROL_DT_MIN, TIME_MAX,
+                                why="time units; an episode lasts 400"),
+            params=p, param_ranges=ranges,
+            intensity_band=ib, radius_band=rb,
+            init_noise=_bounded("init_noise", init_noise, 0.0, START_NOISE_MAX,
+                                why="the default start stays physical within 0.1; 0.01 is the "
+                                    "default"),
+            warmup=check_warmup(t.default_warmup if warmup is None else warmup),
+            n_obs_apexes=int(n_obs_apexes),
+            max_cycle_time=_bounded("max_cycle_time", max_cycle_time, 0.0, TIME_MAX,
+                                    strict=True, why="time units; a beat lasts 3.4"),
+            rtol=_bounded("rtol", rtol, TOL_MIN, TOL_MAX, why="the env's default is 1e-8"),
+            atol=_bounded("atol", atol, TOL_MIN, TOL_MAX, why="the env's default is 1e-8"),
+            obs_noise=_bounded("obs_noise", obs_noise, 0.0, OBS_NOISE_MAX,
+                               why="in observation scales; 1e-3 is a thousandth of the scale"),
+            observe_phi=bool(observe_phi),
+            param_jitter=jit, start_state=s0, start_noise=s_noise, action_levels=levels,
+            event_jitter=ej, drift=dr)
+        if dr > 0:  # both ends of the drift must keep the controls physical
+            for sign in (-1.0, 1.0):
+                s.check_nominal(p.replace(I=p.I * (1 + sign * dr), E=p.E * (1 + sign * dr)))
         s.cfg = np.zeros(K.N_CFG)
         s.cfg[K.C_DT] = s.control_dt
         s.cfg[K.C_MAX_CYCLE] = s.max_cycle_time
@@ -272,10 +375,13 @@ class EnvSettings:
 
         ``params`` (default the settings' nominal set) is randomised over ``param_ranges``
         (names in sorted order, one uniform draw each), then ``options["params"]`` set fields
-        exactly. The state is :data:`DEFAULT_STATE0` with ``(y, ydot, r, rdot)`` perturbed by
-        ``init_noise * U(-1, 1)``, or exactly ``options["state"]``. With ``param_jitter``, every
-        parameter is then multiplied by ``1 + param_jitter * U(-1, 1)`` (the plant differs from
-        the nominal model that controllers know).
+        exactly (checked as every nominal set is: :meth:`check_nominal`). The state is
+        :data:`DEFAULT_STATE0` with ``(y, ydot, r, rdot)`` perturbed by ``init_noise * U(-1,
+        1)``, or exactly ``options["state"]``, or ``start_state`` perturbed by ``start_noise``
+        (a draw that leaves the physical states, :func:`~lce_jump_env.params.as_state`, is
+        drawn again). With ``param_jitter``, every parameter is then multiplied by ``1 +
+        param_jitter * U(-1, 1)`` (the plant differs from the nominal model that controllers
+        know).
         """
         opts = as_options(options)
         unknown = sorted(set(opts) - {"state", "params", "warmup"})
@@ -293,6 +399,7 @@ class EnvSettings:
                 p = p.replace(**dict(over))
             else:
                 raise TypeError(f"options['params'] must be a mapping or BalloonParams, got {over!r}")
+            p = self.check_nominal(p)
         noise = rng.uniform(-1.0, 1.0, 4)
         if self.param_jitter > 0:  # the plant differs from the nominal model (mismatch)
             pa = p.as_array() * (1.0 + self.param_jitter * rng.uniform(-1.0, 1.0, len(PARAM_NAMES)))
@@ -302,14 +409,48 @@ class EnvSettings:
         elif self.start_state is not None:  # a given start, perturbed by start_noise
             s = self.start_state.copy()
             if self.start_noise > 0:
-                s += self.start_noise * START_NOISE_SCALE * rng.standard_normal(5)
-                s[0] = max(s[0], 0.0)
+                for _ in range(MAX_PLANT_DRAWS):
+                    s = self.start_state + (self.start_noise * START_NOISE_SCALE
+                                            * rng.standard_normal(5))
+                    s[0] = max(s[0], 0.0)
+                    try:
+                        as_state(s)
+                        break
+                    except ValueError:
+                        continue
+                else:
+                    raise ValueError(f"start_noise = {self.start_noise:g}: {MAX_PLANT_DRAWS} "
+                                     f"draws around start_state left the physical states; "
+                                     f"use a smaller start_noise")
         else:
             s = np.array(DEFAULT_STATE0, dtype=np.float64)
             s[:4] += self.init_noise * noise
-        w = self.warmup if opts.get("warmup") is None else _pos("options['warmup']", opts["warmup"],
-                                                                 strict=False)
+        w = self.warmup if opts.get("warmup") is None else check_warmup(opts["warmup"],
+                                                                         "options['warmup']")
         return s, p.as_array(), w
+
+    def draw_episode(self, rng: np.random.Generator, options: Mapping[str, Any] | None,
+                     params: BalloonParams | None = None) -> "Episode":
+        """Everything an episode draws from the env's generator ``rng``, in this order: the
+        start (:meth:`draw_start`; with ``param_jitter`` drawn again until the plant beats,
+        :func:`plant_beats`), the drift of the plant (``drift``) and the sensor's generator
+        (:meth:`sensor_rng`). Without these options nothing more is drawn than the start."""
+        s, pa, w = self.draw_start(rng, options, params)
+        draws = 1
+        if self.param_jitter > 0:
+            while not plant_beats(pa, s, self):
+                if draws >= MAX_PLANT_DRAWS:
+                    raise ValueError(
+                        f"param_jitter = {self.param_jitter:g}: none of {draws} plants drawn "
+                        f"around {dict(zip(PARAM_NAMES, (params or self.params)))} beats under "
+                        f"its nominal light; use a smaller param_jitter or nominal parameters "
+                        f"in the beating regime")
+                s, pa, w = self.draw_start(rng, options, params)
+                draws += 1
+        drift = None
+        if self.drift > 0:
+            drift = self.drift * rng.uniform(-1.0, 1.0, 2)
+        return Episode(s, pa, w, draws, drift, self.sensor_rng(rng))
 
     @property
     def disturbed(self) -> bool:
@@ -317,8 +458,9 @@ class EnvSettings:
         return self.obs_noise > 0 or not self.observe_phi
 
     def sensor_rng(self, rng: np.random.Generator) -> np.random.Generator | None:
-        """The generator of an episode's sensor noise, drawn from the env's ``rng`` after
-        :meth:`draw_start` (``None`` without noise, so noise-free episodes draw nothing)."""
-        if self.obs_noise <= 0:
+        """The generator of an episode's sensor noise and late decisions, drawn from the env's
+        ``rng`` after :meth:`draw_start` (``None`` without ``obs_noise`` and ``event_jitter``,
+        so those episodes draw nothing)."""
+        if self.obs_noise <= 0 and self.event_jitter <= 0:
             return None
         return np.random.default_rng(int(rng.integers(2**63)))

@@ -200,13 +200,16 @@ class LCEBalloonJumpEnv(gym.Env):
               ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         core = self._core
-        s, pa, w = self.settings.draw_start(self.np_random, options, self._nominal)
-        core.set_start(0, s, pa, w, self.settings.sensor_rng(self.np_random))
+        ep = self.settings.draw_episode(self.np_random, options, self._nominal)
+        core.set_start(0, ep.state, ep.params, ep.warmup, ep.sensor_rng, ep.drift)
         core.JOB[0] = K.RESET
         core.run()
         core.reset_failed([0])
         self._has_reset = True
-        return core.OBS[0].copy(), core.reset_info(0)
+        info = core.reset_info(0)
+        if self.settings.param_jitter > 0:
+            info["plant_draws"] = ep.draws
+        return core.OBS[0].copy(), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if not self._has_reset:
@@ -219,7 +222,7 @@ class LCEBalloonJumpEnv(gym.Env):
             if not core.step_row0(action):
                 raise ValueError(f"action must be finite, got {action.tolist()}")
         else:
-            a = as_real_array(action, "action")
+            a = as_real_array(action, "action", allow_bool=False)
             if a.shape != self._act_shape:
                 if a.size != self._act_shape[0]:
                     raise ValueError(f"action must have shape {self._act_shape}, got {a.shape}")

@@ -79,7 +79,7 @@ class SB3VecEnv(VecEnv):
         b.core.JOB[:] = K.SKIP
         b.stage_resets(range(n), self._start_options(range(n), [o or None for o in self._options]))
         b.run(list(range(n)))
-        self.reset_infos = [b.core.reset_info(i) for i in range(n)]
+        self.reset_infos = [self._reset_info(i) for i in range(n)]
         self._reset_seeds()
         self._reset_options()
         return b.core.OBS.copy()
@@ -122,8 +122,14 @@ class SB3VecEnv(VecEnv):
             b.run(done_idx)
             obs[done_idx] = core.OBS[done_idx]
             for i in done_idx:
-                self.reset_infos[i] = core.reset_info(i)
+                self.reset_infos[i] = self._reset_info(i)
         return obs, rewards, dones, infos
+
+    def _reset_info(self, i: int) -> dict[str, Any]:
+        info = self._b.core.reset_info(i)
+        if self._b.settings.param_jitter > 0:
+            info["plant_draws"] = int(self._b.draws[i])
+        return info
 
     def close(self) -> None:
         pass

@@ -115,6 +115,15 @@ def _info_arrays(core: BalloonBatch, stepped: np.ndarray, reset: np.ndarray,
     return _post(core, np.zeros(core.n, dtype=np.int64), None, stepped, reset)[4]
 
 
+def _with_draws(info: dict[str, Any], b: VecBatch, reset: np.ndarray) -> dict[str, Any]:
+    """``info`` with ``plant_draws`` (the plants drawn until one beats, ``param_jitter``) for
+    the envs just reset."""
+    if b.settings.param_jitter > 0 and reset.any():
+        info["plant_draws"] = np.where(reset, b.draws, 0)
+        info["_plant_draws"] = reset.copy()
+    return info
+
+
 def _masked(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """``values`` where ``mask``, else the zero (or None) that ``SyncVectorEnv`` leaves."""
     if values.dtype == object:
@@ -242,7 +251,7 @@ class LCEBalloonJumpVectorEnv(VectorEnv):
         b.run(idx)
         self._prev_done = self._prev_done & ~mask
         self._any_done = bool(self._prev_done.any())
-        info = _info_arrays(b.core, self._none, mask, self._none)
+        info = _with_draws(_info_arrays(b.core, self._none, mask, self._none), b, mask)
         return b.core.OBS.copy(), info
 
     def _env_options(self, opts: Mapping[str, Any], i: int) -> dict[str, Any]:
@@ -282,6 +291,7 @@ class LCEBalloonJumpVectorEnv(VectorEnv):
         obs = core.OBS.copy()
         rewards, terminated, truncated, done, info = _post(core, b.steps, b.max_episode_steps,
                                                            stepped, reset)
+        _with_draws(info, b, reset)
         any_done = done is not None
         if not any_done:
             done = self._none
@@ -297,7 +307,7 @@ class LCEBalloonJumpVectorEnv(VectorEnv):
             b.stage_resets(di, [None] * len(di))
             b.run(di)
             obs[done] = core.OBS[done]
-            reset_info = _info_arrays(core, self._none, done, self._none)
+            reset_info = _with_draws(_info_arrays(core, self._none, done, self._none), b, done)
             final_info = {k: _masked(v, info["_" + k] & done)
                           for k, v in info.items() if not k.startswith("_")}
             final_info.update({"_" + k: info["_" + k] & done for k in list(final_info)})
