@@ -55,7 +55,8 @@ class LCEBalloonJumpEnv(gym.Env):
     | ``painting_radius`` | 0         | ``R_p = R_p_nom + radius_band * a``             |
     | ``both``            | 0, 1      | intensity, then painting radius                 |
 
-    Out-of-range actions are clipped to [-1, 1]; a NaN or infinite action raises ``ValueError``.
+    Out-of-range actions are clipped to [-1, 1]; a NaN or infinite action raises ``ValueError``,
+    a boolean a ``TypeError``.
     The action is held for ``control_dt`` (``decision="fixed"``), until the next maximum of
     ``r``, one beating cycle, one Poincare return (``decision="cycle"``), or until the next
     apex of a jump (``decision="apex"``: ``ydot = 0`` in flight, one return of the apex map).
@@ -154,19 +155,43 @@ class LCEBalloonJumpEnv(gym.Env):
       (``LCEBalloonJumpHold-v0`` / ``Capture-v0``: the h = 2.505 orbit's section state, 1e-3
       / 1e-2, no warm-up; with cycle decisions the episode starts at the next maximum of
       ``r``, one beat later).
-    - Robustness (all off by default): ``obs_noise`` (0) adds Gaussian noise of that many
-      observation scales to ``(y, ydot, r, rdot, phi)`` of every observation (1e-3: a thousandth
-      of the scale ``s`` of the table above); ``observe_phi`` (True): when False, ``phi`` reads
-      0 (a real balloon shows its height and radius, not its chemistry); ``param_jitter`` (0):
-      at every reset each parameter of the plant is drawn within ``+- param_jitter`` (relative)
-      of its nominal value, while controllers keep the nominal model. The noise has its own
-      generator, drawn from ``np_random`` at reset, so episodes stay reproducible by seed.
+    - Robustness (all off by default; with their defaults every result is unchanged, bit for
+      bit; the same in the vector env and the SB3 adapter, reproducible by seed):
+      ``obs_noise`` (0, at most 1) adds Gaussian noise of that many observation scales to every
+      channel a sensor measures: ``(y, ydot, r, rdot, phi)`` of every observation (1e-3: a
+      thousandth of the scale ``s`` of the table above) and every apex height, read once as it
+      is recorded (the apex columns show those readings); ``observe_phi`` (True): when False,
+      ``phi`` reads 0 (a real balloon shows its height and radius, not its chemistry);
+      ``event_jitter`` (0, at most 0.5, ``cycle``/``apex`` decisions only): each decision is
+      taken ``U(0, event_jitter)`` time units after its exact event, the step's action held
+      through the delay; ``param_jitter`` (0): at every reset each parameter of the plant is
+      drawn within ``+- param_jitter`` (relative) of its nominal value, while controllers keep
+      the nominal model, and only a plant that beats under its nominal light is kept (drawn
+      again otherwise, start included, from ``np_random``; the reset ``info["plant_draws"]``
+      counts the draws); ``drift`` (0): the lamp's nominal intensity and the substrate's
+      stiffness ``E`` drift linearly to ``1 + drift * U(-1, 1)`` of the episode's plant over 400
+      time units, then hold. The sensor has its own generator, drawn from ``np_random`` at
+      reset.
+
+      Exact by design: the coating flag (a photodiode's switch: open or not), the instants of
+      the ``cycle``/``apex`` decisions (an event trigger; late with ``event_jitter``) and the
+      clock ``t``. The rest of ``info`` is ground truth (the true apex height, the reward
+      terms, ``is_success``, the metrics): a policy in the benchmark is handed only ``t``,
+      ``n_apexes``, ``lit`` and the sensed ``apex_height``
+      (:func:`lce_jump_env.control.controllers.policy_info`).
+    - Bounds (a ``ValueError`` names the option and its range): ``control_dt`` in [1e-3, 1e3],
+      ``max_cycle_time`` in (0, 1e3], ``warmup`` in [0, 1e4], ``rtol``/``atol`` in
+      [1e-14, 1e-3], ``init_noise`` and ``start_noise`` in [0, 0.1] (a ``start_noise`` draw
+      that leaves the physical states is drawn again), ``action_levels`` 0 or in [2, 1001];
+      ``reset(options={"params": ...})`` is checked as :meth:`set_params` checks.
     - ``render_mode``: ``"rgb_array"`` (``"human"`` through ``HumanRendering``, applied by
       ``gymnasium.make``); ``render_width``, ``render_height`` (256).
 
     ## Version History
 
-    - v0: initial release.
+    - v0: initial release. 0.2.0: ``obs_noise`` noises the apex heights too (observations
+      under ``obs_noise`` differ from 0.1's); ``param_jitter`` keeps only plants that beat;
+      ``event_jitter`` and ``drift`` added; the defaults unchanged.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
