@@ -59,12 +59,19 @@ MODELS_OF = {"hold": "period1_cycle", "capture": "period1_cycle",
              "hold_apex": "period1_apex", "capture_apex": "period1_apex"}
 TASK_ENVS = {t: e for t, (e, _) in TASKS.items()}
 DEFAULT_TASKS = tuple(TASKS)
-#: robustness conditions: env options over the task's env
+#: robustness conditions: env options over the task's env. The noise is on every channel a
+#: sensor measures (the state and the apex heights); the plants of ``param_jitter`` beat
+#: (a plant that cannot is drawn again); ``drift`` moves the lamp's intensity and the
+#: substrate's stiffness by up to 2 % over the episode; ``combined`` is the three at once
 CONDITIONS: dict[str, dict[str, Any]] = {
     "nominal": {}, "noise_1e-4": {"obs_noise": 1e-4}, "noise_1e-3": {"obs_noise": 1e-3},
-    "no_phi": {"observe_phi": False}, "mismatch": {"param_jitter": 0.02}}
+    "no_phi": {"observe_phi": False}, "mismatch": {"param_jitter": 0.02},
+    "mismatch_5": {"param_jitter": 0.05}, "drift": {"drift": 0.02},
+    "combined": {"obs_noise": 1e-3, "observe_phi": False, "param_jitter": 0.02}}
 CONDITION_LABELS = {"nominal": "nominal", "noise_1e-4": "noise 1e-4", "noise_1e-3": "noise 1e-3",
-                    "no_phi": "phi unobserved", "mismatch": "+-2 % plant"}
+                    "no_phi": "phi unobserved", "mismatch": "+-2 % plant",
+                    "mismatch_5": "+-5 % plant", "drift": "2 % drift",
+                    "combined": "noise 1e-3, no phi, +-2 % plant"}
 CLASSICAL = ("uncontrolled", "random", "best_constant", "apex_constant", "delayed_feedback", "ogy",
              "ogy_section")
 PLANNERS = ("fvi", "fvi_lqr", "mpc", "tree")

@@ -144,9 +144,12 @@ def write_outputs(res: dict[str, Any], out: Path, command: str, n_seeds: int, n_
          "only the constant did, exact p) on success, a paired bootstrap (mean difference, 95 % "
          "interval, p) of the apex height (height tasks) or the return (chaotic); a controller "
          "is *better* only at p < 0.05. Robustness columns: the primary metric on the same "
-         "seeds with observation noise of 1e-4 and 1e-3 observation scales (`obs_noise`), the "
-         "cis fraction not observed (`observe_phi=False`) and a plant drawn within +-2 % of "
-         "the nominal parameters (`param_jitter=0.02`). Planners plan on the nominal model from "
+         "seeds with observation noise of 1e-4 and 1e-3 observation scales on every measured "
+         "channel, the apex heights included (`obs_noise`), the "
+         "cis fraction not observed (`observe_phi=False`), a plant drawn within +-2 % and "
+         "+-5 % of the nominal parameters (`param_jitter`; only plants that beat), the lamp's "
+         "intensity and the substrate's stiffness drifting by up to 2 % over the episode "
+         "(`drift=0.02`), and the 1e-3 noise, no phi and the +-2 % plant at once. Planners plan on the nominal model from "
          "the sensed state; without phi they predict it with their model. Tuning of the "
          f"classical controllers uses seeds {TUNE_SEED} .. {TUNE_SEED + N_TUNE - 1}.", ""]
     L += goals(res)
