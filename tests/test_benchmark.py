@@ -352,21 +352,30 @@ def test_lqr_reward_of_the_orbit_features_wrapper():
 
 
 def test_a_plant_at_rest_is_no_success():
-    """Seed 20001 with +-2 % parameters: the beating dies (R_p above the lit equilibrium) and
-    the balloon sits on the substrate after its last, equal returns, which the return criterion
-    alone would still call period-1 jumping; neither the env's is_success nor the benchmark does."""
-    from agents.lib.registry import ConstantPolicy
+    """The plant seed 20001 drew with +-2 % parameters (which param_jitter now draws again: it
+    cannot beat), set exactly: the beating dies (R_p above the lit equilibrium) and the balloon
+    sits on the substrate after its last, equal returns, which the return criterion alone would
+    still call period-1 jumping; neither the env's is_success nor the benchmark does."""
+    from gymnasium.utils import seeding
 
-    env = gym.make("LCEBalloonJumpCycle-v0", param_jitter=0.02)
-    env.reset(seed=20001)
+    from lce_jump_env.envs.core import EnvSettings
+
+    st = EnvSettings.from_kwargs(task="periodic", decision="cycle", param_jitter=0.02)
+    _, pa, _ = st.draw_start(seeding.np_random(20001)[0], None)
+    dead = {"params": dict(zip(lce_jump_env.PARAM_NAMES, pa.tolist()))}
+    env = gym.make("LCEBalloonJumpCycle-v0")
+    env.reset(seed=20001, options=dead)  # the same start as the jittered draw (init_noise first)
     for _ in range(120):
         *_, info = env.step(np.zeros(1, np.float32))
     assert not info["lit"] and info["n_apexes"] == 0  # at rest: no light, no jump
     assert not info["is_success"]
-    pol = ConstantPolicy("u", "LCEBalloonJumpCycle-v0", {}, [0.0], "")
-    out = run_episodes(pol, [20001], env_kwargs={"param_jitter": 0.02})
-    assert out[0].success is False
-    assert _same(out[0], run_single(pol, [20001], env_kwargs={"param_jitter": 0.02})[0])
+    # the vector env the benchmark's episodes run on says the same
+    venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=1,
+                        vectorization_mode="vector_entry_point")
+    venv.reset(seed=20001, options=dead)
+    for _ in range(120):
+        *_, info = venv.step(np.zeros((1, 1), np.float32))
+    assert not info["is_success"][0]
 
 
 def test_every_registered_controller_builds_from_the_registry():

@@ -306,8 +306,10 @@ def test_an_apex_table_policy_reads_the_height_from_the_apex_record(tmp_path):
     np.testing.assert_allclose(x[:, 0], obs[:, 6].astype(np.float64) * 2.0 + 3.0)
     np.testing.assert_allclose(x[:, 1:], obs[:, [2, 3, 4]].astype(np.float64) * [0.3, 0.6, 0.15]
                                + [1.1, 0.0, 0.15])
-    assert c.filter.R[0, 0] < 1e-12 < c.filter.R[1, 1]  # the apex record is read as exact
-    assert (c.filter.model_var[:3] >= 1.0).all() and c.filter.model_var[3] < 1e-10  # phi only
+    # the apex record is read with the height sensor's noise (2 observation scales of 1e-4)
+    assert c.filter.R[0, 0] == pytest.approx((1e-4 * 2.0) ** 2)
+    # the height and phi filtered, r and rdot taken as sensed
+    assert (c.filter.model_var[1:3] >= 1.0).all() and (c.filter.model_var[[0, 3]] < 1e-6).all()
     c.reset([0, 1])
     a = c.act_batch(obs)
     assert a.shape == (2, 1) and np.isfinite(a).all()

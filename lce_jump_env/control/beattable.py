@@ -33,9 +33,10 @@ to the sensed ``r``.
 
 On the apex section (an fvi model of ``decision="apex"``: the state ``(y, r, rdot, phi)``,
 ``ydot = 0``) the rows and the policy use those columns, and the policy reads the height from the
-observation's newest apex height (the apex it stands at: exact in the env's sensor model, whose
-noise is on the state only) instead of the sensed ``y``. Its filter takes ``r`` and ``rdot`` as
-sensed too and filters ``phi`` only (:data:`_APEX_MODEL_VAR`).
+observation's newest apex height (the apex it stands at, read by the height sensor with the
+same noise as ``y``) instead of the sensed ``y``. Its filter takes ``r`` and ``rdot`` as sensed
+and filters the height (the sensor's variance, and the table's prediction of the next apex to
+about 3e-4) and ``phi`` (:data:`_APEX_MODEL_VAR`).
 """
 
 from __future__ import annotations
@@ -66,10 +67,13 @@ _OBS_APEX = 6
 #: the observation scale of the apex height (the filter's variance of the sensed apex record is
 #: that of the env's sensor: ``(noise * _APEX_SCALE) ** 2``)
 _APEX_SCALE = float(OBS_SCALE[_OBS_APEX])
-#: the model variances on the apex section (y, r, rdot, phi): only phi is filtered. The apex's
-#: time comes from the bouncing, so r and rdot at the next apex are as rough as y (filtering
-#: them too cost 4 points at 1e-4 noise on 128 selection seeds); phi relaxes smoothly
-_APEX_MODEL_VAR = np.array([10.0, 10.0, 10.0, 2e-6]) ** 2
+#: the model variances on the apex section (y, r, rdot, phi): y and phi are filtered. The apex's
+#: time comes from the bouncing, so r and rdot at the next apex are rough (filtering them too
+#: cost 4 points at 1e-4 noise on 128 selection seeds); phi relaxes smoothly. The height's 3e-4:
+#: at the honest 1e-3 noise on the apex record, 60 of 64 selection seeds (50000 ..) against 55
+#: with y taken as sensed (McNemar 5 : 0; 1e-2: 56, 3e-3: 56, 1e-3: 57, 1e-4: 59, 3e-5: 59);
+#: at 1e-4 noise 64 of 64 either way
+_APEX_MODEL_VAR = np.array([3e-4, 10.0, 10.0, 2e-6]) ** 2
 
 
 def table_rows(snap: dict[str, np.ndarray], settings: Any, cands: np.ndarray, eps: float = 1e-5,

@@ -394,7 +394,7 @@ class TablePolicy(Policy):
                 f"; {'phi' if apex else 'the state'} estimated by a Kalman filter on the "
                 f"table's own prediction (sensor noise {self.sensor_noise:g} assumed)")
         if apex:
-            filt = f"; at each apex (y, r, rdot, phi), y the apex record{filt}"
+            filt = f"; at each apex (y, r, rdot, phi), y the (sensed) apex record{filt}"
         self.description = (
             f"fvi's lookahead ({self.table.n_candidates} actions) through a table of the beat "
             f"({len(self.table)} states: exact successors and Jacobians, the nearest one's "
