@@ -234,7 +234,9 @@ class BalloonBatch:
     def _drift(self, rows: np.ndarray) -> None:
         """With ``drift``: set the lamp's nominal intensity and the substrate's stiffness of the
         ``rows`` about to step to their drifted values at the row's time (a linear drift from
-        the episode's plant to ``1 + DRIFT`` of it over :data:`DRIFT_TIME`, then held)."""
+        the episode's plant to ``1 + DRIFT`` of it over :data:`DRIFT_TIME`, then held). Rows
+        without a drift (a planner's copies) are left alone."""
+        rows = rows & (self.DRIFT != 0.0).any(axis=1)
         f = np.minimum(np.maximum(self.T[rows], 0.0) / DRIFT_TIME, 1.0)
         self.PB[rows, K.I_] = self.PLANT[rows, K.I_] * (1.0 + self.DRIFT[rows, 0] * f)
         self.P[rows, K.E_] = self.PLANT[rows, K.E_] * (1.0 + self.DRIFT[rows, 1] * f)
@@ -250,8 +252,8 @@ class BalloonBatch:
         icfg = self._icfg.copy()
         icfg[K.I_DECISION] = K.DEC_FIXED
         for k in rows:
-            if self.DIAG[k, K.D_STATUS] != K.OK:
-                continue
+            if self.DIAG[k, K.D_STATUS] != K.OK or self.sensor_rngs[k] is None:
+                continue  # a failed step; a planner's copy (it decides at the exact event)
             cf[K.C_DT] = self.sensor_rngs[k].uniform(0.0, st.event_jitter)
             rew, terms, diag = float(self.REW[k]), self.TERMS[k].copy(), self.DIAG[k].copy()
             self.JOB[:] = K.SKIP
@@ -446,8 +448,9 @@ class BalloonBatch:
         """A new batch of ``k`` copies of each of ``rows`` (all by default), row ``j * k + c``
         the ``c``-th copy of ``rows[j]``; ``sensed`` and ``phi`` as in :meth:`snapshot`.
 
-        The copy carries everything that defines the future of the rows (not the sensor: the
-        copies are a model and see the true state of what they were given).
+        The copy carries everything that defines the future of the rows (not the sensor, the
+        late decisions or the drift: the copies are a model, see the true state of what they
+        were given and decide at the exact events, with the parameters they were given).
         """
         if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
             raise ValueError(f"clone: k must be a positive integer, got {k!r}")

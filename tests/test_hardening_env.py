@@ -252,3 +252,20 @@ def test_drift_changes_the_plant_and_nothing_else_at_the_start():
         oa, *_ = a.step(np.zeros(1, np.float32))
         ob, *_ = b.step(np.zeros(1, np.float32))
     assert not np.array_equal(oa, ob)
+
+
+def test_a_planners_copy_neither_drifts_nor_decides_late():
+    """A copy of a drifting, late-deciding env is a model: it keeps the parameters it was given
+    and stops at the exact event (rdot = 0 at r max)."""
+    from lce_jump_env.plant import plant_of
+
+    v = _vector(CYCLE, n=2, event_jitter=0.05, drift=0.02, param_jitter=0.02)
+    v.reset(seed=0)
+    for _ in range(3):
+        v.step(np.zeros((2, 1), np.float32))
+    p = plant_of(v)
+    sim = p.clone([0], 2)
+    sim.step(np.zeros(2, np.float32))
+    assert sim.ok.all()
+    np.testing.assert_array_equal(sim.PB, np.tile(p.PB[0], (2, 1)))
+    assert np.abs(sim.rdot).max() < 1e-6 < abs(p.rdot[0])
