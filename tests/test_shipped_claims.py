@@ -71,9 +71,10 @@ def test_the_period_2_table_policy_lands_true_period_2_where_the_best_constant_l
 
 def test_the_apex_table_policy_reaches_period_1_from_the_chaos_also_under_sensor_noise():
     """64 seeds of period1_apex (from the chaos, one decision per apex): the shipped apex table
-    policy lands (nearly) all on the period-1 orbit, at 1e-4 sensor noise too (its height is the
-    apex record; the noise on r, rdot and phi costs nothing), where a = 0 lands none; the cycle
-    section's table keeps about 2/3 at 1e-4 (docs/benchmark_additions/table)."""
+    policy lands (nearly) all on the period-1 orbit, at 1e-4 sensor noise too (on every measured
+    channel, the apex record it reads the height from included: 64 of 64 measured; at 1e-3, not
+    tested here, 58 of 64), where a = 0 lands none; the cycle section's table keeps about 2/3 at
+    1e-4 (docs/benchmark_additions/table)."""
     pol = _model("table_period1_apex")
     assert not pol.needs_simulator and pol.env_kwargs == {"decision": "apex"}
     assert pol.sensor_noise is not None  # its filter predicts phi when phi is not observed
@@ -90,10 +91,13 @@ def test_the_apex_table_policy_reaches_period_1_from_the_chaos_also_under_sensor
     assert n4.mean() >= 0.85, n4.mean()
 
 
-def test_the_apex_table_keeps_1e4_noise_without_the_apex_record_but_not_1e3():
-    """What makes the apex policy robust: reading y from the noisy state instead of the apex
-    record keeps 1e-4 noise (the apex section itself is robust) but not 1e-3, where the exact
-    record is what keeps it (32 benchmark seeds)."""
+def test_under_the_honest_sensor_the_apex_record_is_no_better_than_the_noisy_state():
+    """The apex policy reads the height from the apex record. While the env left that record
+    exact, it kept 1e-3 noise where reading y from the noisy state did not (the claim this test
+    made before). With the record noised as the height sensor noises y, the two are about equal
+    (32 benchmark seeds, measured: 32 and 32 of 32 at 1e-4, 29 and 28 at 1e-3): the apex section
+    and the filter (the height filtered on the table's prediction) keep the noise, the record
+    does not."""
     from lce_jump_env.control.beattable import TableLookahead
     from lce_jump_env.control.controllers import rollout
     from lce_jump_env.plant import OBS_CENTER, OBS_SCALE
@@ -116,7 +120,7 @@ def test_the_apex_table_keeps_1e4_noise_without_the_apex_record_but_not_1e3():
 
     assert rate(noisy_y(), 1e-4) >= 0.85
     record, blurred = rate(pol.batch(32), 1e-3), rate(noisy_y(), 1e-3)
-    assert record >= 0.9 and blurred <= record - 0.2, (record, blurred)
+    assert record >= 0.85 and blurred >= 0.8 and abs(record - blurred) <= 0.15, (record, blurred)
 
 
 @pytest.mark.parametrize("name", ["table_period1_apex", "table_period2_cycle", "fqi_height_cycle",
