@@ -269,3 +269,11 @@ def test_a_planners_copy_neither_drifts_nor_decides_late():
     assert sim.ok.all()
     np.testing.assert_array_equal(sim.PB, np.tile(p.PB[0], (2, 1)))
     assert np.abs(sim.rdot).max() < 1e-6 < abs(p.rdot[0])
+
+
+def test_a_start_that_cannot_beat_is_named():
+    """A jittered plant reset at rest at its dark radius (below R_p) never beats: after the
+    redraws the error names the start, not only the jitter."""
+    e = _single(CYCLE, param_jitter=0.01, warmup=0.0)
+    with pytest.raises(ValueError, match="from the episode's start .* a start that beats"):
+        e.reset(seed=0, options={"state": [1.2, 0.0, 1.115, 0.0, 0.0]})

@@ -443,8 +443,9 @@ class EnvSettings:
                     raise ValueError(
                         f"param_jitter = {self.param_jitter:g}: none of {draws} plants drawn "
                         f"around {dict(zip(PARAM_NAMES, (params or self.params)))} beats under "
-                        f"its nominal light; use a smaller param_jitter or nominal parameters "
-                        f"in the beating regime")
+                        f"its nominal light from the episode's start {s.tolist()}; use a "
+                        f"smaller param_jitter, nominal parameters in the beating regime, or a "
+                        f"start that beats (a balloon at rest below R_p never does)")
                 s, pa, w = self.draw_start(rng, options, params)
                 draws += 1
         drift = None
