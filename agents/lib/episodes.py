@@ -153,6 +153,16 @@ def _masked(info: dict[str, Any], key: str, n: int) -> np.ndarray | None:
     return v
 
 
+def _given_batch(info: dict[str, Any], policy: Any, plant: Any) -> list[dict[str, Any]]:
+    """The per-env infos a batch controller is handed: what its sensors tell a policy
+    (:func:`lce_jump_env.control.controllers.policy_infos`), the env's full info to a planner."""
+    from lce_jump_env.control.controllers import policy_infos, row_info
+
+    if policy.needs_simulator:
+        return [row_info(info, i) for i in range(plant.n)]
+    return policy_infos(info, plant)
+
+
 def _env_kwargs(policy: Any, env_kwargs: dict[str, Any] | None,
                 base_kwargs: dict[str, Any] | None) -> dict[str, Any]:
     base = policy.env_kwargs if base_kwargs is None else base_kwargs
@@ -168,7 +178,6 @@ def run_episodes(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any
     own), e.g. the robustness options ``obs_noise``, ``observe_phi``, ``param_jitter``."""
     import gymnasium as gym
 
-    from lce_jump_env.control.controllers import policy_infos, row_info
     from lce_jump_env.plant import plant_of
 
     seeds = [int(s) for s in seeds]
@@ -189,16 +198,7 @@ def run_episodes(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any
         ctrl.reset(sd)
         needs_info = getattr(ctrl, "needs_info", True)
         plant = plant_of(venv)
-
-        def given(info: dict[str, Any]) -> list[dict[str, Any]] | None:
-            # a policy reads what its sensors tell it; a planner keeps the env's full info
-            if not needs_info:
-                return None
-            if policy.needs_simulator:
-                return [row_info(info, i) for i in range(n)]
-            return policy_infos(info, plant)
-
-        infos = given(info)
+        infos = _given_batch(info, policy, plant) if needs_info else None
         rec = _Recorder(n, steps, int(hold_steps))
         for k in range(total):
             a = np.clip(np.asarray(ctrl.act_batch(obs, infos), np.float64).reshape(n, -1), -1, 1)
@@ -208,7 +208,8 @@ def run_episodes(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any
             rec.record(k, a.astype(np.float32), r, np.asarray(term, bool), succ,
                        _masked(info, "apex_height", n),
                        np.asarray(info.get("episode_n_apexes", np.zeros(n)), float))
-            infos = given(info)
+            if needs_info:
+                infos = _given_batch(info, policy, plant)
             if progress is not None:
                 progress.update(n)
             if not rec.alive.any():
@@ -237,15 +238,10 @@ def run_single(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any] 
         obs, info = env.reset(seed=int(s))
         policy.reset(seed=int(s), env=env.unwrapped)
         core = env.unwrapped.core
-
-        def given(info: dict[str, Any]) -> dict[str, Any]:
-            if policy.needs_simulator:
-                return info
-            return policy_info(info, core.sensed_apexes([0])[0])
-
         rec = _Recorder(1, steps, int(hold_steps))
         for k in range(total):
-            a = np.clip(np.asarray(policy.act(obs, given(info)), np.float64).reshape(1, -1), -1, 1)
+            seen = info if policy.needs_simulator else policy_info(info, core.sensed_apexes([0])[0])
+            a = np.clip(np.asarray(policy.act(obs, seen), np.float64).reshape(1, -1), -1, 1)
             obs, r, term, trunc, info = env.step(a[0].astype(np.float32))
             succ = np.array([bool(info["is_success"])]) if "is_success" in info else None
             apex = np.array([info.get("apex_height", math.nan)], float)
