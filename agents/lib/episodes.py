@@ -9,6 +9,11 @@ same episodes one ``gymnasium.make`` env at a time through the single-env protoc
 Past the episode's time limit the episode goes on for ``hold_steps`` more decisions under the
 same policy, which asks whether the orbit reached still holds after the limit (the return and
 the other metrics are of the episode proper).
+
+A policy (``needs_simulator = False``) is handed only what its sensors tell it of the step's
+``info`` (:func:`lce_jump_env.control.controllers.policy_info`: the time, the apexes of the
+step, the coating flag and the apex height as sensed); a planner keeps the env's full
+``info``. The outcomes are computed from the truth.
 """
 
 from __future__ import annotations
@@ -148,6 +153,16 @@ def _masked(info: dict[str, Any], key: str, n: int) -> np.ndarray | None:
     return v
 
 
+def _given_batch(info: dict[str, Any], policy: Any, plant: Any) -> list[dict[str, Any]]:
+    """The per-env infos a batch controller is handed: what its sensors tell a policy
+    (:func:`lce_jump_env.control.controllers.policy_infos`), the env's full info to a planner."""
+    from lce_jump_env.control.controllers import policy_infos, row_info
+
+    if policy.needs_simulator:
+        return [row_info(info, i) for i in range(plant.n)]
+    return policy_infos(info, plant)
+
+
 def _env_kwargs(policy: Any, env_kwargs: dict[str, Any] | None,
                 base_kwargs: dict[str, Any] | None) -> dict[str, Any]:
     base = policy.env_kwargs if base_kwargs is None else base_kwargs
@@ -163,7 +178,7 @@ def run_episodes(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any
     own), e.g. the robustness options ``obs_noise``, ``observe_phi``, ``param_jitter``."""
     import gymnasium as gym
 
-    from lce_jump_env.control.controllers import row_info
+    from lce_jump_env.plant import plant_of
 
     seeds = [int(s) for s in seeds]
     kw = _env_kwargs(policy, env_kwargs, base_kwargs)
@@ -182,7 +197,8 @@ def run_episodes(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any
             ctrl.attach(venv)
         ctrl.reset(sd)
         needs_info = getattr(ctrl, "needs_info", True)
-        infos = [row_info(info, i) for i in range(n)] if needs_info else None
+        plant = plant_of(venv)
+        infos = _given_batch(info, policy, plant) if needs_info else None
         rec = _Recorder(n, steps, int(hold_steps))
         for k in range(total):
             a = np.clip(np.asarray(ctrl.act_batch(obs, infos), np.float64).reshape(n, -1), -1, 1)
@@ -193,7 +209,7 @@ def run_episodes(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any
                        _masked(info, "apex_height", n),
                        np.asarray(info.get("episode_n_apexes", np.zeros(n)), float))
             if needs_info:
-                infos = [row_info(info, i) for i in range(n)]
+                infos = _given_batch(info, policy, plant)
             if progress is not None:
                 progress.update(n)
             if not rec.alive.any():
@@ -210,6 +226,8 @@ def run_single(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any] 
     ``policy.reset(seed, env)`` and ``policy.act(obs, info)``."""
     import gymnasium as gym
 
+    from lce_jump_env.control.controllers import policy_info
+
     kw = _env_kwargs(policy, env_kwargs, base_kwargs)
     env_id = env_id or policy.env_id
     steps = int(steps or gym.spec(env_id).max_episode_steps)
@@ -219,9 +237,11 @@ def run_single(policy: Any, seeds: Sequence[int], *, env_kwargs: dict[str, Any] 
         env = gym.make(env_id, max_episode_steps=total, **kw)
         obs, info = env.reset(seed=int(s))
         policy.reset(seed=int(s), env=env.unwrapped)
+        core = env.unwrapped.core
         rec = _Recorder(1, steps, int(hold_steps))
         for k in range(total):
-            a = np.clip(np.asarray(policy.act(obs, info), np.float64).reshape(1, -1), -1, 1)
+            seen = info if policy.needs_simulator else policy_info(info, core.sensed_apexes([0])[0])
+            a = np.clip(np.asarray(policy.act(obs, seen), np.float64).reshape(1, -1), -1, 1)
             obs, r, term, trunc, info = env.step(a[0].astype(np.float32))
             succ = np.array([bool(info["is_success"])]) if "is_success" in info else None
             apex = np.array([info.get("apex_height", math.nan)], float)
