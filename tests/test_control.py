@@ -127,3 +127,21 @@ def test_a_policy_that_checked_its_env_acts_as_before():
     pol.reset(seed=3)
     a2 = pol.act(obs, info)
     np.testing.assert_array_equal(a1, a2)
+
+
+@pytest.mark.nojit
+def test_every_env_option_is_either_the_problem_or_a_condition():
+    """A new env option must be classified: part of the problem a policy checks, or a
+    condition (start, sensor, plant perturbation, solver) it may meet changed."""
+    import inspect
+
+    from lce_jump_env.control.policies import _PROBLEM, CONDITION_OPTIONS
+    from lce_jump_env.envs.core import EnvSettings
+
+    options = set(inspect.signature(EnvSettings.from_kwargs).parameters) - {"cls"}
+    problem_options = {"task", "task_kwargs", "control", "decision", "control_dt", "params",
+                       "param_ranges", "intensity_band", "radius_band", "n_obs_apexes",
+                       "max_cycle_time", "action_levels"}
+    assert set(_PROBLEM) <= problem_options
+    assert options - problem_options - CONDITION_OPTIONS == set(), "classify the new options"
+    assert not problem_options & CONDITION_OPTIONS

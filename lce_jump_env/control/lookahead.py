@@ -183,12 +183,12 @@ def check_section_env(plant: BalloonBatch, env_id: str) -> list[int]:
 
 def sensed_section(plant: BalloonBatch, S: np.ndarray) -> np.ndarray:
     """A sensed state ``S`` (n, 5) as a planner at the section of ``plant``'s decision takes it:
-    at an apex the height is the apex just recorded (exact: the env's sensor noise is on the
-    state, not on the apex record) and ``ydot = 0`` (the section); at a maximum of ``r`` as
-    sensed (and as sensed without sensor noise: the state, to the last bit). Modifies ``S`` in
-    place and returns it."""
+    at an apex the height is the apex just recorded, as the sensor read it
+    (:meth:`~lce_jump_env.plant.BalloonBatch.sensed_apexes`), and ``ydot = 0`` (the section); at
+    a maximum of ``r`` as sensed (and without sensor noise: the state, to the last bit).
+    Modifies ``S`` in place and returns it."""
     if plant.settings.decision == "apex" and plant.settings.obs_noise > 0:
-        S[:, 0] = plant.recent_apexes(1)[:, 0]
+        S[:, 0] = plant.sensed_apexes()
         S[:, 1] = 0.0
     return S
 

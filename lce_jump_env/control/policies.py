@@ -52,8 +52,8 @@ MODELS = Path(__file__).resolve().parent.parent / "models"
 #: perturbations, the solver's tolerances and the rendering (the benchmark's conditions); every
 #: other option defines the problem the policy was made for
 CONDITION_OPTIONS = frozenset({"init_noise", "warmup", "start_state", "start_noise", "obs_noise",
-                               "observe_phi", "param_jitter", "rtol", "atol", "render_mode",
-                               "render_width", "render_height"})
+                               "observe_phi", "event_jitter", "param_jitter", "drift", "rtol",
+                               "atol", "render_mode", "render_width", "render_height"})
 #: the settings (:class:`lce_jump_env.envs.core.EnvSettings`) that define the problem
 _PROBLEM = ("task", "control", "decision", "control_dt", "params", "param_ranges",
             "intensity_band", "radius_band", "n_obs_apexes", "max_cycle_time", "action_levels")
