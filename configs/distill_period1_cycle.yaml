@@ -6,7 +6,7 @@
 
 LCEBalloonJumpCycle-v0:
   n_envs: 16
-  n_timesteps: 3.0e5
+  n_timesteps: 300000
   policy: MlpPolicy
   normalize: false
   policy_kwargs: {net_arch: {pi: [256, 256], vf: [64, 64]}, ortho_init: false}
@@ -27,7 +27,7 @@ LCEBalloonJumpCycle-v0:
 #   python -m agents.distill --env LCEBalloonJumpCapture-v0 --config configs/distill_period1_cycle.yaml --out runs/distill_capture
 LCEBalloonJumpCapture-v0:
   n_envs: 16
-  n_timesteps: 3.0e5
+  n_timesteps: 300000
   policy: MlpPolicy
   normalize: false
   policy_kwargs: {net_arch: {pi: [256, 256], vf: [64, 64]}, ortho_init: false}

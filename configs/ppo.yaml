@@ -7,7 +7,7 @@
 # periodic: stabilise period-1 jumping out of chaos (I = 0.51 +- 0.05), a decision every 0.5
 LCEBalloonJump-v0:
   n_envs: 16
-  n_timesteps: 3.0e5
+  n_timesteps: 300000
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true}
   policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}
@@ -24,7 +24,7 @@ LCEBalloonJump-v0:
 # height: jump high, paying for the light
 LCEBalloonJumpHeight-v0:
   n_envs: 16
-  n_timesteps: 3.0e5
+  n_timesteps: 300000
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true}
   policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}
@@ -41,7 +41,7 @@ LCEBalloonJumpHeight-v0:
 # chaotic: sustain chaos starting from period-2 jumping (I = 0.44 +- 0.04)
 LCEBalloonJumpChaotic-v0:
   n_envs: 16
-  n_timesteps: 3.0e5
+  n_timesteps: 300000
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true}
   policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}
@@ -58,7 +58,7 @@ LCEBalloonJumpChaotic-v0:
 # target_height: every apex at height 3
 LCEBalloonJumpTargetHeight-v0:
   n_envs: 16
-  n_timesteps: 3.0e5
+  n_timesteps: 300000
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true}
   policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}
@@ -78,7 +78,7 @@ LCEBalloonJumpTargetHeight-v0:
 # cycle variant below is the one that learns.
 LCEBalloonJumpPeriod2-v0:
   n_envs: 16
-  n_timesteps: 2.0e6
+  n_timesteps: 2000000
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true}
   policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}
@@ -97,7 +97,7 @@ LCEBalloonJumpPeriod2-v0:
 # (configs/ppo_period1.yaml holds the k = 1 block of this env id.)
 LCEBalloonJumpCycle-v0:
   n_envs: 16
-  n_timesteps: 2.0e6
+  n_timesteps: 2000000
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true}
   policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}

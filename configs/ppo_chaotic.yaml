@@ -3,7 +3,7 @@
 #   python -m agents.train --algo ppo --env LCEBalloonJumpChaotic-v0 --config configs/ppo_chaotic.yaml --run-dir runs/ppo_chaotic
 LCEBalloonJumpChaotic-v0:
   n_envs: 16
-  n_timesteps: 2.0e6
+  n_timesteps: 2000000
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true}
   policy_kwargs: {net_arch: [64, 64], log_std_init: 0.0}

@@ -5,7 +5,7 @@
 
 LCEBalloonJumpCycle-v0:
   n_envs: 16
-  n_timesteps: 3.0e6
+  n_timesteps: 3000000
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true}
   policy_kwargs: {net_arch: [64, 64]}

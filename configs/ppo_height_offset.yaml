@@ -7,7 +7,7 @@
 
 LCEBalloonJumpCycle-v0:
   n_envs: 16
-  n_timesteps: 2.5e6
+  n_timesteps: 2500000
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true}
   policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}
@@ -25,7 +25,7 @@ LCEBalloonJumpCycle-v0:
 #   python -m agents.train --algo ppo --env LCEBalloonJumpHeight-v0 --config configs/ppo_height_offset.yaml
 LCEBalloonJumpHeight-v0:
   n_envs: 16
-  n_timesteps: 1.5e6
+  n_timesteps: 1500000
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true}
   policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}

@@ -6,7 +6,7 @@
 #   python -m agents.train --algo ppo --env LCEBalloonJumpHold-v0 --config configs/ppo_hold.yaml --run-dir runs/ppo_hold
 LCEBalloonJumpHold-v0:
   n_envs: 16
-  n_timesteps: 3.0e5
+  n_timesteps: 300000
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true}
   policy_kwargs: {net_arch: [64, 64], log_std_init: -2.0}

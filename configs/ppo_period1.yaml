@@ -5,7 +5,7 @@
 
 LCEBalloonJumpCycle-v0:
   n_envs: 16
-  n_timesteps: 6.0e5
+  n_timesteps: 600000
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true}
   policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}

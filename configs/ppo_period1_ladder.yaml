@@ -4,7 +4,7 @@
 #   python -m agents.train --algo ppo --env LCEBalloonJumpCycle-v0 --config configs/ppo_period1_ladder.yaml --run-dir runs/ppo_ladder
 LCEBalloonJumpCycle-v0:
   n_envs: 16
-  n_timesteps: 2.0e6
+  n_timesteps: 2000000
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true}
   policy_kwargs: {net_arch: [128, 128], log_std_init: 0.0}

@@ -7,7 +7,7 @@
 
 LCEBalloonJumpCycle-v0:
   n_envs: 16
-  n_timesteps: 2.5e6
+  n_timesteps: 2500000
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true}
   policy_kwargs: {net_arch: [128, 128], log_std_init: -1.0}

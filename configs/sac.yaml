@@ -3,7 +3,7 @@
 
 LCEBalloonJump-v0:
   n_envs: 4
-  n_timesteps: 2.0e4
+  n_timesteps: 20000
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: false}
   policy_kwargs: {net_arch: [128, 128]}
@@ -20,7 +20,7 @@ LCEBalloonJump-v0:
 
 LCEBalloonJumpHeight-v0:
   n_envs: 4
-  n_timesteps: 8.0e4
+  n_timesteps: 80000
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: false}
   policy_kwargs: {net_arch: [128, 128]}
@@ -37,7 +37,7 @@ LCEBalloonJumpHeight-v0:
 
 LCEBalloonJumpChaotic-v0:
   n_envs: 4
-  n_timesteps: 2.0e4
+  n_timesteps: 20000
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: false}
   policy_kwargs: {net_arch: [128, 128]}
@@ -54,7 +54,7 @@ LCEBalloonJumpChaotic-v0:
 
 LCEBalloonJumpTargetHeight-v0:
   n_envs: 4
-  n_timesteps: 2.0e4
+  n_timesteps: 20000
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: false}
   policy_kwargs: {net_arch: [128, 128]}
@@ -72,7 +72,7 @@ LCEBalloonJumpTargetHeight-v0:
 # period2_cycle: period 2 with one decision per beating cycle (see configs/ppo.yaml)
 LCEBalloonJumpCycle-v0:
   n_envs: 4
-  n_timesteps: 1.5e5
+  n_timesteps: 150000
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: false}
   policy_kwargs: {net_arch: [128, 128]}

@@ -4,7 +4,7 @@ A file holds one block per env id::
 
     LCEBalloonJump-v0:
       n_envs: 16
-      n_timesteps: 3.0e5
+      n_timesteps: 300000
       policy: MlpPolicy
       normalize: {norm_obs: true, norm_reward: true}
       policy_kwargs: {net_arch: [64, 64]}
@@ -15,21 +15,25 @@ A file holds one block per env id::
 
 which is also what ``python -m rl_zoo3.train --conf-file`` reads. :func:`load_config` turns a
 block into a :class:`TrainConfig`; unknown keys, missing blocks and non-numbers where numbers are
-expected are errors that name the problem. PyYAML reads ``3e-4`` (no dot) as a string, so numeric
-strings are coerced; ``lin_<x>`` is the RL Zoo's linear schedule from ``x`` to 0.
+expected are errors that name the problem. PyYAML (YAML 1.1, what RL Zoo reads with) takes
+``3.0e5`` and ``3e-4`` (a float needs a dot and a signed exponent) for strings: they are read as
+numbers here, with a :class:`ConfigWarning` that names them and says what to write (``300000``,
+``3.0e+5``), since RL Zoo fails on them. ``lin_<x>`` is the RL Zoo's linear schedule from ``x``
+to 0.
 """
 
 from __future__ import annotations
 
 import inspect
 import math
+import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
 import yaml
 
-__all__ = ["ALGOS", "ConfigError", "TrainConfig", "load_config", "algo_class", "linear_schedule",
+__all__ = ["ALGOS", "ConfigError", "ConfigWarning", "TrainConfig", "load_config", "algo_class", "linear_schedule",
            "read_yaml", "dump_yaml"]
 
 ALGOS = ("ppo", "sac")
@@ -54,6 +58,26 @@ RESERVED = ("env", "policy", "tensorboard_log", "seed", "device", "verbose", "_i
 
 class ConfigError(ValueError):
     """A config file or block that cannot be used (the message says why)."""
+
+
+class ConfigWarning(UserWarning):
+    """A config that this loader reads, but RL Zoo (or another YAML 1.1 reader) would not."""
+
+
+def yaml11_strings(v: Any, where: str = "") -> list[str]:
+    """``"key: 'value'"`` for every string in the YAML data ``v`` that is a number to Python but
+    a string to YAML 1.1 (``3.0e5``, ``1e-3``, a quoted ``"64"``)."""
+    if isinstance(v, Mapping):
+        return [s for k, x in v.items() for s in yaml11_strings(x, f"{where}.{k}" if where else str(k))]
+    if isinstance(v, list):
+        return [s for i, x in enumerate(v) for s in yaml11_strings(x, f"{where}[{i}]")]
+    if isinstance(v, str):
+        try:
+            float(v)
+        except ValueError:
+            return []
+        return [f"{where}: {v!r}"]
+    return []
 
 
 class _NoAliasLoader(yaml.SafeLoader):
@@ -290,6 +314,12 @@ def load_config(path: str | Path, algo: str, env_id: str,
     if not isinstance(block, Mapping):
         raise ConfigError(f"{path}: the block of {env_id!r} must be a mapping, got {block!r}")
     block = dict(block)
+    strings = yaml11_strings(block)
+    if strings:
+        warnings.warn(f"{path}: {env_id}: {', '.join(strings)} read as numbers, but YAML 1.1 "
+                      f"(PyYAML, so RL Zoo) reads them as strings and RL Zoo fails on them; write "
+                      f"a dot and a signed exponent (3.0e+5) or the plain number (300000)",
+                      ConfigWarning, stacklevel=2)
     block.update(overrides or {})
     top = {k: block.pop(k) for k in ZOO_KEYS if k in block}
     try:
