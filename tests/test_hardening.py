@@ -116,7 +116,7 @@ def test_run_lock_refuses_a_live_pid_and_takes_over_a_dead_one(tmp_path, capsys)
         other.wait()
     # now that pid is dead: its lock is stale and is taken over
     with RunLock(tmp_path) as lock:
-        assert lock.held and (tmp_path / LOCK_NAME).read_text().strip() == str(os.getpid())
+        assert lock.held and json.loads((tmp_path / LOCK_NAME).read_text())["pid"] == os.getpid()
         assert "stale lock" in capsys.readouterr().err
         with pytest.raises(RunLockedError):  # held by this very process
             RunLock(tmp_path).acquire()
