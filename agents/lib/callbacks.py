@@ -4,32 +4,42 @@ Wiring (what :mod:`agents.train` does)::
 
     recorder = ChaosRecorder(VecMonitor(eval_venv), seed=EVAL_SEED, period=1, tol=0.05)
     eval_env = VecNormalize(recorder, training=False, norm_reward=False)   # if normalising
-    EvalCallback(eval_env, callback_after_eval=ChaosMetricsCallback(recorder),
-                 callback_on_new_best=SaveNormalizerCallback(best_dir), ...)
+    RunEvalCallback(eval_env, callback_after_eval=ChaosMetricsCallback(recorder),
+                    callback_on_new_best=SaveBestCallback(best_dir), ...)
+    RunCheckpointCallback(save_freq, checkpoint_dir, save_normalizer=True)
 
 :class:`ChaosRecorder` re-seeds the eval env at every evaluation (the same episodes each time,
 from seeds kept apart from the training seeds), records the apex heights and actions of each
 episode and summarises them with :func:`agents.lib.metrics.episode_metrics`.
 :class:`ChaosMetricsCallback` logs the means under ``eval/``. ``EvalCallback`` itself logs
-``eval/mean_reward`` and, from ``info["is_success"]``, ``eval/success_rate``, and saves the best
-model.
+``eval/mean_reward`` and, from ``info["is_success"]``, ``eval/success_rate``;
+:class:`RunEvalCallback` is an ``EvalCallback`` whose ``evaluations.npz`` is replaced whole and
+which, in a resumed run, goes on from the earlier evaluations. :class:`SaveBestCallback` saves the
+best model with its normaliser, :class:`RunCheckpointCallback` the checkpoints with theirs (data
+only, ``.npz``). Every file is written by :func:`agents.lib.provenance.atomic_write`: a process
+killed while saving leaves the previous file whole.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import re
+import zipfile
+from pathlib import Path
 from typing import Any
 
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
 
 from .metrics import episode_metrics, strict_json
 from .normalizer import NPZ_NAME, save_vecnormalize
+from .provenance import TMP_SUFFIX, atomic_write
 
-__all__ = ["ChaosRecorder", "ChaosMetricsCallback", "SaveNormalizerCallback", "EVAL_KEYS",
-           "find_wrapper"]
+__all__ = ["ChaosRecorder", "ChaosMetricsCallback", "SaveNormalizerCallback", "SaveBestCallback",
+           "RunEvalCallback", "RunCheckpointCallback", "EVAL_KEYS", "find_wrapper", "save_together",
+           "checkpoints", "zip_steps"]
 
 #: what ChaosMetricsCallback logs (each under ``eval/``)
 EVAL_KEYS = ("apex_mean", "apex_std", "apex_max", "period", "periodic_fraction", "return_error",
@@ -43,6 +53,135 @@ def find_wrapper(venv: VecEnv, cls: type) -> Any:
             return venv
         venv = getattr(venv, "venv", None)
     return None
+
+
+def save_together(model: Any, path: str | Path, normalizer: str | Path | None = None,
+                  replay_buffer: str | Path | None = None) -> None:
+    """``model.save`` into ``path`` with (when given, and when the env normalises) the
+    ``VecNormalize`` statistics of its env in the npz ``normalizer`` and its replay buffer in
+    ``replay_buffer``.
+
+    Each file is written whole to a temporary file first (:func:`atomic_write`), and only once
+    all are written are they renamed into place, one right after the other and the model last:
+    a process killed while saving (the slow part) leaves the previous set, and a model file
+    never stands beside an older normaliser.
+    """
+    from contextlib import ExitStack
+
+    vn = find_wrapper(model.get_env(), VecNormalize) if normalizer is not None else None
+    with ExitStack() as stack:  # the renames run as the stack unwinds: the model's last
+        model.save(stack.enter_context(atomic_write(path)))
+        if replay_buffer is not None:
+            model.save_replay_buffer(stack.enter_context(atomic_write(replay_buffer)))
+        if vn is not None:
+            save_vecnormalize(vn, stack.enter_context(atomic_write(normalizer)))
+
+
+def zip_steps(path: str | Path) -> int | None:
+    """``num_timesteps`` of the SB3 model file ``path``, read from its JSON (nothing unpickled),
+    or None when the file is not a whole SB3 zip."""
+    import json
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            return int(json.loads(z.read("data"))["num_timesteps"])
+    except Exception:  # noqa: BLE001 - any damage means "not a usable model file"
+        return None
+
+
+#: a checkpoint's model and normaliser names (SB3's ``CheckpointCallback`` names, the normaliser
+#: as data)
+CKPT_MODEL = "model_{}_steps.zip"
+CKPT_NORMALIZER = "model_vecnormalize_{}_steps.npz"
+
+
+def checkpoints(folder: str | Path, normalized: bool) -> list[tuple[int, Path, Path | None]]:
+    """The complete checkpoints in ``folder``, newest first: ``(steps, model, normaliser)``. A
+    checkpoint is complete when its model file is a whole SB3 zip and (``normalized``) its
+    ``.npz`` normaliser exists (a checkpoint with only SB3's pickled normaliser is left out)."""
+    out = []
+    for p in Path(folder).glob("model_*_steps.zip"):
+        m = re.fullmatch(r"model_(\d+)_steps\.zip", p.name)
+        if m is None or zip_steps(p) is None:
+            continue
+        npz = p.with_name(CKPT_NORMALIZER.format(m.group(1)))
+        if normalized and not npz.is_file():
+            continue
+        out.append((int(m.group(1)), p, npz if normalized else None))
+    return sorted(out, key=lambda c: -c[0])
+
+
+class RunCheckpointCallback(BaseCallback):
+    """Every ``save_freq`` calls, save ``model_<steps>_steps.zip`` and (``save_normalizer``) its
+    normaliser ``model_vecnormalize_<steps>_steps.npz`` (data only) in ``save_dir``.
+
+    Both are written whole before either is renamed into place, the model last
+    (:func:`save_together`), so a checkpoint whose model file exists is complete
+    (:func:`checkpoints`): a run killed before its first end-of-segment save resumes from its
+    newest one.
+    """
+
+    def __init__(self, save_freq: int, save_dir: str | Path, save_normalizer: bool = False,
+                 verbose: int = 0):
+        super().__init__(verbose)
+        self.save_freq = int(save_freq)
+        self.save_dir = Path(save_dir)
+        self.save_normalizer = save_normalizer
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.save_freq == 0:
+            n = self.num_timesteps
+            save_together(self.model, self.save_dir / CKPT_MODEL.format(n),
+                          self.save_dir / CKPT_NORMALIZER.format(n) if self.save_normalizer
+                          else None)
+        return True
+
+
+class RunEvalCallback(EvalCallback):
+    """SB3's ``EvalCallback`` whose ``evaluations.npz`` is replaced whole at every evaluation, and
+    which goes on from the evaluations a resumed run already holds (``resume=True``): they are
+    kept in the file, and a new best must beat their best mean reward.
+
+    Pass ``best_model_save_path=None`` and save the best model with :class:`SaveBestCallback`
+    (``callback_on_new_best``), which writes it whole.
+    """
+
+    def __init__(self, *args: Any, resume: bool = False, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        self._npz: Path | None = None
+        if self.log_path is not None:
+            self._npz = Path(self.log_path + ".npz")
+            # np.savez writes here; the whole file is then copied over evaluations.npz
+            self.log_path = str(self._npz.with_name(f".{self._npz.stem}{TMP_SUFFIX}"))
+            if resume and self._npz.is_file():
+                self._continue(self._npz)
+
+    def _continue(self, npz: Path) -> None:
+        try:
+            with np.load(npz, allow_pickle=False) as z:
+                d = {k: z[k] for k in z.files}
+        except Exception:  # noqa: BLE001 - an unreadable file: start the list afresh
+            return
+        res = d.get("results")
+        if res is None or res.ndim != 2 or res.shape[1] != self.n_eval_episodes:
+            return  # another number of episodes per evaluation: the file starts afresh
+        self.evaluations_timesteps = [int(x) for x in d["timesteps"]]
+        self.evaluations_results = [list(r) for r in res]
+        self.evaluations_length = [list(r) for r in d["ep_lengths"]]
+        if "successes" in d:
+            self.evaluations_successes = [list(r) for r in d["successes"]]
+        if res.size:
+            self.best_mean_reward = float(np.max(np.mean(res, axis=1)))
+
+    def _on_step(self) -> bool:
+        go = super()._on_step()
+        if self._npz is not None:
+            tmp = Path(self.log_path + ".npz")
+            if tmp.is_file():
+                with atomic_write(self._npz) as f:
+                    f.write(tmp.read_bytes())
+                tmp.unlink()
+        return go
 
 
 class ChaosRecorder(VecEnvWrapper):
@@ -160,6 +299,19 @@ class ChaosMetricsCallback(BaseCallback):
         return True
 
 
+class SaveBestCallback(BaseCallback):
+    """Save the model as ``best_model.zip`` and its normaliser as ``vecnormalize.npz`` in
+    ``save_dir``, both replaced whole (:func:`save_together`; use as ``callback_on_new_best``)."""
+
+    def __init__(self, save_dir: str | Path, verbose: int = 0):
+        super().__init__(verbose)
+        self.save_dir = Path(save_dir)
+
+    def _on_step(self) -> bool:
+        save_together(self.model, self.save_dir / "best_model.zip", self.save_dir / NPZ_NAME)
+        return True
+
+
 class SaveNormalizerCallback(BaseCallback):
     """Save the training env's ``VecNormalize`` statistics as ``vecnormalize.npz`` (data only,
     :mod:`agents.lib.normalizer`) in ``save_dir`` (use as ``callback_on_new_best``, beside
@@ -172,5 +324,6 @@ class SaveNormalizerCallback(BaseCallback):
     def _on_step(self) -> bool:
         vn = find_wrapper(self.model.get_env(), VecNormalize)
         if vn is not None:
-            save_vecnormalize(vn, os.path.join(self.save_dir, NPZ_NAME))
+            with atomic_write(Path(self.save_dir) / NPZ_NAME) as f:
+                save_vecnormalize(vn, f)
         return True

@@ -23,7 +23,7 @@ callers reach only behind an explicit ``--trust-pickle``.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -41,10 +41,12 @@ class NormalizerError(ValueError):
     """A normaliser file that cannot be used (the message says why and what to do)."""
 
 
-def save_vecnormalize(vn: Any, path: str | Path) -> Path:
-    """Write the statistics and settings of the ``VecNormalize`` ``vn`` to the npz ``path``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+def save_vecnormalize(vn: Any, path: str | Path | IO[bytes]) -> Path | IO[bytes]:
+    """Write the statistics and settings of the ``VecNormalize`` ``vn`` to the npz ``path`` (or
+    to an open binary file, e.g. :func:`agents.lib.provenance.atomic_write`'s)."""
+    if not hasattr(path, "write"):
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
     if isinstance(vn.obs_rms, dict):
         raise NormalizerError("dict observation spaces are not supported by vecnormalize.npz")
     np.savez(path,

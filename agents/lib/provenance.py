@@ -1,18 +1,25 @@
 """What every run folder records of the code that made it (package version, git commit,
-Python), and the copy of a finished run's model files (:func:`export_files`)."""
+Python), how a run writes its files (:func:`atomic_write`), and the copy of a finished run's model
+files (:func:`export_files`)."""
 
 from __future__ import annotations
 
 import json
+import os
 import platform
+import secrets
 import subprocess
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Sequence
+from typing import IO, Any, Iterator, Sequence
 
 import lce_jump_env
 
 __all__ = ["git_commit", "provenance", "export_files", "read_model_json", "command_line",
-           "training_time", "BUDGET_MINUTES"]
+           "training_time", "BUDGET_MINUTES", "atomic_write", "TMP_SUFFIX", "remove_partial_files"]
+
+#: the name ending of the temporary file :func:`atomic_write` writes beside its target
+TMP_SUFFIX = ".partial"
 
 #: the issue's training budget of a shipped policy, wall minutes on the 2-core machine
 BUDGET_MINUTES = 60.0
@@ -40,6 +47,51 @@ def provenance(**versions: Any) -> dict[str, Any]:
     ``torch=torch.__version__``), in this order."""
     return {"package_version": lce_jump_env.__version__, "git_commit": git_commit(),
             "python": platform.python_version(), **versions}
+
+
+@contextmanager
+def atomic_write(path: str | Path, mode: str = "wb") -> Iterator[IO[Any]]:
+    """An open temporary file beside ``path`` that replaces ``path`` whole when the block ends.
+
+    The data are flushed to disk before the rename, so a process killed at any moment (SIGKILL,
+    power loss) leaves either the old file or the new one, never a part of one. If the block
+    raises, the temporary file is removed and ``path`` is left as it was. ``mode``: ``"wb"`` or
+    ``"w"``. The folder is made if needed.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}{TMP_SUFFIX}")
+    # O_EXCL: never write into someone else's file; 0o666 less the umask, as open() would give
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    try:
+        with os.fdopen(fd, mode) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    try:  # the rename itself reaches the disk with the folder's entry
+        dfd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dfd)
+        finally:
+            os.close(dfd)
+    except OSError:  # a file system that cannot sync folders: the rename is still atomic
+        pass
+
+
+def remove_partial_files(folder: str | Path) -> list[Path]:
+    """Delete the temporary files that :func:`atomic_write` left in ``folder`` and its subfolders
+    when its process was killed mid-write (the files they were to replace are whole); the list of
+    what was removed."""
+    gone = []
+    for p in Path(folder).rglob(f".*{TMP_SUFFIX}"):
+        if p.is_file():
+            p.unlink(missing_ok=True)
+            gone.append(p)
+    return gone
 
 
 def export_files(run: str | Path, dest: str | Path, need: tuple[str, ...], script: str) -> Path:
