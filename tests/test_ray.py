@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -38,6 +39,15 @@ HAVE_RAY = importlib.util.find_spec("ray") is not None
 inside = pytest.mark.skipif(not INSIDE, reason="starts Ray: runs only inside the loopback-only "
                             "namespace (test_ray_tests_in_a_loopback_only_namespace)")
 ST = sw.SweepSettings(t_end=1500.0, transient=900.0, keep=40)
+
+
+def ray_command() -> str | None:
+    """Ray's ``ray`` command: the one installed beside this interpreter (a venv's ``bin/``, which
+    need not be on ``PATH``), else the one on ``PATH``; None when there is neither."""
+    beside = Path(sys.executable).with_name("ray")
+    if beside.is_file() and os.access(beside, os.X_OK):
+        return str(beside)
+    return shutil.which("ray")
 VALUES = np.linspace(0.45, 0.55, 8)
 
 
@@ -100,6 +110,17 @@ def test_missing_ray_names_the_extra(monkeypatch, capsys):
     monkeypatch.setenv(ENV_VAR, "local")  # the environment variable does the same
     assert main(argv) == 2
     assert "install the extra" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not HAVE_RAY, reason="ray is not installed (pip install -e '.[ray]')")
+def test_ray_command_is_found_beside_the_interpreter_without_path(monkeypatch):
+    """A venv's python run by its full path, its ``bin/`` not on ``PATH``, still finds ``ray``
+    (the two-node tests once failed there with ``FileNotFoundError``)."""
+    beside = Path(sys.executable).with_name("ray")
+    if not beside.is_file():
+        pytest.skip(f"ray's command is not installed beside {sys.executable}")
+    monkeypatch.setenv("PATH", "")
+    assert ray_command() == str(beside)
 
 
 @pytest.mark.skipif(not HAVE_RAY, reason="ray is not installed (pip install -e '.[ray]')")
@@ -293,10 +314,14 @@ class _Cluster:
         env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0", RAY_health_check_period_ms="1000",
                    RAY_health_check_timeout_ms="1000", RAY_health_check_failure_threshold="3")
         common = ["--num-cpus=1", "--block", "--disable-usage-stats"]
-        self._start(["ray", "start", "--head", f"--port={self.port}", "--include-dashboard=false",
+        ray = ray_command()
+        if ray is None:
+            pytest.skip(f"no `ray` command beside {sys.executable} or on PATH: the two-node tests "
+                        f"start their nodes with it (pip install -e '.[ray]')")
+        self._start([ray, "start", "--head", f"--port={self.port}", "--include-dashboard=false",
                      *common], env)
         self._wait_port()
-        self._start(["ray", "start", f"--address={self.address}", *common], env)
+        self._start([ray, "start", f"--address={self.address}", *common], env)
 
     def _start(self, cmd, env):
         p = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
