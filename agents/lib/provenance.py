@@ -87,7 +87,7 @@ def remove_partial_files(folder: str | Path) -> list[Path]:
     when its process was killed mid-write (the files they were to replace are whole); the list of
     what was removed."""
     gone = []
-    for p in Path(folder).rglob(f".*{TMP_SUFFIX}"):
+    for p in Path(folder).rglob(f".*{TMP_SUFFIX}*"):  # (np.savez may add ".npz")
         if p.is_file():
             p.unlink(missing_ok=True)
             gone.append(p)
