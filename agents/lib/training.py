@@ -133,7 +133,7 @@ def load_model(cls: type, path: Path, cfg: TrainConfig, env: Any, trust_pickle: 
     except Exception as e:  # noqa: BLE001 - BadZipFile, KeyError, JSON errors: all "not a model"
         raise ConfigError(f"{path}: not a readable SB3 model file ({type(e).__name__}: {e})") from None
     if trust_pickle:
-        return cls.load(str(path), env=env, device="cpu", **kwargs)
+        return _sb3_load(cls, path, env, **kwargs)
     pickled = [k for k, v in data.items() if isinstance(v, dict) and ":serialized:" in v]
     sig = inspect.signature(cls.__init__).parameters
     known: dict[str, Any] = {k: p.default for k, p in sig.items()
@@ -157,8 +157,18 @@ def load_model(cls: type, path: Path, cfg: TrainConfig, env: Any, trust_pickle: 
             raise ConfigError(f"{path}: the model was trained with an {name} of shape "
                               f"{tuple(shape)}, but the run's env has {tuple(known[name].shape)}: "
                               f"it is not this run's model")
-    return cls.load(str(path), env=env, device="cpu",
-                    custom_objects={k: known[k] for k in pickled}, **kwargs)
+    return _sb3_load(cls, path, env, custom_objects={k: known[k] for k in pickled}, **kwargs)
+
+
+def _sb3_load(cls: type, path: Path, env: Any, **kwargs: Any):
+    """``cls.load(path, env)``, its failures on a model of another shape as a
+    :class:`ConfigError`."""
+    try:
+        return cls.load(str(path), env=env, device="cpu", **kwargs)
+    except (RuntimeError, ValueError, KeyError, AssertionError) as e:
+        raise ConfigError(f"{path}: does not load into a {cls.__name__} of the run's config and "
+                          f"env ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); "
+                          f"it is not this run's model") from None
 
 
 def _spaces_env(cfg: TrainConfig) -> Any:
