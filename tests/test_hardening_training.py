@@ -107,6 +107,18 @@ def test_resume_refuses_a_model_zip_with_an_unknown_pickled_field(ppo_run, tmp_p
     assert not marker.exists() and (d / "model.zip").read_bytes() == before
 
 
+def test_resume_of_a_model_of_another_shape_is_a_clear_error(ppo_run, tmp_path, capsys):
+    from agents.train import main
+
+    d = _copy(ppo_run, tmp_path)
+    with zipfile.ZipFile(d / "model.zip") as z:
+        kw = json.loads(z.read("data"))["policy_kwargs"]
+    _tamper(d / "model.zip", {"policy_kwargs": {**kw, "net_arch": [32, 32]}})  # weights: 64
+    assert main(["--resume", str(d), "--total-timesteps", "512", *TINY]) == 2
+    err = capsys.readouterr().err
+    assert "does not load into a PPO of the run's config and env" in err and err.count("\n") == 1
+
+
 def test_export_of_a_tampered_best_model_runs_no_code(ppo_run, tmp_path):
     from agents.train import main
 
