@@ -438,6 +438,22 @@ def test_a_run_with_old_bare_nan_records_exports_strict_json(ppo_run, tmp_path):
     assert {"timesteps": 1, "returns_to_stabilise": None} in rows
 
 
+def test_round_based_run_finished_on_reopening_writes_strict_json(tmp_path):
+    """agents.fvi/fqi/tabulate mark a run killed after its last round finished when reopened."""
+    from dataclasses import dataclass
+
+    from agents.lib.settings import open_run
+
+    @dataclass(frozen=True)
+    class Cfg:
+        rounds: int = 1
+
+    (tmp_path / "meta.json").write_text(json.dumps({"rounds": [{"eval_success": float("nan")}]}))
+    _, _, mpath, meta = open_run(Cfg(), tmp_path)
+    assert meta["status"] == "finished"
+    assert _strict(mpath.read_text())["best_eval_success"] is None
+
+
 # ---------------------------------------------------------------- 17: configs RL Zoo reads
 _ZOO_READ = """
 import contextlib, io, json, sys, types, yaml

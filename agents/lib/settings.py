@@ -60,7 +60,11 @@ def open_run(cfg: Any, out: str | Path) -> tuple[Path, Path, Path, dict[str, Any
                 evals = [r["eval_success"] for r in meta["rounds"] if "eval_success" in r]
                 if evals:
                     meta.setdefault("best_eval_success", max(evals))
-                mpath.write_text(json.dumps(meta, indent=2))
+                from .metrics import strict_json
+                from .provenance import atomic_write
+
+                with atomic_write(mpath, "w") as f:
+                    f.write(strict_json(meta, indent=2))
             return out, cpath, mpath, meta
     return out, cpath, mpath, None
 
