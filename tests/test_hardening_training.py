@@ -318,6 +318,23 @@ def test_fresh_run_into_the_folder_of_a_killed_run_is_refused(ppo_run, tmp_path,
     assert not out.exists()
 
 
+def test_export_over_an_earlier_export_keeps_nothing_of_it(ppo_run, tmp_path, capsys):
+    from agents.train import main
+
+    d = _copy(ppo_run, tmp_path)
+    shutil.rmtree(d / "eval")  # this run has no evaluations (and so writes none below)
+    out = tmp_path / "exported"
+    out.mkdir()
+    for name in ("evaluations.npz", "chaos_metrics.jsonl", "README.md"):
+        (out / name).write_text("of an earlier run")
+    assert main(["--resume", str(d), "--total-timesteps", "512", "--eval-freq", "100000",
+                 "--export", str(out), *TINY]) == 0
+    assert sorted(p.name for p in out.iterdir()) == [
+        "README.md", "command.txt", "config.yaml", "meta.json", "model.zip", "source.txt",
+        "vecnormalize.npz"]  # the earlier run's records are gone; a model card stays
+    assert "removed" in capsys.readouterr().err
+
+
 # ---------------------------------------------------------------- 11: the run lock
 def _try_lock(folder: str, i: int, rounds: int, start, tried, done, held) -> None:
     """A forked process's tries; each ``os.open`` is followed by a pause, as when the process is

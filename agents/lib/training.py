@@ -200,10 +200,17 @@ def _copy(src: Path, dest: Path) -> None:
         f.write(src.read_bytes())
 
 
+#: the files an export writes (what of them an export does not write is removed from ``dest``)
+EXPORT_FILES = ("model.zip", NPZ_NAME, "config.yaml", "command.txt", "meta.json", "source.txt",
+                "evaluations.npz", "chaos_metrics.jsonl")
+
+
 def export(run: Path, dest: Path, trust_pickle: bool = False) -> Path:
     """Copy the best (else the final) model of ``run`` with its normaliser and records to
     ``dest``; the model is loaded and saved again (:func:`load_model`, nothing unpickled), and
-    the JSON records are written as strict JSON."""
+    the JSON records are written as strict JSON. Files of :data:`EXPORT_FILES` that an earlier
+    export left in ``dest`` and this one does not write are removed (with a note), so that a
+    folder never mixes two runs; other files (a model card, plots) stay."""
     dest.mkdir(parents=True, exist_ok=True)
     best = run / "best" / "best_model.zip"
     src_model, src_vn = (best, run / "best" / NPZ_NAME) if best.is_file() \
@@ -215,20 +222,30 @@ def export(run: Path, dest: Path, trust_pickle: bool = False) -> Path:
     model.tensorboard_log = None  # no machine paths in a shared model file
     with atomic_write(dest / "model.zip") as f:
         model.save(f)
+    written = {"model.zip", "meta.json", "source.txt"}
     if src_vn.is_file():
         _copy(src_vn, dest / NPZ_NAME)
+        written.add(NPZ_NAME)
     elif src_vn.with_suffix(".pkl").is_file():
         print(f"warning: {src_vn.with_suffix('.pkl')} is a pickle and is not exported; resume the "
               f"run once (--trust-pickle) to write {NPZ_NAME}", file=sys.stderr)
     for name in ("config.yaml", "command.txt"):
         _copy(run / name, dest / name)
+        written.add(name)
     _copy_strict_json(run / "meta.json", dest / "meta.json")
     with atomic_write(dest / "source.txt", "w") as f:
         f.write(f"{src_model.relative_to(run)} of the run\n")
     if (run / "eval" / "evaluations.npz").is_file():
         _copy(run / "eval" / "evaluations.npz", dest / "evaluations.npz")
+        written.add("evaluations.npz")
     if (run / "eval" / "chaos_metrics.jsonl").is_file():
         _copy_strict_json(run / "eval" / "chaos_metrics.jsonl", dest / "chaos_metrics.jsonl")
+        written.add("chaos_metrics.jsonl")
+    for name in EXPORT_FILES:
+        if name not in written and (dest / name).is_file():
+            (dest / name).unlink()
+            print(f"note: removed {dest / name}, left by an earlier export (not of this run)",
+                  file=sys.stderr)
     return dest
 
 
