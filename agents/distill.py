@@ -50,9 +50,9 @@ from lce_jump_env.params import check_number
 from .lib.config import dump_yaml, load_config
 from lce_jump_env.control.features import wrapper_transform
 from lce_jump_env.control.lookahead import FVIController
-from .lib.provenance import command_line, provenance
+from .lib.provenance import (atomic_write, command_line, provenance, save_npz, save_torch,
+                             write_json)
 from .lib.settings import settings_from_dict
-from .lib.metrics import strict_json
 
 __all__ = ["DistillConfig", "train", "soft_targets", "expert_values"]
 
@@ -239,7 +239,7 @@ def train(cfg: DistillConfig, out: str | Path, progress: bool = True,
                 {k: v for k, v in asdict(cfg).items() if k != "rounds"}:
             raise ValueError(f"{out} holds a run with other settings ({cpath}); use another "
                              "--out or the same settings")
-    cpath.write_text(json.dumps(asdict(cfg), indent=2))
+    write_json(cpath, asdict(cfg))
     meta: dict[str, Any] = json.loads(mpath.read_text()) if mpath.is_file() else {
         "algo": "ppo", "env_id": cfg.env_id, "task": "periodic", "seed": cfg.seed,
         "segments": [], "num_timesteps": 0,
@@ -276,8 +276,8 @@ def train(cfg: DistillConfig, out: str | Path, progress: bool = True,
                            record=False)["success"].mean()
             rec = {"round": k, "beta": beta, "samples": int(len(F_all)), "loss": loss,
                    "rollout_success": float(d["success"].mean()), "eval_success": float(ev)}
-            np.savez_compressed(dpath, F=F_all, Q=Q_all)
-            torch.save(student.net.state_dict(), out / "student.pt")
+            save_npz(dpath, compressed=True, F=F_all, Q=Q_all)
+            save_torch(student.net.state_dict(), out / "student.pt")
             if ev > best:  # the best round's student is the run's model
                 best = float(ev)
                 export_sb3(student, ppo, cfg, out)
@@ -285,7 +285,7 @@ def train(cfg: DistillConfig, out: str | Path, progress: bool = True,
             dist["rounds"].append(rec)
             dist["wall_seconds"] = round(wall0 + time.time() - t0, 1)
             meta["wall_seconds_total"] = dist["wall_seconds"]
-            mpath.write_text(strict_json(meta, indent=2))
+            write_json(mpath, meta)
             bar.update(1)
             bar.set_postfix(beta=beta, loss=f"{loss:.3f}", eval=f"{ev:.2f}",
                             rollout=f"{rec['rollout_success']:.2f}")
@@ -326,7 +326,8 @@ def export_sb3(student: _Student, ppo: Any, cfg: DistillConfig, out: Path) -> No
     venv.close()
     rec = {"algo": "ppo", "env_id": cfg.env_id, "task": "periodic", "seed": cfg.seed,
            "config_file": cfg.config}
-    (out / "config.yaml").write_text(dump_yaml({**rec, **ppo.to_block()}, sort_keys=False))
+    with atomic_write(out / "config.yaml", "w") as f:
+        f.write(dump_yaml({**rec, **ppo.to_block()}, sort_keys=False))
 
 
 #: first seed of the distillation's rollouts (training 0.., evaluation 10000.., benchmark

@@ -50,7 +50,7 @@ from lce_jump_env.params import check_levels, check_number
 from lce_jump_env.plant import section_columns
 
 from lce_jump_env.control.lookahead import plant_for_fvi
-from .lib.provenance import command_line, export_files
+from .lib.provenance import command_line, export_files, save_npz, save_torch, write_json
 from .lib.rounds import Rounds
 from lce_jump_env.control.policies import QPolicy
 from lce_jump_env.control.qpolicy import beat_transitions, q_net, section_features
@@ -233,7 +233,7 @@ def train(cfg: FQIConfig, out: str | Path, progress: bool = True,
                         **cfg.env_kwargs)
     cols = _check_env(venv, cfg.env_id)
     venv.close()
-    cpath.write_text(json.dumps(asdict(cfg), indent=2))
+    write_json(cpath, asdict(cfg))
     meta = run_meta(mpath, "fqi", cfg.env_id, command or "agents.fqi.train",
                     torch=torch.__version__)
     model = {"kind": "fqi", "env_id": cfg.env_id, "env_kwargs": _eval_kwargs(cfg),
@@ -242,7 +242,7 @@ def train(cfg: FQIConfig, out: str | Path, progress: bool = True,
              "section_columns": cols,
              "features": "observation columns " + ("(y, r, rdot, phi)" if cols ==
                                                    section_columns("apex") else "(y, ydot, r, phi)")}
-    (out / "model.json").write_text(json.dumps(model, indent=2))
+    write_json(out / "model.json", model)
     torch.manual_seed(cfg.seed)
     gen = torch.Generator().manual_seed(cfg.seed)
     levels = np.asarray(cfg.levels, np.float32).astype(np.float64)
@@ -268,12 +268,12 @@ def train(cfg: FQIConfig, out: str | Path, progress: bool = True,
         net.train()
         loss = _fit(net, data, cfg, cfg.iters_first if rnd == 0 else cfg.iters, gen, cols)
         net.eval()
-        torch.save(net.state_dict(), out / "q_round.pt")  # q.pt only holds finished rounds
+        save_torch(net.state_dict(), out / "q_round.pt")  # q.pt only holds finished rounds
         score = _evaluate(out, cfg, "q_round.pt")
         os.replace(out / "q_round.pt", out / "q.pt")
         if runner.improves(score):
-            torch.save(net.state_dict(), out / "best_q.pt")
-        np.savez(dfile, **data)
+            save_torch(net.state_dict(), out / "best_q.pt")
+        save_npz(dfile, **data)
         save_generator(gen, out)
         return ({"states": int(len(data["X"])), "loss": round(loss, 5), "eval": round(score, 4)},
                 {"eval": f"{score:.3f}", "states": len(data["X"])})

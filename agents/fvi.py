@@ -51,7 +51,7 @@ from lce_jump_env.control import lookahead
 from lce_jump_env.control.lookahead import (OneBeat, OrbitReward, check_section_env,
                             plant_for_fvi, predict_value, value_net)
 from lce_jump_env.control.section import DEVIATION_WEIGHTS, full_states
-from .lib.provenance import command_line, export_files
+from .lib.provenance import command_line, export_files, save_npz, save_torch, write_json
 from .lib.rounds import Rounds
 from .lib.settings import (check_fitting_settings, load_settings_file, open_run,
                            restore_generator, run_meta, save_generator,
@@ -200,7 +200,7 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
     out, cpath, mpath, finished = open_run(cfg, out)
     if finished is not None:
         return finished  # nothing to add: leave the run as it is
-    cpath.write_text(json.dumps(asdict(cfg), indent=2))
+    write_json(cpath, asdict(cfg))
     venv = gym.make_vec(cfg.env_id, num_envs=1, vectorization_mode="vector_entry_point",
                         **cfg.env_kwargs)
     cols = check_section_env(plant_for_fvi(venv), cfg.env_id)
@@ -240,7 +240,7 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
         Xn, ok = beat(snap)
         net = value_net(cfg.hidden)
     rew = OrbitReward(model)
-    mfile.write_text(json.dumps(model, indent=2))
+    write_json(mfile, model)
     runner = Rounds(meta, mpath, cfg.rounds, desc="fvi rounds", score="eval_success",
                     best_name="best_eval_success", progress=progress)
 
@@ -258,10 +258,10 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
         net.eval()
         succ, ret = _success(cfg.env_id, lookahead.FVIController(net, model), cfg.eval_seed,
                              cfg.eval_episodes, cfg.env_kwargs)
-        torch.save(net.state_dict(), out / "value.pt")
+        save_torch(net.state_dict(), out / "value.pt")
         if runner.improves(succ):
-            torch.save(net.state_dict(), out / "best_value.pt")
-        np.savez(dfile, X=X, Xn=Xn, ok=ok)
+            save_torch(net.state_dict(), out / "best_value.pt")
+        save_npz(dfile, X=X, Xn=Xn, ok=ok)
         save_generator(gen, out)
         return ({"states": int(len(X)), "loss": round(loss, 5), "eval_success": succ,
                  "eval_return": round(ret, 2)},

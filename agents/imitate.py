@@ -33,9 +33,8 @@ from typing import Any
 import numpy as np
 
 from .lib.config import ConfigError, dump_yaml, load_config
-from .lib.provenance import command_line, provenance
+from .lib.provenance import atomic_write, command_line, provenance, save_npz, write_json
 from lce_jump_env.control.tasks import task_of
-from .lib.metrics import strict_json
 from lce_jump_env.control import mpc as planner
 from lce_jump_env.control.normalizer import NPZ_NAME, save_vecnormalize
 
@@ -262,7 +261,8 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         rec["curriculum"] = {"pool": str(args.curriculum), "max_depth": args.curriculum_depth,
                              "p_default": args.curriculum_default}
-    (run / "config.yaml").write_text(dump_yaml({**rec, **cfg.to_block()}, sort_keys=False))
+    with atomic_write(run / "config.yaml", "w") as f:
+        f.write(dump_yaml({**rec, **cfg.to_block()}, sort_keys=False))
 
     from lce_jump_env.control.features import wrap_vec_env, wrapper_transform
 
@@ -308,7 +308,7 @@ def main(argv: list[str] | None = None) -> int:
                 seed = DAGGER_SEED + 1000 * args.seed + r * args.n_envs
                 d = rollout_round(cfg.env_id, cfg.env_kwargs, expert, None if r == 0 else policy,
                                   seed, args.n_envs, not args.no_progress_bar, transform, starts)
-                np.savez_compressed(path, **d)
+                save_npz(path, compressed=True, **d)
                 src = "collected"
             data.append(d)
             stats = fit(model, vn, data, gamma, args.epochs, args.seed + r, args.log_std)
@@ -329,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
     meta["dagger"]["wall_seconds"] = round(wall, 1)
     meta["num_timesteps"] = 0
     meta["status"] = status
-    (run / "meta.json").write_text(strict_json(meta, indent=2))
+    write_json(run / "meta.json", meta)
     print(f"{status}: DAgger in {wall:.0f} s; model in {run}. Fine-tune with PPO:\n"
           f"  python -m agents.train --resume {run} --total-timesteps N")
     return 130 if status == "interrupted" else 0

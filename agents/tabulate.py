@@ -48,7 +48,7 @@ from lce_jump_env.control.beattable import (TABLE_FILE, BeatTable, TableLookahea
                              table_rows)
 from lce_jump_env.control.folder import read_model_json
 
-from .lib.provenance import command_line, export_files
+from .lib.provenance import command_line, export_files, write_json
 from .lib.rounds import Rounds
 from .lib.settings import open_run, run_meta, settings_from_dict
 
@@ -175,8 +175,8 @@ def train(cfg: TableConfig, out: str | Path, progress: bool = True,
              "value_from": str(cfg.value), "table": TABLE_FILE,
              "features": ("observation columns (y, ydot, r, phi)" if fvi_cols == [0, 1, 2, 4] else
                           "the newest apex height and observation columns (r, rdot, phi)")}
-    (out / "model.json").write_text(json.dumps(model, indent=2))
-    cpath.write_text(json.dumps(asdict(cfg), indent=2))
+    write_json(out / "model.json", model)
+    write_json(cpath, asdict(cfg))
     meta = run_meta(mpath, "tabulate", env_id, command or "agents.tabulate.train",
                     torch=torch.__version__)
     fvi = FVIController.load(out, hold_q=cfg.hold_q)
@@ -248,7 +248,7 @@ def export(run: str | Path, dest: str | Path, hold_q: float | None = None,
         m["hold_q"] = check_number("hold_q", hold_q, low=0)
     if sensor_noise is not None:
         m["sensor_noise"] = check_number("sensor_noise", sensor_noise, low=0)
-    (Path(dest) / "model.json").write_text(json.dumps(m, indent=2))
+    write_json(Path(dest) / "model.json", m)
     return Path(dest)
 
 

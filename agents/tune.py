@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import re
 import sys
 import time
@@ -111,12 +112,15 @@ def train_run(spec: dict[str, Any], config: str, run: str, seed: int) -> dict[st
     meta = json.loads(meta_p.read_text()) if meta_p.is_file() else {}
     if meta.get("status") == "completed":
         rc = 0  # finished before an interruption of the search: kept
-    elif (run_p / "model.zip").is_file():
+    elif (run_p / "model.zip").is_file() or any((run_p / "checkpoints").glob("model_*_steps.zip")):
+        # an attempt killed after a save or a checkpoint continues from it
         rc = train_main(["--resume", str(run_p), "--total-timesteps", str(spec["timesteps"]),
                          "--eval-freq", str(spec["eval_freq"]), "--eval-episodes",
                          str(spec["eval_episodes"]), "--n-eval-envs", str(spec["n_eval_envs"]),
                          "--checkpoint-freq", str(spec["eval_freq"]), "--no-progress-bar"])
     else:
+        if run_p.is_dir():  # an attempt killed before anything it could continue from
+            shutil.rmtree(run_p)  # (the trial's own folder; agents.train never mixes runs)
         rc = train_main(_train_argv(spec, Path(config), run_p, seed))
     if rc != 0:
         raise RuntimeError(f"agents.train into {run} exited with {rc}")

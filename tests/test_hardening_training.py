@@ -570,3 +570,17 @@ def test_config_loader_reads_yaml11_strings_with_a_warning(tmp_path, capsys):
     err = capsys.readouterr().err.splitlines()
     assert err[0].startswith("warning: ") and "n_timesteps: '1e2'" in err[0]
     assert "ConfigWarning" not in "\n".join(err)  # one line, not the warnings module's two
+
+
+def test_the_round_based_trainers_replace_their_files_whole():
+    """fvi, fqi, tabulate, distill and imitate write their run folders through the helpers of
+    agents.lib.provenance (atomic_write, write_json, save_torch, save_npz): no file of theirs is
+    written in place, where a kill would leave it cut short."""
+    import re
+
+    direct = re.compile(r"\.write_text\(|\bnp\.savez(_compressed)?\(|\btorch\.save\(|open\([^)]*['\"]w")
+    files = [ROOT / "agents" / f"{m}.py" for m in ("fvi", "fqi", "tabulate", "distill", "imitate")]
+    files += [ROOT / "agents" / "lib" / f"{m}.py" for m in ("rounds", "settings")]
+    bad = [f"{f.relative_to(ROOT)}:{i}: {line.strip()}" for f in files
+           for i, line in enumerate(f.read_text().splitlines(), 1) if direct.search(line)]
+    assert not bad, "\n".join(bad)

@@ -16,7 +16,8 @@ from typing import IO, Any, Iterator, Sequence
 import lce_jump_env
 
 __all__ = ["git_commit", "provenance", "export_files", "command_line",
-           "training_time", "BUDGET_MINUTES", "atomic_write", "TMP_SUFFIX", "remove_partial_files"]
+           "training_time", "BUDGET_MINUTES", "atomic_write", "TMP_SUFFIX", "remove_partial_files",
+           "write_json", "save_torch", "save_npz"]
 
 #: the name ending of the temporary file :func:`atomic_write` writes beside its target
 TMP_SUFFIX = ".partial"
@@ -80,6 +81,30 @@ def atomic_write(path: str | Path, mode: str = "wb") -> Iterator[IO[Any]]:
             os.close(dfd)
     except OSError:  # a file system that cannot sync folders: the rename is still atomic
         pass
+
+
+def write_json(path: str | Path, obj: Any) -> None:
+    """``obj`` as strict JSON (``null`` for NaN), indented, replacing ``path`` whole."""
+    from .metrics import strict_json
+
+    with atomic_write(path, "w") as f:
+        f.write(strict_json(obj, indent=2))
+
+
+def save_torch(obj: Any, path: str | Path) -> None:
+    """``torch.save(obj)`` replacing ``path`` whole."""
+    import torch
+
+    with atomic_write(path) as f:
+        torch.save(obj, f)
+
+
+def save_npz(path: str | Path, compressed: bool = False, **arrays: Any) -> None:
+    """``np.savez`` (``np.savez_compressed``) of ``arrays`` replacing ``path`` whole."""
+    import numpy as np
+
+    with atomic_write(path) as f:
+        (np.savez_compressed if compressed else np.savez)(f, **arrays)
 
 
 def remove_partial_files(folder: str | Path) -> list[Path]:

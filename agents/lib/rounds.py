@@ -6,7 +6,7 @@
     meta = runner.run(one_round)       # one_round(rnd) -> (record, postfix)
 
 A round's record (its fields after ``"round"``) is appended to ``meta["rounds"]`` with its
-``wall_seconds``, and ``meta.json`` is written after every round, so an interrupted run resumes
+``wall_seconds``, and ``meta.json`` is replaced whole (strict JSON) after every round, so an interrupted run resumes
 after its last finished round (:func:`agents.lib.settings.open_run`). Ctrl-C ends the run as
 ``"interrupted"`` with every finished round kept. ``meta["wall_seconds_total"]`` counts every
 invocation, and ``meta[best_name]`` is the best score (None before the first round).
@@ -14,10 +14,11 @@ invocation, and ``meta[best_name]`` is the best score (None before the first rou
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 from typing import Any, Callable
+
+from .provenance import write_json
 
 __all__ = ["Rounds"]
 
@@ -48,7 +49,7 @@ class Rounds:
 
     def _write(self) -> None:
         self.meta["wall_seconds_total"] = round(self._wall0 + time.time() - self._t0, 1)
-        self.mpath.write_text(json.dumps(self.meta, indent=2))
+        write_json(self.mpath, self.meta)
 
     def run(self, one_round: Callable[[int], tuple[dict[str, Any], dict[str, Any]]]
             ) -> dict[str, Any]:

@@ -71,9 +71,9 @@ def open_run(cfg: Any, out: str | Path) -> tuple[Path, Path, Path, dict[str, Any
 
 def save_generator(gen: Any, out: Path) -> None:
     """Keep a torch generator's state in the run folder ``out`` (``rng.pt``), after a round."""
-    import torch
+    from .provenance import save_torch
 
-    torch.save(gen.get_state(), out / "rng.pt")
+    save_torch(gen.get_state(), out / "rng.pt")
 
 
 def restore_generator(gen: Any, out: Path) -> None:
