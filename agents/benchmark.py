@@ -2,7 +2,8 @@
 
     python -m agents.benchmark [--tasks ...] [--seeds 200] [--planner-seeds 20]
         [--conditions nominal noise_1e-4 noise_1e-3 no_phi mismatch] [--controllers ...]
-        [--models lce_jump_env/models] [--out docs] [--cache runs/benchmark_cache.json] [--fresh]
+        [--models lce_jump_env/models] [--out docs] [--cache docs/benchmark_cells.json.gz]
+        [--fresh] [--report]
 
 Every controller runs one episode on each evaluation seed (``EVAL_SEED ..``; the sampling
 planner ``mpc`` on the first ``--planner-seeds`` of them), through :mod:`agents.lib.episodes`: all
@@ -19,9 +20,12 @@ paired test over the same seeds says so at 95 %: McNemar on success, a paired bo
 mean otherwise (apex height on the height tasks, the return on ``chaotic``).
 
 Tuning (the constant sweep, the feedback gain, the OGY fit) uses other seeds (``TUNE_SEED ..``).
-Finished cells are cached in ``--cache`` (keyed by the controller's files, so a retrained model
-is re-evaluated); an interrupted run resumes where it stopped, a corrupt cache is set aside
-with a warning. Writes ``<out>/benchmark.md``, ``<out>/benchmark.csv`` (one row per cell and
+Finished cells are kept in ``--cache``, by default the committed
+``docs/benchmark_cells.json.gz`` (:mod:`agents.lib.cells`: every cell's per-seed outcomes),
+keyed by the controller's files and the conditions, so that a retrained model is re-evaluated
+and nothing else is; an interrupted run resumes where it stopped, a corrupt cache is set aside
+with a warning. ``--report`` computes nothing: it rebuilds the report from the cells there are
+(seconds, from a fresh clone), leaving out the cells not computed. Writes ``<out>/benchmark.md``, ``<out>/benchmark.csv`` (one row per cell and
 condition) and ``<out>/figures/benchmark_*.png``.
 
 The tasks, conditions and controllers (what each controller name builds) are
@@ -32,7 +36,6 @@ cells, their cache and the command.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -44,6 +47,7 @@ import numpy as np
 
 from lce_jump_env.distributed import DistributedError, maybe_ray, ray_address
 
+from .lib.cells import CELLS_FILE, read_cells, write_cells
 from .lib.episodes import hold_steps_for, run_episodes
 from lce_jump_env.control.policies import Policy, load_policy
 from .lib.registry import (CACHE_VERSION, CANNOT_LOAD, CONDITIONS, CONTROLLERS, DEFAULT_TASKS, EVAL_SEED,
@@ -73,13 +77,13 @@ def load_cache(path: Path, fresh: bool) -> dict[str, Any]:
     if fresh or not path.is_file():
         return {}
     try:
-        cache = json.loads(path.read_text())
+        cache = read_cells(path)
         if not isinstance(cache, dict) or cache.get("version") != CACHE_VERSION:
             raise ValueError(f"version {cache.get('version') if isinstance(cache, dict) else '?'}"
                              f", expected {CACHE_VERSION}")
         return cache
     except (ValueError, OSError) as e:
-        bad = path.with_suffix(path.suffix + ".corrupt")
+        bad = path.with_name(path.name + ".corrupt")
         os.replace(path, bad)
         print(f"benchmark: the cache {path} is unusable ({e}); moved it to {bad} and starting "
               f"afresh", file=sys.stderr)
@@ -158,8 +162,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS))
     ap.add_argument("--models", default="lce_jump_env/models")
     ap.add_argument("--out", default="docs")
-    ap.add_argument("--cache", default="runs/benchmark_cache.json")
+    ap.add_argument("--cache", default=CELLS_FILE,
+                    help="the cells file (.json or .json.gz; default: the committed one)")
     ap.add_argument("--fresh", action="store_true", help="ignore the cache")
+    ap.add_argument("--report", action="store_true",
+                    help="compute nothing: rebuild the report from the cells in --cache")
     ap.add_argument("--ray", metavar="ADDRESS", default=None,
                     help="run the cells as Ray tasks on the cluster at ADDRESS ('local': a Ray "
                          "started for this run; default $LCE_RAY_ADDRESS, else here); the same "
@@ -202,9 +209,8 @@ def main(argv: list[str] | None = None) -> int:
     cache["version"] = CACHE_VERSION
 
     def save() -> None:
-        tmp = cache_p.with_suffix(".tmp")
-        tmp.write_text(json.dumps(cache))
-        os.replace(tmp, cache_p)
+        if not args.report:
+            write_cells(cache_p, cache)
 
     seeds = list(range(EVAL_SEED, EVAL_SEED + args.seeds))
     pseeds = seeds[:args.planner_seeds]
@@ -218,6 +224,8 @@ def main(argv: list[str] | None = None) -> int:
                       f"per cell", file=sys.stderr)
             jobs: list[tuple] = []  # key, its cells, condition, setting, label, arguments
             for task in args.tasks:
+                if args.report and f"tune{CACHE_VERSION}/{task}" not in cache:
+                    continue  # never computed: not in the report
                 tuned = tune(task, cache, save)
                 names = list(args.controllers or CONTROLLERS)
                 if args.controllers is None:
@@ -253,6 +261,8 @@ def main(argv: list[str] | None = None) -> int:
                             print(f"benchmark: cached cell {key} does not match these seeds or "
                                   f"is malformed; recomputing", file=sys.stderr)
                             cell = None
+                        if cell is None and args.report:
+                            continue  # not computed: left out of the report
                         cr["cells"][cond] = cell
                         if cell is None:
                             # here the policy itself; on Ray what rebuilds it on the worker

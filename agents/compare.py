@@ -5,8 +5,8 @@ tasks that share their seeds and starts (e.g. the same LQR at two sections).
     python -m agents.compare height_cycle:fqi height_cycle:ppo --metric apex_mean
     python -m agents.compare period1_cycle:fvi_lqr period1_cycle:fvi --condition noise_1e-4
 
-The cells are what ``python -m agents.benchmark`` stored (``--cache``, default
-``runs/benchmark_cache.json``): one outcome per seed. Success rates are compared by McNemar's
+The cells are what ``python -m agents.benchmark`` stored (``--cache``, default the committed
+``docs/benchmark_cells.json.gz``): one outcome per seed. Success rates are compared by McNemar's
 exact test on the discordant seeds, a continuous metric by a paired bootstrap of the mean
 difference (:mod:`agents.lib.stats`). The two cells must hold the same seeds.
 """
@@ -21,6 +21,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .lib.cells import CELLS_FILE, read_cells
 from .lib.registry import CACHE_VERSION, CONDITIONS, TASKS, task_spec
 from .lib.stats import mcnemar, paired_bootstrap
 
@@ -108,14 +109,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("b", help="TASK:CONTROLLER on the same seeds")
     ap.add_argument("--condition", default="nominal", choices=list(CONDITIONS))
     ap.add_argument("--metric", choices=METRICS, help="default: the first task's primary metric")
-    ap.add_argument("--cache", default="runs/benchmark_cache.json")
+    ap.add_argument("--cache", default=CELLS_FILE)
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
     args = ap.parse_args(argv)
     p = Path(args.cache)
     if not p.is_file():
         ap.error(f"no benchmark cache at {p}: run python -m agents.benchmark first (or --cache)")
     try:
-        r = compare(json.loads(p.read_text()), args.a, args.b, args.condition, args.metric)
+        r = compare(read_cells(p), args.a, args.b, args.condition, args.metric)
     except (KeyError, ValueError) as e:
         ap.error(str(e.args[0]) if e.args else str(e))
     print(json.dumps(r, indent=2) if args.json else _text(r))

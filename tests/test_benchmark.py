@@ -14,6 +14,7 @@ import lce_jump_env  # noqa: F401
 from lce_jump_env.control.controllers import DelayedFeedback
 from agents.lib.episodes import hold_steps_for, run_episodes, run_single
 from lce_jump_env.control.policies import ControllerPolicy, ObsNormalizer, SB3Policy, load_policy, mlp_forward
+from agents.lib.registry import CACHE_VERSION
 from agents.lib.stats import mcnemar, paired_bootstrap, wilson_ci
 
 MODELS = Path(__file__).resolve().parent.parent / "lce_jump_env" / "models"
@@ -262,13 +263,43 @@ def test_benchmark_command_writes_both_leagues_and_resumes(tmp_path, capsys):
     assert {(r["controller"], r["condition"]) for r in rows} == {
         (c, k) for c in ("uncontrolled", "best_constant", "fvi") for k in ("nominal", "noise_1e-3")}
     assert {r["league"] for r in rows if r["controller"] == "fvi"} == {"planner"}
-    before = json.loads(cache.read_text())
+    before = cache.read_bytes()
     assert main(argv) == 0  # everything from the cache
-    assert json.loads(cache.read_text()) == before
+    assert cache.read_bytes() == before
     cache.write_text("{ truncated")
     assert main(argv[:-2] + ["--cache", str(cache), "--controllers", "uncontrolled"]) == 0
     assert "unusable" in capsys.readouterr().err
     assert (tmp_path / "c.json.corrupt").is_file()
+
+
+def test_the_report_is_rebuilt_from_the_cells_file_alone(tmp_path, monkeypatch):
+    """--report computes nothing: from a gzip cells file it writes the same CSV as the run
+    that made the cells, and a cell not computed is left out (not computed, not an error)."""
+    import gzip
+
+    import agents.benchmark as bm
+
+    out, cells = tmp_path / "run", tmp_path / "cells.json.gz"
+    argv = ["--tasks", "period1_cycle", "--controllers", "uncontrolled", "best_constant",
+            "--seeds", "3", "--conditions", "nominal", "mismatch", "--cache", str(cells)]
+    assert bm.main(argv + ["--out", str(out)]) == 0
+    raw = cells.read_bytes()
+    assert raw[:2] == b"\x1f\x8b" and json.loads(gzip.decompress(raw))["version"] == CACHE_VERSION
+    monkeypatch.setattr(bm, "run_cell", lambda *a: pytest.fail("--report computed a cell"))
+    monkeypatch.setattr(bm, "tune", lambda task, cache, save: cache[f"tune{CACHE_VERSION}/{task}"])
+    rep = tmp_path / "report"
+    assert bm.main(argv + ["--out", str(rep), "--report"]) == 0
+    assert (rep / "benchmark.csv").read_text() == (out / "benchmark.csv").read_text()
+    assert cells.read_bytes() == raw  # --report writes no cells
+    # a condition never computed is left out; a task never tuned too
+    assert bm.main(argv[:-5] + ["--conditions", "nominal", "noise_1e-3", "--cache", str(cells),
+                                "--out", str(rep), "--report"]) == 0
+    import csv
+
+    rows = list(csv.DictReader(open(rep / "benchmark.csv")))
+    assert {r["condition"] for r in rows} == {"nominal"}
+    assert bm.main(["--tasks", "hold", "--cache", str(cells), "--out", str(rep), "--report"]) == 0
+    assert list(csv.DictReader(open(rep / "benchmark.csv"))) == []
 
 
 def test_evaluate_refuses_a_model_of_another_env_and_a_truncated_zip(tmp_path, capsys):

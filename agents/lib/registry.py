@@ -32,7 +32,8 @@ from lce_jump_env.control.policies import ControllerPolicy, PlannerPolicy, Polic
 EVAL_SEED = 20_000
 TUNE_SEED = 900
 N_TUNE = 32
-CACHE_VERSION = 3
+#: 4: the honest sensor (every measured channel noised), the plants that beat
+CACHE_VERSION = 4
 
 #: benchmark task -> (env id, env kwargs over its registration)
 TASKS: dict[str, tuple[str, dict[str, Any]]] = {

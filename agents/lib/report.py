@@ -350,6 +350,8 @@ def plots(res: dict[str, Any], out: Path) -> list[str]:
         return []
     out.mkdir(parents=True, exist_ok=True)
     tasks = list(res["tasks"])
+    if not tasks:  # a report of no cells (--report before any was computed)
+        return []
     fig, axes = plt.subplots(len(tasks), 1, figsize=(9, 2.3 * len(tasks)), squeeze=False)
     for ax, task in zip(axes[:, 0], tasks):
         metric = task_spec(task)["metric"]
