@@ -25,7 +25,7 @@ def test_a_card_names_its_env_its_command_and_its_benchmark_rows(tmp_path):
     with open(ROOT / "docs" / "benchmark.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     text = cards.card(MODELS / "table_period1_apex", rows)
-    assert "`gym.make('LCEBalloonJumpCycle-v0', decision='apex')`" in text
+    assert "`gym.make('LCEBalloonJumpApex-v0')`" in text
     assert "`lce_jump_env.load_policy('table_period1_apex')`" in text
     assert "python -m agents.tabulate --value" in text and "46.8 min" in text
     assert "| period1_apex | nominal | 200 | 100.0 % [98, 100] |" in text

@@ -79,7 +79,8 @@ def test_a_run_writes_its_folder_resumes_and_exports(tiny_run, tmp_path):
     assert not (dest / "data.npz").exists()
     pol = lce_jump_env.load_policy(dest)
     assert isinstance(pol, QPolicy) and not pol.needs_simulator
-    assert pol.env_kwargs == {"task": "height"}  # evaluated on the task, not the training reward
+    # evaluated on the task, not the training reward: the registered id of Cycle-v0 + height
+    assert (pol.env_id, pol.env_kwargs) == ("LCEBalloonJumpHeightCycle-v0", {})
     with pytest.raises(FileNotFoundError, match="lacks"):
         fqi.export(tmp_path / "nothing", tmp_path / "x")
 
@@ -125,7 +126,7 @@ def test_an_apex_run_acts_on_the_apex_section_state(tmp_path):
     data = np.load(out / "data.npz")
     assert np.abs(data["X"][:, 1] - 0.0).max() > 0.1  # rdot, not ydot (= 0 at an apex)
     pol = lce_jump_env.load_policy(out)
-    assert pol.cols == [0, 2, 3, 4] and pol.env_kwargs == {"task": "height", "decision": "apex"}
+    assert pol.cols == [0, 2, 3, 4] and (pol.env_id, pol.env_kwargs) == ("LCEBalloonJumpHeightApex-v0", {})
     obs = np.random.default_rng(1).normal(size=(30, 7)).astype(np.float32)
     with torch.no_grad():
         q_torch = pol.net(torch.from_numpy(obs[:, [0, 2, 3, 4]])).numpy()

@@ -264,7 +264,7 @@ def test_a_tiny_period_two_run_targets_both_states_and_names_its_task(tmp_path):
     assert np.asarray(m["x_star"]).shape == (2, 4) and m["hold_action"] == -0.8
     assert m["env_kwargs"] == P2_ENV
     pol = lce_jump_env.load_policy(fvi.export(out, tmp_path / "model"))
-    assert pol.env_kwargs == P2_ENV and pol.needs_simulator
+    assert (pol.env_id, pol.env_kwargs) == ("LCEBalloonJumpPeriod2Cycle-v0", {}) and pol.needs_simulator
 
 
 @pytest.mark.parametrize("orbit, err", [({"period": 2}, "orbit must be"),
@@ -365,8 +365,9 @@ def test_a_tiny_apex_run_acts_on_the_apex_section(tmp_path):
 
 
 def test_at_an_apex_a_planner_reads_the_height_from_the_apex_record():
-    """Under sensor noise the apex-section planner takes y from the (exact) apex record and
-    ydot = 0; without noise the sensed state is the state to the last bit."""
+    """Under sensor noise the apex-section planner takes y from the apex record as the sensor
+    read it (not the exact one) and ydot = 0; without noise the sensed state is the state to
+    the last bit."""
     from lce_jump_env.control.lookahead import sensed_section
     from lce_jump_env.plant import plant_of
 
@@ -378,8 +379,9 @@ def test_at_an_apex_a_planner_reads_the_height_from_the_apex_record():
         core = plant_of(venv)
         S = sensed_section(core, core.sensor_state())
         if noise:
-            np.testing.assert_array_equal(S[:, 0], core.recent_apexes(1)[:, 0])
-            assert np.abs(S[:, 0] - core.S[:, 0]).max() < 1e-12 and (S[:, 1] == 0).all()
+            np.testing.assert_array_equal(S[:, 0], core.sensed_apexes())
+            err = np.abs(S[:, 0] - core.recent_apexes(1)[:, 0])  # the reading, not the truth
+            assert (err > 0).all() and err.max() < 10 * noise * 3 and (S[:, 1] == 0).all()
             assert np.abs(S[:, 2:] - core.S[:, 2:]).max() > 1e-6  # the rest stays sensed
         else:
             np.testing.assert_array_equal(S, core.S)

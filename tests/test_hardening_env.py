@@ -147,7 +147,7 @@ def test_reset_warmup_is_checked_as_the_constructor_checks_it():
 
 
 def test_the_bounds_keep_the_defaults_and_the_registered_variants():
-    for env_id in lce_jump_env.envs.tasks.VARIANTS:
+    for env_id in lce_jump_env.envs.variants.VARIANTS:
         _single(env_id)
     _single(init_noise=0.1, rtol=1e-3, atol=1e-3, control_dt=1e-3, obs_noise=1.0)
 

@@ -683,7 +683,8 @@ def test_a_real_tiny_rl_zoo_run_loads(tmp_path):
     with pytest.raises(PermissionError, match="pickle"):
         load_policy(run)
     pol = load_policy(run, trust_pickle=True)
-    assert pol.env_kwargs == {"task": "height"} and pol.layers[0][0].shape == (8, 10)
+    assert (pol.env_id, pol.env_kwargs) == ("LCEBalloonJumpHeightCycle-v0", {})
+    assert pol.layers[0][0].shape == (8, 10)
     from agents.evaluate import main
 
     assert main([str(run), "--episodes", "1", "--trust-pickle",

@@ -261,7 +261,7 @@ sys.exit(main({argv!r}))
 
 
 def test_run_killed_before_its_first_save_resumes_from_its_newest_checkpoint(tmp_path, capsys):
-    from agents.lib.normalizer import read_stats
+    from lce_jump_env.control.normalizer import read_stats
     from agents.train import main
 
     d = tmp_path / "run"
@@ -534,8 +534,8 @@ def test_readme_zoo_command_starts_training_as_written(tmp_path):
 
     if importlib.util.find_spec("rl_zoo3") is None:
         pytest.skip("rl_zoo3 not installed (pip install -e '.[zoo]')")
-    readme = " ".join((ROOT / "README.md").read_text().split())
-    cmd = re.search(r"`(python -m rl_zoo3\.train [^`]*)`", readme).group(1).split()
+    readme = (ROOT / "README.md").read_text()  # the command on a line of its own, or inline
+    cmd = re.search(r"^(python -m rl_zoo3\.train [^\n`#]*)", readme, re.M).group(1).split()
     assert "-n" not in cmd and "--conf-file" in cmd
     (tmp_path / "configs").symlink_to(ROOT / "configs")  # the command's relative path; logs/ here
     p = subprocess.Popen([sys.executable, "-u", *cmd[1:]], cwd=tmp_path, stdout=subprocess.PIPE,

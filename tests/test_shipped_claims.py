@@ -29,7 +29,7 @@ def test_fqi_at_the_apex_jumps_higher_than_the_constant_and_than_fqi_per_cycle()
     seeds = list(range(EVAL_SEED, EVAL_SEED + 48))
     apex = _model("fqi_height_apex")
     cycle = _model("fqi_height_cycle")
-    assert apex.cols == [0, 2, 3, 4] and apex.env_kwargs == {"task": "height", "decision": "apex"}
+    assert apex.cols == [0, 2, 3, 4] and (apex.env_id, apex.env_kwargs) == ("LCEBalloonJumpHeightApex-v0", {})
     h = np.array([o.apex_mean for o in run_episodes(apex, seeds)])
     const = ConstantPolicy("best_constant", apex.env_id, apex.env_kwargs, [1.0], "a = +1")
     c = np.array([o.apex_mean for o in run_episodes(const, seeds)])
@@ -48,7 +48,7 @@ def test_the_period_2_table_policy_lands_true_period_2_where_the_best_constant_l
     from lce_jump_env.control.controllers import rollout
 
     pol = _model("table_period2_cycle")
-    assert not pol.needs_simulator and pol.env_kwargs == {"task_kwargs": {"period": 2}}
+    assert not pol.needs_simulator and (pol.env_id, pol.env_kwargs) == ("LCEBalloonJumpPeriod2Cycle-v0", {})
     seeds0, n = EVAL_SEED, 64
     eps = rollout(pol.env_id, pol.batch(n), seeds0, n, env_kwargs=pol.env_kwargs)
     s = np.array([bool(e.success) for e in eps])
@@ -77,7 +77,7 @@ def test_the_apex_table_policy_reaches_period_1_from_the_chaos_also_under_sensor
     tested here, 58 of 64), where a = 0 lands none; the cycle section's table keeps about 2/3 at
     1e-4 (docs/benchmark_additions/table)."""
     pol = _model("table_period1_apex")
-    assert not pol.needs_simulator and pol.env_kwargs == {"decision": "apex"}
+    assert not pol.needs_simulator and (pol.env_id, pol.env_kwargs) == ("LCEBalloonJumpApex-v0", {})
     assert pol.sensor_noise is not None  # its filter predicts phi when phi is not observed
     seeds = list(range(EVAL_SEED, EVAL_SEED + 64))
     s = np.array([bool(o.success) for o in run_episodes(pol, seeds)])

@@ -299,7 +299,7 @@ def test_an_apex_table_policy_reads_the_height_from_the_apex_record(tmp_path):
         assert len(d["X"]) > 0 and np.abs(d["X"][:, 2]).max() > 1e-3  # rdot is a coordinate
     tabulate.export(out, tmp_path / "exported", sensor_noise=1e-4)
     pol = lce_jump_env.load_policy(tmp_path / "exported")
-    assert pol.env_kwargs == APEX
+    assert (pol.env_id, pol.env_kwargs) == ("LCEBalloonJumpApex-v0", {})
     venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=2, vectorization_mode="vector_entry_point",
                         obs_noise=1e-4, **APEX)
     obs, _ = venv.reset(seed=5)

@@ -176,7 +176,7 @@ def _spaces_env(cfg: TrainConfig) -> Any:
     at hand)."""
     from lce_jump_env.envs.vector import make_sb3_vec_env
 
-    from .features import wrap_vec_env
+    from lce_jump_env.control.features import wrap_vec_env
 
     return wrap_vec_env(make_sb3_vec_env(cfg.env_id, n_envs=1, **cfg.env_kwargs),
                         cfg.vec_env_wrapper)
