@@ -26,7 +26,8 @@ from collections import namedtuple
 
 import numba as nb
 import numpy as np
-from numba import prange
+from numba import prange, types
+from numba.core.registry import CPUDispatcher
 
 # Threading layer of the parallel kernels. numba's default pick here (OpenMP, GNU libgomp) makes
 # a prange batch on a 2-core machine slower than one core (its spin-waiting workers compete with
@@ -35,13 +36,46 @@ from numba import prange
 if "NUMBA_THREADING_LAYER" not in os.environ and nb.config.THREADING_LAYER == "default":
     nb.config.THREADING_LAYER = "workqueue"
 
-# One decorator for every kernel. cache=True: compiled code is reused across processes.
+
+class _Kernel(CPUDispatcher):
+    """numba's dispatcher, except that a call from another kernel is compiled for the plain types
+    of its arguments (``int64``, ``bool``), never for their literal values.
+
+    numba types a constant argument (``_advance(..., R_MAX, True, ...)``, ``n_ev = 0``) as a
+    literal, and compiles the callee, with everything it links in, once per literal value, and
+    once more for each intermediate type that its type inference meets on the way: the env's
+    step kernel compiled ``_advance`` six times. Arithmetic is the same for a literal and a plain
+    argument, so the results are too.
+    """
+
+    def get_call_template(self, args, kws):
+        return super().get_call_template(tuple(types.unliteral(a) for a in args),
+                                         {k: types.unliteral(v) for k, v in kws.items()})
+
+
+def _decorator(**options):
+    """A kernel decorator with numba's target ``options``."""
+    opts = dict(nopython=True, error_model="numpy", **options)
+
+    def wrap(func):
+        if nb.config.DISABLE_JIT:
+            return func
+        kernel = _Kernel(py_func=func, locals={}, targetoptions=opts)
+        kernel.enable_caching()
+        return kernel
+
+    return wrap
+
+
+# One decorator for every kernel (pjit: with prange loops over the cores; nogil_jit: releasing
+# the GIL). Compiled code is cached (numba's cache=True): reused across processes.
 # No fastmath: chaotic trajectories amplify re-associated floating point into different orbits,
 # and bit-for-bit determinism (same seed, same episode) is part of the env contract.
 # error_model="numpy": division by zero gives inf/nan (caught by the finiteness checks) instead of
 # raising inside a kernel.
-jit = nb.njit(cache=True, error_model="numpy")
-pjit = nb.njit(cache=True, error_model="numpy", parallel=True)
+jit = _decorator()
+pjit = _decorator(parallel=True)
+nogil_jit = _decorator(nogil=True)
 
 # Parameter indices (the order of PARAM_NAMES).
 C0_, V_L_, P_EXT_, BETA_, N1_, RHO_L_, ALPHA_, E_, G_, R_P_, I_ = range(11)
@@ -1881,7 +1915,7 @@ def batch_integrate(S, M, T, T_END, H, P, rtol, atol, h_max, EV, N_EV, STATUS, R
         H[k] = res[6]
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True)
+@nogil_jit
 def batch_integrate_nogil(S, M, T, T_END, H, P, rtol, atol, h_max, EV, N_EV, STATUS, RECORD_FROM,
                           record_mask, max_steps, stop_kind):
     """:func:`batch_integrate` on one thread with the GIL released: the same rows, the same
