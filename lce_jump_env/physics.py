@@ -20,13 +20,16 @@ randomness, no exceptions. Parameters arrive as ``p``, a float64 array in the or
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import sys
 from collections import namedtuple
 
 import numba as nb
 import numpy as np
 from numba import prange, types
+from numba.core import event, sigutils
 from numba.core.registry import CPUDispatcher
 
 # Threading layer of the parallel kernels. numba's default pick here (OpenMP, GNU libgomp) makes
@@ -37,20 +40,94 @@ if "NUMBA_THREADING_LAYER" not in os.environ and nb.config.THREADING_LAYER == "d
     nb.config.THREADING_LAYER = "workqueue"
 
 
-class _Kernel(CPUDispatcher):
-    """numba's dispatcher, except that a call from another kernel is compiled for the plain types
-    of its arguments (``int64``, ``bool``), never for their literal values.
+#: How long the first compile of the env's kernels takes, as the compile message says (measured
+#: with ``python -m lce_jump_env.cli.cold_start`` on a 2-core machine; see docs/env.md).
+COMPILE_TIME = "about 30 s on 2 cores"
+_MESSAGE = ("lce_jump_env: compiling the simulator's numba kernels into numba's cache, once "
+            f"({COMPILE_TIME}; later runs load them; 'lce-jump warmup' compiles them ahead)")
+_WAIT_MESSAGE = ("lce_jump_env: waiting for another process that is compiling the simulator's "
+                 "numba kernels into the cache")
+_announced = False  # the compile message was printed by this process
+_compiling = 0  # depth of the kernel compiles running in this process
 
-    numba types a constant argument (``_advance(..., R_MAX, True, ...)``, ``n_ev = 0``) as a
-    literal, and compiles the callee, with everything it links in, once per literal value, and
-    once more for each intermediate type that its type inference meets on the way: the env's
-    step kernel compiled ``_advance`` six times. Arithmetic is the same for a literal and a plain
-    argument, so the results are too.
+
+class _CompileMessage(event.Listener):
+    """Prints :data:`_MESSAGE` once per process, when numba starts compiling one of the kernels of
+    this module (numba's "numba:compile" event: a load from the cache does not raise it)."""
+
+    def on_start(self, ev: event.Event) -> None:
+        global _announced
+        if not _announced and isinstance(ev.data.get("dispatcher"), _Kernel):
+            _announced = True
+            print(_MESSAGE, file=sys.stderr, flush=True)
+
+    def on_end(self, ev: event.Event) -> None:
+        pass
+
+
+event.register("numba:compile", _CompileMessage())
+
+
+@contextlib.contextmanager
+def _cache_lock(kernel: "_Kernel"):
+    """Hold an exclusive lock on a file in ``kernel``'s cache directory (POSIX ``flock``).
+
+    Processes that start together (the workers of an async vector env or of SB3's
+    ``SubprocVecEnv``) would otherwise each compile the same kernels: the first one compiles,
+    the others wait and then load its result from the cache. Without ``fcntl`` or a writable
+    cache directory, no lock.
+    """
+    try:
+        import fcntl
+
+        path = kernel._cache._cache_path
+        os.makedirs(path, exist_ok=True)
+        f = open(os.path.join(path, "lce_jump_env.compile.lock"), "a")
+    except (ImportError, AttributeError, OSError):
+        yield
+        return
+    with f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            print(_WAIT_MESSAGE, file=sys.stderr, flush=True)
+            fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+class _Kernel(CPUDispatcher):
+    """numba's dispatcher with two changes.
+
+    - A call from another kernel is compiled for the plain types of its arguments (``int64``,
+      ``bool``), never for their literal values. numba types a constant argument
+      (``_advance(..., R_MAX, True, ...)``, ``n_ev = 0``) as a literal, and compiled the callee,
+      with everything it links in, once per literal value and once more for each intermediate
+      type its type inference met on the way: the env's step kernel compiled ``_advance`` six
+      times. Arithmetic is the same for a literal and a plain argument, so the results are too.
+    - A compile started from Python holds the lock of :func:`_cache_lock`, so that concurrent
+      processes compile a kernel once between them (numba looks in its cache again first).
     """
 
     def get_call_template(self, args, kws):
         return super().get_call_template(tuple(types.unliteral(a) for a in args),
                                          {k: types.unliteral(v) for k, v in kws.items()})
+
+    def compile(self, sig):
+        global _compiling
+        if _compiling or not self._can_compile:
+            return super().compile(sig)
+        args, _ = sigutils.normalize_signature(sig)
+        if tuple(args) in self.overloads:
+            return super().compile(sig)
+        _compiling += 1
+        try:
+            with _cache_lock(self):
+                return super().compile(sig)
+        finally:
+            _compiling -= 1
 
 
 def _decorator(**options):
@@ -2423,25 +2500,25 @@ def batch_run_blocks(IB, FB, EV, OBS, CF, icfg, n_hist):
 
 
 @jit
-def serial_run_blocks(IB, FB, EV, OBS, CF, icfg, n_hist):
-    """:func:`serial_run` on the packed blocks (the single env; small batches)."""
-    b, c = _unpack(IB, FB, EV, OBS, CF, icfg, n_hist)
-    serial_run_env(b, c)
+def serial_run_blocks(IB, FB, EV, OBS, CF, icfg, n_hist, a0):
+    """:func:`serial_run` on the packed blocks (the single env; small batches).
 
-
-@jit
-def step_row0(IB, FB, EV, OBS, CF, icfg, n_hist, a):
-    """Step row 0 of a batch of one (the single env) under the action ``a`` (1-d): put it into
-    the row's action columns, set its job to ``STEP`` and run :func:`serial_run_blocks`.
-    Returns False, having changed nothing, if an entry of ``a`` is not finite."""
-    for j in range(a.shape[0]):
-        if not math.isfinite(a[j]):
+    A non-empty ``a0`` (1-d) steps row 0 under it: it is put into the row's action columns and
+    the row's job set to ``STEP`` first (the single env's step in one call). Returns False,
+    having changed nothing, if an entry of ``a0`` is not finite. The single env's reset and
+    step are one compiled kernel (each kernel compiles everything it calls once more).
+    """
+    for j in range(a0.shape[0]):
+        if not math.isfinite(a0[j]):
             return False
-    h1 = FB_HIST + n_hist
-    for j in range(a.shape[0]):
-        FB[0, h1 + j] = np.float64(a[j])
-    IB[0, IB_JOB] = STEP
-    serial_run_blocks(IB, FB, EV, OBS, CF, icfg, n_hist)
+    if a0.shape[0] > 0:
+        h1 = FB_HIST + n_hist
+        for j in range(a0.shape[0]):
+            FB[0, h1 + j] = np.float64(a0[j])
+        IB[0, IB_JOB] = STEP
+    b, c = _unpack(IB, FB, EV, OBS, CF, icfg, n_hist)
+    for k in range(b.JOB.shape[0]):
+        _run_one(k, b, c)
     return True
 
 

@@ -87,6 +87,10 @@ assert K.FB_ACC + A_SUM_H == K.FB_ACC and K.FB_DIAG + K.N_DIAG == K.FB_HIST
 _VIEWS = ("JOB", "M", "CNT", "S", "T", "H", "P", "PB", "W", "ACC", "REW", "TERMS", "DIAG", "HIST",
           "A")
 
+#: the action of serial_run_blocks that steps no row (float32, as the action space's: the reset
+#: and the step of the single env are then one compiled kernel)
+_NO_ACTION = np.empty(0, dtype=np.float32)
+
 Rows = Any  # an index array, a boolean mask or a slice of the rows; None: all
 
 
@@ -153,7 +157,6 @@ class BalloonBatch:
         self.NOISE = np.zeros((n, 5))
         self.sensor_rngs: list[np.random.Generator | None] = [None] * n
         self._noisy = np.zeros(n, dtype=bool)
-        self._kernel = K.batch_run_blocks if self.parallel else K.serial_run_blocks
         self._disturbed = settings.disturbed
         #: the ``info`` keys of the task's three reward terms, and whether it has ``is_success``
         self.term_names = settings.task.term_names
@@ -194,7 +197,12 @@ class BalloonBatch:
 
     def run(self) -> None:
         """Run the job in ``JOB`` (skip, step with ``A``, reset) of every env in one call."""
-        self._kernel(self._IB, self._FB, self.EV, self.OBS, self._CF, self._icfg, HIST_LEN)
+        if self.parallel:
+            K.batch_run_blocks(self._IB, self._FB, self.EV, self.OBS, self._CF, self._icfg,
+                               HIST_LEN)
+        else:
+            K.serial_run_blocks(self._IB, self._FB, self.EV, self.OBS, self._CF, self._icfg,
+                                HIST_LEN, _NO_ACTION)
         if self._disturbed:
             self._sense()
 
@@ -202,8 +210,8 @@ class BalloonBatch:
         """Step row 0 of a batch of one under ``action`` (a 1-d float array of ``act_dim``
         entries) in one kernel call: the single env's step. False (nothing done) if an entry is
         not finite."""
-        if not K.step_row0(self._IB, self._FB, self.EV, self.OBS, self._CF, self._icfg,
-                           HIST_LEN, action):
+        if not K.serial_run_blocks(self._IB, self._FB, self.EV, self.OBS, self._CF, self._icfg,
+                                   HIST_LEN, action):
             return False
         if self._disturbed:
             self._sense()
