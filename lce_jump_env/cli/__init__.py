@@ -8,7 +8,8 @@ Subcommands live in modules that define ``register(subparsers)``; each registere
   env and Ray benchmarks, run as ``python -m lce_jump_env.cli.bench_env`` / ``.bench_ray``);
 * :mod:`.sweeps` -- ``bifurcation``, ``energy``, ``chaos``, ``basin``, ``regime-map``;
 * :mod:`.reproduce` -- ``reproduce`` (the report of :mod:`lce_jump_env.report`);
-* :mod:`.transients` -- ``transients``.
+* :mod:`.transients` -- ``transients``;
+* :mod:`.cold_start` -- ``warmup`` and ``cold-start`` (the one-time compile of the kernels).
 
 The shared helpers are in :mod:`.common` (re-exported here, their former place).
 """
@@ -27,7 +28,7 @@ from .simulate import cmd_simulate  # noqa: F401 - its former place
 # Modules contributing subcommands (each defines register(subparsers)), in the order of --help.
 _SUBCOMMAND_MODULES = ("lce_jump_env.cli.simulate", "lce_jump_env.cli.bench",
                        "lce_jump_env.cli.sweeps", "lce_jump_env.cli.reproduce",
-                       "lce_jump_env.cli.transients")
+                       "lce_jump_env.cli.transients", "lce_jump_env.cli.cold_start")
 
 
 def build_parser() -> argparse.ArgumentParser:
