@@ -101,3 +101,11 @@ def test_the_benchmark_rejects_unknown_cases():
         cs.cmd_cold_start(args)
     with pytest.raises(CLIError, match="--runs"):
         cs.cmd_cold_start(SimpleNamespace(cases="env", runs=0, root=None))
+
+
+def test_warmup_loads_or_compiles_the_kernels_of_the_env_the_vector_env_and_simulate():
+    cs.warm_up()
+    for kernel in (ph.serial_run_blocks, ph.vector_post, ph.copy_actions, ph.event_integrate,
+                   ph.initial_mode):
+        assert kernel.signatures, kernel.py_func.__name__
+    assert len(ph.serial_run_blocks.signatures) == 1  # the reset and the step: one compile
