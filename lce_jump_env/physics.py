@@ -20,13 +20,17 @@ randomness, no exceptions. Parameters arrive as ``p``, a float64 array in the or
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import sys
 from collections import namedtuple
 
 import numba as nb
 import numpy as np
-from numba import prange
+from numba import prange, types
+from numba.core import event, sigutils
+from numba.core.registry import CPUDispatcher
 
 # Threading layer of the parallel kernels. numba's default pick here (OpenMP, GNU libgomp) makes
 # a prange batch on a 2-core machine slower than one core (its spin-waiting workers compete with
@@ -35,13 +39,120 @@ from numba import prange
 if "NUMBA_THREADING_LAYER" not in os.environ and nb.config.THREADING_LAYER == "default":
     nb.config.THREADING_LAYER = "workqueue"
 
-# One decorator for every kernel. cache=True: compiled code is reused across processes.
+
+#: How long the first compile of the env's kernels takes, as the compile message says (measured
+#: with ``python -m lce_jump_env.cli.cold_start`` on a 2-core machine; see docs/env.md).
+COMPILE_TIME = "about 30 s on 2 cores"
+_MESSAGE = ("lce_jump_env: compiling the simulator's numba kernels into numba's cache, once "
+            f"({COMPILE_TIME}; later runs load them; 'lce-jump warmup' compiles them ahead)")
+_WAIT_MESSAGE = ("lce_jump_env: waiting for another process that is compiling the simulator's "
+                 "numba kernels into the cache")
+_announced = False  # the compile message was printed by this process
+_compiling = 0  # depth of the kernel compiles running in this process
+
+
+class _CompileMessage(event.Listener):
+    """Prints :data:`_MESSAGE` once per process, when numba starts compiling one of the kernels of
+    this module (numba's "numba:compile" event: a load from the cache does not raise it)."""
+
+    def on_start(self, ev: event.Event) -> None:
+        global _announced
+        if not _announced and isinstance(ev.data.get("dispatcher"), _Kernel):
+            _announced = True
+            print(_MESSAGE, file=sys.stderr, flush=True)
+
+    def on_end(self, ev: event.Event) -> None:
+        pass
+
+
+event.register("numba:compile", _CompileMessage())
+
+
+@contextlib.contextmanager
+def _cache_lock(kernel: "_Kernel"):
+    """Hold an exclusive lock on a file in ``kernel``'s cache directory (POSIX ``flock``).
+
+    Processes that start together (the workers of an async vector env or of SB3's
+    ``SubprocVecEnv``) would otherwise each compile the same kernels: the first one compiles,
+    the others wait and then load its result from the cache. Without ``fcntl`` or a writable
+    cache directory, no lock.
+    """
+    try:
+        import fcntl
+
+        path = kernel._cache._cache_path
+        os.makedirs(path, exist_ok=True)
+        f = open(os.path.join(path, "lce_jump_env.compile.lock"), "a")
+    except (ImportError, AttributeError, OSError):
+        yield
+        return
+    with f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            print(_WAIT_MESSAGE, file=sys.stderr, flush=True)
+            fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+class _Kernel(CPUDispatcher):
+    """numba's dispatcher with two changes.
+
+    - A call from another kernel is compiled for the plain types of its arguments (``int64``,
+      ``bool``), never for their literal values. numba types a constant argument
+      (``_advance(..., R_MAX, True, ...)``, ``n_ev = 0``) as a literal, and compiled the callee,
+      with everything it links in, once per literal value and once more for each intermediate
+      type its type inference met on the way: the env's step kernel compiled ``_advance`` six
+      times. Arithmetic is the same for a literal and a plain argument, so the results are too.
+    - A compile started from Python holds the lock of :func:`_cache_lock`, so that concurrent
+      processes compile a kernel once between them (numba looks in its cache again first).
+    """
+
+    def get_call_template(self, args, kws):
+        return super().get_call_template(tuple(types.unliteral(a) for a in args),
+                                         {k: types.unliteral(v) for k, v in kws.items()})
+
+    def compile(self, sig):
+        global _compiling
+        if _compiling or not self._can_compile:
+            return super().compile(sig)
+        args, _ = sigutils.normalize_signature(sig)
+        if tuple(args) in self.overloads:
+            return super().compile(sig)
+        _compiling += 1
+        try:
+            with _cache_lock(self):
+                return super().compile(sig)
+        finally:
+            _compiling -= 1
+
+
+def _decorator(**options):
+    """A kernel decorator with numba's target ``options``."""
+    opts = dict(nopython=True, error_model="numpy", **options)
+
+    def wrap(func):
+        if nb.config.DISABLE_JIT:
+            return func
+        kernel = _Kernel(py_func=func, locals={}, targetoptions=opts)
+        kernel.enable_caching()
+        return kernel
+
+    return wrap
+
+
+# One decorator for every kernel (pjit: with prange loops over the cores; nogil_jit: releasing
+# the GIL). Compiled code is cached (numba's cache=True): reused across processes.
 # No fastmath: chaotic trajectories amplify re-associated floating point into different orbits,
 # and bit-for-bit determinism (same seed, same episode) is part of the env contract.
 # error_model="numpy": division by zero gives inf/nan (caught by the finiteness checks) instead of
 # raising inside a kernel.
-jit = nb.njit(cache=True, error_model="numpy")
-pjit = nb.njit(cache=True, error_model="numpy", parallel=True)
+jit = _decorator()
+pjit = _decorator(parallel=True)
+nogil_jit = _decorator(nogil=True)
 
 # Parameter indices (the order of PARAM_NAMES).
 C0_, V_L_, P_EXT_, BETA_, N1_, RHO_L_, ALPHA_, E_, G_, R_P_, I_ = range(11)
@@ -497,8 +608,10 @@ def _dop853_dense(t, z, h, znew, p, t_a, phi_a, lit, contact, sig, t_base, n, K,
 
 
 # The hot path of the event integrator: _dop853_step and _dop853_dense written out for each
-# mode, generated from the tableau above (the zero coefficients left out). The loops above stay
-# as their specification; tests/test_physics.py checks that both give the same bits.
+# mode by tools/gen_dop853.py from the tableau above (the zero coefficients left out), below
+# between its BEGIN and END lines. The loops above stay as their specification;
+# tests/test_physics.py checks that both give the same bits, tests/test_generated.py that the
+# block is what the generator writes.
 @jit
 def _phi_consts(phi_a, lit, I):
     """The constants of :func:`phi_exact` on a light piece: ``(phi_inf, phi_a - phi_inf,
@@ -539,6 +652,7 @@ def _rhs_s(x, z0, z1, z2, z3, z4, p, t_a, lit, t_base, phi_inf, dphi, nrate, phi
     return z1 * ft, yddot * ft, z3 * ft, rddot * ft, ft
 
 
+# BEGIN GENERATED by tools/gen_dop853.py from the tableau above: do not edit; run python tools/gen_dop853.py
 @jit
 def _dop853_step_t(t, z, h, p, t_a, phi_a, lit, contact, K, znew, rtol, atol):
     """:func:`_dop853_step` in time mode (``sig`` False, ``n = 4``), unrolled: the same
@@ -1147,6 +1261,7 @@ def _dop853_dense_s(t, z, h, znew, p, t_a, phi_a, lit, t_base, K, F):
     F[4, 4] = h * (0.0 + 10.427508642579134 * k0_4 + 242.28349177525817 * k5_4 + 165.20045171727028 * k6_4 + -374.5467547226902 * k7_4 + -22.113666853125306 * k8_4 + 7.733432668472264 * k9_4 + -30.674084731089398 * k10_4 + -9.332130526430229 * k11_4 + 15.697238121770845 * k12_4 + -31.139403219565178 * k13_4 + -9.35292435884448 * k14_4 + 35.81684148639408 * k15_4)
     F[5, 4] = h * (0.0 + 19.985053242002433 * k0_4 + -387.0373087493518 * k5_4 + -189.17813819516758 * k6_4 + 527.8081592054236 * k7_4 + -11.57390253995963 * k8_4 + 6.8812326946963 * k9_4 + -1.0006050966910838 * k10_4 + 0.7777137798053443 * k11_4 + -2.778205752353508 * k12_4 + -60.19669523126412 * k13_4 + 84.32040550667716 * k14_4 + 11.99229113618279 * k15_4)
     F[6, 4] = h * (0.0 + -25.69393346270375 * k0_4 + -154.18974869023643 * k5_4 + -231.5293791760455 * k6_4 + 357.6391179106141 * k7_4 + 93.40532418362432 * k8_4 + -37.45832313645163 * k9_4 + 104.0996495089623 * k10_4 + 29.8402934266605 * k11_4 + -43.53345659001114 * k12_4 + 96.32455395918828 * k13_4 + -39.17726167561544 * k14_4 + -149.72683625798564 * k15_4)
+# END GENERATED by tools/gen_dop853.py
 
 
 @jit
@@ -1882,7 +1997,7 @@ def batch_integrate(S, M, T, T_END, H, P, rtol, atol, h_max, EV, N_EV, STATUS, R
         H[k] = res[6]
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True)
+@nogil_jit
 def batch_integrate_nogil(S, M, T, T_END, H, P, rtol, atol, h_max, EV, N_EV, STATUS, RECORD_FROM,
                           record_mask, max_steps, stop_kind):
     """:func:`batch_integrate` on one thread with the GIL released: the same rows, the same
@@ -2390,25 +2505,25 @@ def batch_run_blocks(IB, FB, EV, OBS, CF, icfg, n_hist):
 
 
 @jit
-def serial_run_blocks(IB, FB, EV, OBS, CF, icfg, n_hist):
-    """:func:`serial_run` on the packed blocks (the single env; small batches)."""
-    b, c = _unpack(IB, FB, EV, OBS, CF, icfg, n_hist)
-    serial_run_env(b, c)
+def serial_run_blocks(IB, FB, EV, OBS, CF, icfg, n_hist, a0):
+    """:func:`serial_run` on the packed blocks (the single env; small batches).
 
-
-@jit
-def step_row0(IB, FB, EV, OBS, CF, icfg, n_hist, a):
-    """Step row 0 of a batch of one (the single env) under the action ``a`` (1-d): put it into
-    the row's action columns, set its job to ``STEP`` and run :func:`serial_run_blocks`.
-    Returns False, having changed nothing, if an entry of ``a`` is not finite."""
-    for j in range(a.shape[0]):
-        if not math.isfinite(a[j]):
+    A non-empty ``a0`` (1-d) steps row 0 under it: it is put into the row's action columns and
+    the row's job set to ``STEP`` first (the single env's step in one call). Returns False,
+    having changed nothing, if an entry of ``a0`` is not finite. The single env's reset and
+    step are one compiled kernel (each kernel compiles everything it calls once more).
+    """
+    for j in range(a0.shape[0]):
+        if not math.isfinite(a0[j]):
             return False
-    h1 = FB_HIST + n_hist
-    for j in range(a.shape[0]):
-        FB[0, h1 + j] = np.float64(a[j])
-    IB[0, IB_JOB] = STEP
-    serial_run_blocks(IB, FB, EV, OBS, CF, icfg, n_hist)
+    if a0.shape[0] > 0:
+        h1 = FB_HIST + n_hist
+        for j in range(a0.shape[0]):
+            FB[0, h1 + j] = np.float64(a0[j])
+        IB[0, IB_JOB] = STEP
+    b, c = _unpack(IB, FB, EV, OBS, CF, icfg, n_hist)
+    for k in range(b.JOB.shape[0]):
+        _run_one(k, b, c)
     return True
 
 

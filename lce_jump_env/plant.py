@@ -89,6 +89,10 @@ assert K.FB_ACC + A_SUM_H == K.FB_ACC and K.FB_DIAG + K.N_DIAG == K.FB_HIST
 _VIEWS = ("JOB", "M", "CNT", "S", "T", "H", "P", "PB", "W", "ACC", "REW", "TERMS", "DIAG", "HIST",
           "A")
 
+#: the action of serial_run_blocks that steps no row (float32, as the action space's: the reset
+#: and the step of the single env are then one compiled kernel)
+_NO_ACTION = np.empty(0, dtype=np.float32)
+
 Rows = Any  # an index array, a boolean mask or a slice of the rows; None: all
 
 
@@ -158,7 +162,6 @@ class BalloonBatch:
         self._nseen = np.zeros(n, dtype=np.int64)
         self.sensor_rngs: list[np.random.Generator | None] = [None] * n
         self._noisy = np.zeros(n, dtype=bool)
-        self._kernel = K.batch_run_blocks if self.parallel else K.serial_run_blocks
         self._disturbed = settings.disturbed
         # the plant's slow drift (the episode's plant parameters and the relative drift of the
         # lamp's intensity and of the substrate's stiffness reached at DRIFT_TIME), and the
@@ -208,7 +211,12 @@ class BalloonBatch:
         """Run the job in ``JOB`` (skip, step with ``A``, reset) of every env in one call."""
         if self._drifting:
             self._drift(self.JOB == K.STEP)
-        self._kernel(self._IB, self._FB, self.EV, self.OBS, self._CF, self._icfg, HIST_LEN)
+        if self.parallel:
+            K.batch_run_blocks(self._IB, self._FB, self.EV, self.OBS, self._CF, self._icfg,
+                               HIST_LEN)
+        else:
+            K.serial_run_blocks(self._IB, self._FB, self.EV, self.OBS, self._CF, self._icfg,
+                                HIST_LEN, _NO_ACTION)
         if self._jittered:
             self._late(np.flatnonzero(self.JOB == K.STEP))
         if self._disturbed:
@@ -222,8 +230,8 @@ class BalloonBatch:
             if not np.isfinite(action).all():
                 return False
             self._drift(np.ones(1, dtype=bool))
-        if not K.step_row0(self._IB, self._FB, self.EV, self.OBS, self._CF, self._icfg,
-                           HIST_LEN, action):
+        if not K.serial_run_blocks(self._IB, self._FB, self.EV, self.OBS, self._CF, self._icfg,
+                                   HIST_LEN, action):
             return False
         if self._jittered:
             self._late(np.zeros(1, dtype=np.int64))
@@ -258,7 +266,8 @@ class BalloonBatch:
             rew, terms, diag = float(self.REW[k]), self.TERMS[k].copy(), self.DIAG[k].copy()
             self.JOB[:] = K.SKIP
             self.JOB[k] = K.STEP
-            K.serial_run_blocks(self._IB, self._FB, self.EV, self.OBS, cf, icfg, HIST_LEN)
+            K.serial_run_blocks(self._IB, self._FB, self.EV, self.OBS, cf, icfg, HIST_LEN,
+                                _NO_ACTION)
             self.CNT[k, K.K_NSTEP] -= 1  # one decision, in two kernel calls
             self.REW[k] += rew
             self.TERMS[k] += terms
