@@ -45,16 +45,30 @@ from typing import Any
 
 import numpy as np
 
+from lce_jump_env.control.policies import Policy, load_policy
 from lce_jump_env.distributed import DistributedError, maybe_ray, ray_address
 
 from .lib.cells import CELLS_FILE, read_cells, write_cells
 from .lib.episodes import hold_steps_for, run_episodes
-from lce_jump_env.control.policies import Policy, load_policy
-from .lib.registry import (CACHE_VERSION, CANNOT_LOAD, CONDITIONS, CONTROLLERS, DEFAULT_TASKS, EVAL_SEED,
-                           MODELS_OF, PLANNER_ROBUSTNESS, PLANNERS, TASKS, ConstantPolicy,
-                           controller_for, env_of, model_folders, task_spec, tune)
+from .lib.registry import (
+    CACHE_VERSION,
+    CANNOT_LOAD,
+    CONDITIONS,
+    CONTROLLERS,
+    DEFAULT_TASKS,
+    EVAL_SEED,
+    MODELS_OF,
+    PLANNER_ROBUSTNESS,
+    PLANNERS,
+    TASKS,
+    ConstantPolicy,
+    controller_for,
+    env_of,
+    model_folders,
+    task_spec,
+    tune,
+)
 from .lib.report import compare, goals, training_lines, write_outputs
-
 
 # ----------------------------------------------------------------------------------------------
 # cells
@@ -199,8 +213,9 @@ def main(argv: list[str] | None = None) -> int:
         probe.unlink()
     except OSError as e:
         ap.error(f"--out {out}: cannot write there ({e})")
-    import lce_jump_env  # noqa: F401 - registers the env ids
     from tqdm import tqdm
+
+    import lce_jump_env  # noqa: F401 - registers the env ids
 
     models = Path(args.models)
     cache_p = Path(args.cache)

@@ -45,13 +45,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from lce_jump_env.control.features import wrapper_transform
+from lce_jump_env.control.lookahead import FVIController
 from lce_jump_env.params import check_number
 
 from .lib.config import dump_yaml, load_config
-from lce_jump_env.control.features import wrapper_transform
-from lce_jump_env.control.lookahead import FVIController
-from .lib.provenance import (atomic_write, command_line, provenance, save_npz, save_torch,
-                             write_json)
+from .lib.provenance import atomic_write, command_line, provenance, save_npz, save_torch, write_json
 from .lib.settings import settings_from_dict
 
 __all__ = ["DistillConfig", "train", "soft_targets", "expert_values"]
@@ -304,9 +303,8 @@ def export_sb3(student: _Student, ppo: Any, cfg: DistillConfig, out: Path) -> No
     import torch
     from stable_baselines3 import PPO
 
-    from lce_jump_env.envs.vector import make_sb3_vec_env
-
     from lce_jump_env.control.features import wrap_vec_env
+    from lce_jump_env.envs.vector import make_sb3_vec_env
 
     venv = wrap_vec_env(make_sb3_vec_env(cfg.env_id, n_envs=ppo.n_envs, **ppo.env_kwargs),
                         ppo.vec_env_wrapper)

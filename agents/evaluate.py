@@ -26,8 +26,9 @@ from typing import Any
 import numpy as np
 
 from lce_jump_env.control.controllers import Batch, Constant, rollout
-from .lib.metrics import episode_metrics
 from lce_jump_env.control.tasks import task_of, task_targets
+
+from .lib.metrics import episode_metrics
 
 SHOWN = ("success", "returns_to_stabilise", "return_error", "apex_mean", "period", "zero_one_K",
          "control_effort", "episode_return")

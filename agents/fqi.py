@@ -46,16 +46,23 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from lce_jump_env.control.lookahead import plant_for_fvi
+from lce_jump_env.control.policies import QPolicy
+from lce_jump_env.control.qpolicy import beat_transitions, q_net, section_features
 from lce_jump_env.params import check_levels, check_number
 from lce_jump_env.plant import section_columns
 
-from lce_jump_env.control.lookahead import plant_for_fvi
 from .lib.provenance import command_line, export_files, save_npz, save_torch, write_json
 from .lib.rounds import Rounds
-from lce_jump_env.control.policies import QPolicy
-from lce_jump_env.control.qpolicy import beat_transitions, q_net, section_features
-from .lib.settings import (check_fitting_settings, load_settings_file, open_run,
-                           restore_generator, run_meta, save_generator, settings_from_dict)
+from .lib.settings import (
+    check_fitting_settings,
+    load_settings_file,
+    open_run,
+    restore_generator,
+    run_meta,
+    save_generator,
+    settings_from_dict,
+)
 
 __all__ = ["FQIConfig", "load_config", "train", "export"]
 

@@ -44,18 +44,30 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from lce_jump_env.control import lookahead
+from lce_jump_env.control.controllers import rollout, section_model
+from lce_jump_env.control.lookahead import (
+    OneBeat,
+    OrbitReward,
+    check_section_env,
+    plant_for_fvi,
+    predict_value,
+    value_net,
+)
+from lce_jump_env.control.section import DEVIATION_WEIGHTS, full_states
 from lce_jump_env.params import check_number
 
-from lce_jump_env.control.controllers import rollout, section_model
-from lce_jump_env.control import lookahead
-from lce_jump_env.control.lookahead import (OneBeat, OrbitReward, check_section_env,
-                            plant_for_fvi, predict_value, value_net)
-from lce_jump_env.control.section import DEVIATION_WEIGHTS, full_states
 from .lib.provenance import command_line, export_files, save_npz, save_torch, write_json
 from .lib.rounds import Rounds
-from .lib.settings import (check_fitting_settings, load_settings_file, open_run,
-                           restore_generator, run_meta, save_generator,
-                           settings_from_dict)
+from .lib.settings import (
+    check_fitting_settings,
+    load_settings_file,
+    open_run,
+    restore_generator,
+    run_meta,
+    save_generator,
+    settings_from_dict,
+)
 
 __all__ = ["FVIConfig", "train", "export", "hold_window"]
 

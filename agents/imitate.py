@@ -32,11 +32,12 @@ from typing import Any
 
 import numpy as np
 
-from .lib.config import ConfigError, dump_yaml, load_config
-from .lib.provenance import atomic_write, command_line, provenance, save_npz, write_json
-from lce_jump_env.control.tasks import task_of
 from lce_jump_env.control import mpc as planner
 from lce_jump_env.control.normalizer import NPZ_NAME, save_vecnormalize
+from lce_jump_env.control.tasks import task_of
+
+from .lib.config import ConfigError, dump_yaml, load_config
+from .lib.provenance import atomic_write, command_line, provenance, save_npz, write_json
 
 #: first seed of the DAgger rollouts (apart from training 0.., evaluation 10000.., benchmark 20000..)
 DAGGER_SEED = 30_000

@@ -42,11 +42,16 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from lce_jump_env.params import check_number
-
-from lce_jump_env.control.beattable import (TABLE_FILE, BeatTable, TableLookahead, best_candidate, save_rows,
-                             table_rows)
+from lce_jump_env.control.beattable import (
+    TABLE_FILE,
+    BeatTable,
+    TableLookahead,
+    best_candidate,
+    save_rows,
+    table_rows,
+)
 from lce_jump_env.control.folder import read_model_json
+from lce_jump_env.params import check_number
 
 from .lib.provenance import command_line, export_files, write_json
 from .lib.rounds import Rounds

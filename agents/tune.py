@@ -29,17 +29,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import re
+import shutil
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from lce_jump_env.control.tasks import task_of
 from lce_jump_env.distributed import DistributedError, maybe_ray, ray_address, ray_session
 
 from .lib.config import ALGOS, ConfigError, dump_yaml, load_config, read_yaml
-from lce_jump_env.control.tasks import task_of
 
 METRIC = "mean_reward"
 

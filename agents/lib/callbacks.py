@@ -33,8 +33,9 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
 
-from .metrics import episode_metrics, strict_json
 from lce_jump_env.control.normalizer import NPZ_NAME, save_vecnormalize
+
+from .metrics import episode_metrics, strict_json
 from .provenance import TMP_SUFFIX, atomic_write
 
 __all__ = ["ChaosRecorder", "ChaosMetricsCallback", "SaveNormalizerCallback", "SaveBestCallback",

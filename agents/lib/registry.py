@@ -24,10 +24,18 @@ from typing import Any, Callable
 
 import numpy as np
 
-from lce_jump_env.control.controllers import (Constant, DelayedFeedback, OGYController, RandomController, ReturnMap,
-                          collect_returns, fit_return_map)
-from .episodes import run_episodes
+from lce_jump_env.control.controllers import (
+    Constant,
+    DelayedFeedback,
+    OGYController,
+    RandomController,
+    ReturnMap,
+    collect_returns,
+    fit_return_map,
+)
 from lce_jump_env.control.policies import ControllerPolicy, PlannerPolicy, Policy, load_policy
+
+from .episodes import run_episodes
 
 EVAL_SEED = 20_000
 TUNE_SEED = 900

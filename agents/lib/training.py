@@ -19,12 +19,21 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
-from .config import (ALGOS, ConfigError, ConfigWarning, TrainConfig, algo_class, dump_yaml,
-                     load_config, read_yaml)
-from .provenance import atomic_write, provenance, remove_partial_files
-from lce_jump_env.control.tasks import task_of, task_targets
-from .metrics import strict_json
 from lce_jump_env.control.normalizer import NPZ_NAME, PKL_NAME, NormalizerError, load_vecnormalize
+from lce_jump_env.control.tasks import task_of, task_targets
+
+from .config import (
+    ALGOS,
+    ConfigError,
+    ConfigWarning,
+    TrainConfig,
+    algo_class,
+    dump_yaml,
+    load_config,
+    read_yaml,
+)
+from .metrics import strict_json
+from .provenance import atomic_write, provenance, remove_partial_files
 from .runlock import RunLock, RunLockedError
 
 #: first seed of the evaluation episodes (training envs use ``seed .. seed + n_envs - 1``)
@@ -174,9 +183,8 @@ def _sb3_load(cls: type, path: Path, env: Any, **kwargs: Any):
 def _spaces_env(cfg: TrainConfig) -> Any:
     """A one-env vector env of ``cfg`` (what a model is loaded against when no training env is
     at hand)."""
-    from lce_jump_env.envs.vector import make_sb3_vec_env
-
     from lce_jump_env.control.features import wrap_vec_env
+    from lce_jump_env.envs.vector import make_sb3_vec_env
 
     return wrap_vec_env(make_sb3_vec_env(cfg.env_id, n_envs=1, **cfg.env_kwargs),
                         cfg.vec_env_wrapper)
@@ -477,8 +485,12 @@ def _train(args: argparse.Namespace, argv: list[str] | None, cfg: TrainConfig, r
     """Train into the locked folder ``run`` (``created``: this process made it)."""
     import torch
 
-    from .callbacks import (ChaosMetricsCallback, RunCheckpointCallback, RunEvalCallback,
-                            SaveBestCallback)
+    from .callbacks import (
+        ChaosMetricsCallback,
+        RunCheckpointCallback,
+        RunEvalCallback,
+        SaveBestCallback,
+    )
 
     torch.set_num_threads(args.torch_threads)
     seed = int(rec["seed"])

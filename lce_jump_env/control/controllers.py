@@ -28,8 +28,8 @@ import numpy as np
 
 from lce_jump_env.plant import OBS_CENTER, OBS_SCALE, plant_of
 
-from .lqr import dlqr  # noqa: F401 - re-exported for older imports
 from .batch import Batch  # noqa: F401 - public here too
+from .lqr import dlqr  # noqa: F401 - re-exported for older imports
 from .section import SectionModel, section_model  # noqa: F401 - public here too
 
 __all__ = ["Constant", "RandomController", "DelayedFeedback", "ReturnMap", "fit_return_map",

@@ -31,8 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from lce_jump_env.plant import OBS_CENTER, OBS_SCALE, SECTION_IDX
 from lce_jump_env.envs.tasks import ORBIT_2505
+from lce_jump_env.plant import OBS_CENTER, OBS_SCALE, SECTION_IDX
 
 __all__ = ["OrbitFeatures", "OrbitFeaturesVecEnv", "WRAPPERS", "wrapper_transform"]
 

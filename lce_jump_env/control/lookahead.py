@@ -19,8 +19,8 @@ import numpy as np
 
 from lce_jump_env.plant import SECTION_IDX, BalloonBatch, plant_of
 
-from .section import periodic_orbit, section_layout, section_model
 from .lqr import dlqr
+from .section import periodic_orbit, section_layout, section_model
 
 __all__ = ["lqr_cost", "periodic_cost", "OrbitReward", "OneBeat", "value_net", "predict_value",
            "check_section_env", "FVIController"]
@@ -205,8 +205,16 @@ def check_model(model: dict[str, Any], mj: Path, d: Path) -> tuple[str, dict[str
     matrices ``P``, ``rho > 0``, the gains ``K``, ``gamma`` in (0, 1), 2 to
     :data:`~lce_jump_env.control.folder.MAX_LEVELS` candidates, the width of the value net,
     the feature ``scale`` and the section columns of the env's decision."""
-    from .folder import (MAX_HIDDEN, MAX_LEVELS, ModelFolderError, check_array, check_float,
-                         check_int, model_env, section_columns_of)
+    from .folder import (
+        MAX_HIDDEN,
+        MAX_LEVELS,
+        ModelFolderError,
+        check_array,
+        check_float,
+        check_int,
+        model_env,
+        section_columns_of,
+    )
 
     env_id, env_kwargs, settings = model_env(model, mj, d, "LCEBalloonJumpCycle-v0")
     if settings.decision not in ("cycle", "apex"):

@@ -59,8 +59,9 @@ _PROBLEM = ("task", "control", "decision", "control_dt", "params", "param_ranges
             "intensity_band", "radius_band", "n_obs_apexes", "max_cycle_time", "action_levels")
 
 # the batch-invariant MLP forward pass: lce_jump_env.control.mlp (imported here from its old place)
-from .mlp import ACT_NAMES as _ACT_NAMES, ACT_NONE, mlp_forward, torch_layers  # noqa: E402,F401
 from .folder import MAX_LEVELS, model_env, section_columns_of  # noqa: E402
+from .mlp import ACT_NAMES as _ACT_NAMES  # noqa: E402,F401
+from .mlp import ACT_NONE, mlp_forward, torch_layers
 
 
 # ----------------------------------------------------------------------------------------------
@@ -170,8 +171,17 @@ class SB3Policy(Policy):
     level and returns the normalised action of that level."""
 
     def __init__(self, folder: str | Path, trust_pickle: bool = False):
-        from .folder import (MAX_ARCHIVE_BYTES, ModelFolderError, check_env_id, check_env_kwargs,
-                             check_int, check_layers, layer_shapes, load_weights, open_zip)
+        from .folder import (
+            MAX_ARCHIVE_BYTES,
+            ModelFolderError,
+            check_env_id,
+            check_env_kwargs,
+            check_int,
+            check_layers,
+            layer_shapes,
+            load_weights,
+            open_zip,
+        )
 
         d = Path(folder)
         run = _sb3_run(d)
@@ -423,9 +433,20 @@ class QPolicy(Policy):
     ``best_q.pt``; loading reads data only)."""
 
     def __init__(self, folder: str | Path, weights: str = "best_q.pt"):
-        from .folder import (MAX_DEPTH, MAX_HIDDEN, ModelFolderError, check_array, check_float,
-                             check_int, check_layers, folder_file, layer_shapes, load_weights,
-                             read_meta, read_model_json)
+        from .folder import (
+            MAX_DEPTH,
+            MAX_HIDDEN,
+            ModelFolderError,
+            check_array,
+            check_float,
+            check_int,
+            check_layers,
+            folder_file,
+            layer_shapes,
+            load_weights,
+            read_meta,
+            read_model_json,
+        )
         from .qpolicy import obs_features, q_net
 
         d = Path(folder)
@@ -496,10 +517,15 @@ class TablePolicy(Policy):
 
     def __init__(self, folder: str | Path):
         from .beattable import TABLE_FILE, BeatTable
+        from .folder import (
+            MAX_LEVELS,
+            ModelFolderError,
+            check_float,
+            folder_file,
+            read_meta,
+            read_model_json,
+        )
         from .lookahead import FVIController
-        from .folder import read_model_json
-
-        from .folder import MAX_LEVELS, ModelFolderError, check_float, folder_file, read_meta
 
         d = Path(folder)
         mj, model = read_model_json(d, "agents.tabulate")
@@ -642,9 +668,8 @@ def _load(d: Path, trust_pickle: bool) -> Policy:
     if (d / "model.zip").is_file() or _zoo_params(d) is not None:
         return SB3Policy(d, trust_pickle=trust_pickle)
     if (d / "model.json").is_file():
-        from .lookahead import FVIController
-
         from .folder import ModelFolderError, read_meta, read_model_json
+        from .lookahead import FVIController
 
         mj, model = read_model_json(d, "agents.fvi")
         if model.get("kind") == "fqi":  # a fitted Q: a policy that acts from the observation

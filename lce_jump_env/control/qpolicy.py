@@ -15,14 +15,19 @@ level's next section state and the apexes of that beat, simulated on copies of t
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
-from typing import Sequence
-
-from lce_jump_env.plant import (HIST_LEN, OBS_CENTER, OBS_CLIP, OBS_SCALE, SECTION_IDX,
-                                BalloonBatch, section_columns)
+from lce_jump_env.plant import (
+    HIST_LEN,
+    OBS_CENTER,
+    OBS_CLIP,
+    OBS_SCALE,
+    SECTION_IDX,
+    BalloonBatch,
+    section_columns,
+)
 
 __all__ = ["section_features", "obs_features", "beat_transitions", "q_net"]
 

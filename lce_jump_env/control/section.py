@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lce_jump_env.plant import SECTION_COLUMNS, plant_of, section_columns
 from lce_jump_env.envs.tasks import ORBIT_2505
+from lce_jump_env.plant import SECTION_COLUMNS, plant_of, section_columns
 
 from .lqr import dlqr
 
