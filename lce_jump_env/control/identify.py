@@ -43,7 +43,7 @@ from .section import DEVIATION_WEIGHTS, section_layout
 
 __all__ = ["beat", "with_params", "sensitivities", "Sensitivities", "identify",
            "Identification", "fixed_point", "FixedPoint", "scaled_distance", "record_beats",
-           "Record", "AdaptiveHold", "N_PARAMS"]
+           "Record", "N_PARAMS", "hold_template", "measure_identification", "main"]
 
 N_PARAMS = len(PARAM_NAMES)
 Snapshot = Mapping[str, np.ndarray]
@@ -452,3 +452,110 @@ def _jac_a(settings: Any, snap: Snapshot, U: np.ndarray, params: np.ndarray, X: 
     F, _ = beat(settings, big, np.concatenate([U + eps, U - eps]), np.tile(params, (2, 1)),
                 np.tile(X, (2, 1)))
     return (F[:n] - F[n:]) / (2 * eps)
+
+
+# ----------------------------------------------------------------------------------------------
+# measurements (python -m lce_jump_env.control.identify --report)
+# ----------------------------------------------------------------------------------------------
+def hold_template(decision: str = "apex") -> tuple[Any, dict[str, np.ndarray], np.ndarray]:
+    """``(settings, template, x0)``: the settings of the hold env of ``decision``, a snapshot of
+    its plant at its first section (the nominal orbit's, exactly) and its section state there
+    (the start of Newton)."""
+    import gymnasium as gym
+
+    env = gym.make("LCEBalloonJumpHold-v0", decision=decision, start_noise=0.0)
+    try:
+        env.reset(seed=0)
+        plant = plant_of(env, "hold_template")
+        cols, _ = section_layout(decision, "hold_template")
+        snap = plant.snapshot()
+        return plant.settings, snap, snap["S"][0, cols].copy()
+    finally:
+        env.close()
+
+
+def measure_identification(jitter: float, noise: float, beats: Sequence[int], n_plants: int = 16,
+                           seed: int = 50000, explore: float = 0.0,
+                           env_id: str = "LCEBalloonJumpCycle-v0") -> list[dict[str, Any]]:
+    """Identify ``n_plants`` plants of ``param_jitter = jitter`` (seeds ``seed..``) from the
+    first ``n`` beats of their chaos (actions ``U(-explore, explore)``, sensor noise ``noise``)
+    for each ``n`` of ``beats``; one dict per plant and ``n``: the distance (scaled) of the
+    identified plant's and of the nominal model's period-1 fixed point from the true plant's,
+    the RMS scaled one-beat residuals, the identified combinations and the error of ``theta``."""
+    settings, tpl, x0 = hold_template()
+    kw = {"decision": "apex", "param_jitter": jitter, "obs_noise": noise}
+    rec = record_beats(env_id, seed, n_plants, max(beats), kw, explore=explore)
+    nom = settings.params.as_array()
+    true_th = rec.true_params / nom - 1.0
+    fp_true = fixed_point(settings, tpl, rec.true_params, x0)
+    fp_nom = fixed_point(settings, tpl, nom, x0)
+    out = []
+    for n in beats:
+        ids = identify(settings, rec.first(n), jitter, noise=noise)
+        th = np.array([i.theta for i in ids])
+        fp_id = fixed_point(settings, tpl, nom * (1.0 + th), x0)
+        d_id = scaled_distance(fp_id.x, fp_true.x, settings)
+        d_nom = scaled_distance(fp_nom.x, fp_true.x, settings)
+        for g, idn in enumerate(ids):
+            found = bool(fp_true.residual[g] < 1e-9)
+            out.append({"jitter": jitter, "noise": noise, "explore": explore, "beats": n,
+                        "seed": seed + g, "orbit_found": found,
+                        "dist_identified": float(d_id[g]) if found else np.nan,
+                        "dist_nominal": float(d_nom[g]) if found else np.nan,
+                        "rms_nominal": idn.rms_nominal, "rms_fit": idn.rms_fit,
+                        "n_identified": idn.n_identified, "n_used": idn.n_used,
+                        "theta_err": float(np.abs(idn.theta - true_th[g]).max())})
+    return out
+
+
+def _summary(rows: list[dict[str, Any]], tol: float = 3e-3) -> str:
+    """A markdown table of :func:`measure_identification`'s rows, one line per setting."""
+    keys = sorted({(r["jitter"], r["noise"], r["explore"], r["beats"]) for r in rows})
+    lines = ["| jitter | noise | explore | beats | plants (orbit found) | fixed point off, "
+             "identified: median / max | within 3e-3 | nominal: median / max | one-beat RMS "
+             "nominal -> identified (median) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for k in keys:
+        rs = [r for r in rows if (r["jitter"], r["noise"], r["explore"], r["beats"]) == k]
+        f = [r for r in rs if r["orbit_found"]]
+        d = np.array([r["dist_identified"] for r in f])
+        dn = np.array([r["dist_nominal"] for r in f])
+        r0 = np.median([r["rms_nominal"] for r in rs])
+        r1 = np.median([r["rms_fit"] for r in rs])
+        lines.append(f"| {k[0]:g} | {k[1]:g} | {k[2]:g} | {k[3]} | {len(rs)} ({len(f)}) | "
+                     f"{np.median(d):.1e} / {d.max():.1e} | {(d <= tol).sum()}/{len(f)} | "
+                     f"{np.median(dn):.3f} / {dn.max():.3f} | {r0:.1e} -> {r1:.1e} |")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """``--report``: measure the identification (the table of ``docs/identification.md``)."""
+    import json
+
+    ap = argparse.ArgumentParser(prog="python -m lce_jump_env.control.identify")
+    ap.add_argument("--report", action="store_true", help="measure the identification")
+    ap.add_argument("--plants", type=int, default=16)
+    ap.add_argument("--jitter", type=float, nargs="+", default=[0.02, 0.05])
+    ap.add_argument("--noise", type=float, nargs="+", default=[0.0, 1e-4, 1e-3])
+    ap.add_argument("--explore", type=float, nargs="+", default=[0.0])
+    ap.add_argument("--beats", type=int, nargs="+", default=[30, 60, 100])
+    ap.add_argument("--json", help="write the per-plant rows to this file")
+    args = ap.parse_args(argv)
+    if not args.report:
+        ap.print_help()
+        return
+    rows: list[dict[str, Any]] = []
+    for jit in args.jitter:
+        for nz in args.noise:
+            for ex in args.explore:
+                rows += measure_identification(jit, nz, args.beats, args.plants, explore=ex)
+                print(_summary([r for r in rows if (r["jitter"], r["noise"], r["explore"])
+                                == (jit, nz, ex)]), flush=True)
+    print(_summary(rows))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(rows, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()
