@@ -107,3 +107,41 @@ def test_the_fixed_point_of_the_nominal_parameters_is_the_section_models():
     np.testing.assert_allclose(fp.B[0], mdl.B[:, 0], rtol=0, atol=1e-3 * np.abs(mdl.B).max())
     mult = np.linalg.eigvals(fp.A[0])
     assert np.abs(mult).max() > 2.0  # the orbit is unstable
+
+
+def test_sensor_noise_is_weighted_through_the_beat_and_the_orbit_still_found(chaos):
+    _, settings, tpl, x0 = chaos
+    rec = I.record_beats("LCEBalloonJumpCycle-v0", 50000, 3, 30, {**APEX, "obs_noise": 1e-4})
+    assert rec.noise == 1e-4
+    ids = I.identify(settings, rec, 0.02)
+    nom = settings.params.as_array()
+    fp_true = I.fixed_point(settings, tpl, rec.true_params, x0)
+    fp_id = I.fixed_point(settings, tpl, nom * (1 + np.array([i.theta for i in ids])), x0)
+    assert I.scaled_distance(fp_id.x, fp_true.x, settings).max() < 3e-3
+    # the fit leaves the noise (about 1e-4 observation scales, stretched by the beat)
+    assert all(1e-5 < i.rms_fit < 3e-3 < i.rms_nominal for i in ids)
+
+
+def test_the_online_identifier_finds_the_orbit_from_a_few_beats():
+    import gymnasium as gym
+
+    from lce_jump_env.plant import plant_of
+
+    venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=3, vectorization_mode="vector_entry_point",
+                        **APEX)
+    try:
+        venv.reset(seed=50000)
+        plant = plant_of(venv, "test")
+        ident = I.OnlineIdentifier(plant.settings, 0.02, schedule=(2, 4, 6))
+        ident.reset(3)
+        np.testing.assert_array_equal(ident.x[1], ident.nominal.x[0])
+        for _ in range(7):
+            ident.observe(I.sensed_snapshot(plant))
+            ident.record(np.zeros(3))
+            venv.step(np.zeros((3, 1), np.float32))
+        assert [h[0] for h in ident.history] == [2, 4, 6] and ident.identified.all()
+        settings, tpl, x0 = I.hold_template()
+        fp_true = I.fixed_point(settings, tpl, plant.PB.copy(), x0)
+        assert I.scaled_distance(ident.x, fp_true.x, settings).max() < 3e-3
+    finally:
+        venv.close()
