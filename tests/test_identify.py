@@ -78,8 +78,9 @@ def test_identification_recovers_the_offsets_and_the_plants_own_orbit(chaos):
         assert abs(idn.directions[-1] @ SYMMETRY) > 0.99
         # every other parameter, and the ratios the model depends on, are recovered
         p_id, p_true = nom * (1 + th[g]), rec.true_params[g]
-        ratio = lambda p: np.concatenate([np.delete(p, np.flatnonzero(SYMMETRY)),
-                                          p[SYMMETRY > 0][1:] / p[SYMMETRY > 0][0]])
+        def ratio(p):
+            return np.concatenate([np.delete(p, np.flatnonzero(SYMMETRY)),
+                                   p[SYMMETRY > 0][1:] / p[SYMMETRY > 0][0]])
         np.testing.assert_allclose(ratio(p_id), ratio(p_true), rtol=1e-6)
     # scaling V_L, P_ext, n1 and alpha together leaves the beat unchanged
     snap, U = _rows(rec, 4)
@@ -127,8 +128,8 @@ def test_the_online_identifier_finds_the_orbit_from_a_few_beats():
 
     from lce_jump_env.plant import plant_of
 
-    venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=3, vectorization_mode="vector_entry_point",
-                        **APEX)
+    venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=3,
+                        vectorization_mode="vector_entry_point", **APEX)
     try:
         venv.reset(seed=50000)
         plant = plant_of(venv, "test")

@@ -43,7 +43,9 @@ from .section import DEVIATION_WEIGHTS, section_layout
 
 __all__ = ["beat", "with_params", "sensitivities", "Sensitivities", "identify",
            "Identification", "fixed_point", "FixedPoint", "scaled_distance", "record_beats",
-           "Record", "N_PARAMS", "AdaptiveHold", "AdaptiveFVI", "OnlineIdentifier", "SCHEDULE", "section_template", "sensed_snapshot", "hold_template", "measure_identification", "main"]
+           "Record", "N_PARAMS", "sensed_snapshot", "section_template", "hold_template",
+           "OnlineIdentifier", "SCHEDULE", "AdaptiveHold", "AdaptiveFVI", "PLANNER_NAMES",
+           "make_planner", "measure_identification", "measure_planners", "main"]
 
 N_PARAMS = len(PARAM_NAMES)
 Snapshot = Mapping[str, np.ndarray]
@@ -273,7 +275,8 @@ class Identification:
     posterior covariance (11, 11), ``singular_values`` and ``directions`` (rows of ``V^T``) of
     the whitened sensitivities in units of the prior (a singular value above 1: the data fix
     that combination better than the prior does), ``rms_nominal`` and ``rms_fit`` the RMS
-    scaled one-beat residual under the nominal and the identified parameters, ``n_used`` the
+    scaled one-beat residual under the starting (``theta0``: by default the nominal) and the
+    identified parameters, ``n_used`` the
     beats kept (an outlier beat is dropped) and ``iterations``."""
 
     theta: np.ndarray
@@ -859,6 +862,59 @@ def measure_planners(env_id: str, jitter: float, names: Sequence[str], seed: int
     return out
 
 
+def capture_ratios(env_id: str = "LCEBalloonJumpHold-v0", jitter: float = 0.02,
+                   seed: int = 50000, n: int = 32) -> np.ndarray:
+    """For ``n`` episodes' plants (seeds ``seed..``, ``decision="apex"``): the start's
+    coordinate ``xi`` along the unstable mode of the plant's own orbit (left eigenvector ``w``
+    of ``A``, multiplier ``lambda``) over the radius ``|w . B| / (|lambda| - 1)`` from which
+    ``|a| <= 1`` can bring that mode back in the linearised map; above 1 no control in the band
+    captures the orbit directly (it must be reached through the chaos)."""
+    import gymnasium as gym
+
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                        decision="apex", param_jitter=jitter)
+    try:
+        venv.reset(seed=seed)
+        plant = plant_of(venv, "capture_ratios")
+        settings, tpl, x0 = hold_template()
+        fp = fixed_point(settings, tpl, plant.PB.copy(), x0)
+        x = plant.section_state(cols=section_layout("apex")[0])
+    finally:
+        venv.close()
+    out = np.full(n, np.nan)
+    for g in range(n):
+        lam, W = np.linalg.eig(fp.A[g].T)
+        k = int(np.argmax(np.abs(lam)))
+        w, m = np.real(W[:, k]), float(np.real(lam[k]))
+        if fp.residual[g] < 1e-9:
+            out[g] = abs(w @ (x[g] - fp.x[g])) / (abs(w @ fp.B[g]) / (abs(m) - 1.0))
+    return out
+
+
+def first_order_orbits(jitter: float, seed: int = 50000, n: int = 32) -> np.ndarray:
+    """The distance (scaled) of the first-order orbit ``x*_nom + (I - A)^-1 J_theta theta``
+    (the true ``theta``) from the true orbit, for ``n`` plants of the chaos env: how well a
+    table storing ``J_theta`` at the nominal orbit would place a plant's orbit."""
+    import gymnasium as gym
+
+    settings, tpl, x0 = hold_template()
+    nom = settings.params.as_array()
+    fpn = fixed_point(settings, tpl, nom, x0)
+    sens = sensitivities(settings, tpl, np.zeros(1), nom, X=fpn.x)
+    M = np.linalg.solve(np.eye(4) - fpn.A[0], sens.Jtheta[0])
+    venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=n,
+                        vectorization_mode="vector_entry_point", decision="apex",
+                        param_jitter=jitter)
+    try:
+        venv.reset(seed=seed)
+        true = plant_of(venv, "first_order_orbits").PB.copy()
+    finally:
+        venv.close()
+    fp = fixed_point(settings, tpl, true, x0)
+    d = scaled_distance(fpn.x[0] + (true / nom - 1) @ M.T, fp.x, settings)
+    return np.where(fp.residual < 1e-9, d, np.nan)
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """``--report``: measure the identification (the table of ``docs/identification.md``)."""
     import json
@@ -875,7 +931,18 @@ def main(argv: Sequence[str] | None = None) -> None:
                     help="measure these controllers instead (success on --episodes seeds)")
     ap.add_argument("--env", default="LCEBalloonJumpCycle-v0")
     ap.add_argument("--episodes", type=int, default=32)
+    ap.add_argument("--orbits", action="store_true",
+                    help="the hold env's capture ratios and the first-order orbits")
     args = ap.parse_args(argv)
+    if args.orbits:
+        c = capture_ratios(n=args.episodes)
+        print(f"hold env (+-2 %): start / capture radius median {np.nanmedian(c):.2f}, "
+              f"within the radius {(c < 1).sum()}/{np.isfinite(c).sum()}")
+        for jit in args.jitter:
+            d = first_order_orbits(jit, n=args.episodes)
+            print(f"first-order orbit at +-{jit:g}: median {np.nanmedian(d):.1e}, max "
+                  f"{np.nanmax(d):.1e}, within 3e-3 {(d < 3e-3).sum()}/{np.isfinite(d).sum()}")
+        return
     if args.planners:
         for jit in args.jitter:
             for nz in args.noise:
