@@ -146,3 +146,38 @@ def test_the_online_identifier_finds_the_orbit_from_a_few_beats():
         assert I.scaled_distance(ident.x, fp_true.x, settings).max() < 3e-3
     finally:
         venv.close()
+
+
+def test_the_refining_integrator_walks_a_reference_off_by_eps_to_the_plants_orbit():
+    import gymnasium as gym
+
+    n, eps = 4, 2e-3
+    out = {}
+    for refine in (0.0, 0.3):
+        venv = gym.make_vec("LCEBalloonJumpHold-v0", num_envs=n,
+                            vectorization_mode="vector_entry_point", decision="apex")
+        try:
+            obs, _ = venv.reset(seed=50000)
+            ctrl = I.AdaptiveHold(0.02, schedule=(), refine=refine)  # the nominal plant
+            ctrl.attach(venv)
+            ctrl.reset(list(range(n)))
+            x_true = ctrl.x_ref.copy()
+            w = I._weights(ctrl.settings)
+            d = np.random.default_rng(0).standard_normal((n, 4)) * w
+            ctrl.x_ref += eps * d / np.linalg.norm(d / w, axis=1, keepdims=True)
+            acts = []
+            for _ in range(60):
+                a = ctrl.act_batch(obs)
+                acts.append(a[:, 0])
+                obs, _, _, _, info = venv.step(a.astype(np.float32))
+            out[refine] = (np.abs(np.array(acts[-10:])).mean(0),
+                           I.scaled_distance(ctrl.x_ref, x_true, ctrl.settings), info)
+        finally:
+            venv.close()
+    a0, d0, info0 = out[0.0]
+    a1, d1, info1 = out[0.3]
+    assert info0["is_success"].all() and info1["is_success"].all()  # both hold a period 1
+    # held off by eps, the loop settles on a neighbouring orbit with a steady action ...
+    assert (a0 > 10 * eps).all() and np.allclose(d0, eps)
+    # ... which the integrator walks to the plant's own orbit (steady action about 0)
+    assert (d1 < 1e-4).all() and (a1 < 0.05 * a0).all()
