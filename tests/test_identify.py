@@ -181,3 +181,21 @@ def test_the_refining_integrator_walks_a_reference_off_by_eps_to_the_plants_orbi
     assert (a0 > 10 * eps).all() and np.allclose(d0, eps)
     # ... which the integrator walks to the plant's own orbit (steady action about 0)
     assert (d1 < 1e-4).all() and (a1 < 0.05 * a0).all()
+
+
+@pytest.mark.slow
+def test_the_adaptive_fvi_reaches_the_plants_own_orbit_where_the_nominal_fvi_cannot():
+    from lce_jump_env.control.controllers import rollout
+
+    kw = {"decision": "apex", "param_jitter": 0.02}
+    # two plants of the +-2 % chaos (seeds 50004, 50005) on which the nominal fvi fails
+    nominal = rollout("LCEBalloonJumpCycle-v0", I.make_planner("fvi_lqr", 0.02), 50004, 2, kw)
+    ctrl = I.make_planner("adaptive_fvi", 0.02)
+    adaptive = rollout("LCEBalloonJumpCycle-v0", ctrl, 50004, 2, kw)
+    assert not any(e.success for e in nominal)
+    assert all(e.success for e in adaptive)
+    # it holds the plant's own orbit with (almost) no action: the identified orbit is exact
+    assert all(np.abs(e.actions[-10:]).max() < 1e-3 for e in adaptive)
+    settings, tpl, x0 = I.hold_template()
+    fp = I.fixed_point(settings, tpl, ctrl.plant.PB.copy(), x0)
+    assert I.scaled_distance(ctrl.ident.x, fp.x, settings).max() < 1e-6
