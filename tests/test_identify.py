@@ -96,6 +96,19 @@ def test_identification_recovers_the_offsets_and_the_plants_own_orbit(chaos):
     assert I.scaled_distance(fp_nom.x, fp_true.x, settings).min() > 1e-2
 
 
+def test_plants_at_5_percent_are_identified_to_their_own_orbit(chaos):
+    _, settings, tpl, x0 = chaos
+    rec = I.record_beats("LCEBalloonJumpCycle-v0", 50000, 2, 30, {**APEX, "param_jitter": 0.05})
+    nom = settings.params.as_array()
+    assert np.abs(rec.true_params / nom - 1).max() > 0.03
+    ids = I.identify(settings, rec, 0.05)
+    fp_true = I.fixed_point(settings, tpl, rec.true_params, x0)
+    fp_id = I.fixed_point(settings, tpl, nom * (1 + np.array([i.theta for i in ids])), x0)
+    assert I.scaled_distance(fp_id.x, fp_true.x, settings).max() < 1e-6
+    fp_nom = I.fixed_point(settings, tpl, nom, x0)
+    assert I.scaled_distance(fp_true.x, fp_nom.x, settings).min() > 2e-2
+
+
 def test_the_fixed_point_of_the_nominal_parameters_is_the_section_models():
     from lce_jump_env.control.section import section_model
 

@@ -146,8 +146,8 @@ def sensitivities(settings: Any, snap: Snapshot, actions: np.ndarray, nominal: n
     """The successor and its Jacobians by central differences, all in one batched step.
 
     The parameters of row ``i`` are ``nominal[i] * (1 + theta[i])`` (``theta`` (n, 11) or
-    (11,), default 0); ``J_theta`` is the derivative in ``theta`` (relative: ``d f / d log
-    p``), ``J_x`` in the section state (``X``, default the snapshot's), ``J_a`` in the
+    (11,), default 0); ``J_theta`` is the derivative in ``theta`` (at ``theta = 0``: ``d f /
+    d log p``), ``J_x`` in the section state (``X``, default the snapshot's), ``J_a`` in the
     action. ``jx=False`` / ``ja=False`` skip those columns (their Jacobians are then 0).
     """
     S0 = np.asarray(snap["S"])
