@@ -821,7 +821,23 @@ def _summary(rows: list[dict[str, Any]], tol: float = 3e-3) -> str:
 
 #: the controllers :func:`measure_planners` compares, by name
 PLANNER_NAMES = ("constant_0", "nominal_lqr", "adaptive_lqr", "fvi_lqr", "adaptive_fvi",
-                 "adaptive_fvi2")
+                 "adaptive_fvi2", "oracle_lqr", "oracle_lqr2")
+
+
+class _OracleHold(AdaptiveHold):
+    """The section LQR about the true plant's orbit, with its true gain (``horizon``: the
+    lookahead on the true plant): it reads the plant's parameters, so it is a measurement of
+    what knowing the plant exactly buys, not a controller."""
+
+    def reset(self, seeds: Sequence[int]) -> None:
+        super().reset(seeds)
+        true = self.plant.PB.copy()
+        self.ident.theta = true / self.ident.nom - 1.0
+        tpl = section_template(sensed_snapshot(self.plant), self.settings, self.ident.x)
+        fp = fixed_point(self.settings, tpl, true, self.ident.x)
+        self.ident.x, self.ident.A, self.ident.B = fp.x, fp.A, fp.B
+        self._gains()
+        self.x_ref = fp.x.copy()
 
 
 def make_planner(name: str, jitter: float, noise: float | None = None) -> Any:
@@ -840,6 +856,10 @@ def make_planner(name: str, jitter: float, noise: float | None = None) -> Any:
         return AdaptiveHold(jitter, noise=noise)
     if name == "fvi_lqr":
         return FVIController.load(fvi, hold_q=1.0)
+    if name == "oracle_lqr":
+        return _OracleHold(jitter, schedule=(), window=np.inf)
+    if name == "oracle_lqr2":
+        return _OracleHold(jitter, schedule=(), window=np.inf, horizon=2)
     if name == "adaptive_fvi":
         return AdaptiveFVI.load(fvi, jitter, noise=noise)
     if name == "adaptive_fvi2":
@@ -915,6 +935,22 @@ def first_order_orbits(jitter: float, seed: int = 50000, n: int = 32) -> np.ndar
     return np.where(fp.residual < 1e-9, d, np.nan)
 
 
+def first_order_beats(jitter: float, seed: int = 50000, n: int = 16, beats: int = 30
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """The scaled one-beat errors of the nominal model and of its first-order correction
+    ``f + J_theta theta`` (the true ``theta``, ``J_theta`` at the nominal parameters) on the
+    chaos of ``n`` plants: how far a table storing ``J_theta`` carries a plant's beat."""
+    settings, _, _ = hold_template()
+    nom = settings.params.as_array()
+    rec = record_beats("LCEBalloonJumpCycle-v0", seed, n, beats,
+                       {"decision": "apex", "param_jitter": jitter})
+    sens = sensitivities(settings, rec.snap, rec.actions, nom)
+    lin = sens.predict(dtheta=(rec.true_params / nom - 1.0)[rec.group])
+    ok = sens.ok
+    return (scaled_distance(sens.f, rec.X_next, settings)[ok],
+            scaled_distance(lin, rec.X_next, settings)[ok])
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """``--report``: measure the identification (the table of ``docs/identification.md``)."""
     import json
@@ -942,6 +978,10 @@ def main(argv: Sequence[str] | None = None) -> None:
             d = first_order_orbits(jit, n=args.episodes)
             print(f"first-order orbit at +-{jit:g}: median {np.nanmedian(d):.1e}, max "
                   f"{np.nanmax(d):.1e}, within 3e-3 {(d < 3e-3).sum()}/{np.isfinite(d).sum()}")
+            e0, e1 = first_order_beats(jit)
+            print(f"one beat at +-{jit:g}: nominal model off {np.median(e0):.1e} (median), "
+                  f"with J_theta theta {np.median(e1):.1e}; 90th percentiles "
+                  f"{np.percentile(e0, 90):.1e}, {np.percentile(e1, 90):.1e}")
         return
     if args.planners:
         for jit in args.jitter:
