@@ -4,7 +4,7 @@ period-1 orbit of the identified plant.
 
 A plant drawn with ``param_jitter`` has parameters ``p = p_nom * (1 + theta)`` (11 relative
 offsets ``theta``, :data:`lce_jump_env.params.PARAM_NAMES`) and its own unstable period-1
-orbit, 0.01-0.16 (scaled) from the nominal one; a controller that aims at the nominal orbit
+orbit, 0.01-0.25 (scaled) from the nominal one; a controller that aims at the nominal orbit
 fails. The pieces here estimate ``theta`` from what a controller sees (section states and
 actions, over some tens of beats) and find the identified plant's orbit:
 
@@ -18,13 +18,16 @@ actions, over some tens of beats) and find the identified plant's orbit:
   the SVD of the whitened sensitivities: which combinations of the parameters the data fix;
 - :func:`fixed_point`: Newton on the section map of given parameters (the plant's own orbit),
   with its Jacobians ``A``, ``B`` for the section LQR;
-- :class:`AdaptiveHold`: a planner that identifies the plant from its first beats and then
-  holds the identified plant's orbit with the section LQR, walking its reference by an
-  integrator on the steady action toward the plant's true orbit.
+- :class:`OnlineIdentifier`: both, run at chosen beats on what a batch of envs has shown;
+- planners on it: :class:`AdaptiveHold` holds the identified plant's orbit with the section
+  LQR (optionally walking its reference by an integrator on the steady action toward the
+  plant's orbit of zero action); :class:`AdaptiveFVI` runs fvi's lookahead on the identified
+  model, aimed at the identified orbit (it captures the orbit from the chaos).
 
 Everything steps copies of the env's plant through :class:`~lce_jump_env.plant.BalloonBatch`
 (snapshots with their ``P``/``PB`` rows replaced), never the kernels. ``python -m
-lce_jump_env.control.identify --report`` measures what ``docs/identification.md`` reports.
+lce_jump_env.control.identify`` with ``--report``, ``--planners`` or ``--orbits`` measures what
+``docs/identification.md`` reports.
 """
 
 from __future__ import annotations
