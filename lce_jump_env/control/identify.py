@@ -871,16 +871,19 @@ def make_planner(name: str, jitter: float, noise: float | None = None) -> Any:
 
 
 def measure_planners(env_id: str, jitter: float, names: Sequence[str], seed: int = 50000,
-                     n: int = 32, noise: float = 0.0) -> dict[str, np.ndarray]:
+                     n: int = 32, noise: float = 0.0, prior: float | None = None
+                     ) -> dict[str, np.ndarray]:
     """The success (``is_success`` at the end of the episode) of each controller of ``names``
     on ``n`` episodes (seeds ``seed..``, the same plants for every controller) of ``env_id``
-    with ``decision="apex"``, ``param_jitter=jitter`` and sensor noise ``noise``."""
+    with ``decision="apex"``, ``param_jitter=jitter`` and sensor noise ``noise``; the
+    identification assumes the jitter ``prior`` (default ``jitter``)."""
     from .controllers import rollout
 
     kw = {"decision": "apex", "param_jitter": jitter, "obs_noise": noise}
     out = {}
     for name in names:
-        eps = rollout(env_id, make_planner(name, jitter, noise or None), seed, n, kw)
+        ctrl = make_planner(name, jitter if prior is None else prior, noise or None)
+        eps = rollout(env_id, ctrl, seed, n, kw)
         out[name] = np.array([bool(e.success) for e in eps])
     return out
 
@@ -970,6 +973,8 @@ def main(argv: Sequence[str] | None = None) -> None:
                     help="measure these controllers instead (success on --episodes seeds)")
     ap.add_argument("--env", default="LCEBalloonJumpCycle-v0")
     ap.add_argument("--episodes", type=int, default=32)
+    ap.add_argument("--prior", type=float, help="the jitter the identification assumes "
+                    "(default: the plant's --jitter; e.g. 0.02 on a nominal plant, --jitter 0)")
     ap.add_argument("--orbits", action="store_true",
                     help="the hold env's capture ratios and the first-order orbits")
     args = ap.parse_args(argv)
@@ -989,7 +994,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.planners:
         for jit in args.jitter:
             for nz in args.noise:
-                res = measure_planners(args.env, jit, args.planners, n=args.episodes, noise=nz)
+                res = measure_planners(args.env, jit, args.planners, n=args.episodes, noise=nz,
+                                       prior=args.prior)
                 for name, s in res.items():
                     print(f"| {args.env} | {jit:g} | {nz:g} | {name} | {int(s.sum())}/{s.size} "
                           f"| {''.join(map(str, s.astype(int)))} |", flush=True)
