@@ -79,6 +79,8 @@ nav:
       - "Additions: period 2 (shipped table)": benchmark_additions/period2/benchmark.md
       - "Additions: height per beat": benchmark_additions/height/benchmark.md
       - "Additions: height at the apex": benchmark_additions/height_apex/benchmark.md
+  - Robustness:
+      - "Plants off the model: identification": identification.md
   - Scaling out on Ray: scaling.md
   - Hardening (bad input): hardening.md
   - Changelog: changelog.md

@@ -1,4 +1,4 @@
-"""Identification of a plant off the model (lce_jump_env.control.identify): the parameter
+"""Identification of a plant off the model (lce_jump_env.control.identify, .adaptive): the parameter
 sensitivities of the apex section map agree across step sizes and predict a beat of a plant
 with a known offset; the least-squares identification recovers the offsets of plants drawn by
 the env's own param_jitter (up to the model's exact symmetry) and, what matters, their own
@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import lce_jump_env  # noqa: F401
+from lce_jump_env.control import adaptive as A
 from lce_jump_env.control import identify as I
 from lce_jump_env.params import PARAM_NAMES
 
@@ -22,7 +23,7 @@ def chaos():
     """40 beats of the chaos of three plants drawn at +-2 % (seeds 50000..), as a controller
     sees them, and the hold env's settings, template and start."""
     rec = I.record_beats("LCEBalloonJumpCycle-v0", 50000, 3, 40, APEX)
-    settings, tpl, x0 = I.hold_template()
+    settings, tpl, x0 = A.hold_template()
     return rec, settings, tpl, x0
 
 
@@ -112,7 +113,7 @@ def test_plants_at_5_percent_are_identified_to_their_own_orbit(chaos):
 def test_the_fixed_point_of_the_nominal_parameters_is_the_section_models():
     from lce_jump_env.control.section import section_model
 
-    settings, tpl, x0 = I.hold_template()
+    settings, tpl, x0 = A.hold_template()
     fp = I.fixed_point(settings, tpl, settings.params.as_array(), x0 + 1e-3)
     mdl = section_model("LCEBalloonJumpCycle-v0", env_kwargs={"decision": "apex"})
     np.testing.assert_allclose(fp.x[0], mdl.x_star, rtol=0, atol=1e-9)
@@ -146,7 +147,7 @@ def test_the_online_identifier_finds_the_orbit_from_a_few_beats():
     try:
         venv.reset(seed=50000)
         plant = plant_of(venv, "test")
-        ident = I.OnlineIdentifier(plant.settings, 0.02, schedule=(2, 4, 6))
+        ident = A.OnlineIdentifier(plant.settings, 0.02, schedule=(2, 4, 6))
         ident.reset(3)
         np.testing.assert_array_equal(ident.x[1], ident.nominal.x[0])
         for _ in range(7):
@@ -154,7 +155,7 @@ def test_the_online_identifier_finds_the_orbit_from_a_few_beats():
             ident.record(np.zeros(3))
             venv.step(np.zeros((3, 1), np.float32))
         assert [h[0] for h in ident.history] == [2, 4, 6] and ident.identified.all()
-        settings, tpl, x0 = I.hold_template()
+        settings, tpl, x0 = A.hold_template()
         fp_true = I.fixed_point(settings, tpl, plant.PB.copy(), x0)
         assert I.scaled_distance(ident.x, fp_true.x, settings).max() < 3e-3
     finally:
@@ -171,7 +172,7 @@ def test_the_refining_integrator_walks_a_reference_off_by_eps_to_the_plants_orbi
                             vectorization_mode="vector_entry_point", decision="apex")
         try:
             obs, _ = venv.reset(seed=50000)
-            ctrl = I.AdaptiveHold(0.02, schedule=(), refine=refine)  # the nominal plant
+            ctrl = A.AdaptiveHold(0.02, schedule=(), refine=refine)  # the nominal plant
             ctrl.attach(venv)
             ctrl.reset(list(range(n)))
             x_true = ctrl.x_ref.copy()
@@ -202,13 +203,13 @@ def test_the_adaptive_fvi_reaches_the_plants_own_orbit_where_the_nominal_fvi_can
 
     kw = {"decision": "apex", "param_jitter": 0.02}
     # two plants of the +-2 % chaos (seeds 50004, 50005) on which the nominal fvi fails
-    nominal = rollout("LCEBalloonJumpCycle-v0", I.make_planner("fvi_lqr", 0.02), 50004, 2, kw)
-    ctrl = I.make_planner("adaptive_fvi", 0.02)
+    nominal = rollout("LCEBalloonJumpCycle-v0", A.make_planner("fvi_lqr", 0.02), 50004, 2, kw)
+    ctrl = A.make_planner("adaptive_fvi", 0.02)
     adaptive = rollout("LCEBalloonJumpCycle-v0", ctrl, 50004, 2, kw)
     assert not any(e.success for e in nominal)
     assert all(e.success for e in adaptive)
     # it holds the plant's own orbit with (almost) no action: the identified orbit is exact
     assert all(np.abs(e.actions[-10:]).max() < 1e-3 for e in adaptive)
-    settings, tpl, x0 = I.hold_template()
+    settings, tpl, x0 = A.hold_template()
     fp = I.fixed_point(settings, tpl, ctrl.plant.PB.copy(), x0)
     assert I.scaled_distance(ctrl.ident.x, fp.x, settings).max() < 1e-6
