@@ -80,6 +80,8 @@ nav:
       - "Additions: height per beat": benchmark_additions/height/benchmark.md
       - "Additions: height at the apex": benchmark_additions/height_apex/benchmark.md
   - Robustness:
+      - "The honest sensor and plants off the model": robustness.md
+      - "The robustness report": robustness/benchmark.md
       - "Plants off the model: identification": identification.md
   - Scaling out on Ray: scaling.md
   - Hardening (bad input): hardening.md

@@ -5,8 +5,8 @@ benchmark's table.
     python -m agents.cards --check    # exit 1 if a card differs from what its records give
 
 A card says what the controller is and what it reads, the env to make for it, the command that
-trained it and its minutes (``meta.json``), and its rows of ``docs/benchmark.csv`` (the
-benchmark's 200 seeds, by condition).
+trained it and its minutes (``meta.json``), and its rows of the benchmark's tables (its 200
+seeds, by condition; ``docs/robustness/benchmark.csv`` before ``docs/benchmark.csv``).
 """
 
 from __future__ import annotations
@@ -26,7 +26,23 @@ from .lib.registry import MODELS_OF, TASKS
 
 __all__ = ["card", "main"]
 
-BENCHMARK_CSV = Path("docs/benchmark.csv")
+#: the benchmark's tables, newest first: a row of an earlier one for the same (task,
+#: controller, condition) is superseded (docs/robustness: the cells under the honest sensor)
+BENCHMARK_CSVS = (Path("docs/robustness/benchmark.csv"), Path("docs/benchmark.csv"))
+
+
+def read_rows(paths: Sequence[Path]) -> list[dict[str, str]]:
+    """The rows of the benchmark's CSVs ``paths`` (newest first): one per (task, controller,
+    condition), the newest."""
+    seen, out = set(), []
+    for path in paths:
+        with open(path, newline="") as f:
+            for r in csv.DictReader(f):
+                key = (r["task"], r["controller"], r["condition"])
+                if key not in seen:
+                    seen.add(key)
+                    out.append({**r, "report": path.parent.as_posix()})
+    return out
 
 
 def _split(name: str) -> tuple[str, str | None]:
@@ -45,6 +61,12 @@ def _pct(row: dict[str, str], key: str) -> str:
 def _num(row: dict[str, str], key: str) -> str:
     v = float(row[key] or "nan")
     return "-" if math.isnan(v) else f"{v:.3f}"
+
+
+def _report(row: dict[str, str]) -> str:
+    d = row.get("report", "docs")
+    return "robustness (the honest sensor)" if d.endswith("robustness") else \
+        "benchmark (noise on the state only)"
 
 
 def _versus(row: dict[str, str]) -> str:
@@ -89,10 +111,11 @@ def card(folder: Path, rows: list[dict[str, str]]) -> str:
         out += ["The benchmark's 200 seeds (`python -m agents.benchmark`; `docs/benchmark.md`): "
                 "success with its 95 % interval, mean apex height, mean return, the paired test "
                 "against the best constant (on the task's own measure).", "",
-                "| task | condition | seeds | success | mean apex | return | vs the best constant |",
-                "|---|---|---|---|---|---|---|"]
+                "| task | condition | seeds | success | mean apex | return | vs the best constant | report |",
+                "|---|---|---|---|---|---|---|---|"]
         out += [f"| {r['task']} | {r['condition']} | {r['n_seeds']} | {_pct(r, 'success')} | "
-                f"{_num(r, 'apex_mean')} | {_num(r, 'episode_return')} | {_versus(r)} |"
+                f"{_num(r, 'apex_mean')} | {_num(r, 'episode_return')} | {_versus(r)} | "
+                f"{_report(r)} |"
                 for r in mine]
     return "\n".join(out) + "\n"
 
@@ -100,10 +123,10 @@ def card(folder: Path, rows: list[dict[str, str]]) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.cards", description=__doc__.split("\n")[0])
     ap.add_argument("--check", action="store_true", help="only compare; exit 1 on a stale card")
-    ap.add_argument("--benchmark", default=str(BENCHMARK_CSV), help="the benchmark's CSV")
+    ap.add_argument("--benchmark", nargs="+", default=[str(p) for p in BENCHMARK_CSVS],
+                    help="the benchmark's CSVs, newest first")
     args = ap.parse_args(argv)
-    with open(args.benchmark, newline="") as f:
-        rows = list(csv.DictReader(f))
+    rows = read_rows([Path(p) for p in args.benchmark])
     stale = []
     for d in sorted(p for p in MODELS.iterdir() if p.is_dir()):
         text = card(d, rows)

@@ -249,9 +249,11 @@ def fmt_action(a: Any) -> str:
 # the controllers of a task
 # ----------------------------------------------------------------------------------------------
 def _files_hash(paths: list[Path]) -> str:
+    """The fingerprint of a model folder's files: what the controller is built from (its model
+    card, ``README.md``, is written from the benchmark's results and is not part of it)."""
     h = hashlib.sha1()
     for p in sorted(paths):
-        if p.is_file():
+        if p.is_file() and p.name != "README.md":
             h.update(p.name.encode())
             h.update(p.read_bytes())
     return h.hexdigest()[:12]

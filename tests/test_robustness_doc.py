@@ -1,0 +1,47 @@
+"""docs/robustness.md quotes the robustness report's table (docs/robustness/benchmark.csv, rebuilt
+from the committed cells by ``python -m agents.benchmark --report``): every number, as computed."""
+
+from __future__ import annotations
+
+import csv
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+CONDITIONS = ("nominal", "noise_1e-4", "noise_1e-3", "no_phi", "mismatch", "mismatch_5", "drift",
+              "combined")
+#: the page's rows: (task, controller, metric)
+ROWS = [("period1_apex", "table"), ("period1_apex", "best_constant"), ("period2_cycle", "table"),
+        ("period2_cycle", "best_constant"), ("height_apex", "fqi"), ("height_apex", "best_constant")]
+
+
+def _cells(line: str) -> list[str]:
+    return [c.strip() for c in line.strip().strip("|").split("|")]
+
+
+@pytest.mark.nojit
+def test_the_robustness_page_quotes_its_report():
+    with open(ROOT / "docs" / "robustness" / "benchmark.csv", newline="") as f:
+        got = {(r["task"], r["controller"], r["condition"]): r for r in csv.DictReader(f)}
+    page = (ROOT / "docs" / "robustness.md").read_text()
+    table = page[page.index("| goal | policy |"):].split("\n\n")[0].splitlines()[2:]
+    assert len(table) == len(ROWS)
+    for (task, ctrl), line in zip(ROWS, table):
+        values = _cells(line)[2:]
+        for cond, text in zip(CONDITIONS, values):
+            r = got[(task, ctrl, cond)]
+            if task == "height_apex":
+                assert text == f"{float(r['apex_mean']):.2f}", (task, ctrl, cond)
+            else:
+                pct = 100 * float(r["success"])
+                assert text == f"{pct:.1f} %".replace(".0 %", " %"), (task, ctrl, cond, text)
+    # the prose's numbers
+    holds = 100 * float(got[("period1_apex", "table", "noise_1e-3")]["holds"])
+    assert f"only {holds:.1f} %" in page
+    p = float(got[("period2_cycle", "table", "mismatch")]["vs_p"])
+    assert f"p = {p:.2f}" in page
+    gain = float(got[("height_apex", "fqi", "mismatch_5")]["apex_mean"]) / \
+        float(got[("height_apex", "best_constant", "mismatch_5")]["apex_mean"]) - 1
+    assert re.search(rf"it is \+{100 * gain:.0f} %", page)
