@@ -108,4 +108,7 @@ def test_warmup_loads_or_compiles_the_kernels_of_the_env_the_vector_env_and_simu
     for kernel in (ph.serial_run_blocks, ph.vector_post, ph.copy_actions, ph.event_integrate,
                    ph.initial_mode):
         assert kernel.signatures, kernel.py_func.__name__
-    assert len(ph.serial_run_blocks.signatures) == 1  # the reset and the step: one compile
+    # the reset (no action) and the step (a float32 action of the action space): one compile;
+    # a caller's float64 action is a second one (stepped at float64, so not cast here)
+    f32 = [sig for sig in ph.serial_run_blocks.signatures if str(sig[-1].dtype) == "float32"]
+    assert len(f32) == 1, ph.serial_run_blocks.signatures
