@@ -1,6 +1,6 @@
 """Benchmark of chaos-control policies: paired tests on many seeds, robustness, two leagues.
 
-    python -m agents.benchmark [--tasks ...] [--seeds 200] [--planner-seeds 20]
+    python -m agents.benchmark [--cases ...] [--seeds 200] [--planner-seeds 20]
         [--conditions nominal noise_1e-4 noise_1e-3 no_phi mismatch] [--controllers ...]
         [--models lce_jump_env/models] [--out docs] [--cache docs/benchmark_cells.json.gz]
         [--fresh] [--report]
@@ -14,10 +14,10 @@ observation noise of 1e-4 and 1e-3 observation scales, the cis fraction ``phi`` 
 and a plant whose parameters lie within +-2 % of the nominal model that controllers know.
 
 Two leagues, side by side: **policies** act from the observation (the classical controllers,
-SB3 PPO/SAC, any model folder ``<models>/<name>_<task>``), **planners** read or simulate the
+SB3 PPO/SAC, any model folder ``<models>/<name>_<case>``), **planners** read or simulate the
 simulator (``fvi``, ``mpc``: upper bounds). A controller beats the best constant only where a
 paired test over the same seeds says so at 95 %: McNemar on success, a paired bootstrap of the
-mean otherwise (apex height on the height tasks, the return on ``chaotic``).
+mean otherwise (apex height on the height cases, the return on ``chaotic``).
 
 Tuning (the constant sweep, the feedback gain, the OGY fit) uses other seeds (``TUNE_SEED ..``).
 Finished cells are kept in ``--cache``, by default the committed
@@ -28,9 +28,11 @@ with a warning. ``--report`` computes nothing: it rebuilds the report from the c
 (seconds, from a fresh clone), leaving out the cells not computed. Writes ``<out>/benchmark.md``, ``<out>/benchmark.csv`` (one row per cell and
 condition) and ``<out>/figures/benchmark_*.png``.
 
-The tasks, conditions and controllers (what each controller name builds) are
-:mod:`agents.lib.registry`; the statistics and the report :mod:`agents.lib.report`; here the
-cells, their cache and the command.
+The cases (an env id and its kwargs: what a cell runs on), conditions and controllers (what
+each controller name builds) are :mod:`agents.lib.registry`; the statistics and the report
+:mod:`agents.lib.report`; here the cells, their cache and the command, in three steps:
+:func:`plan` (which cells there are and which of them are cached), :func:`run` (the cells not
+cached, here or on Ray) and :func:`report`.
 """
 
 from __future__ import annotations
@@ -40,6 +42,8 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -53,19 +57,19 @@ from .lib.episodes import hold_steps_for, run_episodes
 from .lib.registry import (
     CACHE_VERSION,
     CANNOT_LOAD,
+    CASES,
     CONDITIONS,
     CONTROLLERS,
-    DEFAULT_TASKS,
+    DEFAULT_CASES,
     EVAL_SEED,
     MODELS_OF,
     PLANNER_ROBUSTNESS,
-    PLANNERS,
-    TASKS,
     ConstantPolicy,
+    case_spec,
     controller_for,
     env_of,
+    league_of,
     model_folders,
-    task_spec,
     tune,
 )
 from .lib.report import compare, goals, training_lines, write_outputs
@@ -108,12 +112,13 @@ def _none_nan(v: Any) -> Any:
     return None if isinstance(v, float) and not math.isfinite(v) else v
 
 
-def run_cell(pol: Policy, task: str, cond: str, seeds: list[int]) -> dict[str, Any]:
-    env_id, kw = env_of(task)
-    spec = task_spec(task)
+def run_cell(pol: Policy, case: str, cond: str, seeds: list[int]) -> dict[str, Any]:
+    """The cell of ``pol`` on ``case`` under condition ``cond``: an episode per seed."""
+    env_id, kw = env_of(case)
+    spec = case_spec(case)
     hold = hold_steps_for(env_id, kw) if spec["metric"] == "success" else 0
     t0 = time.perf_counter()
-    # the task's own env (a policy trained with shaping terms is judged on the task's reward)
+    # the case's own env (a policy trained with shaping terms is judged on the case's reward)
     outs = run_episodes(pol, seeds, env_id=env_id, base_kwargs={**kw, **CONDITIONS[cond]},
                         hold_steps=hold)
     wall = time.perf_counter() - t0
@@ -121,17 +126,17 @@ def run_cell(pol: Policy, task: str, cond: str, seeds: list[int]) -> dict[str, A
             "wall_s": wall, "hold_steps": hold}
 
 
-def remote_cell(name: str, task: str, tuned: dict[str, Any], models: str, cond: str,
+def remote_cell(name: str, case: str, tuned: dict[str, Any], models: str, cond: str,
                 seeds: list[int]) -> dict[str, Any]:
     """:func:`run_cell` of controller ``name`` on a Ray worker: the policy rebuilt there (its
     model folder read from ``models``, a path every worker sees) and its outcomes the same as
     here, episode by episode."""
     import lce_jump_env  # noqa: F401 - registers the env ids on the worker
 
-    pol, setting, _ = controller_for(name, task, tuned, Path(models))
+    pol, setting, _ = controller_for(name, case, tuned, Path(models))
     if pol is None:
-        raise RuntimeError(f"{name} on {task}: {setting} (on the worker)")
-    return run_cell(pol, task, cond, seeds)
+        raise RuntimeError(f"{name} on {case}: {setting} (on the worker)")
+    return run_cell(pol, case, cond, seeds)
 
 
 def scaling(models: Path, seeds_list: tuple[int, ...] = (25, 50, 100, 200), repeats: int = 3
@@ -164,12 +169,181 @@ def scaling(models: Path, seeds_list: tuple[int, ...] = (25, 50, 100, 200), repe
 
 
 # ----------------------------------------------------------------------------------------------
-def main(argv: list[str] | None = None) -> int:
+# plan: which cells, which of them are cached
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Job:
+    """A cell to compute: controller ``name`` on ``case`` under ``condition``, one episode per
+    seed, stored under ``key``."""
+
+    key: str
+    case: str
+    name: str
+    condition: str
+    seeds: list[int]
+    setting: str
+    policy: Policy
+    tuned: dict[str, Any]
+
+    @property
+    def label(self) -> str:
+        return f"{self.case}/{self.name}/{self.condition}"
+
+    def arguments(self, models: Path, remote: bool) -> tuple:
+        """The arguments of :func:`run_cell`, or on Ray those of :func:`remote_cell` (what
+        rebuilds the policy on the worker)."""
+        if remote:
+            return (self.name, self.case, self.tuned, str(models.resolve()), self.condition,
+                    self.seeds)
+        return (self.policy, self.case, self.condition, self.seeds)
+
+
+def cell_key(case: str, name: str, cond: str, fingerprint: str) -> str:
+    """The cache key of a cell: ``v{CACHE_VERSION}/{case}/{name}/{cond}/{fingerprint}``, with
+    ``/beating`` on the cases judged by success."""
+    key = f"v{CACHE_VERSION}/{case}/{name}/{cond}/{fingerprint}"
+    if case_spec(case)["metric"] == "success":
+        # success needs a beating balloon: once a guard of the recorder (a lit coating within
+        # 20 decisions), now the env's is_success (a light switch within max_cycle_time);
+        # equal on these seeds (notes)
+        key += "/beating"
+    return key
+
+
+def _cached(cache: dict[str, Any], key: str, seeds: list[int]) -> dict[str, Any] | None:
+    """The cached cell of ``key`` if it holds these seeds, else None."""
+    cell = cache.get(key)
+    if cell is not None and not _valid_cell(cell, seeds):
+        print(f"benchmark: cached cell {key} does not match these seeds or is malformed; "
+              f"recomputing", file=sys.stderr)
+        return None
+    return cell
+
+
+def _controller_names(args: argparse.Namespace, case: str) -> list[str]:
+    """``--controllers``, or every registered name and every model folder of the case."""
+    names = list(args.controllers or CONTROLLERS)
+    if args.controllers is None:
+        models = Path(args.models)
+        found = {**model_folders(models, MODELS_OF.get(case, case)), **model_folders(models, case)}
+        names += [n for n in found if n not in names]
+    return names
+
+
+def _conditions(args: argparse.Namespace, case: str, league: str) -> list[str]:
+    """The conditions a controller runs: the planners' robustness (their CPU cost) on
+    :data:`PLANNER_ROBUSTNESS` only."""
+    if league == "planner" and case not in PLANNER_ROBUSTNESS:
+        return [c for c in args.conditions if c == "nominal"]
+    return list(args.conditions)
+
+
+def _plan_controller(args: argparse.Namespace, case: str, name: str, tuned: dict[str, Any],
+                     cache: dict[str, Any]) -> tuple[dict[str, Any], list[Job]]:
+    """The record of controller ``name`` on ``case`` (setting, league, its cached cells; None
+    for a cell to compute, with ``--report`` no entry) and the jobs of its cells to compute."""
+    pol, setting, fp = controller_for(name, case, tuned, Path(args.models))
+    cr: dict[str, Any] = {"setting": setting, "league": league_of(name, pol), "cells": {}}
+    if pol is None:
+        if setting.startswith(CANNOT_LOAD):
+            print(f"benchmark: {name} on {case} skipped: {setting}", file=sys.stderr)
+        return cr, []
+    seeds = list(range(EVAL_SEED, EVAL_SEED + args.seeds))
+    if name == "mpc":
+        seeds = seeds[:args.planner_seeds]
+    jobs = []
+    for cond in _conditions(args, case, cr["league"]):
+        key = cell_key(case, name, cond, fp)
+        cell = _cached(cache, key, seeds)
+        if cell is None and args.report:
+            continue  # not computed: left out of the report
+        cr["cells"][cond] = cell
+        if cell is None:
+            jobs.append(Job(key, case, name, cond, seeds, setting, pol, tuned))
+    return cr, jobs
+
+
+def plan(args: argparse.Namespace, cache: dict[str, Any], save: Callable[[], None]
+         ) -> tuple[dict[str, Any], list[Job]]:
+    """The results to fill, ``{"cases": {case: {"tuned", "controllers": {name: {"setting",
+    "league", "cells": {condition: cell}}}}}}`` with the cached cells in place, and the jobs
+    of the cells that are not cached. A case not tuned yet is tuned here (:func:`tune`, cached);
+    with ``--report`` such a case and the cells not cached are left out."""
+    res: dict[str, Any] = {"cases": {}}
+    jobs: list[Job] = []
+    for case in args.cases:
+        if args.report and f"tune{CACHE_VERSION}/{case}" not in cache:
+            continue  # never computed: not in the report
+        tuned = tune(case, cache, save)
+        controllers: dict[str, Any] = {}
+        res["cases"][case] = {"tuned": tuned, "controllers": controllers}
+        for name in _controller_names(args, case):
+            controllers[name], todo = _plan_controller(args, case, name, tuned, cache)
+            jobs += todo
+    return res, jobs
+
+
+# ----------------------------------------------------------------------------------------------
+# run: the cells not cached
+# ----------------------------------------------------------------------------------------------
+def run(res: dict[str, Any], jobs: list[Job], ex: Any, cache: dict[str, Any],
+        save: Callable[[], None], models: Path) -> None:
+    """Compute the jobs' cells on the executor ``ex`` (in order here, as Ray tasks in any order
+    on a cluster), each into ``res`` and ``cache``, the cache saved after each."""
+    from tqdm import tqdm
+
+    remote = ex.name != "local"
+    total = sum(len(cr["cells"]) for c in res["cases"].values()
+                for cr in c["controllers"].values())
+    fn = remote_cell if remote else run_cell
+    with tqdm(total=total, initial=total - len(jobs), desc="benchmark cells", unit="cell") as bar:
+        for k, cell in ex.imap(fn, (j.arguments(models, remote) for j in jobs)):
+            job = jobs[k]
+            cell["setting"] = job.setting
+            cache[job.key] = cell
+            res["cases"][job.case]["controllers"][job.name]["cells"][job.condition] = cell
+            save()
+            bar.set_description(job.label)
+            bar.update()
+
+
+# ----------------------------------------------------------------------------------------------
+# report
+# ----------------------------------------------------------------------------------------------
+def compare_with_best_constant(res: dict[str, Any]) -> None:
+    """Each controller's paired comparison against the best constant, by condition (its cells
+    cover every seed), as ``vs_best_constant`` of its record."""
+    for case, c in res["cases"].items():
+        base = c["controllers"].get("best_constant", {}).get("cells", {})
+        metric = case_spec(case)["metric"]
+        for name, cr in c["controllers"].items():
+            if name != "best_constant":
+                cr["vs_best_constant"] = {cond: compare(cell, base[cond], metric)
+                                          for cond, cell in cr["cells"].items() if cond in base}
+
+
+def report(res: dict[str, Any], args: argparse.Namespace, command: str, wall: float) -> None:
+    """Write ``benchmark.md``, ``benchmark.csv`` and the figures into ``--out``; print the goals."""
+    compare_with_best_constant(res)
+    out = Path(args.out)
+    write_outputs(res, out, command, args.seeds, args.planner_seeds, args.conditions, wall,
+                  Path(args.models))
+    print(f"benchmark: wrote {out / 'benchmark.md'} and {out / 'benchmark.csv'} "
+          f"({wall:.0f} s)")
+    for line in goals(res)[2:-1]:
+        print(line)
+
+
+# ----------------------------------------------------------------------------------------------
+# the command
+# ----------------------------------------------------------------------------------------------
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m agents.benchmark", description=__doc__.split("\n")[0])
-    ap.add_argument("--tasks", nargs="+", default=list(DEFAULT_TASKS), choices=list(TASKS))
+    ap.add_argument("--cases", nargs="+", default=list(DEFAULT_CASES), choices=list(CASES),
+                    help="the benchmark cases (an env id and its kwargs each; default: all)")
     ap.add_argument("--controllers", nargs="+", default=None,
                     help=f"controller names (default: {', '.join(CONTROLLERS)} and every trained "
-                         f"model folder <models>/<name>_<task>)")
+                         f"model folder <models>/<name>_<case>)")
     ap.add_argument("--seeds", type=int, default=200, help="evaluation seeds per cell")
     ap.add_argument("--planner-seeds", type=int, default=10,
                     help="seeds for the sampling planner mpc (the first of the same list)")
@@ -190,17 +364,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--training", action="store_true",
                     help="only print the training time of every model folder in --models, "
                          "against the 60-minute budget of a policy, and exit")
-    args = ap.parse_args(argv)
-    if args.training:
-        if not Path(args.models).is_dir():
-            ap.error(f"--models {args.models}: no such folder of trained models")
-        print("\n".join(training_lines(Path(args.models))))
-        return 0
-    if args.scaling:
-        import lce_jump_env  # noqa: F401 - registers the env ids
+    return ap
 
-        print("\n".join(scaling(Path(args.models))))
-        return 0
+
+def _check(ap: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Refuse bad numbers and an --out that cannot be written; add the nominal condition."""
     if args.seeds < 1 or args.planner_seeds < 1:
         ap.error("--seeds and --planner-seeds must be at least 1")
     if "nominal" not in args.conditions:
@@ -213,11 +381,22 @@ def main(argv: list[str] | None = None) -> int:
         probe.unlink()
     except OSError as e:
         ap.error(f"--out {out}: cannot write there ({e})")
-    from tqdm import tqdm
 
+
+def main(argv: list[str] | None = None) -> int:
+    ap = _parser()
+    args = ap.parse_args(argv)
+    if args.training:
+        if not Path(args.models).is_dir():
+            ap.error(f"--models {args.models}: no such folder of trained models")
+        print("\n".join(training_lines(Path(args.models))))
+        return 0
     import lce_jump_env  # noqa: F401 - registers the env ids
 
-    models = Path(args.models)
+    if args.scaling:
+        print("\n".join(scaling(Path(args.models))))
+        return 0
+    _check(ap, args)
     cache_p = Path(args.cache)
     cache_p.parent.mkdir(parents=True, exist_ok=True)
     cache = load_cache(cache_p, args.fresh)
@@ -227,87 +406,15 @@ def main(argv: list[str] | None = None) -> int:
         if not args.report:
             write_cells(cache_p, cache)
 
-    seeds = list(range(EVAL_SEED, EVAL_SEED + args.seeds))
-    pseeds = seeds[:args.planner_seeds]
     t_start = time.perf_counter()
-    res: dict[str, Any] = {"tasks": {}}
-    bar = tqdm(desc="benchmark cells", unit="cell")
     try:
         with maybe_ray(ray_address(args.ray)) as ex:
             if ex.name != "local":
                 print(f"benchmark: on Ray ({ray_address(args.ray)}): {ex.cpus} CPU(s), one task "
                       f"per cell", file=sys.stderr)
-            jobs: list[tuple] = []  # key, its cells, condition, setting, label, arguments
-            for task in args.tasks:
-                if args.report and f"tune{CACHE_VERSION}/{task}" not in cache:
-                    continue  # never computed: not in the report
-                tuned = tune(task, cache, save)
-                names = list(args.controllers or CONTROLLERS)
-                if args.controllers is None:
-                    found = {**model_folders(models, MODELS_OF.get(task, task)),
-                             **model_folders(models, task)}
-                    names += [n for n in found if n not in names]
-                tr = {"tuned": tuned, "controllers": {}}
-                res["tasks"][task] = tr
-                for name in names:
-                    pol, setting, fp = controller_for(name, task, tuned, models)
-                    league = "planner" if (pol is not None and pol.needs_simulator) \
-                        or name in PLANNERS else "policy"
-                    cr = {"setting": setting, "league": league, "cells": {}}
-                    tr["controllers"][name] = cr
-                    if pol is None:
-                        if setting.startswith(CANNOT_LOAD):
-                            print(f"benchmark: {name} on {task} skipped: {setting}",
-                                  file=sys.stderr)
-                        continue
-                    sd = pseeds if name == "mpc" else seeds
-                    for cond in args.conditions:
-                        if league == "planner" and cond != "nominal" \
-                                and task not in PLANNER_ROBUSTNESS:
-                            continue  # the planners' robustness (their CPU cost): period 1 only
-                        key = f"v{CACHE_VERSION}/{task}/{name}/{cond}/{fp}"
-                        if task_spec(task)["metric"] == "success":
-                            # success needs a beating balloon: once a guard of the recorder
-                            # (a lit coating within 20 decisions), now the env's is_success (a
-                            # light switch within max_cycle_time); equal on these seeds (notes)
-                            key += "/beating"
-                        cell = cache.get(key)
-                        if cell is not None and not _valid_cell(cell, sd):
-                            print(f"benchmark: cached cell {key} does not match these seeds or "
-                                  f"is malformed; recomputing", file=sys.stderr)
-                            cell = None
-                        if cell is None and args.report:
-                            continue  # not computed: left out of the report
-                        cr["cells"][cond] = cell
-                        if cell is None:
-                            # here the policy itself; on Ray what rebuilds it on the worker
-                            job = (pol, task, cond, sd) if ex.name == "local" else \
-                                (name, task, tuned, str(models.resolve()), cond, sd)
-                            jobs.append((key, cr["cells"], cond, setting,
-                                         f"{task}/{name}/{cond}", job))
-                        else:
-                            bar.update()
-            # the cells not cached: in order here, as Ray tasks (any order) on a cluster
-            fn = run_cell if ex.name == "local" else remote_cell
-            for k, cell in ex.imap(fn, (j[-1] for j in jobs)):
-                key, cells, cond, setting, label, _ = jobs[k]
-                cell["setting"] = setting
-                cache[key] = cell
-                cells[cond] = cell
-                save()
-                bar.set_description(label)
-                bar.update()
-        for task, tr in res["tasks"].items():
-            # paired comparisons against the best constant (its cells cover every seed)
-            base = tr["controllers"].get("best_constant", {}).get("cells", {})
-            metric = task_spec(task)["metric"]
-            for name, cr in tr["controllers"].items():
-                if name == "best_constant":
-                    continue
-                cr["vs_best_constant"] = {c: compare(cell, base[c], metric)
-                                          for c, cell in cr["cells"].items() if c in base}
+            res, jobs = plan(args, cache, save)
+            run(res, jobs, ex, cache, save, Path(args.models))
     except DistributedError as e:
-        bar.close()
         print(f"benchmark: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
@@ -315,15 +422,9 @@ def main(argv: list[str] | None = None) -> int:
         print("\nbenchmark: interrupted; finished cells are in the cache, rerun to resume",
               file=sys.stderr)
         return 130
-    bar.close()
-    wall = time.perf_counter() - t_start
     cmd = "python -m agents.benchmark" + ("" if argv is None and len(sys.argv) <= 1 else " " + " ".join(
         sys.argv[1:] if argv is None else argv))
-    write_outputs(res, out, cmd, args.seeds, args.planner_seeds, args.conditions, wall, models)
-    print(f"benchmark: wrote {out / 'benchmark.md'} and {out / 'benchmark.csv'} "
-          f"({wall:.0f} s)")
-    for line in goals(res)[2:-1]:
-        print(line)
+    report(res, args, cmd, time.perf_counter() - t_start)
     return 0
 
 

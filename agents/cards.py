@@ -22,7 +22,7 @@ from typing import Any, Sequence
 from lce_jump_env.control.policies import MODELS, load_policy
 
 from .lib.provenance import training_time
-from .lib.registry import MODELS_OF, TASKS
+from .lib.registry import CASES, MODELS_OF
 
 __all__ = ["card", "main"]
 
@@ -30,9 +30,9 @@ BENCHMARK_CSV = Path("docs/benchmark.csv")
 
 
 def _split(name: str) -> tuple[str, str | None]:
-    """``(controller, benchmark task)`` of a folder ``<controller>_<task>`` (the longest task)."""
-    tasks = sorted((t for t in TASKS if name.endswith("_" + t)), key=len, reverse=True)
-    return (name[: -len(tasks[0]) - 1], tasks[0]) if tasks else (name, None)
+    """``(controller, benchmark case)`` of a folder ``<controller>_<case>`` (the longest case)."""
+    cases = sorted((c for c in CASES if name.endswith("_" + c)), key=len, reverse=True)
+    return (name[: -len(cases[0]) - 1], cases[0]) if cases else (name, None)
 
 
 def _pct(row: dict[str, str], key: str) -> str:
@@ -64,7 +64,7 @@ def card(folder: Path, rows: list[dict[str, str]]) -> str:
     """The text of the model card of ``folder`` (``rows``: the benchmark's CSV rows)."""
     pol = load_policy(folder)
     meta = json.loads((folder / "meta.json").read_text()) if (folder / "meta.json").is_file() else {}
-    controller, task = _split(folder.name)
+    controller, case = _split(folder.name)
     kw = ", ".join(f"{k}={v!r}" for k, v in pol.env_kwargs.items())
     make = f"gym.make({pol.env_id!r}{', ' + kw if kw else ''})"
     league = ("a planner: it simulates the plant (`needs_simulator`; `policy.reset(seed, env)` "
@@ -80,8 +80,9 @@ def card(folder: Path, rows: list[dict[str, str]]) -> str:
            f"| load | `lce_jump_env.load_policy({folder.name!r})` |",
            f"| training | {minutes} on a 2-core machine |"]
     out += [f"| command | `{c}` |" for c in _commands(meta, folder)]
-    tasks = [task] + [t for t, of in MODELS_OF.items() if of == task] if task else []
-    mine = [r for r in rows if r["task"] in tasks and r["controller"] == controller]
+    # the cases that evaluate its models (the CSV names a case's column "task")
+    cases = [case] + [c for c, of in MODELS_OF.items() if of == case] if case else []
+    mine = [r for r in rows if r["task"] in cases and r["controller"] == controller]
     out += ["", "## Benchmark", ""]
     if not mine:
         out.append("Not in `docs/benchmark.csv` (no benchmark task evaluates it).")

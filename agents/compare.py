@@ -1,5 +1,5 @@
 """Paired comparison of two cells of the benchmark's cache: any two controllers, also on two
-tasks that share their seeds and starts (e.g. the same LQR at two sections).
+cases that share their seeds and starts (e.g. the same LQR at two sections).
 
     python -m agents.compare hold_apex:ogy_section hold:ogy_section
     python -m agents.compare height_cycle:fqi height_cycle:ppo --metric apex_mean
@@ -22,7 +22,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .lib.cells import CELLS_FILE, read_cells
-from .lib.registry import CACHE_VERSION, CONDITIONS, TASKS, task_spec
+from .lib.registry import CACHE_VERSION, CASES, CONDITIONS, case_spec
 from .lib.stats import mcnemar, paired_bootstrap
 
 __all__ = ["find_cell", "compare"]
@@ -30,22 +30,22 @@ __all__ = ["find_cell", "compare"]
 METRICS = ("success", "holds", "apex_mean", "episode_return", "on_target", "control_effort")
 
 
-def find_cell(cache: dict[str, Any], task: str, name: str, condition: str = "nominal"
+def find_cell(cache: dict[str, Any], case: str, name: str, condition: str = "nominal"
               ) -> tuple[str, dict[str, Any]]:
-    """``(key, cell)`` of controller ``name`` on ``task`` under ``condition`` in ``cache``."""
-    if task not in TASKS:
-        raise ValueError(f"unknown task {task!r}; expected one of {sorted(TASKS)}")
+    """``(key, cell)`` of controller ``name`` on ``case`` under ``condition`` in ``cache``."""
+    if case not in CASES:
+        raise ValueError(f"unknown case {case!r}; expected one of {sorted(CASES)}")
     if condition not in CONDITIONS:
         raise ValueError(f"unknown condition {condition!r}; expected one of {list(CONDITIONS)}")
-    prefix = f"v{CACHE_VERSION}/{task}/{name}/{condition}/"
+    prefix = f"v{CACHE_VERSION}/{case}/{name}/{condition}/"
     keys = sorted(k for k in cache if k.startswith(prefix))
     if not keys:
-        have = sorted({k.split("/")[2] for k in cache if k.startswith(f"v{CACHE_VERSION}/{task}/")})
-        raise KeyError(f"no cell of {name!r} on {task} ({condition}) in the cache; it has "
-                       f"{have or 'nothing'} there: run python -m agents.benchmark --tasks {task} "
+        have = sorted({k.split("/")[2] for k in cache if k.startswith(f"v{CACHE_VERSION}/{case}/")})
+        raise KeyError(f"no cell of {name!r} on {case} ({condition}) in the cache; it has "
+                       f"{have or 'nothing'} there: run python -m agents.benchmark --cases {case} "
                        f"--controllers {name} --conditions {condition} first")
     if len(keys) > 1:
-        raise KeyError(f"{len(keys)} cells of {name!r} on {task} ({condition}), from different "
+        raise KeyError(f"{len(keys)} cells of {name!r} on {case} ({condition}), from different "
                        f"settings of the controller: {keys}; keep one (a fresh cache file)")
     return keys[0], cache[keys[0]]
 
@@ -54,21 +54,21 @@ def _values(cell: dict[str, Any], metric: str) -> tuple[list[int], np.ndarray]:
     eps = cell["episodes"]
     v = [e.get(metric) for e in eps]
     if all(x is None for x in v):
-        raise ValueError(f"the cell has no {metric!r} (a task without it?)")
+        raise ValueError(f"the cell has no {metric!r} (a case without it?)")
     return [int(e["seed"]) for e in eps], np.array([math.nan if x is None else float(x)
                                                      for x in v])
 
 
 def compare(cache: dict[str, Any], a: str, b: str, condition: str = "nominal",
             metric: str | None = None) -> dict[str, Any]:
-    """The paired comparison of cells ``a`` and ``b`` (each ``"task:controller"``)."""
+    """The paired comparison of cells ``a`` and ``b`` (each ``"case:controller"``)."""
     cells = []
     for spec in (a, b):
-        task, sep, name = spec.partition(":")
-        if not sep or not task or not name:
-            raise ValueError(f"{spec!r}: expected TASK:CONTROLLER, e.g. hold_apex:ogy_section")
-        cells.append((task, name) + find_cell(cache, task, name, condition))
-    metric = metric or task_spec(cells[0][0])["metric"]
+        case, sep, name = spec.partition(":")
+        if not sep or not case or not name:
+            raise ValueError(f"{spec!r}: expected CASE:CONTROLLER, e.g. hold_apex:ogy_section")
+        cells.append((case, name) + find_cell(cache, case, name, condition))
+    metric = metric or case_spec(cells[0][0])["metric"]
     if metric not in METRICS:
         raise ValueError(f"unknown metric {metric!r}; expected one of {list(METRICS)}")
     (sa, va), (sb, vb) = _values(cells[0][3], metric), _values(cells[1][3], metric)
@@ -105,10 +105,10 @@ def _text(r: dict[str, Any]) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.compare",
                                  description=__doc__.split("\n")[0])
-    ap.add_argument("a", help="TASK:CONTROLLER, e.g. hold_apex:ogy_section")
-    ap.add_argument("b", help="TASK:CONTROLLER on the same seeds")
+    ap.add_argument("a", help="CASE:CONTROLLER, e.g. hold_apex:ogy_section")
+    ap.add_argument("b", help="CASE:CONTROLLER on the same seeds")
     ap.add_argument("--condition", default="nominal", choices=list(CONDITIONS))
-    ap.add_argument("--metric", choices=METRICS, help="default: the first task's primary metric")
+    ap.add_argument("--metric", choices=METRICS, help="default: the first case's primary metric")
     ap.add_argument("--cache", default=CELLS_FILE)
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
     args = ap.parse_args(argv)

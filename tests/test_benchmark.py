@@ -252,7 +252,7 @@ def test_benchmark_command_writes_both_leagues_and_resumes(tmp_path, capsys):
     from agents.benchmark import main
 
     out, cache = tmp_path / "docs", tmp_path / "c.json"
-    argv = ["--tasks", "period1_cycle", "--controllers", "uncontrolled", "best_constant", "fvi",
+    argv = ["--cases", "period1_cycle", "--controllers", "uncontrolled", "best_constant", "fvi",
             "--seeds", "3", "--conditions", "nominal", "noise_1e-3", "--out", str(out),
             "--cache", str(cache)]
     assert main(argv) == 0
@@ -280,26 +280,72 @@ def test_the_report_is_rebuilt_from_the_cells_file_alone(tmp_path, monkeypatch):
     import agents.benchmark as bm
 
     out, cells = tmp_path / "run", tmp_path / "cells.json.gz"
-    argv = ["--tasks", "period1_cycle", "--controllers", "uncontrolled", "best_constant",
+    argv = ["--cases", "period1_cycle", "--controllers", "uncontrolled", "best_constant",
             "--seeds", "3", "--conditions", "nominal", "mismatch", "--cache", str(cells)]
     assert bm.main(argv + ["--out", str(out)]) == 0
     raw = cells.read_bytes()
     assert raw[:2] == b"\x1f\x8b" and json.loads(gzip.decompress(raw))["version"] == CACHE_VERSION
     monkeypatch.setattr(bm, "run_cell", lambda *a: pytest.fail("--report computed a cell"))
-    monkeypatch.setattr(bm, "tune", lambda task, cache, save: cache[f"tune{CACHE_VERSION}/{task}"])
+    monkeypatch.setattr(bm, "tune", lambda case, cache, save: cache[f"tune{CACHE_VERSION}/{case}"])
     rep = tmp_path / "report"
     assert bm.main(argv + ["--out", str(rep), "--report"]) == 0
     assert (rep / "benchmark.csv").read_text() == (out / "benchmark.csv").read_text()
     assert cells.read_bytes() == raw  # --report writes no cells
-    # a condition never computed is left out; a task never tuned too
+    # a condition never computed is left out; a case never tuned too
     assert bm.main(argv[:-5] + ["--conditions", "nominal", "noise_1e-3", "--cache", str(cells),
                                 "--out", str(rep), "--report"]) == 0
     import csv
 
     rows = list(csv.DictReader(open(rep / "benchmark.csv")))
     assert {r["condition"] for r in rows} == {"nominal"}
-    assert bm.main(["--tasks", "hold", "--cache", str(cells), "--out", str(rep), "--report"]) == 0
+    assert bm.main(["--cases", "hold", "--cache", str(cells), "--out", str(rep), "--report"]) == 0
     assert list(csv.DictReader(open(rep / "benchmark.csv"))) == []
+
+
+def test_the_remote_path_gives_the_local_cells_in_any_order(tmp_path, monkeypatch):
+    """On a cluster a worker rebuilds each policy from its name (``remote_cell``) and the cells
+    come back in any order: an executor that is not the local one and returns them last first
+    (no Ray needed) gives the cells and the CSV of the local run."""
+    import contextlib
+    import csv
+
+    import agents.benchmark as bm
+    from lce_jump_env.distributed import LocalExecutor
+
+    class LastFirst(LocalExecutor):
+        name = "last-first"
+
+        def imap(self, fn, chunks, *common):
+            return reversed(list(super().imap(fn, chunks, *common)))
+
+    argv = ["--cases", "period1_cycle", "--controllers", "uncontrolled", "best_constant", "fvi",
+            "--seeds", "2", "--conditions", "nominal", "noise_1e-3"]
+
+    def run(name):
+        out, cache = tmp_path / name, tmp_path / f"{name}.json"
+        assert bm.main(argv + ["--out", str(out), "--cache", str(cache)]) == 0
+        cells = json.loads(cache.read_text())
+        rows = [{k: v for k, v in r.items() if k != "wall_s"}
+                for r in csv.DictReader(open(out / "benchmark.csv"))]
+        return {k: v["episodes"] for k, v in cells.items() if k.startswith("v")
+                and k != "version"}, rows, cells
+
+    here, rows_here, cells = run("local")
+    tuned = {k: v for k, v in cells.items() if k.startswith("tune")}
+    (tmp_path / "remote.json").write_text(json.dumps({"version": CACHE_VERSION, **tuned}))
+    remote_calls, remote_cell = [], bm.remote_cell
+    @contextlib.contextmanager
+    def last_first(address):
+        yield LastFirst()
+
+    monkeypatch.setattr(bm, "maybe_ray", last_first)
+    monkeypatch.setattr(bm, "remote_cell",
+                        lambda *a: remote_calls.append(a[:2]) or remote_cell(*a))
+    there, rows_there, _ = run("remote")
+    assert len(here) == 6 and here == there
+    assert rows_here == rows_there
+    assert sorted(set(remote_calls)) == [("best_constant", "period1_cycle"),
+                                         ("fvi", "period1_cycle"), ("uncontrolled", "period1_cycle")]
 
 
 def test_evaluate_refuses_a_model_of_another_env_and_a_truncated_zip(tmp_path, capsys):
@@ -498,11 +544,11 @@ def test_the_period_one_goal_names_a_policy_that_meets_both_numbers():
     def ctrl(nom, noisy):
         return {"league": "policy", "cells": {"nominal": cell(nom), "noise_1e-4": cell(noisy)}}
 
-    res = {"tasks": {"period1_cycle": {"controllers": {"table": ctrl(19, 13)}},
+    res = {"cases": {"period1_cycle": {"controllers": {"table": ctrl(19, 13)}},
                      "period1_apex": {"controllers": {"table": ctrl(18, 17)}}}}
     line = next(x for x in goals(res) if "period 1 from the chaos" in x)
     assert line.startswith("- **period 1 from the chaos**: reached") and "`period1_apex`" in line
-    res["tasks"]["period1_apex"]["controllers"]["table"] = ctrl(18, 15)
+    res["cases"]["period1_apex"]["controllers"]["table"] = ctrl(18, 15)
     line = next(x for x in goals(res) if "period 1 from the chaos" in x)
     assert "not reached" in line and "`period1_cycle`" in line and "65 %" in line
 

@@ -15,7 +15,7 @@ from agents.lib.cells import read_cells
 
 pytest.importorskip("torch")
 
-ARGV = ["--tasks", "period1_cycle", "--controllers", "best_constant", "ppo", "fvi_lqr",
+ARGV = ["--cases", "period1_cycle", "--controllers", "best_constant", "ppo", "fvi_lqr",
         "--seeds", "3", "--conditions", "nominal", "noise_1e-3"]
 
 #: benchmark.csv without its wall_s column

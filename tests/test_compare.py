@@ -43,9 +43,9 @@ def test_a_continuous_metric_is_compared_by_the_paired_bootstrap():
 
 def test_bad_requests_are_named():
     c = _cache()
-    with pytest.raises(ValueError, match="TASK:CONTROLLER"):
+    with pytest.raises(ValueError, match="CASE:CONTROLLER"):
         compare(c, "hold_apex", "hold:ogy_section")
-    with pytest.raises(ValueError, match="unknown task"):
+    with pytest.raises(ValueError, match="unknown case"):
         find_cell(c, "nope", "ogy_section")
     with pytest.raises(KeyError, match="no cell of 'ppo'.*ogy_section"):
         find_cell(c, "hold", "ppo")

@@ -121,14 +121,14 @@ def test_newton_finds_the_stable_period1_orbit_and_the_env_holds_it():
     assert ok and err < 1e-4
 
 
-def test_benchmark_task_envs():
-    from agents.lib.registry import DEFAULT_TASKS, env_of
+def test_benchmark_case_envs():
+    from agents.lib.registry import DEFAULT_CASES, env_of
     from lce_jump_env.control.tasks import task_of, task_targets
 
     assert task_targets(task_of(*env_of("period2_cycle")))[0] == 2
     assert task_targets(task_of(*env_of("period2")))[0] == 2
     assert task_targets(task_of(*env_of("period1_cycle")))[0] == 1
-    assert set(DEFAULT_TASKS) >= {"periodic", "period2", "height"}
+    assert set(DEFAULT_CASES) >= {"periodic", "period2", "height"}
 
 
 def test_section_ogy_holds_the_period1_orbit_it_is_built_on():

@@ -248,7 +248,7 @@ def test_ray_local_benchmark_equals_local(tmp_path):
             kept = {k: v for k, v in json.loads((tmp_path / "local.json").read_text()).items()
                     if not (isinstance(v, dict) and "episodes" in v)}
             cache.write_text(json.dumps(kept))
-        argv = ["--tasks", "period1_cycle", "--controllers", "uncontrolled", "best_constant",
+        argv = ["--cases", "period1_cycle", "--controllers", "uncontrolled", "best_constant",
                 "delayed_feedback", "--seeds", "3", "--conditions", "nominal", "noise_1e-3",
                 "--out", str(out), "--cache", str(cache)] + extra
         assert main(argv) == 0

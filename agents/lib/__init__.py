@@ -8,8 +8,9 @@ Running and judging them:
 - :mod:`agents.lib.episodes`: episodes of any policy on the vector env (equal to one env per
   seed); :mod:`agents.lib.metrics`, :mod:`agents.lib.stats`: episode metrics, confidence
   intervals and paired tests;
-- :mod:`agents.lib.registry`: the benchmark's tasks, conditions and controllers (the one place
-  a controller name maps to its construction: :func:`agents.lib.registry.controller_for`);
+- :mod:`agents.lib.registry`: the benchmark's cases, conditions and controllers (the one table
+  that maps a controller name to its construction:
+  :data:`agents.lib.registry.CONTROLLER_BUILDERS`);
   :mod:`agents.lib.report`: its statistics of a cell, tables, goals and figures.
 
 Training:

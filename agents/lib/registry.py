@@ -1,15 +1,17 @@
-"""The benchmark's tasks, robustness conditions and controllers (``python -m agents.benchmark``).
+"""The benchmark's cases, robustness conditions and controllers (``python -m agents.benchmark``).
 
-**The controller registry is** :func:`controller_for`: the one place where a controller name
-(``uncontrolled``, ``best_constant``, ``ogy_section``, ``mpc``, ``fvi_lqr``, a model folder
-``<models>/<name>_<task>``, ...) maps to the policy that runs it, its setting (the table's
-text) and its fingerprint (part of the cache key: a changed controller is re-evaluated). To add
-a controller: add its name to :data:`CLASSICAL` (acts from the observation) or
-:data:`PLANNERS` (reads or simulates the simulator) so that it runs by default, restrict it
-with :data:`ONLY_ON` / :data:`ONE_D` if it applies to some tasks only, and give it a branch in
-:func:`controller_for` that returns ``(policy, setting, fingerprint)`` (or
-``(None, reason, "")`` where it does not apply). A trained model needs no code: a folder
-``lce_jump_env/models/<name>_<task>`` is found by :func:`model_folders`.
+A **case** is what the benchmark evaluates on: an env id with its kwargs (:data:`CASES`; the
+reward it pays is the env's task, :mod:`lce_jump_env.envs.tasks`), run under each robustness
+condition of :data:`CONDITIONS`. A cell is one controller on one case under one condition.
+
+**The controller registry is** :data:`CONTROLLER_BUILDERS`: controller name -> its entry (its
+league, the builder that makes it for a case, the cases it runs on). :func:`controller_for`
+looks a name up there and returns the policy that runs it, its setting (the table's text) and
+its fingerprint (part of the cache key: a changed controller is re-evaluated). To add a
+controller: add an entry (a builder returns ``(policy, setting, fingerprint)``, or
+``(None, reason, "")`` where it does not apply); every entry runs by default. A trained model
+needs no code: a folder ``lce_jump_env/models/<name>_<case>`` is found by
+:func:`model_folders` and built by :data:`TRAINED`.
 
 The classical controllers are tuned here too (:func:`tune`: the constant sweep, the feedback
 gain, the OGY fit, on the tuning seeds).
@@ -19,8 +21,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -43,8 +47,8 @@ N_TUNE = 32
 #: 4: the honest sensor (every measured channel noised), the plants that beat
 CACHE_VERSION = 4
 
-#: benchmark task -> (env id, env kwargs over its registration)
-TASKS: dict[str, tuple[str, dict[str, Any]]] = {
+#: benchmark case -> (env id, env kwargs over its registration)
+CASES: dict[str, tuple[str, dict[str, Any]]] = {
     "periodic": ("LCEBalloonJump-v0", {}),
     "period1_cycle": ("LCEBalloonJumpCycle-v0", {}),
     "coating": ("LCEBalloonJumpCoating-v0", {}),
@@ -63,12 +67,11 @@ TASKS: dict[str, tuple[str, dict[str, Any]]] = {
     "capture_apex": ("LCEBalloonJumpApexCapture-v0", {}),
     "height_apex": ("LCEBalloonJumpHeightApex-v0", {}),
 }
-#: tasks that evaluate the controllers trained for another (same env, other starts)
+#: cases that evaluate the controllers trained for another (same env, other starts)
 MODELS_OF = {"hold": "period1_cycle", "capture": "period1_cycle",
              "hold_apex": "period1_apex", "capture_apex": "period1_apex"}
-TASK_ENVS = {t: e for t, (e, _) in TASKS.items()}
-DEFAULT_TASKS = tuple(TASKS)
-#: robustness conditions: env options over the task's env. The noise is on every channel a
+DEFAULT_CASES = tuple(CASES)
+#: robustness conditions: env options over the case's env. The noise is on every channel a
 #: sensor measures (the state and the apex heights); the plants of ``param_jitter`` beat
 #: (a plant that cannot is drawn again); ``drift`` moves the lamp's intensity and the
 #: substrate's stiffness by up to 2 % over the episode; ``combined`` is the three at once
@@ -81,26 +84,17 @@ CONDITION_LABELS = {"nominal": "nominal", "noise_1e-4": "noise 1e-4", "noise_1e-
                     "no_phi": "phi unobserved", "mismatch": "+-2 % plant",
                     "mismatch_5": "+-5 % plant", "drift": "2 % drift",
                     "combined": "noise 1e-3, no phi, +-2 % plant"}
-CLASSICAL = ("uncontrolled", "random", "best_constant", "apex_constant", "delayed_feedback", "ogy",
-             "ogy_section")
-PLANNERS = ("fvi", "fvi_lqr", "mpc", "tree")
 #: ``fvi_lqr``: ``fvi`` that hands over to the section LQR where the sensed state's scaled
 #: cost-to-go ``q`` is below this (``q < 1``: the LQR's action lies inside the band)
 FVI_HOLD_Q = 1.0
-CONTROLLERS = CLASSICAL + ("ppo", "sac", "fqi", "table") + PLANNERS
-#: the sampling planner per task: (apex height it targets, weight of repeating returns, candidates)
+#: the sampling planner per case: (apex height it targets, weight of repeating returns, candidates)
 #: (on the cycle variants only: about 27 s of CPU per episode with the 240-beat extension)
-MPC_TASKS: dict[str, tuple[float | None, float, int]] = {
+MPC_CASES: dict[str, tuple[float | None, float, int]] = {
     "period1_cycle": (2.505, 1.0, 128), "period2_cycle": (None, 1.0, 64),
     "height_cycle": (None, 0.0, 64)}
-#: the tasks where the planners also run the robustness conditions (their CPU cost): period 1
+#: the cases where the planners also run the robustness conditions (their CPU cost): period 1
 #: from the chaos, at r max and at the apex
 PLANNER_ROBUSTNESS = ("period1_cycle", "period1_apex")
-ONLY_ON = {"apex_constant": ("height", "height_cycle", "height_apex"),
-           "ogy_section": ("period1_cycle", "hold", "capture", "period1_apex", "hold_apex",
-                           "capture_apex"),
-           "tree": ("height_cycle",)}
-ONE_D = ("delayed_feedback", "ogy", "ogy_section", "mpc", "tree")
 #: the tree search's settings (:class:`lce_jump_env.control.tree.TreeConfig`): bang-bang, 8 beats ahead (256
 #: sequences; depth 6 jumps +17 % over the best constant, depth 8 far more: the gain is not
 #: monotone in the depth, as high jumps are prepared over several beats)
@@ -110,19 +104,22 @@ DUAL_GRID = [(a, b) for a in (-1.0, -0.5, 0.0, 0.5, 1.0) for b in (-1.0, -0.5, 0
 GAIN_GRID = (-2.0, -1.0, -0.5, -0.2, 0.2, 0.5, 1.0, 2.0)
 
 
-def env_of(task: str) -> tuple[str, dict[str, Any]]:
-    """``(env_id, env_kwargs)`` of a benchmark task."""
-    env_id, kw = TASKS[task]
+def env_of(case: str) -> tuple[str, dict[str, Any]]:
+    """``(env_id, env_kwargs)`` of a benchmark case."""
+    if case not in CASES:
+        raise ValueError(f"unknown case {case!r}; expected one of {sorted(CASES)}")
+    env_id, kw = CASES[case]
     return env_id, json.loads(json.dumps(kw))
 
 
-def task_spec(task: str) -> dict[str, Any]:
-    """The task's kind, period, tolerance and primary metric."""
+def case_spec(case: str) -> dict[str, Any]:
+    """The case's reward task (``kind``), period, primary metric, action dimension and whether
+    it decides once per cycle."""
     import gymnasium as gym
 
     from lce_jump_env.envs.tasks import make_task
 
-    env_id, kw = env_of(task)
+    env_id, kw = env_of(case)
     full = {**(gym.spec(env_id).kwargs or {}), **kw}
     t = make_task(full.get("task", "periodic"), full.get("task_kwargs"))
     metric = {"height": "apex_mean", "chaotic": "episode_return"}.get(t.name, "success")
@@ -136,7 +133,7 @@ def task_spec(task: str) -> dict[str, Any]:
 # ----------------------------------------------------------------------------------------------
 def _score(outs: list, metric: str) -> tuple[float, float]:
     """``(primary metric, mean return)`` of tuning episodes: the best is the largest pair
-    (on the success tasks, the most successes and, among equals, the best return)."""
+    (on the success cases, the most successes and, among equals, the best return)."""
     ret = float(np.mean([o.episode_return for o in outs]))
     if metric == "success":
         return float(np.mean([bool(o.success) for o in outs])), ret
@@ -147,19 +144,19 @@ def _best(sweep: dict[str, list[float]]) -> str:
     return max(sweep, key=lambda k: tuple(sweep[k]))
 
 
-def tune(task: str, cache: dict[str, Any], save: Callable[[], None]) -> dict[str, Any]:
-    """Tune the classical controllers of ``task`` on the tuning seeds (cached)."""
-    key = f"tune{CACHE_VERSION}/{task}"
+def tune(case: str, cache: dict[str, Any], save: Callable[[], None]) -> dict[str, Any]:
+    """Tune the classical controllers of ``case`` on the tuning seeds (cached)."""
+    key = f"tune{CACHE_VERSION}/{case}"
     if key in cache:
         return cache[key]
     from tqdm import tqdm
 
-    env_id, kw = env_of(task)
-    spec = task_spec(task)
+    env_id, kw = env_of(case)
+    spec = case_spec(case)
     seeds = range(TUNE_SEED, TUNE_SEED + N_TUNE)
     grid = DUAL_GRID if spec["act_dim"] == 2 else [float(a) for a in CONST_GRID]
     out: dict[str, Any] = {}
-    bar = tqdm(total=len(grid) + len(GAIN_GRID) + 3, desc=f"tuning {task}", leave=False)
+    bar = tqdm(total=len(grid) + len(GAIN_GRID) + 3, desc=f"tuning {case}", leave=False)
     sweep, apex = {}, {}
     for a in grid:
         av = np.atleast_1d(np.asarray(a, float))
@@ -246,8 +243,68 @@ def fmt_action(a: Any) -> str:
 
 
 # ----------------------------------------------------------------------------------------------
-# the controllers of a task
+# the controllers of a case
 # ----------------------------------------------------------------------------------------------
+#: what a builder returns: ``(policy or None, setting or the reason it does not apply, fingerprint)``
+Built = tuple[Policy | None, str, str]
+T = TypeVar("T")
+
+#: how the reason of a model folder that does not load begins (the benchmark reports it and
+#: goes on without that controller)
+CANNOT_LOAD = "cannot load"
+
+
+@dataclass(frozen=True)
+class BuildContext:
+    """What a builder is given: the controller's name, the case, its env and
+    :func:`case_spec`, the case's tuned values (:func:`tune`) and the folder of trained models."""
+
+    name: str
+    case: str
+    env_id: str
+    env_kwargs: dict[str, Any]
+    spec: dict[str, Any]
+    tuned: dict[str, Any]
+    models: Path
+
+
+@dataclass(frozen=True)
+class ControllerEntry:
+    """A controller of the registry.
+
+    Attributes
+    ----------
+    league : str
+        ``"policy"`` (acts from the observation) or ``"planner"`` (reads or simulates the
+        simulator); a model folder whose policy needs the simulator is a planner whatever its
+        entry says.
+    build : callable
+        ``BuildContext -> (policy or None, setting or reason, fingerprint)``.
+    only_on : tuple of str
+        The cases it runs on (empty: every case).
+    one_d : bool
+        Whether it needs a case of one action dimension.
+    """
+
+    league: str
+    build: Callable[[BuildContext], Built]
+    only_on: tuple[str, ...] = ()
+    one_d: bool = False
+
+
+class _Unloadable(Exception):
+    """A model folder that does not load (its message: the reason the benchmark reports)."""
+
+
+def _read(d: Path, load: Callable[[Path], T]) -> T:
+    """``load(d)``; a folder that does not load raises :class:`_Unloadable`, which
+    :func:`controller_for` turns into the reason to skip the controller."""
+    try:
+        return load(d)
+    except (OSError, ValueError) as e:
+        raise _Unloadable(f"{CANNOT_LOAD} {d}: {' '.join(str(e).split())}") from e
+
+
 def _files_hash(paths: list[Path]) -> str:
     h = hashlib.sha1()
     for p in sorted(paths):
@@ -257,127 +314,210 @@ def _files_hash(paths: list[Path]) -> str:
     return h.hexdigest()[:12]
 
 
-def model_folders(models: Path, task: str) -> dict[str, Path]:
-    """``name -> folder`` of the trained controllers ``<models>/<name>_<task>``."""
+def folder_fingerprint(d: Path) -> str:
+    """The fingerprint of a model folder: a hash of its files' names and bytes."""
+    return _files_hash(list(d.iterdir()))
+
+
+def model_folders(models: Path, case: str) -> dict[str, Path]:
+    """``name -> folder`` of the trained controllers ``<models>/<name>_<case>``."""
     out = {}
     if not models.is_dir():
         return out
     for d in sorted(models.iterdir()):
-        if not d.is_dir() or not d.name.endswith("_" + task):
+        if not d.is_dir() or not d.name.endswith("_" + case):
             continue
-        name = d.name[: -len(task) - 1]
-        if "_" in name and name.split("_", 1)[1] + "_" + task in TASKS:  # a longer task name
+        name = d.name[: -len(case) - 1]
+        if "_" in name and name.split("_", 1)[1] + "_" + case in CASES:  # a longer case name
             continue
         if name and ((d / "model.zip").is_file() or (d / "model.json").is_file()):
             out[name] = d
     return out
 
 
-#: how the reason of a model folder that does not load begins (the benchmark reports it and
-#: goes on without that controller)
-CANNOT_LOAD = "cannot load"
+def _find_folder(c: BuildContext, name: str) -> tuple[Path, str] | None:
+    """``(folder, the case it was trained for)`` of the model ``name`` evaluated on ``c.case``:
+    the case's own ``<models>/<name>_<case>``, else that of the case whose models it evaluates
+    (:data:`MODELS_OF`); None without either."""
+    of = MODELS_OF.get(c.case, c.case)
+    for case in dict.fromkeys((c.case, of)):
+        d = model_folders(c.models, case).get(name)
+        if d is not None:
+            return d, case
+    return None
 
 
-def controller_for(name: str, task: str, tuned: dict[str, Any], models: Path
-                   ) -> tuple[Policy | None, str, str]:
-    """``(policy or None, setting or reason, fingerprint)`` of controller ``name`` on ``task``."""
-    env_id, kw = env_of(task)
-    spec = task_spec(task)
-    d1 = spec["act_dim"]
-    if name in ONLY_ON and task not in ONLY_ON[name]:
-        return None, f"only on {', '.join(ONLY_ON[name])}", ""
-    if name in ONE_D and d1 != 1:
-        return None, "one action dimension only", ""
-    if name == "uncontrolled":
-        return ConstantPolicy(name, env_id, kw, np.zeros(d1), "a = 0"), "a = 0", "c0"
-    if name == "random":
-        return ControllerPolicy(name, env_id, kw, lambda: RandomController(d1)), "U(-1, 1)", "r"
-    if name in ("best_constant", "apex_constant"):
-        a = tuned[name]
-        how = "the most tuning successes" if spec["metric"] == "success" else \
-            {"apex_mean": "the highest tuning apex", "episode_return": "the best tuning return"}[
-                spec["metric"]]
-        if name == "apex_constant":
-            how = "the highest tuning apex"
-        s = f"{fmt_action(a)} ({how})"
-        return ConstantPolicy(name, env_id, kw, a, s), s, json.dumps(a)
-    if name == "delayed_feedback":
-        g, k = tuned["best_gain"], spec["period"]
-        return (ControllerPolicy(name, env_id, kw, lambda: DelayedFeedback(g, k)),
-                f"K = {g:g}, k = {k}", f"{g}/{k}")
-    if name == "ogy":
-        if "ogy_model" not in tuned:
-            return None, "no return-map fit", ""
-        m = tuned["ogy_model"]
-        mdl = ReturnMap(m["h_star"], tuple(m["a"]), m["g"], m["g_prev"], m["resid"], m["n_points"])
-        return (ControllerPolicy(name, env_id, kw, lambda: OGYController(mdl, window=0.6)),
-                f"h* = {mdl.h_star:.3f}, m = {mdl.m}, fit RMS {mdl.resid:.2f}", json.dumps(m))
-    if name == "ogy_section":
-        from lce_jump_env.control.controllers import SectionOGY, section_model
+# ---------------------------------------------------------------------------- the builders
+def _uncontrolled(c: BuildContext) -> Built:
+    a = np.zeros(c.spec["act_dim"])
+    return ConstantPolicy(c.name, c.env_id, c.env_kwargs, a, "a = 0"), "a = 0", "c0"
 
-        mdl = section_model(env_id, env_kwargs=kw)
-        where = ("(y, r, rdot, phi) at each apex" if tuple(mdl.cols) == (0, 2, 3, 4)
-                 else "(y, ydot, r, phi) at r max")
-        s = (f"LQR on {where}, h* = 2.505, |u| <= 1, "
-             f"K = [{', '.join(f'{k:.0f}' for k in mdl.K)}]")
-        return ControllerPolicy(name, env_id, kw, lambda: SectionOGY(mdl, window=1.0)), s, s
-    if name == "mpc":
-        if task not in MPC_TASKS:
-            return None, f"only on {', '.join(MPC_TASKS)}", ""
-        from lce_jump_env.control.mpc import expert_for
 
-        h, w_pair, cand = MPC_TASKS[task]
-        probe = expert_for(env_id, kw, h, cand, w_pair=w_pair)
-        target = f", target h = {h:g}" if h is not None else ""
-        s = (f"CEM, {cand} candidates x {probe.cfg.iters} iterations, {probe.cfg.horizon} cycles "
-             f"ahead{target}")
-        return (PlannerPolicy("mpc", env_id, kw,
-                              lambda n: expert_for(env_id, kw, h, cand, w_pair=w_pair), s), s, s)
-    if name == "tree":
-        from lce_jump_env.control.tree import TreeConfig, TreeSearchController
+def _random(c: BuildContext) -> Built:
+    d = c.spec["act_dim"]
+    return ControllerPolicy(c.name, c.env_id, c.env_kwargs, lambda: RandomController(d)), \
+        "U(-1, 1)", "r"
 
-        cfg = TreeConfig(depth=TREE_DEPTH, levels=TREE_LEVELS)
-        s = (f"every sequence of a in {{{', '.join(f'{a:+g}' for a in cfg.levels)}}} over "
-             f"{cfg.depth} beats ({len(cfg.sequences)}) on the simulator, each apex paying "
-             f"h - {cfg.offset:g}")
-        return (PlannerPolicy("tree", env_id, kw, lambda n: TreeSearchController(cfg), s), s, s)
-    own, of = model_folders(models, task), MODELS_OF.get(task, task)
-    alias = model_folders(models, of) if of != task else {}
-    if name == "fvi_lqr":  # the fvi model of the task, handing over to the LQR near the orbit
-        if "fvi" not in own and "fvi" not in alias:
-            return None, f"no fvi model ({models}/fvi_{of} missing)", ""
-        from lce_jump_env.control.lookahead import FVIController
 
-        d = own.get("fvi", alias.get("fvi"))
-        try:
-            base = load_policy(d)
-            fv = FVIController.load(d)
-        except (OSError, ValueError) as e:  # a bad folder is reported and skipped
-            return None, f"{CANNOT_LOAD} {d}: {' '.join(str(e).split())}", ""
-        if fv.K.ndim == 1:
-            s = (f"{base.description}; the section LQR where the sensed q < {FVI_HOLD_Q:g} "
-                 f"(K = [{', '.join(f'{k:.0f}' for k in fv.K)}])")
-        else:  # a stable orbit held by a constant
-            s = (f"{base.description}; the constant a = {fv.hold_action:g} where the sensed "
-                 f"q < {FVI_HOLD_Q:g} (a stable period-{len(fv.K)} orbit)")
-        return (PlannerPolicy("fvi_lqr", base.env_id, base.env_kwargs,
-                              lambda n: FVIController.load(d, hold_q=FVI_HOLD_Q), s),
-                s, _files_hash(list(d.iterdir())) + f"/hold{FVI_HOLD_Q:g}")
-    if name in own:
-        d, (base_env, base_kw) = own[name], env_of(task)
-    elif name in alias:
-        d, (base_env, base_kw) = alias[name], env_of(of)
-    else:
-        return None, f"not trained ({models}/{name}_{task} missing)", ""
-    try:
-        pol = load_policy(d)
-    except (OSError, ValueError) as e:  # a bad folder is reported and skipped
-        return None, f"{CANNOT_LOAD} {d}: {' '.join(str(e).split())}", ""
+#: how the best constant was chosen, by the case's primary metric
+_CHOSEN_BY = {"success": "the most tuning successes", "apex_mean": "the highest tuning apex",
+              "episode_return": "the best tuning return"}
+
+
+def _constant(c: BuildContext, how: str) -> Built:
+    a = c.tuned[c.name]
+    s = f"{fmt_action(a)} ({how})"
+    return ConstantPolicy(c.name, c.env_id, c.env_kwargs, a, s), s, json.dumps(a)
+
+
+def _best_constant(c: BuildContext) -> Built:
+    return _constant(c, _CHOSEN_BY[c.spec["metric"]])
+
+
+def _apex_constant(c: BuildContext) -> Built:
+    return _constant(c, "the highest tuning apex")
+
+
+def _delayed_feedback(c: BuildContext) -> Built:
+    g, k = c.tuned["best_gain"], c.spec["period"]
+    return (ControllerPolicy(c.name, c.env_id, c.env_kwargs, lambda: DelayedFeedback(g, k)),
+            f"K = {g:g}, k = {k}", f"{g}/{k}")
+
+
+def _ogy(c: BuildContext) -> Built:
+    if "ogy_model" not in c.tuned:
+        return None, "no return-map fit", ""
+    m = c.tuned["ogy_model"]
+    mdl = ReturnMap(m["h_star"], tuple(m["a"]), m["g"], m["g_prev"], m["resid"], m["n_points"])
+    return (ControllerPolicy(c.name, c.env_id, c.env_kwargs, lambda: OGYController(mdl, window=0.6)),
+            f"h* = {mdl.h_star:.3f}, m = {mdl.m}, fit RMS {mdl.resid:.2f}", json.dumps(m))
+
+
+def _ogy_section(c: BuildContext) -> Built:
+    from lce_jump_env.control.controllers import SectionOGY, section_model
+
+    mdl = section_model(c.env_id, env_kwargs=c.env_kwargs)
+    where = ("(y, r, rdot, phi) at each apex" if tuple(mdl.cols) == (0, 2, 3, 4)
+             else "(y, ydot, r, phi) at r max")
+    s = (f"LQR on {where}, h* = 2.505, |u| <= 1, "
+         f"K = [{', '.join(f'{k:.0f}' for k in mdl.K)}]")
+    return ControllerPolicy(c.name, c.env_id, c.env_kwargs,
+                            lambda: SectionOGY(mdl, window=1.0)), s, s
+
+
+def _mpc(c: BuildContext) -> Built:
+    if c.case not in MPC_CASES:
+        return None, f"only on {', '.join(MPC_CASES)}", ""
+    from lce_jump_env.control.mpc import expert_for
+
+    env_id, kw = c.env_id, c.env_kwargs
+    h, w_pair, cand = MPC_CASES[c.case]
+    probe = expert_for(env_id, kw, h, cand, w_pair=w_pair)
+    target = f", target h = {h:g}" if h is not None else ""
+    s = (f"CEM, {cand} candidates x {probe.cfg.iters} iterations, {probe.cfg.horizon} cycles "
+         f"ahead{target}")
+    return (PlannerPolicy(c.name, env_id, kw,
+                          lambda n: expert_for(env_id, kw, h, cand, w_pair=w_pair), s), s, s)
+
+
+def _tree(c: BuildContext) -> Built:
+    from lce_jump_env.control.tree import TreeConfig, TreeSearchController
+
+    cfg = TreeConfig(depth=TREE_DEPTH, levels=TREE_LEVELS)
+    s = (f"every sequence of a in {{{', '.join(f'{a:+g}' for a in cfg.levels)}}} over "
+         f"{cfg.depth} beats ({len(cfg.sequences)}) on the simulator, each apex paying "
+         f"h - {cfg.offset:g}")
+    return (PlannerPolicy(c.name, c.env_id, c.env_kwargs, lambda n: TreeSearchController(cfg), s),
+            s, s)
+
+
+def _fvi_lqr(c: BuildContext) -> Built:
+    """The fvi model of the case, handing over to the section LQR near the orbit."""
+    found = _find_folder(c, "fvi")
+    if found is None:
+        return None, f"no fvi model ({c.models}/fvi_{MODELS_OF.get(c.case, c.case)} missing)", ""
+    from lce_jump_env.control.lookahead import FVIController
+
+    d = found[0]
+    base = _read(d, load_policy)
+    fv = _read(d, FVIController.load)
+    if fv.K.ndim == 1:
+        s = (f"{base.description}; the section LQR where the sensed q < {FVI_HOLD_Q:g} "
+             f"(K = [{', '.join(f'{k:.0f}' for k in fv.K)}])")
+    else:  # a stable orbit held by a constant
+        s = (f"{base.description}; the constant a = {fv.hold_action:g} where the sensed "
+             f"q < {FVI_HOLD_Q:g} (a stable period-{len(fv.K)} orbit)")
+    return (PlannerPolicy(c.name, base.env_id, base.env_kwargs,
+                          lambda n: FVIController.load(d, hold_q=FVI_HOLD_Q), s),
+            s, folder_fingerprint(d) + f"/hold{FVI_HOLD_Q:g}")
+
+
+def _trained(c: BuildContext) -> Built:
+    """A model folder ``<models>/<name>_<case>`` (or of the case in :data:`MODELS_OF`), which
+    must have been trained on that case's env."""
+    found = _find_folder(c, c.name)
+    if found is None:
+        return None, f"not trained ({c.models}/{c.name}_{c.case} missing)", ""
+    d, trained_for = found
+    base_env, base_kw = env_of(trained_for)
+    pol = _read(d, load_policy)
     if (pol.env_id != base_env
             or evaluation_kwargs(pol.env_kwargs) != evaluation_kwargs(base_kw)):
-        return None, (f"{d} was trained on {pol.env_id} {pol.env_kwargs}, not this task's "
+        return None, (f"{d} was trained on {pol.env_id} {pol.env_kwargs}, not this case's "
                       f"{base_env} {base_kw}"), ""
-    return pol, pol.description, _files_hash(list(d.iterdir()))
+    return pol, pol.description, folder_fingerprint(d)
+
+
+_PERIOD_1 = ("period1_cycle", "hold", "capture", "period1_apex", "hold_apex", "capture_apex")
+
+#: controller name -> its entry; every name here runs by default, in this order (the
+#: classical controllers, the model folders of the known kinds, the planners)
+CONTROLLER_BUILDERS: dict[str, ControllerEntry] = {
+    "uncontrolled": ControllerEntry("policy", _uncontrolled),
+    "random": ControllerEntry("policy", _random),
+    "best_constant": ControllerEntry("policy", _best_constant),
+    "apex_constant": ControllerEntry("policy", _apex_constant,
+                                     only_on=("height", "height_cycle", "height_apex")),
+    "delayed_feedback": ControllerEntry("policy", _delayed_feedback, one_d=True),
+    "ogy": ControllerEntry("policy", _ogy, one_d=True),
+    "ogy_section": ControllerEntry("policy", _ogy_section, only_on=_PERIOD_1, one_d=True),
+    "ppo": ControllerEntry("policy", _trained),
+    "sac": ControllerEntry("policy", _trained),
+    "fqi": ControllerEntry("policy", _trained),
+    "table": ControllerEntry("policy", _trained),
+    "fvi": ControllerEntry("planner", _trained),
+    "fvi_lqr": ControllerEntry("planner", _fvi_lqr),
+    "mpc": ControllerEntry("planner", _mpc, one_d=True),
+    "tree": ControllerEntry("planner", _tree, only_on=("height_cycle",), one_d=True),
+}
+#: the entry of any other name: a model folder ``<models>/<name>_<case>``
+TRAINED = ControllerEntry("policy", _trained)
+CONTROLLERS = tuple(CONTROLLER_BUILDERS)
+
+
+def controller_for(name: str, case: str, tuned: dict[str, Any], models: Path) -> Built:
+    """``(policy or None, setting or reason, fingerprint)`` of controller ``name`` on ``case``
+    (a model folder that does not load: None and a reason that begins with
+    :data:`CANNOT_LOAD`)."""
+    entry = CONTROLLER_BUILDERS.get(name, TRAINED)
+    if entry.only_on and case not in entry.only_on:
+        return None, f"only on {', '.join(entry.only_on)}", ""
+    env_id, kw = env_of(case)
+    spec = case_spec(case)
+    if entry.one_d and spec["act_dim"] != 1:
+        return None, "one action dimension only", ""
+    try:
+        return entry.build(BuildContext(name, case, env_id, kw, spec, tuned, Path(models)))
+    except _Unloadable as e:  # a bad folder is reported and skipped
+        return None, str(e), ""
+
+
+def league_of(name: str, policy: Policy | None) -> str:
+    """``"planner"`` for a planner's entry or a policy that needs the simulator, else
+    ``"policy"``."""
+    entry = CONTROLLER_BUILDERS.get(name, TRAINED)
+    planner = entry.league == "planner" or (policy is not None and policy.needs_simulator)
+    return "planner" if planner else "policy"
 
 
 def evaluation_kwargs(kw: dict[str, Any]) -> dict[str, Any]:
