@@ -71,6 +71,7 @@ from .lib.registry import (
     league_of,
     model_folders,
     tune,
+    tune_key,
 )
 from .lib.report import compare, goals, training_lines, write_outputs
 
@@ -272,7 +273,7 @@ def plan(args: argparse.Namespace, cache: dict[str, Any], save: Callable[[], Non
     res: dict[str, Any] = {"cases": {}}
     jobs: list[Job] = []
     for case in args.cases:
-        if args.report and f"tune{CACHE_VERSION}/{case}" not in cache:
+        if args.report and tune_key(case) not in cache:
             continue  # never computed: not in the report
         tuned = tune(case, cache, save)
         controllers: dict[str, Any] = {}

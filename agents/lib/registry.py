@@ -131,6 +131,11 @@ def case_spec(case: str) -> dict[str, Any]:
 # ----------------------------------------------------------------------------------------------
 # tuning the classical controllers
 # ----------------------------------------------------------------------------------------------
+def tune_key(case: str) -> str:
+    """The cache key of the tuned values of ``case``."""
+    return f"tune{CACHE_VERSION}/{case}"
+
+
 def _score(outs: list, metric: str) -> tuple[float, float]:
     """``(primary metric, mean return)`` of tuning episodes: the best is the largest pair
     (on the success cases, the most successes and, among equals, the best return)."""
@@ -146,7 +151,7 @@ def _best(sweep: dict[str, list[float]]) -> str:
 
 def tune(case: str, cache: dict[str, Any], save: Callable[[], None]) -> dict[str, Any]:
     """Tune the classical controllers of ``case`` on the tuning seeds (cached)."""
-    key = f"tune{CACHE_VERSION}/{case}"
+    key = tune_key(case)
     if key in cache:
         return cache[key]
     from tqdm import tqdm
