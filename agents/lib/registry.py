@@ -296,6 +296,14 @@ class ControllerEntry:
     only_on: tuple[str, ...] = ()
     one_d: bool = False
 
+    def __post_init__(self) -> None:
+        if self.league not in ("policy", "planner"):
+            raise ValueError(f"league {self.league!r}: expected 'policy' or 'planner'")
+        unknown = [c for c in self.only_on if c not in CASES]
+        if unknown:
+            raise ValueError(f"only_on names unknown cases {unknown}; expected some of "
+                             f"{sorted(CASES)}")
+
 
 class _Unloadable(Exception):
     """A model folder that does not load (its message: the reason the benchmark reports)."""
