@@ -161,8 +161,8 @@ def _collect(cfg: FQIConfig, n: int, seed: int, act: Any = None) -> dict[str, np
             a = act(obs)
         obs, *_ = venv.step(a[:, None].astype(np.float32))
     snap = {k: np.concatenate([s[k] for s in snaps]) for k in snaps[0]}
-    out = beat_transitions(snap, core.settings, levels)
-    cols = section_columns(core.settings.decision, "agents.fqi")
+    out = beat_transitions(snap, core.config, levels)
+    cols = section_columns(core.config.decision, "agents.fqi")
     venv.close()
     return {"X": snap["S"][:, cols].copy(), "Xn": out["Xn"], "ok": out["ok"],
             "R": out["reward"]}
@@ -204,10 +204,10 @@ def _check_env(venv: Any, env_id: str) -> list[int]:
     """The section columns of ``venv``'s decision; a ``ValueError`` unless it decides once per
     maximum of r or per apex, on one action."""
     plant = plant_for_fvi(venv)
-    cols = section_columns(plant.settings.decision, f"{env_id}: fitted Q iteration")
-    if plant.settings.act_dim != 1:
+    cols = section_columns(plant.config.decision, f"{env_id}: fitted Q iteration")
+    if plant.config.act_dim != 1:
         raise ValueError(f"{env_id}: one action dimension needed, this env has "
-                         f"{plant.settings.act_dim}")
+                         f"{plant.config.act_dim}")
     return cols
 
 

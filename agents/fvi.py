@@ -161,7 +161,7 @@ def _near_orbit(env_id: str, xs: np.ndarray, n: int, seed: int,
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
                         **(env_kwargs or {}))
     core = plant_for_fvi(venv)
-    cols, decision = check_section_env(core, env_id), core.settings.decision
+    cols, decision = check_section_env(core, env_id), core.config.decision
     rng = np.random.default_rng([seed, 3])
     sc = rng.choice([1e-3, 3e-3, 1e-2, 3e-2, 1e-1], n)[:, None] * DEVIATION_WEIGHTS[cols]
     pts = np.asarray(xs, float)
@@ -216,7 +216,7 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
     venv = gym.make_vec(cfg.env_id, num_envs=1, vectorization_mode="vector_entry_point",
                         **cfg.env_kwargs)
     cols = check_section_env(plant_for_fvi(venv), cfg.env_id)
-    settings = plant_for_fvi(venv).settings
+    config = plant_for_fvi(venv).config
     venv.close()
     #: wall_seconds_total counts every invocation from start to end (data, fits, evaluations)
     meta = run_meta(mpath, "fvi", cfg.env_id, command or "agents.fvi.train",
@@ -224,7 +224,7 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
     torch.manual_seed(cfg.seed)
     gen = torch.Generator().manual_seed(cfg.seed)
     cands = np.linspace(-1, 1, cfg.n_candidates).astype(np.float32)
-    beat = OneBeat(settings, cands)
+    beat = OneBeat(config, cands)
     mfile, dfile = out / "model.json", out / "data.npz"
     if meta["rounds"]:
         model = json.loads(mfile.read_text())

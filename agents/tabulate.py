@@ -123,12 +123,12 @@ def _collect(env_id: str, ctrl: Any, n: int, seed: int, hold_q: float, fvi: Any,
         snaps.append(core.snapshot())
         a = np.clip(ctrl.act_batch(obs, None), -1, 1).reshape(n, -1)
         obs, *_ = venv.step(a.astype(np.float32))
-    settings = core.settings
+    config = core.config
     venv.close()
     snap = {k: np.concatenate([s[k] for s in snaps]) for k in snaps[0]}
     far = fvi.rew.q(snap["S"][:, fvi.cols]) >= hold_q
     snap = {k: v[far] for k, v in snap.items()}
-    return table_rows(snap, settings, fvi.cands)
+    return table_rows(snap, config, fvi.cands)
 
 
 def _rows_file(out: Path, rnd: int) -> Path:

@@ -22,18 +22,25 @@ the env front ends of this package; code outside it uses the methods above.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from . import physics as K
-from .params import DEFAULT_STATE0, PARAM_NAMES
+from .params import DEFAULT_STATE0, PARAM_NAMES, BalloonParams
 from .series import detect_period, zero_one_test
 from .simulate import SimulationError
 
-__all__ = ["BalloonBatch", "STATE_ARRAYS", "SECTION_IDX", "SECTION_COLUMNS", "section_columns",
+__all__ = ["BalloonBatch", "PlantConfig", "PlantSettings", "SensorSettings", "SolverSettings",
+           "ENV_RTOL", "ENV_ATOL", "STATE_ARRAYS", "SECTION_IDX", "SECTION_COLUMNS", "section_columns",
            "HIST_LEN", "OBS_CENTER", "OBS_SCALE",
            "OBS_CLIP", "OBS_NAMES", "OK", "STATUS_NAMES", "plant_of"]
+
+#: Event-integrator tolerance of the envs. Looser than simulate()'s 1e-10 (twice as fast);
+#: trajectories are deterministic at any tolerance, and the attractor statistics do not change.
+ENV_RTOL = 1e-8
+ENV_ATOL = 1e-8
 
 #: apex heights kept per env (room for the running period detection up to 16)
 HIST_LEN = 96
@@ -106,6 +113,109 @@ def plant_of(env: Any, what: str = "this controller") -> "BalloonBatch":
     return core
 
 
+@dataclass(frozen=True)
+class PlantSettings:
+    """The plant's parameters: the nominal set and how the episodes' plants vary around it.
+
+    Attributes
+    ----------
+    params : BalloonParams
+        The nominal parameters (what a controller knows).
+    param_ranges : dict
+        ``{name: (low, high)}``: each episode's nominal value of ``name`` drawn uniformly in
+        the range (domain randomisation; the drawn set is the nominal one a controller knows).
+    param_jitter : float
+        Relative half-width of the hidden mismatch: each episode's plant multiplies every
+        parameter by ``1 + param_jitter * U(-1, 1)`` (a controller keeps the nominal model).
+    drift : float
+        Largest relative drift of the lamp's intensity and the substrate's stiffness over
+        :data:`DRIFT_TIME` (hidden from a controller).
+    """
+
+    params: BalloonParams
+    param_ranges: dict[str, tuple[float, float]]
+    param_jitter: float
+    drift: float
+
+
+@dataclass(frozen=True)
+class SensorSettings:
+    """What the plant's sensor reports and how faithfully.
+
+    Attributes
+    ----------
+    obs_noise : float
+        Gaussian noise, in observation scales, on ``(y, ydot, r, rdot, phi)`` and on every apex
+        height as it is recorded.
+    observe_phi : bool
+        Whether ``phi`` is observed (else it reads 0, its scaled centre).
+    event_jitter : float
+        Time units by which an event-triggered decision comes late, ``U(0, event_jitter)``.
+    """
+
+    obs_noise: float
+    observe_phi: bool
+    event_jitter: float
+
+    @property
+    def disturbed(self) -> bool:
+        """Whether the observation is disturbed (sensor noise or an unobserved ``phi``)."""
+        return self.obs_noise > 0 or not self.observe_phi
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """The event integrator's tolerances (relative, absolute)."""
+
+    rtol: float
+    atol: float
+
+
+@dataclass(frozen=True, eq=False)
+class PlantConfig:
+    """Everything a :class:`BalloonBatch` reads: the plant's own records and the constants
+    of its kernel. The envs build it once from their settings
+    (``lce_jump_env.envs.core.plant_config``, ``env.settings.plant_config``).
+
+    Attributes
+    ----------
+    plant, sensor, solver : PlantSettings, SensorSettings, SolverSettings
+        The plant's parameters, its sensor and the integrator's tolerances.
+    decision : str
+        The decision mode (``"fixed"``, ``"cycle"`` or ``"apex"``): where a step ends.
+    act_dim : int
+        Controls per action.
+    n_obs_apexes : int
+        Apex heights in the observation.
+    period_tol : float
+        Tolerance of the running period detection (the task's).
+    term_names : tuple of str
+        The ``info`` keys of the task's three reward terms.
+    has_success : bool
+        Whether the task defines ``is_success``.
+    cfg, icfg, task_array : numpy.ndarray
+        The kernel's float and int constants and the task vector (:mod:`lce_jump_env.physics`).
+    """
+
+    plant: PlantSettings
+    sensor: SensorSettings
+    solver: SolverSettings
+    decision: str
+    act_dim: int
+    n_obs_apexes: int
+    period_tol: float
+    term_names: tuple[str, ...]
+    has_success: bool
+    cfg: np.ndarray
+    icfg: np.ndarray
+    task_array: np.ndarray
+
+    @property
+    def obs_dim(self) -> int:
+        """Length of an observation: the state columns and the apex heights."""
+        return K.N_OBS_STATE + self.n_obs_apexes
+
+
 class BalloonBatch:
     """The state of ``n`` balloon envs and the kernel call that advances them (no Gymnasium API).
 
@@ -113,8 +223,9 @@ class BalloonBatch:
     ----------
     n : int
         Rows (envs) of the batch.
-    settings : lce_jump_env.envs.env.EnvSettings
-        The validated configuration shared by every row (``env.settings``).
+    config : PlantConfig
+        The configuration shared by every row (an env's ``env.settings.plant_config``, a
+        batch's ``plant.config``).
     parallel : bool or None
         Spread the rows over the cores (default: when ``n >= 8``); results are the same.
 
@@ -134,27 +245,31 @@ class BalloonBatch:
     OK = OK
     STATUS_NAMES = STATUS_NAMES
 
-    def __init__(self, n: int, settings: Any, parallel: bool | None = None):
+    def __init__(self, n: int, config: PlantConfig, parallel: bool | None = None):
+        if not isinstance(config, PlantConfig):
+            raise TypeError(f"BalloonBatch is configured by a PlantConfig (an env's "
+                            f"settings.plant_config, a batch's config), got "
+                            f"{type(config).__name__}")
         self.n = n
-        self.settings = settings
+        self.config = config
         self.parallel = n >= 8 if parallel is None else bool(parallel)
-        act = settings.act_dim
+        act = config.act_dim
         # the per-env arrays are views of two blocks (and the constants of one vector), which
         # the kernel takes in one call of a few arguments (physics.serial_run_blocks)
         self._FB = np.zeros((n, K.FB_HIST + HIST_LEN + act))
         self._IB = np.zeros((n, K.N_IB), dtype=np.int64)
-        cf = np.concatenate([settings.cfg, settings.task_array, OBS_CENTER, OBS_SCALE])
+        cf = np.concatenate([config.cfg, config.task_array, OBS_CENTER, OBS_SCALE])
         assert cf.shape == (K.N_CF,)
         self._CF = cf
-        self._icfg = settings.icfg
+        self._icfg = config.icfg
         self._bind()
         self.S[:] = np.array(DEFAULT_STATE0, dtype=np.float64)
         self.H[:] = 1e-3
-        pa = settings.params.as_array()
+        pa = config.plant.params.as_array()
         self.P[:] = pa
         self.PB[:] = pa
         self.EV = np.zeros((n, EV_ROWS, K.N_EV_COLS))
-        self.OBS = np.zeros((n, settings.obs_dim), dtype=np.float32)
+        self.OBS = np.zeros((n, config.obs_dim), dtype=np.float32)
         # sensor: the noise on the observed state and on every recorded apex height (physical
         # units; HNOISE is aligned with the ring buffer HIST) and its generators
         self.NOISE = np.zeros((n, 5))
@@ -162,17 +277,17 @@ class BalloonBatch:
         self._nseen = np.zeros(n, dtype=np.int64)
         self.sensor_rngs: list[np.random.Generator | None] = [None] * n
         self._noisy = np.zeros(n, dtype=bool)
-        self._disturbed = settings.disturbed
+        self._disturbed = config.sensor.disturbed
         # the plant's slow drift (the episode's plant parameters and the relative drift of the
         # lamp's intensity and of the substrate's stiffness reached at DRIFT_TIME), and the
         # late decisions of event_jitter
         self.PLANT = self.PB.copy()
         self.DRIFT = np.zeros((n, 2))
-        self._drifting = settings.drift > 0
-        self._jittered = settings.event_jitter > 0
+        self._drifting = config.plant.drift > 0
+        self._jittered = config.sensor.event_jitter > 0
         #: the ``info`` keys of the task's three reward terms, and whether it has ``is_success``
-        self.term_names = settings.task.term_names
-        self.has_success = settings.task.has_success
+        self.term_names = config.term_names
+        self.has_success = config.has_success
 
     @property
     def blocks(self) -> tuple[np.ndarray, np.ndarray]:
@@ -254,7 +369,7 @@ class BalloonBatch:
         a maximum of ``r`` or an apex) is taken a time ``U(0, event_jitter)`` after the exact
         event, drawn from the row's sensor generator: the rows go on under the same action
         for that time. The step's reward, its apexes and its duration include the delay."""
-        st = self.settings
+        jitter = self.config.sensor.event_jitter
         job = self.JOB.copy()
         cf = self._CF.copy()
         icfg = self._icfg.copy()
@@ -262,7 +377,7 @@ class BalloonBatch:
         for k in rows:
             if self.DIAG[k, K.D_STATUS] != K.OK or self.sensor_rngs[k] is None:
                 continue  # a failed step; a planner's copy (it decides at the exact event)
-            cf[K.C_DT] = self.sensor_rngs[k].uniform(0.0, st.event_jitter)
+            cf[K.C_DT] = self.sensor_rngs[k].uniform(0.0, jitter)
             rew, terms, diag = float(self.REW[k]), self.TERMS[k].copy(), self.DIAG[k].copy()
             self.JOB[:] = K.SKIP
             self.JOB[k] = K.STEP
@@ -287,14 +402,14 @@ class BalloonBatch:
         physical units, so that a planner reading the state sees what the sensor saw
         (:meth:`sensor_state`, :meth:`sensed_apexes`). The coating flag (a photodiode's switch)
         stays exact."""
-        st = self.settings
+        sensor = self.config.sensor
         ran = self.JOB != K.SKIP
-        if st.obs_noise > 0:
-            n_obs = st.n_obs_apexes
+        if sensor.obs_noise > 0:
+            n_obs = self.config.n_obs_apexes
             c6, s6 = OBS_CENTER[6], OBS_SCALE[6]
             for k in np.flatnonzero(ran & self._noisy):
                 rng = self.sensor_rngs[k]
-                z = rng.standard_normal(5) * st.obs_noise
+                z = rng.standard_normal(5) * sensor.obs_noise
                 self.NOISE[k] = z * OBS_SCALE[:5]
                 o = self.OBS[k, :5].astype(np.float64) + z
                 self.OBS[k, :5] = np.clip(o, -OBS_CLIP, OBS_CLIP)
@@ -303,14 +418,14 @@ class BalloonBatch:
                 new = min(nh - int(self._nseen[k]), HIST_LEN)
                 if new > 0:
                     idx = np.arange(nh - new, nh) % HIST_LEN
-                    self.HNOISE[k, idx] = rng.standard_normal(new) * (st.obs_noise * s6)
+                    self.HNOISE[k, idx] = rng.standard_normal(new) * (sensor.obs_noise * s6)
                 self._nseen[k] = nh
                 m = min(nh, n_obs)
                 if m:
                     idx = (nh - 1 - np.arange(m)) % HIST_LEN
                     v = (self.HIST[k, idx] + self.HNOISE[k, idx] - c6) / s6
                     self.OBS[k, 6:6 + m] = np.clip(v, -OBS_CLIP, OBS_CLIP)
-        if not st.observe_phi:
+        if not sensor.observe_phi:
             self.OBS[ran, 4] = 0.0
 
     def sensed_apexes(self, rows: Rows = None) -> np.ndarray:
@@ -328,7 +443,7 @@ class BalloonBatch:
         Equal to ``S`` on an undisturbed env."""
         idx = slice(None) if rows is None else np.asarray(rows)
         x = self.S[idx] + self.NOISE[idx]
-        if not self.settings.observe_phi:
+        if not self.config.sensor.observe_phi:
             x = x.copy()
             x[..., 4] = np.nan
         return x
@@ -351,8 +466,9 @@ class BalloonBatch:
             snap["HIST"] += self.HNOISE[idx]
             if phi is not None:
                 snap["S"][:, 4] = phi
-            if self.settings.param_jitter > 0 or self.settings.drift > 0:
-                nom = self.settings.params.as_array()
+            plant = self.config.plant
+            if plant.param_jitter > 0 or plant.drift > 0:
+                nom = plant.params.as_array()
                 snap["P"][:] = nom
                 snap["PB"][:] = nom
         return snap
@@ -375,7 +491,7 @@ class BalloonBatch:
         self.DRIFT[k] = 0.0 if drift is None else drift
         self.W[k] = warmup
         self.sensor_rngs[k] = sensor_rng
-        self._noisy[k] = sensor_rng is not None and self.settings.obs_noise > 0
+        self._noisy[k] = sensor_rng is not None and self.config.sensor.obs_noise > 0
         self.NOISE[k] = 0.0
         self.HNOISE[k] = 0.0
         self._nseen[k] = 0
@@ -465,7 +581,7 @@ class BalloonBatch:
             raise ValueError(f"clone: k must be a positive integer, got {k!r}")
         snap = self.snapshot(self._index(rows), sensed=sensed, phi=phi)
         m = len(snap["S"])
-        out = BalloonBatch(m * int(k), self.settings, parallel)
+        out = BalloonBatch(m * int(k), self.config, parallel)
         out.restore(snap, slice(None), np.repeat(np.arange(m), int(k)))
         return out
 
@@ -591,7 +707,7 @@ class BalloonBatch:
         mean_h, n, _ = self.episode_values(k)
         h = self.apex_history(k)
         period = detect_period(h, max_period=PERIOD_MAX, rtol=0.0,
-                               atol=self.settings.period_tol) if h.size else None
+                               atol=self.config.period_tol) if h.size else None
         K01 = math.nan
         if h.size >= 50:
             try:

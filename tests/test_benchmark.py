@@ -219,7 +219,7 @@ def test_param_jitter_draws_the_plant_within_its_band():
     e.reset(seed=3)
     np.testing.assert_array_equal(e.unwrapped.params.as_array(), got[3])
     # the nominal model stays what controllers know
-    assert e.unwrapped.settings.params.I == 0.51
+    assert e.unwrapped.settings.plant.params.I == 0.51
     snap = e.unwrapped.core.snapshot(sensed=True)
     np.testing.assert_array_equal(snap["PB"][0], nom)
 

@@ -179,7 +179,7 @@ def test_step_reward_equals_the_reference_formula(task):
     t = env.settings.task
     env.reset(seed=2)
     hist = list(env.unwrapped._core.apex_history(0, episode_only=False))
-    dt = env.settings.control_dt
+    dt = env.settings.decision.control_dt
     checked = 0
     for _ in range(200):
         _, reward, _, _, info = env.step(np.array([0.2], np.float32))
@@ -201,7 +201,7 @@ def test_light_term_is_intensity_times_time_lit():
     for _ in range(100):
         _, _, _, _, info = env.step(np.array([0.0], np.float32))
         tau = -info["reward_light"] / (1.0 * info["intensity"])
-        assert -1e-12 <= tau <= env.settings.control_dt + 1e-12
+        assert -1e-12 <= tau <= env.settings.decision.control_dt + 1e-12
         total_lit += tau
     # the coating is open for a sizeable part of each beating cycle, not always
     assert 0.1 * 50 < total_lit < 0.9 * 50

@@ -36,7 +36,7 @@ def test_beat_transitions_are_what_the_env_steps(decision):
         venv.step(np.ones((8, 1), np.float32))
     core = plant_of(venv, "test")
     levels = np.array([-1.0, 0.5, 1.0])
-    d = beat_transitions(core.snapshot(), core.settings, levels, rows=3)  # rows: 3 chunks
+    d = beat_transitions(core.snapshot(), core.config, levels, rows=3)  # rows: 3 chunks
     assert d["Xn"].shape == (8, 3, 4) and d["ok"].all()
     np.testing.assert_array_equal(d["reward"], d["sum_apex"] - 5.0 * d["n_apex"])
     assert d["n_apex"].sum() > 0

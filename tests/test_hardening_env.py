@@ -158,13 +158,13 @@ def test_a_dead_plant_is_recognised():
     time units into the warm-up, under a = 0 and a = +1 alike); the nominal plant beats."""
     st = EnvSettings.from_kwargs(task="periodic", decision="cycle", param_jitter=0.02)
     rng = np.random.default_rng(0)
-    nominal = st.params.as_array()
+    nominal = st.plant.params.as_array()
     s, _, _ = st.draw_start(rng, None)
-    assert plant_beats(nominal, s, st)
+    assert plant_beats(nominal, s, st.solver)
     from gymnasium.utils import seeding
 
     s, pa, _ = st.draw_start(seeding.np_random(20001)[0], None)
-    assert not plant_beats(pa, s, st)
+    assert not plant_beats(pa, s, st.solver)
 
 
 @pytest.mark.parametrize("jitter", [0.02, 0.05])
@@ -178,8 +178,9 @@ def test_param_jitter_draws_only_plants_that_beat(jitter):
     assert (draws >= 1).all() and (draws > 1).sum() >= 7
     for _ in range(120):
         v.step(np.zeros((n, 1), np.float32))
-    core = v.unwrapped.core if hasattr(v, "unwrapped") else v.core
-    beating = core.T - core.ACC[:, K.A_T_SWITCH] < core.settings.max_cycle_time
+    venv = v.unwrapped if hasattr(v, "unwrapped") else v
+    core = venv.core
+    beating = core.T - core.ACC[:, K.A_T_SWITCH] < venv.settings.decision.max_cycle_time
     assert beating.all(), np.flatnonzero(~beating)
     e = _single(CYCLE, param_jitter=jitter)
     s = _sb3(CYCLE, n=2, param_jitter=jitter)
@@ -220,9 +221,9 @@ def test_drift_moves_the_lamp_and_the_substrate_slowly_and_reproducibly():
     t_start = np.r_[0.0, ts[:-1]]
     np.testing.assert_allclose(Is / p0[K.I_] - 1, d[0] * np.minimum(t_start / 400, 1), atol=1e-15)
     np.testing.assert_allclose(Es / p0[K.E_] - 1, d[1] * np.minimum(t_start / 400, 1), atol=1e-15)
-    assert e.settings.params.I == 0.51
+    assert e.settings.plant.params.I == 0.51
     snap = e.core.snapshot(sensed=True)
-    np.testing.assert_array_equal(snap["PB"][0], e.settings.params.as_array())
+    np.testing.assert_array_equal(snap["PB"][0], e.settings.plant.params.as_array())
     # reproducible, and the same in the vector env and the SB3 adapter
     obs = []
     for make in (_vector, _sb3):

@@ -36,7 +36,7 @@ def _rows(rec, n=8):
 def test_the_jacobians_agree_across_two_step_sizes(chaos):
     rec, settings, _, _ = chaos
     snap, U = _rows(rec)
-    nom = settings.params.as_array()
+    nom = settings.plant.params.as_array()
     s1 = I.sensitivities(settings, snap, U, nom)
     s2 = I.sensitivities(settings, snap, U, nom, eps_x=4e-6, eps_a=4e-4, eps_theta=4e-4)
     assert s1.ok.all() and s2.ok.all()
@@ -53,7 +53,7 @@ def test_the_jacobians_agree_across_two_step_sizes(chaos):
 def test_j_theta_predicts_the_beat_of_a_plant_with_a_known_small_offset(chaos):
     rec, settings, _, _ = chaos
     snap, U = _rows(rec, 12)
-    nom = settings.params.as_array()
+    nom = settings.plant.params.as_array()
     sens = I.sensitivities(settings, snap, U, nom)
     rng = np.random.default_rng(1)
     th = 1e-3 * rng.uniform(-1, 1, (len(U), len(PARAM_NAMES)))
@@ -67,7 +67,7 @@ def test_j_theta_predicts_the_beat_of_a_plant_with_a_known_small_offset(chaos):
 
 def test_identification_recovers_the_offsets_and_the_plants_own_orbit(chaos):
     rec, settings, tpl, x0 = chaos
-    nom = settings.params.as_array()
+    nom = settings.plant.params.as_array()
     true = rec.true_params / nom - 1
     assert np.abs(true).max() <= 0.02 and np.abs(true).max() > 0.01  # the env's own draw
     ids = I.identify(settings, rec, 0.02)
@@ -100,7 +100,7 @@ def test_identification_recovers_the_offsets_and_the_plants_own_orbit(chaos):
 def test_plants_at_5_percent_are_identified_to_their_own_orbit(chaos):
     _, settings, tpl, x0 = chaos
     rec = I.record_beats("LCEBalloonJumpCycle-v0", 50000, 2, 30, {**APEX, "param_jitter": 0.05})
-    nom = settings.params.as_array()
+    nom = settings.plant.params.as_array()
     assert np.abs(rec.true_params / nom - 1).max() > 0.03
     ids = I.identify(settings, rec, 0.05)
     fp_true = I.fixed_point(settings, tpl, rec.true_params, x0)
@@ -114,7 +114,7 @@ def test_the_fixed_point_of_the_nominal_parameters_is_the_section_models():
     from lce_jump_env.control.section import section_model
 
     settings, tpl, x0 = A.hold_template()
-    fp = I.fixed_point(settings, tpl, settings.params.as_array(), x0 + 1e-3)
+    fp = I.fixed_point(settings, tpl, settings.plant.params.as_array(), x0 + 1e-3)
     mdl = section_model("LCEBalloonJumpCycle-v0", env_kwargs={"decision": "apex"})
     np.testing.assert_allclose(fp.x[0], mdl.x_star, rtol=0, atol=1e-9)
     assert abs(fp.x[0, 0] - 2.505) < 1e-3
@@ -129,7 +129,7 @@ def test_sensor_noise_is_weighted_through_the_beat_and_the_orbit_still_found(cha
     rec = I.record_beats("LCEBalloonJumpCycle-v0", 50000, 3, 30, {**APEX, "obs_noise": 1e-4})
     assert rec.noise == 1e-4
     ids = I.identify(settings, rec, 0.02)
-    nom = settings.params.as_array()
+    nom = settings.plant.params.as_array()
     fp_true = I.fixed_point(settings, tpl, rec.true_params, x0)
     fp_id = I.fixed_point(settings, tpl, nom * (1 + np.array([i.theta for i in ids])), x0)
     assert I.scaled_distance(fp_id.x, fp_true.x, settings).max() < 3e-3
@@ -147,7 +147,7 @@ def test_the_online_identifier_finds_the_orbit_from_a_few_beats():
     try:
         venv.reset(seed=50000)
         plant = plant_of(venv, "test")
-        ident = A.OnlineIdentifier(plant.settings, 0.02, schedule=(2, 4, 6))
+        ident = A.OnlineIdentifier(plant.config, 0.02, schedule=(2, 4, 6))
         ident.reset(3)
         np.testing.assert_array_equal(ident.x[1], ident.nominal.x[0])
         for _ in range(7):
@@ -176,7 +176,7 @@ def test_the_refining_integrator_walks_a_reference_off_by_eps_to_the_plants_orbi
             ctrl.attach(venv)
             ctrl.reset(list(range(n)))
             x_true = ctrl.x_ref.copy()
-            w = I._weights(ctrl.settings)
+            w = I._weights(ctrl.config)
             d = np.random.default_rng(0).standard_normal((n, 4)) * w
             ctrl.x_ref += eps * d / np.linalg.norm(d / w, axis=1, keepdims=True)
             acts = []
@@ -185,7 +185,7 @@ def test_the_refining_integrator_walks_a_reference_off_by_eps_to_the_plants_orbi
                 acts.append(a[:, 0])
                 obs, _, _, _, info = venv.step(a.astype(np.float32))
             out[refine] = (np.abs(np.array(acts[-10:])).mean(0),
-                           I.scaled_distance(ctrl.x_ref, x_true, ctrl.settings), info)
+                           I.scaled_distance(ctrl.x_ref, x_true, ctrl.config), info)
         finally:
             venv.close()
     a0, d0, info0 = out[0.0]

@@ -36,7 +36,7 @@ def test_clone_steps_like_the_env_and_leaves_it_alone():
     plant = venv.core
     before = plant.snapshot()
     sim = plant.clone([2, 0], 2)
-    assert sim.n == 4 and sim.settings is plant.settings
+    assert sim.n == 4 and sim.config is plant.config
     np.testing.assert_array_equal(sim.states(), plant.states([2, 2, 0, 0]))
     a = np.array([0.3, -0.7, 0.3, -0.7], np.float32)
     status = sim.step(a)
@@ -114,7 +114,7 @@ def test_sensed_clone_is_the_planners_view():
     np.testing.assert_array_equal(sim.phi, [0.1, 0.2])
     np.testing.assert_array_equal(sim.states()[:, :4], p.sensor_state()[:, :4])
     assert not np.array_equal(sim.states()[:, :4], p.states()[:, :4])  # noise
-    nominal = p.settings.params.as_array()
+    nominal = p.config.plant.params.as_array()
     np.testing.assert_array_equal(sim.nominal_params, np.tile(nominal, (2, 1)))
     assert not np.array_equal(p.nominal_params, sim.nominal_params)  # the plant differs
 

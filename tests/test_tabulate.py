@@ -31,14 +31,14 @@ def chaos_snapshot():
     for _ in range(15):
         venv.step(np.zeros((6, 1), np.float32))
     core = plant_of(venv, "test")
-    yield core.snapshot(), core.settings
+    yield core.snapshot(), core.config
     venv.close()
 
 
 def test_rows_hold_the_exact_beat_and_jacobians_that_predict_a_perturbed_one(chaos_snapshot):
-    snap, settings = chaos_snapshot
-    rows = table_rows(snap, settings, CANDS, eps=1e-6, rows=4)
-    F, ok = OneBeat(settings, CANDS)(snap)
+    snap, config = chaos_snapshot
+    rows = table_rows(snap, config, CANDS, eps=1e-6, rows=4)
+    F, ok = OneBeat(config, CANDS)(snap)
     assert rows["ok"].all() and rows["J"].shape == (6, 5, 4, 4)
     np.testing.assert_array_equal(rows["F"], F)
     np.testing.assert_array_equal(rows["X"], snap["S"][:, SECTION_IDX])
@@ -47,7 +47,7 @@ def test_rows_hold_the_exact_beat_and_jacobians_that_predict_a_perturbed_one(cha
     d = 1e-4 * rng.standard_normal((6, 4)) * np.array([1.0, 1.0, 0.3, 0.15])
     moved = {k: v.copy() for k, v in snap.items()}
     moved["S"][:, SECTION_IDX] += d
-    Fm, okm = OneBeat(settings, CANDS)(moved)
+    Fm, okm = OneBeat(config, CANDS)(moved)
     lin = F + np.einsum("nckl,nl->nck", rows["J"], d)
     e_lin, e_const = np.abs(lin - Fm).max(-1), np.abs(F - Fm).max(-1)
     good = okm & (e_const > 1e-6)
@@ -56,8 +56,8 @@ def test_rows_hold_the_exact_beat_and_jacobians_that_predict_a_perturbed_one(cha
 
 
 def test_the_table_predicts_from_its_nearest_row_at_the_stored_precision(chaos_snapshot, tmp_path):
-    snap, settings = chaos_snapshot
-    rows = table_rows(snap, settings, CANDS)
+    snap, config = chaos_snapshot
+    rows = table_rows(snap, config, CANDS)
     scale = np.array([2.0, 3.0, 0.3, 0.1])
     t = BeatTable(rows["X"], rows["F"], rows["J"], rows["ok"], scale)
     pred, ok, dist = t.predict(rows["X"])
@@ -266,17 +266,17 @@ def test_apex_rows_hold_the_exact_jump_and_jacobians_that_predict_a_perturbed_on
     for _ in range(15):
         venv.step(np.zeros((6, 1), np.float32))
     core = plant_of(venv, "test")
-    snap, settings = core.snapshot(), core.settings
+    snap, config = core.snapshot(), core.config
     venv.close()
     cols = [0, 2, 3, 4]
-    rows = table_rows(snap, settings, CANDS, eps=1e-6, rows=4)
+    rows = table_rows(snap, config, CANDS, eps=1e-6, rows=4)
     np.testing.assert_array_equal(rows["X"], snap["S"][:, cols])
     assert np.abs(snap["S"][:, 1]).max() < 1e-12  # on the section: ydot = 0
     rng = np.random.default_rng(0)
     d = 1e-4 * rng.standard_normal((6, 4)) * np.array([1.0, 0.3, 0.3, 0.15])
     moved = {k: v.copy() for k, v in snap.items()}
     moved["S"][:, cols] += d
-    Fm, okm = OneBeat(settings, CANDS)(moved)
+    Fm, okm = OneBeat(config, CANDS)(moved)
     lin = rows["F"] + np.einsum("nckl,nl->nck", rows["J"], d)
     e_lin, e_const = np.abs(lin - Fm).max(-1), np.abs(rows["F"] - Fm).max(-1)
     good = okm & rows["ok"] & (e_const > 1e-6)

@@ -45,11 +45,11 @@ __all__ = ["section_template", "SCHEDULE", "OnlineIdentifier", "AdaptiveHold", "
 # ----------------------------------------------------------------------------------------------
 # the adaptive planner: identify, then hold the identified plant's own orbit
 # ----------------------------------------------------------------------------------------------
-def section_template(snap: Snapshot, settings: Any, x: np.ndarray) -> dict[str, np.ndarray]:
+def section_template(snap: Snapshot, config: Any, x: np.ndarray) -> dict[str, np.ndarray]:
     """Rows of ``snap`` set to the section states ``x`` (n, 4) with the modes of those states
     (lit while ``r > R_p``, in contact while ``y <= r``), as the env's kernel sets them at a
     start: a template for :func:`fixed_point` whatever the snapshot's own state was."""
-    cols, zero = section_layout(settings.decision, "identification")
+    cols, zero = section_layout(config.decision, "identification")
     out = {k: np.array(v, copy=True) for k, v in snap.items()}
     out["S"][:, cols] = x
     out["S"][:, zero] = 0.0
@@ -71,15 +71,15 @@ class OnlineIdentifier:
     plant's period-1 orbit at a = 0. ``x`` (n, 4), ``A``, ``B``: the orbit and its Jacobians
     (the nominal ones until an identified orbit is found); ``theta`` (n, 11) the estimate."""
 
-    def __init__(self, settings: Any, jitter: float, schedule: Sequence[int] = SCHEDULE,
+    def __init__(self, config: Any, jitter: float, schedule: Sequence[int] = SCHEDULE,
                  iters: int = 3, noise: float | None = None):
-        self.settings, self.jitter = settings, float(jitter)
+        self.config, self.jitter = config, float(jitter)
         self.schedule = set(int(k) for k in schedule)
         self.iters, self.noise = int(iters), noise
-        self.cols, _ = section_layout(settings.decision, "identification")
-        self.nom = settings.params.as_array()
-        _, tpl, x0 = hold_template(settings.decision)
-        self.nominal = fixed_point(settings, tpl, self.nom, x0)
+        self.cols, _ = section_layout(config.decision, "identification")
+        self.nom = config.plant.params.as_array()
+        _, tpl, x0 = hold_template(config.decision)
+        self.nominal = fixed_point(config, tpl, self.nom, x0)
 
     def reset(self, n: int) -> None:
         self.n = n
@@ -105,15 +105,15 @@ class OnlineIdentifier:
         U = np.concatenate(self.actions)[order]
         Xn = np.concatenate([s["S"][:, self.cols] for s in self.snaps[1:]])[order]
         rec = Record(big, U, Xn, np.repeat(np.arange(n), N), np.tile(self.nom, (n, 1)),
-                     self.settings.obs_noise)
-        ids = identify(self.settings, rec, self.jitter, noise=self.noise, iters=self.iters,
+                     self.config.sensor.obs_noise)
+        ids = identify(self.config, rec, self.jitter, noise=self.noise, iters=self.iters,
                        theta0=self.theta)
         self.theta = np.array([i.theta for i in ids])
-        tpl = section_template(snap, self.settings, self.x)
-        fp = fixed_point(self.settings, tpl, self.nom * (1 + self.theta), self.x)
+        tpl = section_template(snap, self.config, self.x)
+        fp = fixed_point(self.config, tpl, self.nom * (1 + self.theta), self.x)
         # a Newton that failed or ran off to another orbit keeps the last one
         good = (fp.residual < 1e-8) & (scaled_distance(fp.x, self.nominal.x[0],
-                                                       self.settings) < 0.5)
+                                                       self.config) < 0.5)
         self.x[good], self.A[good], self.B[good] = fp.x[good], fp.A[good], fp.B[good]
         self.identified |= good
         self.history.append((N, self.theta.copy()))
@@ -160,11 +160,11 @@ class AdaptiveHold:
 
     def attach(self, venv: Any) -> None:
         self.plant = plant_of(venv, "AdaptiveHold")
-        st = self.plant.settings
+        st = self.plant.config
         if st.decision != "apex" or st.act_dim != 1:
             raise ValueError("AdaptiveHold acts on the apex section with one action: make the "
                              "env with decision='apex', control='intensity'")
-        self.settings, self.cols = st, section_layout(st.decision, "AdaptiveHold")[0]
+        self.config, self.cols = st, section_layout(st.decision, "AdaptiveHold")[0]
         self.ident = OnlineIdentifier(st, self.jitter, self.schedule, self.iters, self.noise)
 
     def reset(self, seeds: Sequence[int]) -> None:
@@ -187,7 +187,7 @@ class AdaptiveHold:
         nearest to the reference in the LQR's cost-to-go, on the identified model."""
         C, H, m = self.cands.size, self.horizon, rows.size
         s = with_params(snap, self.ident.nom * (1 + self.ident.theta[rows]), rows)
-        sim = BalloonBatch(m, self.settings)
+        sim = BalloonBatch(m, self.config)
         sim.restore(s, slice(None))
         for _ in range(H):
             sim = sim.clone(None, C)
@@ -251,9 +251,9 @@ class AdaptiveFVI:
     def attach(self, venv: Any) -> None:
         self.fvi.attach(venv)
         self.plant = self.fvi.core
-        if not self.plant.settings.observe_phi:
+        if not self.plant.config.sensor.observe_phi:
             raise ValueError("AdaptiveFVI needs phi observed (the identification reads it)")
-        self.ident = OnlineIdentifier(self.plant.settings, self.jitter, self.schedule,
+        self.ident = OnlineIdentifier(self.plant.config, self.jitter, self.schedule,
                                       self.iters, self.noise)
         self.cols = self.ident.cols
         from .mlp import torch_layers
@@ -285,7 +285,7 @@ class AdaptiveFVI:
         """``max_a2 r(x_1) + gamma (r(x_2) + gamma V(x_2))`` per first candidate (n, C)."""
         fv = self.fvi
         C, n = fv.cands.size, len(xs)
-        sim = BalloonBatch(n, self.plant.settings)
+        sim = BalloonBatch(n, self.plant.config)
         sim.restore(model, slice(None))
         sim = sim.clone(None, C)
         sim.step(np.tile(fv.cands.astype(np.float64), n)[:, None])
@@ -326,7 +326,7 @@ class AdaptiveFVI:
 # measurements (python -m lce_jump_env.control.identify --report)
 # ----------------------------------------------------------------------------------------------
 def hold_template(decision: str = "apex") -> tuple[Any, dict[str, np.ndarray], np.ndarray]:
-    """``(settings, template, x0)``: the settings of the hold env of ``decision``, a snapshot of
+    """``(config, template, x0)``: the config of the hold env of ``decision``, a snapshot of
     its plant at its first section (the nominal orbit's, exactly) and its section state there
     (the start of Newton)."""
     import gymnasium as gym
@@ -337,7 +337,7 @@ def hold_template(decision: str = "apex") -> tuple[Any, dict[str, np.ndarray], n
         plant = plant_of(env, "hold_template")
         cols, _ = section_layout(decision, "hold_template")
         snap = plant.snapshot()
-        return plant.settings, snap, snap["S"][0, cols].copy()
+        return plant.config, snap, snap["S"][0, cols].copy()
     finally:
         env.close()
 
@@ -350,24 +350,24 @@ def measure_identification(jitter: float, noise: float, beats: Sequence[int], n_
     for each ``n`` of ``beats``; one dict per plant and ``n``: the distance (scaled) of the
     identified plant's and of the nominal model's period-1 fixed point from the true plant's,
     the RMS scaled one-beat residuals, the identified combinations and the error of ``theta``."""
-    settings, tpl, x0 = hold_template()
+    config, tpl, x0 = hold_template()
     kw = {"decision": "apex", "param_jitter": jitter, "obs_noise": noise}
     rec = record_beats(env_id, seed, n_plants, max(beats), kw, explore=explore)
-    nom = settings.params.as_array()
+    nom = config.plant.params.as_array()
     true_th = rec.true_params / nom - 1.0
-    fp_true = fixed_point(settings, tpl, rec.true_params, x0)
-    fp_nom = fixed_point(settings, tpl, nom, x0)
+    fp_true = fixed_point(config, tpl, rec.true_params, x0)
+    fp_nom = fixed_point(config, tpl, nom, x0)
     # a plant that beats (its coating opens: phi > 0 at some apex) shows the light's
     # parameters; one that rests in the dark (some at +-2 %, more at +-5 %) does not
     phi = rec.snap["S"][:, 4]
     beating = np.array([phi[rec.group == g].max() > 1e-3 for g in range(n_plants)])
     out = []
     for n in beats:
-        ids = identify(settings, rec.first(n), jitter, noise=noise)
+        ids = identify(config, rec.first(n), jitter, noise=noise)
         th = np.array([i.theta for i in ids])
-        fp_id = fixed_point(settings, tpl, nom * (1.0 + th), x0)
-        d_id = scaled_distance(fp_id.x, fp_true.x, settings)
-        d_nom = scaled_distance(fp_nom.x, fp_true.x, settings)
+        fp_id = fixed_point(config, tpl, nom * (1.0 + th), x0)
+        d_id = scaled_distance(fp_id.x, fp_true.x, config)
+        d_nom = scaled_distance(fp_nom.x, fp_true.x, config)
         for g, idn in enumerate(ids):
             found = bool(fp_true.residual[g] < 1e-9)
             out.append({"jitter": jitter, "noise": noise, "explore": explore, "beats": n,
@@ -416,8 +416,8 @@ class _OracleHold(AdaptiveHold):
         super().reset(seeds)
         true = self.plant.PB.copy()
         self.ident.theta = true / self.ident.nom - 1.0
-        tpl = section_template(sensed_snapshot(self.plant), self.settings, self.ident.x)
-        fp = fixed_point(self.settings, tpl, true, self.ident.x)
+        tpl = section_template(sensed_snapshot(self.plant), self.config, self.ident.x)
+        fp = fixed_point(self.config, tpl, true, self.ident.x)
         self.ident.x, self.ident.A, self.ident.B = fp.x, fp.A, fp.B
         self._gains()
         self.x_ref = fp.x.copy()
@@ -482,8 +482,8 @@ def capture_ratios(env_id: str = "LCEBalloonJumpHold-v0", jitter: float = 0.02,
     try:
         venv.reset(seed=seed)
         plant = plant_of(venv, "capture_ratios")
-        settings, tpl, x0 = hold_template()
-        fp = fixed_point(settings, tpl, plant.PB.copy(), x0)
+        config, tpl, x0 = hold_template()
+        fp = fixed_point(config, tpl, plant.PB.copy(), x0)
         x = plant.section_state(cols=section_layout("apex")[0])
     finally:
         venv.close()
@@ -503,10 +503,10 @@ def first_order_orbits(jitter: float, seed: int = 50000, n: int = 32) -> np.ndar
     table storing ``J_theta`` at the nominal orbit would place a plant's orbit."""
     import gymnasium as gym
 
-    settings, tpl, x0 = hold_template()
-    nom = settings.params.as_array()
-    fpn = fixed_point(settings, tpl, nom, x0)
-    sens = sensitivities(settings, tpl, np.zeros(1), nom, X=fpn.x)
+    config, tpl, x0 = hold_template()
+    nom = config.plant.params.as_array()
+    fpn = fixed_point(config, tpl, nom, x0)
+    sens = sensitivities(config, tpl, np.zeros(1), nom, X=fpn.x)
     M = np.linalg.solve(np.eye(4) - fpn.A[0], sens.Jtheta[0])
     venv = gym.make_vec("LCEBalloonJumpCycle-v0", num_envs=n,
                         vectorization_mode="vector_entry_point", decision="apex",
@@ -516,8 +516,8 @@ def first_order_orbits(jitter: float, seed: int = 50000, n: int = 32) -> np.ndar
         true = plant_of(venv, "first_order_orbits").PB.copy()
     finally:
         venv.close()
-    fp = fixed_point(settings, tpl, true, x0)
-    d = scaled_distance(fpn.x[0] + (true / nom - 1) @ M.T, fp.x, settings)
+    fp = fixed_point(config, tpl, true, x0)
+    d = scaled_distance(fpn.x[0] + (true / nom - 1) @ M.T, fp.x, config)
     return np.where(fp.residual < 1e-9, d, np.nan)
 
 
@@ -526,15 +526,15 @@ def first_order_beats(jitter: float, seed: int = 50000, n: int = 16, beats: int 
     """The scaled one-beat errors of the nominal model and of its first-order correction
     ``f + J_theta theta`` (the true ``theta``, ``J_theta`` at the nominal parameters) on the
     chaos of ``n`` plants: how far a table storing ``J_theta`` carries a plant's beat."""
-    settings, _, _ = hold_template()
-    nom = settings.params.as_array()
+    config, _, _ = hold_template()
+    nom = config.plant.params.as_array()
     rec = record_beats("LCEBalloonJumpCycle-v0", seed, n, beats,
                        {"decision": "apex", "param_jitter": jitter})
-    sens = sensitivities(settings, rec.snap, rec.actions, nom)
+    sens = sensitivities(config, rec.snap, rec.actions, nom)
     lin = sens.predict(dtheta=(rec.true_params / nom - 1.0)[rec.group])
     ok = sens.ok
-    return (scaled_distance(sens.f, rec.X_next, settings)[ok],
-            scaled_distance(lin, rec.X_next, settings)[ok])
+    return (scaled_distance(sens.f, rec.X_next, config)[ok],
+            scaled_distance(lin, rec.X_next, config)[ok])
 
 
 def main(argv: Sequence[str] | None = None) -> None:

@@ -80,7 +80,7 @@ _APEX_SCALE = float(OBS_SCALE[_OBS_APEX])
 _APEX_MODEL_VAR = np.array([3e-4, 10.0, 10.0, 2e-6]) ** 2
 
 
-def table_rows(snap: dict[str, np.ndarray], settings: Any, cands: np.ndarray, eps: float = 1e-5,
+def table_rows(snap: dict[str, np.ndarray], config: Any, cands: np.ndarray, eps: float = 1e-5,
                rows: int = 256) -> dict[str, np.ndarray]:
     """The table rows of the states of a :meth:`~lce_jump_env.plant.BalloonBatch.snapshot` on
     the section of the env's decision (maxima of ``r``, or apexes): ``X`` (n, 4), the successors
@@ -89,7 +89,7 @@ def table_rows(snap: dict[str, np.ndarray], settings: Any, cands: np.ndarray, ep
     numerical failure."""
     from .lookahead import OneBeat
 
-    beat = OneBeat(settings, np.asarray(cands, np.float32), rows=rows)
+    beat = OneBeat(config, np.asarray(cands, np.float32), rows=rows)
     X = snap["S"][:, beat.cols].copy()
     F0, ok = beat(snap)
     J = np.empty(F0.shape + (4,))

@@ -315,9 +315,9 @@ def model_env(model: dict[str, Any], mj: Path, d: Path,
                                    f"{rec['env_id']!r:.80}: the folder was edited after "
                                    f"training; use the folder as it was trained")
     decision = model.get("decision")
-    if decision is not None and decision != settings.decision:
+    if decision is not None and decision != settings.decision.mode:
         raise ModelFolderError(f"{mj}: decision {decision!r}, but {env_id} with {kw} decides "
-                               f"{settings.decision!r}")
+                               f"{settings.decision.mode!r}")
     return env_id, dict(kw), settings
 
 
@@ -331,10 +331,10 @@ def section_columns_of(model: dict[str, Any], mj: Path, settings: Any) -> list[i
             isinstance(c, int) and not isinstance(c, bool) and 0 <= c < 5 for c in cols)):
         raise ModelFolderError(f"{mj}: section_columns must be 4 state columns in 0..4, got "
                                f"{str(cols)[:80]}")
-    want = SECTION_COLUMNS.get(settings.decision)
+    want = SECTION_COLUMNS.get(settings.decision.mode)
     if want is not None and tuple(cols) != tuple(want[0]):
         raise ModelFolderError(f"{mj}: section_columns {cols}, but its env decides at "
-                               f"decision={settings.decision!r}, whose section columns are "
+                               f"decision={settings.decision.mode!r}, whose section columns are "
                                f"{list(want[0])}")
     return [int(c) for c in cols]
 

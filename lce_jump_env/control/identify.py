@@ -47,16 +47,16 @@ N_PARAMS = len(PARAM_NAMES)
 Snapshot = Mapping[str, np.ndarray]
 
 
-def _weights(settings: Any) -> np.ndarray:
-    """The deviation scales of the section state of ``settings``' decision mode."""
-    cols, _ = section_layout(settings.decision, "identification")
+def _weights(config: Any) -> np.ndarray:
+    """The deviation scales of the section state of ``config``' decision mode."""
+    cols, _ = section_layout(config.decision, "identification")
     return DEVIATION_WEIGHTS[cols]
 
 
-def scaled_distance(x: np.ndarray, y: np.ndarray, settings: Any) -> np.ndarray:
+def scaled_distance(x: np.ndarray, y: np.ndarray, config: Any) -> np.ndarray:
     """The Euclidean distance of section states ``x`` and ``y`` (..., 4) in the deviation
     scales of the section (:data:`~lce_jump_env.control.section.DEVIATION_WEIGHTS`)."""
-    return np.linalg.norm((np.asarray(x) - np.asarray(y)) / _weights(settings), axis=-1)
+    return np.linalg.norm((np.asarray(x) - np.asarray(y)) / _weights(config), axis=-1)
 
 
 def with_params(snap: Snapshot, params: np.ndarray, rows: np.ndarray | None = None
@@ -71,15 +71,15 @@ def with_params(snap: Snapshot, params: np.ndarray, rows: np.ndarray | None = No
     return out
 
 
-def beat(settings: Any, snap: Snapshot, actions: np.ndarray, params: np.ndarray | None = None,
+def beat(config: Any, snap: Snapshot, actions: np.ndarray, params: np.ndarray | None = None,
          X: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """One beat of the section map from every row of a snapshot (one
     :meth:`~lce_jump_env.plant.BalloonBatch.step` of a batch of its rows).
 
     Parameters
     ----------
-    settings : EnvSettings
-        The env's settings (``plant.settings``): the decision mode fixes the section.
+    config : lce_jump_env.plant.PlantConfig
+        The plant's configuration (``plant.config``): the decision mode fixes the section.
     snap : mapping
         A :meth:`~lce_jump_env.plant.BalloonBatch.snapshot` of ``n`` rows on the section.
     actions : array (n,)
@@ -95,13 +95,13 @@ def beat(settings: Any, snap: Snapshot, actions: np.ndarray, params: np.ndarray 
     (X', ok): the section states at the next decision (n, 4) and whether each row was
     simulated without a numerical failure.
     """
-    cols, zero = section_layout(settings.decision, "identification")
+    cols, zero = section_layout(config.decision, "identification")
     s = with_params(snap, snap["P"] if params is None else params)
     if X is not None:
         s["S"][:, cols] = np.asarray(X, np.float64)
         s["S"][:, zero] = 0.0
     n = len(s["S"])
-    sim = BalloonBatch(n, settings)
+    sim = BalloonBatch(n, config)
     sim.restore(s, slice(None))
     sim.step(np.asarray(actions, np.float64).reshape(n, -1))
     ok = sim.ok.copy()
@@ -135,7 +135,7 @@ class Sensitivities:
         return out
 
 
-def sensitivities(settings: Any, snap: Snapshot, actions: np.ndarray, nominal: np.ndarray,
+def sensitivities(config: Any, snap: Snapshot, actions: np.ndarray, nominal: np.ndarray,
                   theta: np.ndarray | None = None, X: np.ndarray | None = None, *,
                   eps_x: float = 1e-6, eps_a: float = 1e-4, eps_theta: float = 1e-4,
                   jx: bool = True, ja: bool = True) -> Sensitivities:
@@ -148,7 +148,7 @@ def sensitivities(settings: Any, snap: Snapshot, actions: np.ndarray, nominal: n
     """
     S0 = np.asarray(snap["S"])
     n = len(S0)
-    cols, _ = section_layout(settings.decision, "identification")
+    cols, _ = section_layout(config.decision, "identification")
     X0 = S0[:, cols].copy() if X is None else np.asarray(X, np.float64).reshape(n, 4)
     th0 = np.broadcast_to(np.zeros(N_PARAMS) if theta is None else np.asarray(theta, float),
                           (n, N_PARAMS))
@@ -174,7 +174,7 @@ def sensitivities(settings: Any, snap: Snapshot, actions: np.ndarray, nominal: n
     rows = np.tile(np.arange(n), P)
     big = {key: np.asarray(v)[rows] for key, v in snap.items()}
     params = np.tile(nom, (P, 1)) * (1.0 + Ts.reshape(-1, N_PARAMS))
-    F, ok = beat(settings, big, As.reshape(-1), params, Xs.reshape(-1, 4))
+    F, ok = beat(config, big, As.reshape(-1), params, Xs.reshape(-1, 4))
     F, ok = F.reshape(P, n, 4), ok.reshape(P, n).all(0)
     Jx, Ja, Jt = np.zeros((n, 4, 4)), np.zeros((n, 4)), np.zeros((n, 4, N_PARAMS))
     for k in range(1, P, 2):
@@ -221,8 +221,8 @@ def sensed_snapshot(plant: BalloonBatch) -> dict[str, np.ndarray]:
     parameters; at an apex the height is the apex just recorded (exact: the sensor's noise is
     on the state, not on the apex record) and ``ydot = 0``."""
     snap = plant.snapshot(sensed=True)
-    cols, zero = section_layout(plant.settings.decision, "identification")
-    if plant.settings.decision == "apex":
+    cols, zero = section_layout(plant.config.decision, "identification")
+    if plant.config.decision == "apex":
         snap["S"][:, 0] = plant.recent_apexes(1)[:, 0]
     snap["S"][:, zero] = 0.0
     return snap
@@ -240,7 +240,7 @@ def record_beats(env_id: str, seed: int, n_plants: int, n_beats: int,
     try:
         venv.reset(seed=seed)
         plant = plant_of(venv, "record_beats")
-        cols, _ = section_layout(plant.settings.decision, "record_beats")
+        cols, _ = section_layout(plant.config.decision, "record_beats")
         rng = np.random.default_rng([action_seed, 7])
         true = plant.PB.copy()
         snaps, acts = [], []
@@ -257,7 +257,7 @@ def record_beats(env_id: str, seed: int, n_plants: int, n_beats: int,
                 for key in snaps[0]}
         Xn = np.stack([snaps[kk + 1]["S"][gg, cols] for gg, kk in zip(g, k)])
         A = np.array([acts[kk][gg] for gg, kk in zip(g, k)])
-        return Record(snap, A, Xn, g, true, float(plant.settings.obs_noise))
+        return Record(snap, A, Xn, g, true, float(plant.config.sensor.obs_noise))
     finally:
         venv.close()
 
@@ -290,7 +290,7 @@ class Identification:
         return int((self.singular_values > 1.0).sum())
 
 
-def identify(settings: Any, record: Record, jitter: float, *, noise: float | None = None,
+def identify(config: Any, record: Record, jitter: float, *, noise: float | None = None,
              model_std: float = 1e-6, iters: int = 6, outlier: float = 8.0,
              nominal: np.ndarray | None = None, theta0: np.ndarray | None = None
              ) -> list[Identification]:
@@ -309,13 +309,13 @@ def identify(settings: Any, record: Record, jitter: float, *, noise: float | Non
     from scipy.optimize import lsq_linear
 
     noise = record.noise if noise is None else float(noise)
-    w = _weights(settings)
-    cols, _ = section_layout(settings.decision, "identification")
-    nom = settings.params.as_array() if nominal is None else np.asarray(nominal, float)
+    w = _weights(config)
+    cols, _ = section_layout(config.decision, "identification")
+    nom = config.plant.params.as_array() if nominal is None else np.asarray(nominal, float)
     snap, U, Y, grp = record.snap, record.actions, record.X_next, record.group
     G = int(grp.max()) + 1
     R = np.diag(((noise * OBS_SCALE[cols]) / w) ** 2)  # the sensor's variance, scaled units
-    if settings.decision == "apex":
+    if config.decision == "apex":
         R[0, 0] = 0.0  # the height is the apex record
     prior_sd = jitter / np.sqrt(3.0)
     theta = np.zeros((G, N_PARAMS)) if theta0 is None else np.array(theta0, float).reshape(G, -1)
@@ -324,7 +324,7 @@ def identify(settings: Any, record: Record, jitter: float, *, noise: float | Non
     out_rms0 = np.zeros(G)
     it_done = 0
     for it in range(iters):
-        sens = sensitivities(settings, snap, U, nom, theta[grp], jx=(noise > 0 and it == 0),
+        sens = sensitivities(config, snap, U, nom, theta[grp], jx=(noise > 0 and it == 0),
                              ja=False)
         r = (Y - sens.f) / w  # scaled residuals
         Jt = sens.Jtheta / w[:, None]
@@ -359,7 +359,7 @@ def identify(settings: Any, record: Record, jitter: float, *, noise: float | Non
         if step < 1e-7:
             break
     # the final residuals and the posterior at the estimate
-    sens = sensitivities(settings, snap, U, nom, theta[grp], jx=False, ja=False)
+    sens = sensitivities(config, snap, U, nom, theta[grp], jx=False, ja=False)
     r = (Y - sens.f) / w
     rw = np.einsum("nij,nj->ni", L, r)
     Jw = np.einsum("nij,njk->nik", L, sens.Jtheta / w[:, None])
@@ -398,7 +398,7 @@ class FixedPoint:
                          for A, B in zip(self.A, self.B)])
 
 
-def fixed_point(settings: Any, template: Snapshot, params: np.ndarray, x0: np.ndarray,
+def fixed_point(config: Any, template: Snapshot, params: np.ndarray, x0: np.ndarray,
                 action: float = 0.0, eps: float = 1e-7, iters: int = 25,
                 tol: float = 1e-11) -> FixedPoint:
     """Newton on the section map ``x' = F(x, action)`` of each of ``G`` parameter sets
@@ -415,7 +415,7 @@ def fixed_point(settings: Any, template: Snapshot, params: np.ndarray, x0: np.nd
     done = np.zeros(G, bool)
     A = np.zeros((G, 4, 4))
     for _ in range(iters):
-        s = _jac_x(settings, tpl, U, params, x, eps)
+        s = _jac_x(config, tpl, U, params, x, eps)
         d = s.f - x
         res = np.where(s.ok, np.abs(d).max(1), np.inf)
         A = s.Jx
@@ -424,11 +424,11 @@ def fixed_point(settings: Any, template: Snapshot, params: np.ndarray, x0: np.nd
             break
         step = np.linalg.solve(A - np.eye(4), d[:, :, None])[:, :, 0]
         x = np.where(done[:, None] | ~s.ok[:, None], x, x - step)
-    B = _jac_a(settings, tpl, U, params, x)
+    B = _jac_a(config, tpl, U, params, x)
     return FixedPoint(x=x, A=A, B=B, residual=res, action=float(action))
 
 
-def _jac_x(settings: Any, snap: Snapshot, U: np.ndarray, params: np.ndarray, X: np.ndarray,
+def _jac_x(config: Any, snap: Snapshot, U: np.ndarray, params: np.ndarray, X: np.ndarray,
            eps: float) -> Sensitivities:
     """``f`` and ``J_x`` only (central differences of step ``eps``), in one batched step."""
     n = len(X)
@@ -438,18 +438,18 @@ def _jac_x(settings: Any, snap: Snapshot, U: np.ndarray, params: np.ndarray, X: 
         Xs[2 + 2 * j, :, j] -= eps
     rows = np.tile(np.arange(n), 9)
     big = {k: np.asarray(v)[rows] for k, v in snap.items()}
-    F, ok = beat(settings, big, np.tile(U, 9), np.tile(params, (9, 1)), Xs.reshape(-1, 4))
+    F, ok = beat(config, big, np.tile(U, 9), np.tile(params, (9, 1)), Xs.reshape(-1, 4))
     F, ok = F.reshape(9, n, 4), ok.reshape(9, n).all(0)
     Jx = np.stack([(F[1 + 2 * j] - F[2 + 2 * j]) / (2 * eps) for j in range(4)], axis=-1)
     return Sensitivities(f=F[0], Jx=Jx, Ja=np.zeros((n, 4)), Jtheta=np.zeros((n, 4, 0)), ok=ok)
 
 
-def _jac_a(settings: Any, snap: Snapshot, U: np.ndarray, params: np.ndarray, X: np.ndarray,
+def _jac_a(config: Any, snap: Snapshot, U: np.ndarray, params: np.ndarray, X: np.ndarray,
            eps: float = 1e-4) -> np.ndarray:
     """``J_a`` (n, 4) by central differences of step ``eps``, in one batched step."""
     n = len(X)
     rows = np.tile(np.arange(n), 2)
     big = {k: np.asarray(v)[rows] for k, v in snap.items()}
-    F, _ = beat(settings, big, np.concatenate([U + eps, U - eps]), np.tile(params, (2, 1)),
+    F, _ = beat(config, big, np.concatenate([U + eps, U - eps]), np.tile(params, (2, 1)),
                 np.tile(X, (2, 1)))
     return (F[:n] - F[n:]) / (2 * eps)

@@ -124,12 +124,12 @@ class OneBeat:
     """Next section states ``F(x, a)`` of many env snapshots for each candidate action, on
     copies of the env's batch (float32 actions, as the env receives them)."""
 
-    def __init__(self, settings: Any, cands: np.ndarray, rows: int = 256):
+    def __init__(self, config: Any, cands: np.ndarray, rows: int = 256):
         self.cands = np.asarray(cands, np.float32)
         #: the state columns of the section of the env's decision mode
-        self.cols = section_layout(settings.decision, "the one-beat model")[0]
+        self.cols = section_layout(config.decision, "the one-beat model")[0]
         self.per = max(1, rows)
-        self.sim = BalloonBatch(self.per * self.cands.size, settings, parallel=True)
+        self.sim = BalloonBatch(self.per * self.cands.size, config, parallel=True)
 
     def __call__(self, snap: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """``(x', ok)``, (n, C, 4) and (n, C), of the ``n`` rows of a
@@ -171,14 +171,14 @@ def predict_value(net: Any, rew: OrbitReward, X: np.ndarray) -> np.ndarray:
 def check_section_env(plant: BalloonBatch, env_id: str) -> list[int]:
     """Raise a ``ValueError`` unless ``plant`` decides once per section (per cycle or per apex)
     on one action; its section's state columns otherwise."""
-    if plant.settings.decision not in ("cycle", "apex"):
+    if plant.config.decision not in ("cycle", "apex"):
         raise ValueError(f"{env_id}: fitted value iteration needs decision='cycle' (one decision "
                          "per maximum of r, e.g. LCEBalloonJumpCycle-v0) or decision='apex' "
                          "(one per apex of a jump)")
-    if plant.settings.act_dim != 1:
+    if plant.config.act_dim != 1:
         raise ValueError(f"{env_id}: one action dimension needed, this env has "
-                         f"{plant.settings.act_dim}")
-    return section_layout(plant.settings.decision)[0]
+                         f"{plant.config.act_dim}")
+    return section_layout(plant.config.decision)[0]
 
 
 def sensed_section(plant: BalloonBatch, S: np.ndarray) -> np.ndarray:
@@ -187,7 +187,7 @@ def sensed_section(plant: BalloonBatch, S: np.ndarray) -> np.ndarray:
     (:meth:`~lce_jump_env.plant.BalloonBatch.sensed_apexes`), and ``ydot = 0`` (the section); at
     a maximum of ``r`` as sensed (and without sensor noise: the state, to the last bit).
     Modifies ``S`` in place and returns it."""
-    if plant.settings.decision == "apex" and plant.settings.obs_noise > 0:
+    if plant.config.decision == "apex" and plant.config.sensor.obs_noise > 0:
         S[:, 0] = plant.sensed_apexes()
         S[:, 1] = 0.0
     return S
@@ -217,10 +217,10 @@ def check_model(model: dict[str, Any], mj: Path, d: Path) -> tuple[str, dict[str
     )
 
     env_id, env_kwargs, settings = model_env(model, mj, d, "LCEBalloonJumpCycle-v0")
-    if settings.decision not in ("cycle", "apex"):
+    if settings.decision.mode not in ("cycle", "apex"):
         raise ModelFolderError(f"{mj}: {env_id} with {env_kwargs} decides at "
-                               f"{settings.decision!r}; an fvi model needs decision='cycle' or "
-                               f"'apex'")
+                               f"{settings.decision.mode!r}; an fvi model needs "
+                               f"decision='cycle' or 'apex'")
     section_columns_of(model, mj, settings)
     for key in ("x_star", "P", "rho", "gamma", "n_candidates", "hidden"):
         if key not in model:
@@ -332,10 +332,10 @@ class FVIController:
         cols = check_section_env(self.core, self.model.get("env_id", "env"))
         if cols != self.cols:
             raise ValueError(f"this fvi model acts on the section columns {self.cols}, the env "
-                             f"(decision={self.core.settings.decision!r}) on {cols}: make the "
+                             f"(decision={self.core.config.decision!r}) on {cols}: make the "
                              f"env with the model's env_kwargs")
-        self.beat = OneBeat(self.core.settings, self.cands, rows=self.core.n)
-        self.phi_hat = None if self.core.settings.observe_phi else np.full(self.core.n, 0.15)
+        self.beat = OneBeat(self.core.config, self.cands, rows=self.core.n)
+        self.phi_hat = None if self.core.config.sensor.observe_phi else np.full(self.core.n, 0.15)
 
     def reset(self, seeds: Sequence[int]) -> None:
         if getattr(self, "phi_hat", None) is not None:

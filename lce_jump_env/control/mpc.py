@@ -107,7 +107,7 @@ class PhiObserver:
 
     def __init__(self, core: BalloonBatch):
         self.core = core
-        self.sim = BalloonBatch(core.n, core.settings, parallel=False)
+        self.sim = BalloonBatch(core.n, core.config, parallel=False)
         self.reset()
 
     def reset(self) -> None:
@@ -143,13 +143,13 @@ class MPCController:
     def attach(self, venv: Any) -> None:
         """Plan for the envs of ``venv`` (an ``LCEBalloonJumpVectorEnv``)."""
         core = plant_of(venv, "MPCController")
-        if core.settings.act_dim != 1:
+        if core.config.act_dim != 1:
             raise ValueError("MPCController plans one action dimension; this env has "
-                             f"{core.settings.act_dim}")
+                             f"{core.config.act_dim}")
         self.core = core
         n, c = core.n, self.cfg.n_candidates
-        self.sim = BalloonBatch(n * c, core.settings, parallel=True)
-        self.phi_obs = None if core.settings.observe_phi else PhiObserver(core)
+        self.sim = BalloonBatch(n * c, core.config, parallel=True)
+        self.phi_obs = None if core.config.sensor.observe_phi else PhiObserver(core)
 
     def reset(self, seeds: Sequence[int]) -> None:
         if self.phi_obs is not None:

@@ -54,7 +54,8 @@ MODELS = Path(__file__).resolve().parent.parent / "models"
 CONDITION_OPTIONS = frozenset({"init_noise", "warmup", "start_state", "start_noise", "obs_noise",
                                "observe_phi", "event_jitter", "param_jitter", "drift", "rtol",
                                "atol", "render_mode", "render_width", "render_height"})
-#: the settings (:class:`lce_jump_env.envs.core.EnvSettings`) that define the problem
+#: the options that define the problem (flat names, read from the records of an
+#: :class:`lce_jump_env.envs.core.EnvSettings` by its ``option``)
 _PROBLEM = ("task", "control", "decision", "control_dt", "params", "param_ranges",
             "intensity_band", "radius_band", "n_obs_apexes", "max_cycle_time", "action_levels")
 
@@ -251,12 +252,12 @@ class SB3Policy(Policy):
             self.transform = wrapper_transform(block.get("vec_env_wrapper"))
         except (TypeError, ValueError) as e:
             raise ModelFolderError(f"{where}: vec_env_wrapper: {e}") from None
-        n_in = settings.obs_dim
+        n_in = settings.decision.obs_dim
         if self.transform is not None:
             n_in = self.transform(np.zeros((1, n_in), np.float32)).shape[1]
         check_layers(self.layers, f"{zp}")
         have = (self.layers[0][0].shape[1], self.layers[-1][0].shape[0])
-        want = (n_in, levels if levels else settings.act_dim)
+        want = (n_in, levels if levels else settings.actuator.act_dim)
         if have != want:
             raise ModelFolderError(f"{zp}: the network takes {have[0]} inputs and gives "
                                    f"{have[1]} outputs, but {env_id} {env_kwargs or ''} observes "
@@ -599,8 +600,8 @@ def check_env(policy: Policy, env: Any) -> None:
     kw = {**(gym.spec(policy.env_id).kwargs or {}), **policy.env_kwargs}
     want = EnvSettings.from_kwargs(**{k: v for k, v in kw.items()
                                       if not k.startswith("render")})
-    diff = [f"{k}: made for {getattr(want, k)!r}, this env has {getattr(have, k)!r}"
-            for k in _PROBLEM if getattr(want, k) != getattr(have, k)]
+    diff = [f"{k}: made for {want.option(k)!r}, this env has {have.option(k)!r}"
+            for k in _PROBLEM if want.option(k) != have.option(k)]
     if diff:
         kws = f" with {policy.env_kwargs}" if policy.env_kwargs else ""
         raise ValueError(f"{label} was made for gym.make({policy.env_id!r}{kws}), and this "

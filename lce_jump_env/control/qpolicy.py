@@ -48,19 +48,19 @@ def obs_features(obs: np.ndarray, cols: Sequence[int] = SECTION_IDX) -> np.ndarr
     return o[:, list(cols)]
 
 
-def beat_transitions(snap: dict[str, np.ndarray], settings: Any, levels: np.ndarray,
+def beat_transitions(snap: dict[str, np.ndarray], config: Any, levels: np.ndarray,
                      rows: int = 512) -> dict[str, np.ndarray]:
     """Every level's beat (one decision of the env: to the next maximum of ``r``, or to the next
     apex with ``decision='apex'``) from each row of a
     :meth:`~lce_jump_env.plant.BalloonBatch.snapshot`: ``Xn`` (n, L, 4) the next section state
-    (the columns of ``settings.decision``), ``ok`` (n, L) no numerical failure, ``reward``
+    (the columns of ``config.decision``), ``ok`` (n, L) no numerical failure, ``reward``
     (n, L) the env's reward of the step, ``n_apex`` (n, L) the apexes reached in the beat and
     ``sum_apex`` (n, L) the sum of their heights."""
-    cols = section_columns(settings.decision, "beat_transitions")
+    cols = section_columns(config.decision, "beat_transitions")
     levels = np.asarray(levels, np.float32)
     L, n = levels.size, len(snap["S"])
     per = max(1, min(rows, n))
-    sim = BalloonBatch(per * L, settings, parallel=True)
+    sim = BalloonBatch(per * L, config, parallel=True)
     out = {"Xn": np.empty((n, L, 4)), "ok": np.empty((n, L), bool),
            "reward": np.empty((n, L)), "n_apex": np.empty((n, L), np.int64), "sum_apex": np.empty((n, L))}
     for i0 in range(0, n, per):

@@ -93,7 +93,7 @@ def section_model(env_id: str = "LCEBalloonJumpCycle-v0", x0=None, q: float = 1.
     venv = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point",
                         **(env_kwargs or {}))
     src = plant_of(venv, "section_model")
-    decision = src.settings.decision
+    decision = src.config.decision
     if decision not in SECTION_COLUMNS:
         venv.close()
         raise ValueError(f"{env_id}: the section model needs decision='cycle' (one decision per "
@@ -166,7 +166,7 @@ def periodic_orbit(env_id: str = "LCEBalloonJumpCycle-v0", period: int = 2, acti
                         **(env_kwargs or {}))
     src = plant_of(venv, "periodic_orbit")
     try:
-        if src.settings.decision != "cycle":
+        if src.config.decision != "cycle":
             raise ValueError(f"{env_id}: periodic_orbit needs decision='cycle'")
         venv.reset(seed=seed)
         if x0 is None:

@@ -73,12 +73,12 @@ class TreeSearchController:
 
     def attach(self, venv: Any) -> None:
         core = plant_of(venv, "TreeSearchController")
-        if core.settings.act_dim != 1:
+        if core.config.act_dim != 1:
             raise ValueError("TreeSearchController plans one action dimension; this env has "
-                             f"{core.settings.act_dim}")
+                             f"{core.config.act_dim}")
         self.core = core
-        self.sim = BalloonBatch(core.n * len(self.seqs), core.settings, parallel=True)
-        self.phi_obs = None if core.settings.observe_phi else PhiObserver(core)
+        self.sim = BalloonBatch(core.n * len(self.seqs), core.config, parallel=True)
+        self.phi_obs = None if core.config.sensor.observe_phi else PhiObserver(core)
 
     def reset(self, seeds: Sequence[int]) -> None:
         if self.phi_obs is not None:

@@ -41,8 +41,8 @@ class VecBatch:
                 raise ValueError(f"params: got {len(params)} parameter sets for {n} envs")
             self.nominal = [self._check_nominal(self._as_nominal(p)) for p in params]
         else:
-            self.nominal = [self.settings.params] * n
-        self.core = BalloonBatch(n, self.settings, parallel)
+            self.nominal = [self.settings.plant.params] * n
+        self.core = BalloonBatch(n, self.settings.plant_config, parallel)
         for i, p in enumerate(self.nominal):
             self.core.PB[i] = self.core.P[i] = p.as_array()
         self.episode_k01 = bool(episode_k01)
@@ -58,11 +58,11 @@ class VecBatch:
         if isinstance(p, BalloonParams):
             return p
         if isinstance(p, Mapping) or p is None:
-            return self.settings.params.replace(**dict(p or {}))
+            return self.settings.plant.params.replace(**dict(p or {}))
         raise TypeError(f"a parameter set must be a BalloonParams or a mapping, got {p!r}")
 
     def _check_nominal(self, p: BalloonParams) -> BalloonParams:
-        return self.settings.check_nominal(p)
+        return self.settings.actuator.check_nominal(p)
 
     def set_params(self, params: Any, indices: Iterable[int] | None = None) -> None:
         """Set the nominal parameters of some envs from their next reset on."""
@@ -102,7 +102,7 @@ class VecBatch:
         """Check ``actions`` (:meth:`check_actions`) and put them into the core's ``A``."""
         A = self.core.A
         if (type(actions) is np.ndarray and actions.shape == A.shape
-                and actions.dtype.char in "fd" and not self.settings.action_levels):
+                and actions.dtype.char in "fd" and not self.settings.actuator.action_levels):
             # the common case in one kernel call: copy (to float64) and check finiteness
             if K.copy_actions(actions, A):
                 return
@@ -112,10 +112,10 @@ class VecBatch:
     def action_shape(self) -> tuple[int, ...]:
         """The declared shape of a batch of actions: ``(num_envs, act_dim)``, or ``(num_envs,)``
         for a ``Discrete`` action (``action_levels`` with one control)."""
-        st = self.settings
-        if st.action_levels and st.act_dim == 1:
+        act = self.settings.actuator
+        if act.action_levels and act.act_dim == 1:
             return (self.num_envs,)
-        return (self.num_envs, st.act_dim)
+        return (self.num_envs, act.act_dim)
 
     def check_actions(self, actions: Any) -> np.ndarray:
         """The checked actions as the core's ``(num_envs, act_dim)`` rows: of the declared
@@ -124,13 +124,13 @@ class VecBatch:
         shape = self.action_shape
         if a.shape != shape:
             raise ValueError(f"actions must have shape {shape} ({self.num_envs} envs x "
-                             f"{self.settings.act_dim} controls{', one level each' if len(shape) == 1 else ''}), "
+                             f"{self.settings.actuator.act_dim} controls{', one level each' if len(shape) == 1 else ''}), "
                              f"got {a.shape}; build them with the env's action_space")
-        a = a.reshape(self.num_envs, self.settings.act_dim)
+        a = a.reshape(self.num_envs, self.settings.actuator.act_dim)
         if not np.isfinite(a).all():
             bad = np.flatnonzero(~np.isfinite(a).all(axis=1)).tolist()
             raise ValueError(f"actions must be finite; envs {bad} got NaN or inf")
-        return self.settings.action_values(a, "actions")
+        return self.settings.actuator.action_values(a, "actions")
 
     def run(self, reset_idx: Sequence[int]) -> None:
         self.core.run()

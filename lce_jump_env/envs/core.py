@@ -1,6 +1,27 @@
-"""The env core: :class:`EnvSettings` validates the constructor kwargs of the envs once and
-turns them into the arrays the step kernel reads (shared by the single env of :mod:`.env`, the
-vector envs of :mod:`.vector` and the SB3 adapter of :mod:`.sb3`), and the env's constants.
+"""The env core: the settings of the envs as small records by concern, and the env's constants.
+
+:meth:`EnvSettings.from_kwargs` is the one facade from the flat constructor kwargs of the envs
+(``gymnasium.make``'s) to the records: it validates every option once and puts it into exactly
+one record field (:data:`OPTIONS`, flat name -> (record, field)):
+
+- ``task`` (:class:`~.tasks.Task`): ``task`` and ``task_kwargs`` make the one record;
+- ``actuator`` (:class:`ActuatorSettings`): ``control``, ``intensity_band``, ``radius_band``,
+  ``action_levels``;
+- ``decision`` (:class:`DecisionSettings`): ``decision`` (as ``mode``), ``control_dt``,
+  ``max_cycle_time``, ``n_obs_apexes``;
+- ``start`` (:class:`StartSettings`): ``init_noise``, ``warmup``, ``start_state`` (as
+  ``state``), ``start_noise`` (as ``noise``);
+- ``sensor`` (:class:`~lce_jump_env.plant.SensorSettings`): ``obs_noise``, ``observe_phi``,
+  ``event_jitter``;
+- ``plant`` (:class:`~lce_jump_env.plant.PlantSettings`): ``params``, ``param_ranges``,
+  ``param_jitter``, ``drift``;
+- ``solver`` (:class:`~lce_jump_env.plant.SolverSettings`): ``rtol``, ``atol``.
+
+The plant's records (sensor, plant, solver) are defined beside the plant
+(:mod:`lce_jump_env.plant`); :func:`plant_config` builds the plant's one configuration record
+(:class:`~lce_jump_env.plant.PlantConfig`, ``settings.plant_config``) from the records, and the
+plant reads nothing else. Shared by the single env of :mod:`.env`, the vector envs of
+:mod:`.vector` and the SB3 adapter of :mod:`.sb3`.
 """
 
 from __future__ import annotations
@@ -14,18 +35,17 @@ from gymnasium import spaces
 
 from .. import physics as K
 from ..params import DEFAULT_STATE0, PARAM_NAMES, BalloonParams, as_options, as_state, check_number
-from ..plant import HIST_LEN, OBS_CLIP, PERIOD_MAX
+from ..plant import (ENV_ATOL, ENV_RTOL, HIST_LEN, OBS_CLIP, PERIOD_MAX, PlantConfig,
+                     PlantSettings, SensorSettings, SolverSettings)
 from .tasks import Task, make_task
 
-__all__ = ["EnvSettings", "Episode", "plant_beats", "check_warmup", "CONTROLS", "DECISIONS", "ENV_RTOL", "ENV_ATOL", "START_NOISE_SCALE"]
+__all__ = ["EnvSettings", "ActuatorSettings", "DecisionSettings", "StartSettings", "OPTIONS",
+           "plant_config", "Episode", "plant_beats", "check_warmup", "CONTROLS", "DECISIONS",
+           "ENV_RTOL", "ENV_ATOL", "START_NOISE_SCALE"]
 
 CONTROLS = {"intensity": K.CTRL_INTENSITY, "painting_radius": K.CTRL_RADIUS, "both": K.CTRL_BOTH}
 DECISIONS = {"fixed": K.DEC_FIXED, "cycle": K.DEC_CYCLE, "apex": K.DEC_APEX}
 
-#: Event-integrator tolerance of the env. Looser than simulate()'s 1e-10 (twice as fast);
-#: trajectories are deterministic at any tolerance, and the attractor statistics do not change.
-ENV_RTOL = 1e-8
-ENV_ATOL = 1e-8
 _H_MAX = 0.5
 
 STEP = K.STEP
@@ -119,15 +139,16 @@ class Episode(NamedTuple):
     sensor_rng: np.random.Generator | None
 
 
-def plant_beats(params: np.ndarray, state: np.ndarray, settings: "EnvSettings") -> bool:
+def plant_beats(params: np.ndarray, state: np.ndarray, solver: SolverSettings) -> bool:
     """Whether the plant of ``params`` beats from ``state`` under its nominal light: a light
     switch in the last :data:`BEAT_WINDOW` of :data:`BEAT_CHECK_TIME` (the beating of ``r`` and
-    ``phi`` does not depend on the jumping; about a millisecond at the env's tolerances)."""
+    ``phi`` does not depend on the jumping; about a millisecond at the env's tolerances,
+    ``solver``)."""
     from ..simulate import SimulationError, simulate
 
     try:
         tr = simulate(BalloonParams(*np.asarray(params).tolist()), BEAT_CHECK_TIME,
-                      state0=state, events_only=True, rtol=settings.rtol, atol=settings.atol)
+                      state0=state, events_only=True, rtol=solver.rtol, atol=solver.atol)
     except SimulationError:
         return False
     ev = tr.events
@@ -135,39 +156,184 @@ def plant_beats(params: np.ndarray, state: np.ndarray, settings: "EnvSettings") 
     return bool(sw.size) and sw[-1] > BEAT_CHECK_TIME - BEAT_WINDOW
 
 
-@dataclass
-class EnvSettings:
-    """The validated configuration of an env (shared by every env of a batch).
+@dataclass(frozen=True)
+class ActuatorSettings:
+    """What the agent moves and how far: the controlled input (``"intensity"``,
+    ``"painting_radius"`` or ``"both"``), the half-widths of the bands around the nominal
+    values (``I = I_nom + intensity_band * a``, ``R_p = R_p_nom + radius_band * a``) and the
+    levels of a discrete action (0: a continuous ``Box(-1, 1)`` action)."""
 
-    Built by :meth:`from_kwargs` from the constructor kwargs of :class:`LCEBalloonJumpEnv`;
-    see there for their meaning.
+    control: str
+    intensity_band: float
+    radius_band: float
+    action_levels: int
+
+    @property
+    def act_dim(self) -> int:
+        """Controls per action: 2 for ``control="both"``, else 1."""
+        return 2 if self.control == "both" else 1
+
+    @property
+    def levels(self) -> np.ndarray:
+        """The band's levels of a discrete action, ``-1 + 2 k / (n - 1)``: the float32 values
+        ``np.linspace(-1, 1, n)`` as a continuous-action env receives them, so level ``k`` and
+        the action ``levels[k]`` step the plant alike, bit for bit."""
+        return np.linspace(-1.0, 1.0, self.action_levels).astype(np.float32).astype(np.float64)
+
+    def action_values(self, a: np.ndarray, name: str = "action") -> np.ndarray:
+        """The normalised actions (in [-1, 1]) of checked finite actions ``a``: ``a`` itself,
+        or with ``action_levels`` the levels of integer indices (an error names a bad one)."""
+        n = self.action_levels
+        if not n:
+            return a
+        k = np.rint(a)
+        if np.any(k != a) or np.any(k < 0) or np.any(k >= n):
+            bad = a[(k != a) | (k < 0) | (k >= n)]
+            raise ValueError(f"{name} must be integer levels in [0, {n - 1}] (action_levels = "
+                             f"{n}), got {bad.tolist()}")
+        return self.levels[k.astype(np.int64)]
+
+    def check_nominal(self, p: BalloonParams) -> BalloonParams:
+        """``p`` if the action band keeps the controls physical around it as nominal set (``I``
+        stays >= 0, ``R_p`` > 0), else a ``ValueError``: the check of every nominal set that
+        an env takes after its construction (``set_params``, per-env ``params``)."""
+        if self.control != "painting_radius" and p.I - self.intensity_band < 0:
+            raise ValueError(f"intensity_band = {self.intensity_band:g} would make I negative "
+                             f"(I = {p.I:g})")
+        if self.control != "intensity" and p.R_p - self.radius_band <= 0:
+            raise ValueError(f"radius_band = {self.radius_band:g} would make R_p <= 0 "
+                             f"(R_p = {p.R_p:g})")
+        return p
+
+
+@dataclass(frozen=True)
+class DecisionSettings:
+    """When the agent decides and what it is shown: the decision ``mode`` (``"fixed"``: every
+    ``control_dt``; ``"cycle"``: at every maximum of ``r``; ``"apex"``: at every apex), the
+    longest decision of the event modes, and the apex heights in the observation."""
+
+    mode: str
+    control_dt: float
+    max_cycle_time: float
+    n_obs_apexes: int
+
+    @property
+    def obs_dim(self) -> int:
+        """Length of an observation: the state columns and the apex heights."""
+        return K.N_OBS_STATE + self.n_obs_apexes
+
+
+@dataclass(frozen=True)
+class StartSettings:
+    """Where an episode starts, one knob per start:
+
+    - without ``state``: the default state with ``(y, ydot, r, rdot)`` perturbed by
+      ``init_noise * U(-1, 1)`` (the default start);
+    - with ``state`` (the ``start_state`` option): that state perturbed by ``noise * (1, 1, 0.3,
+      0, 0.15) * N(0, 1)`` (the ``start_noise`` option; a given start, e.g. an orbit's section
+      state);
+    - then ``warmup`` time units at the nominal control.
+
+    ``reset(options={"state": ...})`` overrides both for one episode, exactly.
+    """
+
+    init_noise: float
+    warmup: float
+    state: tuple[float, ...] | None
+    noise: float
+
+
+#: the facade's table: every flat option of the envs (the keywords of
+#: :meth:`EnvSettings.from_kwargs`) -> (record, field) of :class:`EnvSettings`; ``task`` and
+#: ``task_kwargs`` make the task record together (field None: the record itself)
+OPTIONS: dict[str, tuple[str, str | None]] = {
+    "task": ("task", None),
+    "task_kwargs": ("task", None),
+    "control": ("actuator", "control"),
+    "intensity_band": ("actuator", "intensity_band"),
+    "radius_band": ("actuator", "radius_band"),
+    "action_levels": ("actuator", "action_levels"),
+    "decision": ("decision", "mode"),
+    "control_dt": ("decision", "control_dt"),
+    "max_cycle_time": ("decision", "max_cycle_time"),
+    "n_obs_apexes": ("decision", "n_obs_apexes"),
+    "init_noise": ("start", "init_noise"),
+    "warmup": ("start", "warmup"),
+    "start_state": ("start", "state"),
+    "start_noise": ("start", "noise"),
+    "obs_noise": ("sensor", "obs_noise"),
+    "observe_phi": ("sensor", "observe_phi"),
+    "event_jitter": ("sensor", "event_jitter"),
+    "params": ("plant", "params"),
+    "param_ranges": ("plant", "param_ranges"),
+    "param_jitter": ("plant", "param_jitter"),
+    "drift": ("plant", "drift"),
+    "rtol": ("solver", "rtol"),
+    "atol": ("solver", "atol"),
+}
+
+
+def plant_config(task: Task, actuator: ActuatorSettings, decision: DecisionSettings,
+                 sensor: SensorSettings, plant: PlantSettings, solver: SolverSettings
+                 ) -> PlantConfig:
+    """The plant's configuration record of an env's settings: its own records, and the
+    kernel's constants of the task, the actuator, the decisions and the solver."""
+    cfg = np.zeros(K.N_CFG)
+    cfg[K.C_DT] = decision.control_dt
+    cfg[K.C_MAX_CYCLE] = decision.max_cycle_time
+    cfg[K.C_MIN_CYCLE] = 0.5  # a beating cycle lasts ~3.4: a later maximum of r is the next one
+    cfg[K.C_RTOL] = solver.rtol
+    cfg[K.C_ATOL] = solver.atol
+    cfg[K.C_HMAX] = _H_MAX
+    cfg[K.C_I_BAND] = actuator.intensity_band
+    cfg[K.C_RP_BAND] = actuator.radius_band
+    cfg[K.C_OBS_CLIP] = OBS_CLIP
+    cfg[K.C_PERIOD_ATOL] = getattr(task, "tol", 0.02)
+    icfg = np.zeros(K.N_ICFG, dtype=np.int64)
+    icfg[K.I_CONTROL] = CONTROLS[actuator.control]
+    icfg[K.I_DECISION] = DECISIONS[decision.mode]
+    icfg[K.I_MAX_STEPS] = 1_000_000
+    icfg[K.I_N_OBS_APEX] = decision.n_obs_apexes
+    icfg[K.I_PERIOD_MAX] = PERIOD_MAX
+    return PlantConfig(plant=plant, sensor=sensor, solver=solver, decision=decision.mode,
+                       act_dim=actuator.act_dim, n_obs_apexes=decision.n_obs_apexes,
+                       period_tol=float(cfg[K.C_PERIOD_ATOL]), term_names=tuple(task.term_names),
+                       has_success=bool(task.has_success), cfg=cfg, icfg=icfg,
+                       task_array=task.as_array())
+
+
+@dataclass(frozen=True)
+class EnvSettings:
+    """The validated configuration of an env (shared by every env of a batch), as records by
+    concern (see :mod:`.core`); built by :meth:`from_kwargs` from the constructor kwargs of
+    :class:`LCEBalloonJumpEnv` (see there for their meaning).
+
+    ``plant_config`` is the plant's configuration (:func:`plant_config` of the records): what
+    :class:`~lce_jump_env.plant.BalloonBatch` reads.
     """
 
     task: Task
-    control: str
-    decision: str
-    control_dt: float
-    params: BalloonParams
-    param_ranges: dict[str, tuple[float, float]]
-    intensity_band: float
-    radius_band: float
-    init_noise: float
-    warmup: float
-    n_obs_apexes: int
-    max_cycle_time: float
-    rtol: float
-    atol: float
-    obs_noise: float = 0.0
-    observe_phi: bool = True
-    param_jitter: float = 0.0
-    start_state: np.ndarray | None = None
-    start_noise: float = 0.0
-    action_levels: int = 0
-    event_jitter: float = 0.0
-    drift: float = 0.0
-    cfg: np.ndarray = field(repr=False, default=None)
-    icfg: np.ndarray = field(repr=False, default=None)
-    task_array: np.ndarray = field(repr=False, default=None)
+    actuator: ActuatorSettings
+    decision: DecisionSettings
+    start: StartSettings
+    sensor: SensorSettings
+    plant: PlantSettings
+    solver: SolverSettings
+
+    plant_config: PlantConfig = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "plant_config", plant_config(
+            self.task, self.actuator, self.decision, self.sensor, self.plant, self.solver))
+
+    def option(self, name: str) -> Any:
+        """The value of the flat option ``name`` (:data:`OPTIONS`) in its record (the task
+        record for ``task`` and ``task_kwargs``)."""
+        if name not in OPTIONS:
+            raise KeyError(f"unknown option {name!r}; valid: {list(OPTIONS)}")
+        rec, fld = OPTIONS[name]
+        r = getattr(self, rec)
+        return r if fld is None else getattr(r, fld)
 
     @classmethod
     def check_names(cls, kwargs: Mapping[str, Any], owner: str) -> None:
@@ -206,6 +372,8 @@ class EnvSettings:
         event_jitter: float = 0.0,
         drift: float = 0.0,
     ) -> "EnvSettings":
+        """The settings of the flat options (the one facade: every option goes into one record
+        field, :data:`OPTIONS`); a ``ValueError`` or ``TypeError`` names a bad option."""
         t = make_task(task, task_kwargs)
         if control not in CONTROLS:
             raise ValueError(f"unknown control {control!r}; expected one of {list(CONTROLS)}")
@@ -251,7 +419,7 @@ class EnvSettings:
             raise ValueError(f"drift is the largest relative drift of the lamp's intensity and "
                              f"the substrate's stiffness over an episode (0.02 = 2 %); it must "
                              f"be < 0.5, got {drift!r}")
-        s0 = None if start_state is None else as_state(start_state)
+        s0 = None if start_state is None else tuple(as_state(start_state).tolist())
         s_noise = _bounded("start_noise", start_noise, 0.0, START_NOISE_MAX,
                            why="a relative size; the orbit's section state stays physical "
                                "within 0.1 (LCEBalloonJumpCapture-v0 uses 0.01)")
@@ -269,127 +437,71 @@ class EnvSettings:
                              f"decision='cycle' or 'apex', not {decision!r}")
         if t.lag >= HIST_LEN:
             raise ValueError(f"the task looks back {t.lag} returns; at most {HIST_LEN - 1} are kept")
-        s = cls(
-            task=t, control=control, decision=decision,
+        act = ActuatorSettings(control=control, intensity_band=ib, radius_band=rb,
+                               action_levels=levels)
+        dec = DecisionSettings(
+            mode=decision,
             control_dt=_bounded("control_dt", control_dt, CONTROL_DT_MIN, TIME_MAX,
                                 why="time units; an episode lasts 400"),
-            params=p, param_ranges=ranges,
-            intensity_band=ib, radius_band=rb,
+            max_cycle_time=_bounded("max_cycle_time", max_cycle_time, 0.0, TIME_MAX,
+                                    strict=True, why="time units; a beat lasts 3.4"),
+            n_obs_apexes=int(n_obs_apexes))
+        start = StartSettings(
             init_noise=_bounded("init_noise", init_noise, 0.0, START_NOISE_MAX,
                                 why="the default start stays physical within 0.1; 0.01 is the "
                                     "default"),
             warmup=check_warmup(t.default_warmup if warmup is None else warmup),
-            n_obs_apexes=int(n_obs_apexes),
-            max_cycle_time=_bounded("max_cycle_time", max_cycle_time, 0.0, TIME_MAX,
-                                    strict=True, why="time units; a beat lasts 3.4"),
+            state=s0, noise=s_noise)
+        solver = SolverSettings(
             rtol=_bounded("rtol", rtol, TOL_MIN, TOL_MAX, why="the env's default is 1e-8"),
-            atol=_bounded("atol", atol, TOL_MIN, TOL_MAX, why="the env's default is 1e-8"),
+            atol=_bounded("atol", atol, TOL_MIN, TOL_MAX, why="the env's default is 1e-8"))
+        sensor = SensorSettings(
             obs_noise=_bounded("obs_noise", obs_noise, 0.0, OBS_NOISE_MAX,
                                why="in observation scales; 1e-3 is a thousandth of the scale"),
-            observe_phi=bool(observe_phi),
-            param_jitter=jit, start_state=s0, start_noise=s_noise, action_levels=levels,
-            event_jitter=ej, drift=dr)
+            observe_phi=bool(observe_phi), event_jitter=ej)
+        plant = PlantSettings(params=p, param_ranges=ranges, param_jitter=jit, drift=dr)
         if dr > 0:  # both ends of the drift must keep the controls physical
             for sign in (-1.0, 1.0):
-                s.check_nominal(p.replace(I=p.I * (1 + sign * dr), E=p.E * (1 + sign * dr)))
-        s.cfg = np.zeros(K.N_CFG)
-        s.cfg[K.C_DT] = s.control_dt
-        s.cfg[K.C_MAX_CYCLE] = s.max_cycle_time
-        s.cfg[K.C_MIN_CYCLE] = 0.5  # a beating cycle lasts ~3.4: a later maximum of r is the next one
-        s.cfg[K.C_RTOL] = s.rtol
-        s.cfg[K.C_ATOL] = s.atol
-        s.cfg[K.C_HMAX] = _H_MAX
-        s.cfg[K.C_I_BAND] = s.intensity_band
-        s.cfg[K.C_RP_BAND] = s.radius_band
-        s.cfg[K.C_OBS_CLIP] = OBS_CLIP
-        s.cfg[K.C_PERIOD_ATOL] = getattr(t, "tol", 0.02)
-        s.icfg = np.zeros(K.N_ICFG, dtype=np.int64)
-        s.icfg[K.I_CONTROL] = CONTROLS[control]
-        s.icfg[K.I_DECISION] = DECISIONS[decision]
-        s.icfg[K.I_MAX_STEPS] = 1_000_000
-        s.icfg[K.I_N_OBS_APEX] = s.n_obs_apexes
-        s.icfg[K.I_PERIOD_MAX] = PERIOD_MAX
-        s.task_array = t.as_array()
-        return s
-
-    def check_nominal(self, p: BalloonParams) -> BalloonParams:
-        """``p`` if the action band keeps the controls physical around it as nominal set (``I``
-        stays >= 0, ``R_p`` > 0), else a ``ValueError``: the check of every nominal set that
-        an env takes after its construction (``set_params``, per-env ``params``)."""
-        if self.control != "painting_radius" and p.I - self.intensity_band < 0:
-            raise ValueError(f"intensity_band = {self.intensity_band:g} would make I negative "
-                             f"(I = {p.I:g})")
-        if self.control != "intensity" and p.R_p - self.radius_band <= 0:
-            raise ValueError(f"radius_band = {self.radius_band:g} would make R_p <= 0 "
-                             f"(R_p = {p.R_p:g})")
-        return p
-
-    @property
-    def act_dim(self) -> int:
-        return 2 if self.control == "both" else 1
-
-    @property
-    def obs_dim(self) -> int:
-        return K.N_OBS_STATE + self.n_obs_apexes
-
-    @property
-    def period_tol(self) -> float:
-        return float(self.cfg[K.C_PERIOD_ATOL])
+                act.check_nominal(p.replace(I=p.I * (1 + sign * dr), E=p.E * (1 + sign * dr)))
+        return cls(task=t, actuator=act, decision=dec, start=start, sensor=sensor, plant=plant,
+                   solver=solver)
 
     def single_spaces(self) -> tuple[spaces.Box, spaces.Space]:
         """``(observation_space, action_space)`` of one env: a ``Box(-1, 1)`` action, or with
         ``action_levels = n`` a ``Discrete(n)`` (``MultiDiscrete([n, n])`` for ``control =
         'both'``)."""
-        obs = spaces.Box(-OBS_CLIP, OBS_CLIP, (self.obs_dim,), np.float32)
-        n = self.action_levels
+        obs = spaces.Box(-OBS_CLIP, OBS_CLIP, (self.decision.obs_dim,), np.float32)
+        n = self.actuator.action_levels
+        act_dim = self.actuator.act_dim
         if not n:
-            return obs, spaces.Box(-1.0, 1.0, (self.act_dim,), np.float32)
-        if self.act_dim == 1:
+            return obs, spaces.Box(-1.0, 1.0, (act_dim,), np.float32)
+        if act_dim == 1:
             return obs, spaces.Discrete(n)
-        return obs, spaces.MultiDiscrete([n] * self.act_dim)
-
-    @property
-    def levels(self) -> np.ndarray:
-        """The band's levels of a discrete action, ``-1 + 2 k / (n - 1)``: the float32 values
-        ``np.linspace(-1, 1, n)`` as a continuous-action env receives them, so level ``k`` and
-        the action ``levels[k]`` step the plant alike, bit for bit."""
-        return np.linspace(-1.0, 1.0, self.action_levels).astype(np.float32).astype(np.float64)
-
-    def action_values(self, a: np.ndarray, name: str = "action") -> np.ndarray:
-        """The normalised actions (in [-1, 1]) of checked finite actions ``a``: ``a`` itself,
-        or with ``action_levels`` the levels of integer indices (an error names a bad one)."""
-        n = self.action_levels
-        if not n:
-            return a
-        k = np.rint(a)
-        if np.any(k != a) or np.any(k < 0) or np.any(k >= n):
-            bad = a[(k != a) | (k < 0) | (k >= n)]
-            raise ValueError(f"{name} must be integer levels in [0, {n - 1}] (action_levels = "
-                             f"{n}), got {bad.tolist()}")
-        return self.levels[k.astype(np.int64)]
+        return obs, spaces.MultiDiscrete([n] * act_dim)
 
     def draw_start(self, rng: np.random.Generator, options: Mapping[str, Any] | None,
                    params: BalloonParams | None = None
                    ) -> tuple[np.ndarray, np.ndarray, float]:
         """Draw the start of an episode: ``(state, parameter array, warm-up)``.
 
-        ``params`` (default the settings' nominal set) is randomised over ``param_ranges``
-        (names in sorted order, one uniform draw each), then ``options["params"]`` set fields
-        exactly (checked as every nominal set is: :meth:`check_nominal`). The state is
-        :data:`DEFAULT_STATE0` with ``(y, ydot, r, rdot)`` perturbed by ``init_noise * U(-1,
-        1)``, or exactly ``options["state"]``, or ``start_state`` perturbed by ``start_noise``
-        (a draw that leaves the physical states, :func:`~lce_jump_env.params.as_state`, is
-        drawn again). With ``param_jitter``, every parameter is then multiplied by ``1 +
-        param_jitter * U(-1, 1)`` (the plant differs from the nominal model that controllers
-        know).
+        ``params`` (default the nominal set ``plant.params``) is randomised over
+        ``plant.param_ranges`` (names in sorted order, one uniform draw each), then
+        ``options["params"]`` set fields exactly (checked as every nominal set is:
+        :meth:`ActuatorSettings.check_nominal`). The state is :data:`DEFAULT_STATE0` with ``(y,
+        ydot, r, rdot)`` perturbed by ``start.init_noise * U(-1, 1)``, or exactly
+        ``options["state"]``, or ``start.state`` perturbed by ``start.noise`` (a draw that
+        leaves the physical states, :func:`~lce_jump_env.params.as_state`, is drawn again).
+        With ``plant.param_jitter``, every parameter is then multiplied by ``1 + param_jitter
+        * U(-1, 1)`` (the plant differs from the nominal model that controllers know).
         """
         opts = as_options(options)
         unknown = sorted(set(opts) - {"state", "params", "warmup"})
         if unknown:
             raise ValueError(f"unknown reset options {unknown}; expected 'state', 'params', 'warmup'")
-        p = params if params is not None else self.params
-        if self.param_ranges:
-            draws = {n: float(rng.uniform(lo, hi)) for n, (lo, hi) in self.param_ranges.items()}
+        plant, start = self.plant, self.start
+        p = params if params is not None else plant.params
+        if plant.param_ranges:
+            draws = {n: float(rng.uniform(lo, hi)) for n, (lo, hi) in plant.param_ranges.items()}
             p = p.replace(**draws)
         if opts.get("params") is not None:
             over = opts["params"]
@@ -399,19 +511,20 @@ class EnvSettings:
                 p = p.replace(**dict(over))
             else:
                 raise TypeError(f"options['params'] must be a mapping or BalloonParams, got {over!r}")
-            p = self.check_nominal(p)
+            p = self.actuator.check_nominal(p)
         noise = rng.uniform(-1.0, 1.0, 4)
-        if self.param_jitter > 0:  # the plant differs from the nominal model (mismatch)
-            pa = p.as_array() * (1.0 + self.param_jitter * rng.uniform(-1.0, 1.0, len(PARAM_NAMES)))
+        if plant.param_jitter > 0:  # the plant differs from the nominal model (mismatch)
+            pa = p.as_array() * (1.0 + plant.param_jitter
+                                 * rng.uniform(-1.0, 1.0, len(PARAM_NAMES)))
             p = BalloonParams(*pa.tolist())
         if opts.get("state") is not None:
             s = as_state(opts["state"])
-        elif self.start_state is not None:  # a given start, perturbed by start_noise
-            s = self.start_state.copy()
-            if self.start_noise > 0:
+        elif start.state is not None:  # a given start, perturbed by start.noise
+            s0 = np.array(start.state, dtype=np.float64)
+            s = s0.copy()
+            if start.noise > 0:
                 for _ in range(MAX_PLANT_DRAWS):
-                    s = self.start_state + (self.start_noise * START_NOISE_SCALE
-                                            * rng.standard_normal(5))
+                    s = s0 + (start.noise * START_NOISE_SCALE * rng.standard_normal(5))
                     s[0] = max(s[0], 0.0)
                     try:
                         as_state(s)
@@ -419,14 +532,14 @@ class EnvSettings:
                     except ValueError:
                         continue
                 else:
-                    raise ValueError(f"start_noise = {self.start_noise:g}: {MAX_PLANT_DRAWS} "
+                    raise ValueError(f"start_noise = {start.noise:g}: {MAX_PLANT_DRAWS} "
                                      f"draws around start_state left the physical states; "
                                      f"use a smaller start_noise")
         else:
             s = np.array(DEFAULT_STATE0, dtype=np.float64)
-            s[:4] += self.init_noise * noise
-        w = self.warmup if opts.get("warmup") is None else check_warmup(opts["warmup"],
-                                                                         "options['warmup']")
+            s[:4] += start.init_noise * noise
+        w = start.warmup if opts.get("warmup") is None else check_warmup(opts["warmup"],
+                                                                          "options['warmup']")
         return s, p.as_array(), w
 
     def draw_episode(self, rng: np.random.Generator, options: Mapping[str, Any] | None,
@@ -437,31 +550,27 @@ class EnvSettings:
         (:meth:`sensor_rng`). Without these options nothing more is drawn than the start."""
         s, pa, w = self.draw_start(rng, options, params)
         draws = 1
-        if self.param_jitter > 0:
-            while not plant_beats(pa, s, self):
+        jitter = self.plant.param_jitter
+        if jitter > 0:
+            while not plant_beats(pa, s, self.solver):
                 if draws >= MAX_PLANT_DRAWS:
                     raise ValueError(
-                        f"param_jitter = {self.param_jitter:g}: none of {draws} plants drawn "
-                        f"around {dict(zip(PARAM_NAMES, (params or self.params)))} beats under "
-                        f"its nominal light from the episode's start {s.tolist()}; use a "
+                        f"param_jitter = {jitter:g}: none of {draws} plants drawn "
+                        f"around {dict(zip(PARAM_NAMES, (params or self.plant.params)))} beats "
+                        f"under its nominal light from the episode's start {s.tolist()}; use a "
                         f"smaller param_jitter, nominal parameters in the beating regime, or a "
                         f"start that beats (a balloon at rest below R_p never does)")
                 s, pa, w = self.draw_start(rng, options, params)
                 draws += 1
         drift = None
-        if self.drift > 0:
-            drift = self.drift * rng.uniform(-1.0, 1.0, 2)
+        if self.plant.drift > 0:
+            drift = self.plant.drift * rng.uniform(-1.0, 1.0, 2)
         return Episode(s, pa, w, draws, drift, self.sensor_rng(rng))
-
-    @property
-    def disturbed(self) -> bool:
-        """Whether the observation is disturbed (sensor noise or an unobserved ``phi``)."""
-        return self.obs_noise > 0 or not self.observe_phi
 
     def sensor_rng(self, rng: np.random.Generator) -> np.random.Generator | None:
         """The generator of an episode's sensor noise and late decisions, drawn from the env's
         ``rng`` after :meth:`draw_start` (``None`` without ``obs_noise`` and ``event_jitter``,
         so those episodes draw nothing)."""
-        if self.obs_noise <= 0 and self.event_jitter <= 0:
+        if self.sensor.obs_noise <= 0 and self.sensor.event_jitter <= 0:
             return None
         return np.random.default_rng(int(rng.integers(2**63)))

@@ -207,11 +207,11 @@ class LCEBalloonJumpEnv(gym.Env):
         EnvSettings.check_names(kwargs, type(self).__name__)
         self.settings = EnvSettings.from_kwargs(**kwargs)
         self.observation_space, self.action_space = self.settings.single_spaces()
-        self._act_shape = (self.settings.act_dim,)
-        self._core = BalloonBatch(1, self.settings)
+        self._act_shape = (self.settings.actuator.act_dim,)
+        self._core = BalloonBatch(1, self.settings.plant_config)
         self._A0 = self._core.A[0]  # views of the one row
         self._OBS0 = self._core.OBS[0]
-        self._nominal = self.settings.params
+        self._nominal = self.settings.plant.params
         self._has_reset = False
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -232,7 +232,7 @@ class LCEBalloonJumpEnv(gym.Env):
         core.reset_failed([0])
         self._has_reset = True
         info = core.reset_info(0)
-        if self.settings.param_jitter > 0:
+        if self.settings.plant.param_jitter > 0:
             info["plant_draws"] = ep.draws
         return core.OBS[0].copy(), info
 
@@ -241,7 +241,7 @@ class LCEBalloonJumpEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         core = self._core
         if (type(action) is np.ndarray and action.shape == self._act_shape
-                and action.dtype.char in "fd" and not self.settings.action_levels):
+                and action.dtype.char in "fd" and not self.settings.actuator.action_levels):
             # the common case (an array from the action space): checked, copied and stepped
             # in one kernel call
             if not core.step_row0(action):
@@ -254,7 +254,7 @@ class LCEBalloonJumpEnv(gym.Env):
                 a = a.reshape(self._act_shape)
             if not np.isfinite(a).all():
                 raise ValueError(f"action must be finite, got {a.tolist()}")
-            self._A0[:] = self.settings.action_values(a)
+            self._A0[:] = self.settings.actuator.action_values(a)
             core.JOB[0] = STEP
             core.run()
         info = core.step_info(0)
@@ -280,7 +280,8 @@ class LCEBalloonJumpEnv(gym.Env):
     # -------------------------------------------------------------- extras
     def _intensity_range(self) -> tuple[float, float]:
         I0 = float(self._core.PB[0, K.I_])
-        b = self.settings.intensity_band if self.settings.control != "painting_radius" else 0.0
+        act = self.settings.actuator
+        b = act.intensity_band if act.control != "painting_radius" else 0.0
         return (max(0.0, I0 - b), I0 + b)
 
     def set_params(self, params: BalloonParams | Mapping[str, float]) -> None:
@@ -291,7 +292,7 @@ class LCEBalloonJumpEnv(gym.Env):
         otherwise, and the nominal set stays as it was.
         """
         p = params if isinstance(params, BalloonParams) else self._nominal.replace(**dict(params))
-        self._nominal = self.settings.check_nominal(p)
+        self._nominal = self.settings.actuator.check_nominal(p)
 
     @property
     def params(self) -> BalloonParams:

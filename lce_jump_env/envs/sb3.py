@@ -127,7 +127,7 @@ class SB3VecEnv(VecEnv):
 
     def _reset_info(self, i: int) -> dict[str, Any]:
         info = self._b.core.reset_info(i)
-        if self._b.settings.param_jitter > 0:
+        if self._b.settings.plant.param_jitter > 0:
             info["plant_draws"] = int(self._b.draws[i])
         return info
 

@@ -118,7 +118,7 @@ def _info_arrays(core: BalloonBatch, stepped: np.ndarray, reset: np.ndarray,
 def _with_draws(info: dict[str, Any], b: VecBatch, reset: np.ndarray) -> dict[str, Any]:
     """``info`` with ``plant_draws`` (the plants drawn until one beats, ``param_jitter``) for
     the envs just reset."""
-    if b.settings.param_jitter > 0 and reset.any():
+    if b.settings.plant.param_jitter > 0 and reset.any():
         info["plant_draws"] = np.where(reset, b.draws, 0)
         info["_plant_draws"] = reset.copy()
     return info
