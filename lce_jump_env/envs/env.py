@@ -1,12 +1,13 @@
 """``LCEBalloonJumpEnv``: the Gymnasium environment of the self-jumping LCE balloon.
 
-The env is thin: :class:`EnvSettings` validates the constructor kwargs once and turns them into
-the arrays the step kernel reads, and :class:`~lce_jump_env.plant.BalloonBatch` (the public
-plant model, :mod:`lce_jump_env.plant`) holds the state of a batch of envs and runs the kernel
+The env is thin: :meth:`EnvSettings.from_kwargs` validates the constructor kwargs once into
+records by concern (``env.settings.task``, ``.actuator``, ``.decision``, ``.start``,
+``.sensor``, ``.plant``, ``.solver``), and :class:`~lce_jump_env.plant.BalloonBatch` (the public
+plant model, :mod:`lce_jump_env.plant`), configured by its own record
+(``env.settings.plant_config``), holds the state of a batch of envs and runs the kernel
 (:mod:`lce_jump_env.physics`). The single env is a batch of one; the vector envs of
-:mod:`lce_jump_env.envs.vector` are the same batch with more rows, so one env gives identical results
-alone or in a batch. The settings and
-constants are in :mod:`.core`.
+:mod:`lce_jump_env.envs.vector` are the same batch with more rows, so one env gives identical
+results alone or in a batch. The settings and constants are in :mod:`.core`.
 """
 
 from __future__ import annotations
@@ -135,6 +136,15 @@ class LCEBalloonJumpEnv(gym.Env):
     ((10,), dtype('float32'))
 
     ```
+
+    The keywords are flat; ``env.settings`` keeps each in one field of a record by concern
+    (``lce_jump_env.envs.core.OPTIONS``): ``settings.task``, ``settings.actuator``
+    (``control``, the bands, ``action_levels``), ``settings.decision`` (``decision`` as
+    ``mode``, ``control_dt``, ``max_cycle_time``, ``n_obs_apexes``), ``settings.start``
+    (``init_noise``, ``warmup``, ``start_state`` as ``state``, ``start_noise`` as ``noise``),
+    ``settings.sensor`` (``obs_noise``, ``observe_phi``, ``event_jitter``),
+    ``settings.plant`` (``params``, ``param_ranges``, ``param_jitter``, ``drift``) and
+    ``settings.solver`` (``rtol``, ``atol``).
 
     - ``task`` (``"periodic"``): ``"periodic"``, ``"chaotic"``, ``"height"``, ``"target_height"``
       or a :class:`~lce_jump_env.envs.tasks.Task`; ``task_kwargs`` its fields (``period``, ``sigma``,
