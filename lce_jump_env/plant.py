@@ -33,14 +33,9 @@ from .series import detect_period, zero_one_test
 from .simulate import SimulationError
 
 __all__ = ["BalloonBatch", "PlantConfig", "PlantSettings", "SensorSettings", "SolverSettings",
-           "ENV_RTOL", "ENV_ATOL", "STATE_ARRAYS", "SECTION_IDX", "SECTION_COLUMNS", "section_columns",
+           "STATE_ARRAYS", "SECTION_IDX", "SECTION_COLUMNS", "section_columns",
            "HIST_LEN", "OBS_CENTER", "OBS_SCALE",
            "OBS_CLIP", "OBS_NAMES", "OK", "STATUS_NAMES", "plant_of"]
-
-#: Event-integrator tolerance of the envs. Looser than simulate()'s 1e-10 (twice as fast);
-#: trajectories are deterministic at any tolerance, and the attractor statistics do not change.
-ENV_RTOL = 1e-8
-ENV_ATOL = 1e-8
 
 #: apex heights kept per env (room for the running period detection up to 16)
 HIST_LEN = 96
@@ -76,6 +71,8 @@ def section_columns(decision: str, who: str = "a section model") -> list[int]:
         raise ValueError(f"{who} needs decision='cycle' (one decision per maximum of r) or "
                          f"decision='apex' (one per apex of a jump), not {decision!r}")
     return list(SECTION_COLUMNS[decision][0])
+#: the name of each decision mode's kernel code
+_DECISION_NAMES = {K.DEC_FIXED: "fixed", K.DEC_CYCLE: "cycle", K.DEC_APEX: "apex"}
 #: the status of a row whose last job ran without a numerical failure
 OK = K.OK
 #: the name of every status code (``STATUS_NAMES[batch.status[i]]``)
@@ -180,30 +177,20 @@ class PlantConfig:
     Attributes
     ----------
     plant, sensor, solver : PlantSettings, SensorSettings, SolverSettings
-        The plant's parameters, its sensor and the integrator's tolerances.
-    decision : str
-        The decision mode (``"fixed"``, ``"cycle"`` or ``"apex"``): where a step ends.
-    act_dim : int
-        Controls per action.
-    n_obs_apexes : int
-        Apex heights in the observation.
-    period_tol : float
-        Tolerance of the running period detection (the task's).
+        The plant's parameters, its sensor and the integrator's tolerances (written into
+        ``cfg``).
     term_names : tuple of str
         The ``info`` keys of the task's three reward terms.
     has_success : bool
         Whether the task defines ``is_success``.
     cfg, icfg, task_array : numpy.ndarray
-        The kernel's float and int constants and the task vector (:mod:`lce_jump_env.physics`).
+        The kernel's float and int constants and the task vector (:mod:`lce_jump_env.physics`);
+        the decision mode, the controls and the observation's length are read off them.
     """
 
     plant: PlantSettings
     sensor: SensorSettings
     solver: SolverSettings
-    decision: str
-    act_dim: int
-    n_obs_apexes: int
-    period_tol: float
     term_names: tuple[str, ...]
     has_success: bool
     cfg: np.ndarray
@@ -211,9 +198,29 @@ class PlantConfig:
     task_array: np.ndarray
 
     @property
+    def decision(self) -> str:
+        """The decision mode (``"fixed"``, ``"cycle"`` or ``"apex"``): where a step ends."""
+        return _DECISION_NAMES[int(self.icfg[K.I_DECISION])]
+
+    @property
+    def act_dim(self) -> int:
+        """Controls per action (2 with both the intensity and the painting radius)."""
+        return 2 if self.icfg[K.I_CONTROL] == K.CTRL_BOTH else 1
+
+    @property
+    def n_obs_apexes(self) -> int:
+        """Apex heights in the observation."""
+        return int(self.icfg[K.I_N_OBS_APEX])
+
+    @property
     def obs_dim(self) -> int:
         """Length of an observation: the state columns and the apex heights."""
         return K.N_OBS_STATE + self.n_obs_apexes
+
+    @property
+    def period_tol(self) -> float:
+        """Tolerance of the running period detection (the task's)."""
+        return float(self.cfg[K.C_PERIOD_ATOL])
 
 
 class BalloonBatch:

@@ -132,3 +132,16 @@ def test_a_plant_config_of_its_own_records_steps_like_the_env():
     env.step(a)
     twin.step(a)
     np.testing.assert_array_equal(twin.states(), core.states())
+
+
+@pytest.mark.parametrize("kw", [{}, {"control": "both", "decision": "apex", "n_obs_apexes": 3},
+                                {"control": "painting_radius", "decision": "cycle",
+                                 "task": "chaotic"}])
+def test_the_plant_config_reads_what_the_records_say(kw):
+    s = EnvSettings.from_kwargs(**kw)
+    pc = s.plant_config
+    assert pc.decision == s.decision.mode
+    assert pc.act_dim == s.actuator.act_dim
+    assert (pc.n_obs_apexes, pc.obs_dim) == (s.decision.n_obs_apexes, s.decision.obs_dim)
+    assert pc.period_tol == getattr(s.task, "tol", 0.02)
+    assert pc.term_names == tuple(s.task.term_names)

@@ -35,8 +35,8 @@ from gymnasium import spaces
 
 from .. import physics as K
 from ..params import DEFAULT_STATE0, PARAM_NAMES, BalloonParams, as_options, as_state, check_number
-from ..plant import (ENV_ATOL, ENV_RTOL, HIST_LEN, OBS_CLIP, PERIOD_MAX, PlantConfig,
-                     PlantSettings, SensorSettings, SolverSettings)
+from ..plant import (HIST_LEN, OBS_CLIP, PERIOD_MAX, PlantConfig, PlantSettings,
+                     SensorSettings, SolverSettings)
 from .tasks import Task, make_task
 
 __all__ = ["EnvSettings", "ActuatorSettings", "DecisionSettings", "StartSettings", "OPTIONS",
@@ -46,6 +46,10 @@ __all__ = ["EnvSettings", "ActuatorSettings", "DecisionSettings", "StartSettings
 CONTROLS = {"intensity": K.CTRL_INTENSITY, "painting_radius": K.CTRL_RADIUS, "both": K.CTRL_BOTH}
 DECISIONS = {"fixed": K.DEC_FIXED, "cycle": K.DEC_CYCLE, "apex": K.DEC_APEX}
 
+#: Event-integrator tolerance of the env. Looser than simulate()'s 1e-10 (twice as fast);
+#: trajectories are deterministic at any tolerance, and the attractor statistics do not change.
+ENV_RTOL = 1e-8
+ENV_ATOL = 1e-8
 _H_MAX = 0.5
 
 STEP = K.STEP
@@ -295,11 +299,9 @@ def plant_config(task: Task, actuator: ActuatorSettings, decision: DecisionSetti
     icfg[K.I_MAX_STEPS] = 1_000_000
     icfg[K.I_N_OBS_APEX] = decision.n_obs_apexes
     icfg[K.I_PERIOD_MAX] = PERIOD_MAX
-    return PlantConfig(plant=plant, sensor=sensor, solver=solver, decision=decision.mode,
-                       act_dim=actuator.act_dim, n_obs_apexes=decision.n_obs_apexes,
-                       period_tol=float(cfg[K.C_PERIOD_ATOL]), term_names=tuple(task.term_names),
-                       has_success=bool(task.has_success), cfg=cfg, icfg=icfg,
-                       task_array=task.as_array())
+    return PlantConfig(plant=plant, sensor=sensor, solver=solver,
+                       term_names=tuple(task.term_names), has_success=bool(task.has_success),
+                       cfg=cfg, icfg=icfg, task_array=task.as_array())
 
 
 @dataclass(frozen=True)
