@@ -9,7 +9,6 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import agents
 import lce_jump_env  # noqa: F401
 from lce_jump_env.control.controllers import DelayedFeedback
 from agents.lib.episodes import hold_steps_for, run_episodes, run_single

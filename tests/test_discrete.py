@@ -111,7 +111,6 @@ def test_exported_student_loads_as_a_policy(tmp_path):
     env, and matches the student's own argmax; run_episodes == run_single seed by seed."""
     import torch
 
-    import agents
     from agents.distill import DistillConfig, _Student, export_sb3
     from agents.lib.episodes import run_episodes, run_single
     from lce_jump_env.control.features import wrapper_transform
@@ -152,7 +151,6 @@ def test_float_level_arrays_take_the_checked_path():
 
 def test_evaluate_checks_a_categorical_policy(tmp_path):
     """agents.evaluate's space check accepts a categorical model (one logit per level)."""
-    import agents
     from agents.distill import DistillConfig, _Student, export_sb3
     from agents.evaluate import check_spaces
 

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 import torch
 
-import agents
 import lce_jump_env  # noqa: F401
 from agents import fqi
 from agents.lib.episodes import run_episodes, run_single

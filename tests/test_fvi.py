@@ -255,7 +255,6 @@ def test_the_hold_law_of_a_constant_held_orbit_is_the_constant(p2_cost):
 
 
 def test_a_tiny_period_two_run_targets_both_states_and_names_its_task(tmp_path):
-    import agents
 
     out = tmp_path / "p2"
     cfg = fvi.FVIConfig(rounds=1, env_kwargs=P2_ENV, orbit={"period": 2, "action": -0.8}, **TINY)

@@ -6,7 +6,7 @@ level or inside a function)."""
 
 from __future__ import annotations
 
-from importgraph import ROOT, _cycles, _graph, _imports
+from importgraph import ROOT, _cycles, _graph
 
 #: The layers, lowest first: a module may import its own layer and the layers above it in this
 #: list, never one below. A module belongs to the first entry that is its name or a package

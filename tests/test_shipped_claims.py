@@ -7,7 +7,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import agents
 import lce_jump_env  # noqa: F401
 from agents.lib.episodes import run_episodes
 from agents.lib.registry import ConstantPolicy, EVAL_SEED
