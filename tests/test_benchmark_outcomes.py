@@ -56,19 +56,19 @@ CELLS = {
     "v4/period1_cycle/best_constant/noise_1e-3/[0.0]/beating": [
         (20000, False, 0, 3.710502811), (20001, False, 0, 3.174244577),
         (20002, False, 0, 4.774639264)],
-    "v4/period1_cycle/ppo/nominal/77c9e073b816/beating": [
+    "v4/period1_cycle/ppo/nominal/cce28fc6cff5/beating": [
         (20000, False, 15968669464648482816, 5.624416273),
         (20001, False, 15672407915191336960, 3.873832782),
         (20002, False, 10846877889941471232, 2.734959126)],
-    "v4/period1_cycle/ppo/noise_1e-3/77c9e073b816/beating": [
+    "v4/period1_cycle/ppo/noise_1e-3/cce28fc6cff5/beating": [
         (20000, False, 6334969830336102400, 4.394923789),
         (20001, False, 10954696323357474816, 3.248727516),
         (20002, False, 13425987017078996992, 3.280639686)],
-    "v4/period1_cycle/fvi_lqr/nominal/984f77d0a789/hold1/beating": [
+    "v4/period1_cycle/fvi_lqr/nominal/0fd2eaab7564/hold1/beating": [
         (20000, True, 18371235600687693824, 2.602527469),
         (20001, True, 14836795461771198464, 2.716713392),
         (20002, True, 13921581892131356672, 3.141625847)],
-    "v4/period1_cycle/fvi_lqr/noise_1e-3/984f77d0a789/hold1/beating": [
+    "v4/period1_cycle/fvi_lqr/noise_1e-3/0fd2eaab7564/hold1/beating": [
         (20000, False, 4969145453615513600, 2.594374302),
         (20001, False, 15519546762804068352, 2.703541967),
         (20002, False, 17545671979707662336, 2.737433699)],

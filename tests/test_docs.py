@@ -52,7 +52,9 @@ def test_the_readme_links_every_page_of_the_manual_and_the_changelog():
 def test_the_readme_states_the_test_command_that_ci_runs():
     assert f"```bash\n{TEST_COMMAND}\n```" in README
     ci = (ROOT / ".ci" / "run").read_text().splitlines()
-    assert TEST_COMMAND in ci
+    # verbatim, and a failure ends the script (set -e does not stop a failing && list, so the
+    # docs step's status would be the script's)
+    assert f"{TEST_COMMAND} || exit 1" in ci
     assert any(re.fullmatch(r'pip install -e "\.\[docs\]" && mkdocs build --strict -d \S+', line)
                for line in ci), "the CI does not build the docs in strict mode"
 
