@@ -51,3 +51,16 @@ def test_a_new_id_is_the_override_it_names(new, old, kw):
         oa, ra, *_ = a.step(act)
         ob, rb, *_ = b.step(act)
         assert ra == rb
+
+
+@pytest.mark.nojit
+def test_the_manual_lists_every_registered_id_with_its_episode_steps():
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parent.parent / "docs" / "env.md").read_text()
+    text = text.split("## Registered variants", 1)[1].split("\n## ", 1)[0]
+    rows = {line.split("|")[1].strip().strip("`"): line for line in text.splitlines()
+            if line.startswith("| `LCEBalloonJump")}
+    for env_id, (_, steps) in VARIANTS.items():
+        assert env_id in rows, env_id
+        assert rows[env_id].rstrip().endswith(f"| {steps} |"), rows[env_id]
