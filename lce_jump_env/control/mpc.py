@@ -34,7 +34,8 @@ from lce_jump_env.plant import HIST_LEN, BalloonBatch, plant_of
 
 from .tasks import task_of, task_targets
 
-__all__ = ["MPCConfig", "MPCController", "PhiObserver", "PERIODIC_TARGET", "expert_for"]
+__all__ = ["MPCConfig", "MPCController", "PhiObserver", "one_action_plant", "PERIODIC_TARGET",
+           "expert_for"]
 
 #: Apex height of the period-1 jumping orbit the MPC targets by default in ``LCEBalloonJump-v0``:
 #: one jump per beat, h = 2.505 at I = 0.51 (2.49 at I = 0.46 to 2.52 at I = 0.56), Floquet
@@ -94,6 +95,15 @@ class MPCConfig:
         return self.horizon * self.hold + self.tail
 
 
+def one_action_plant(venv: Any, who: str) -> BalloonBatch:
+    """The plant of ``venv`` for a planner ``who`` that plans one action dimension (a
+    ``ValueError`` naming the env's otherwise)."""
+    core = plant_of(venv, who)
+    if core.config.act_dim != 1:
+        raise ValueError(f"{who} plans one action dimension; this env has {core.config.act_dim}")
+    return core
+
+
 class PhiObserver:
     """A planner's estimate of the cis fraction ``phi`` when the env does not observe it
     (``observe_phi=False``): the nominal model's prediction. After each decision the sensed
@@ -142,11 +152,7 @@ class MPCController:
     # ----------------------------------------------------------------- batch protocol
     def attach(self, venv: Any) -> None:
         """Plan for the envs of ``venv`` (an ``LCEBalloonJumpVectorEnv``)."""
-        core = plant_of(venv, "MPCController")
-        if core.config.act_dim != 1:
-            raise ValueError("MPCController plans one action dimension; this env has "
-                             f"{core.config.act_dim}")
-        self.core = core
+        self.core = core = one_action_plant(venv, "MPCController")
         n, c = core.n, self.cfg.n_candidates
         self.sim = BalloonBatch(n * c, core.config, parallel=True)
         self.phi_obs = None if core.config.sensor.observe_phi else PhiObserver(core)

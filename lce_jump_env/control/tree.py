@@ -25,9 +25,9 @@ from typing import Any, Sequence
 import numpy as np
 
 from lce_jump_env.params import check_levels, check_number
-from lce_jump_env.plant import HIST_LEN, BalloonBatch, plant_of
+from lce_jump_env.plant import HIST_LEN, BalloonBatch
 
-from .mpc import PhiObserver
+from .mpc import PhiObserver, one_action_plant
 
 __all__ = ["TreeConfig", "TreeSearchController"]
 
@@ -72,11 +72,7 @@ class TreeSearchController:
         self.sim: BalloonBatch | None = None
 
     def attach(self, venv: Any) -> None:
-        core = plant_of(venv, "TreeSearchController")
-        if core.config.act_dim != 1:
-            raise ValueError("TreeSearchController plans one action dimension; this env has "
-                             f"{core.config.act_dim}")
-        self.core = core
+        self.core = core = one_action_plant(venv, "TreeSearchController")
         self.sim = BalloonBatch(core.n * len(self.seqs), core.config, parallel=True)
         self.phi_obs = None if core.config.sensor.observe_phi else PhiObserver(core)
 
