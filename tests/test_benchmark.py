@@ -256,7 +256,13 @@ def test_benchmark_command_writes_both_leagues_and_resumes(tmp_path, capsys):
             "--cache", str(cache)]
     assert main(argv) == 0
     md = (out / "benchmark.md").read_text()
-    assert "**Policies (act from observations)**" in md and "**Planners" in md
+    # one leaderboard per id: both leagues in one table, best first, no row without a cell
+    assert "## Leaderboard" in md and "(case `period1_cycle`)" in md
+    table = [ln for ln in md.splitlines() if ln.startswith("| 1 | ") or ln.startswith("| 2 | ")
+             or ln.startswith("| 3 | ")]
+    assert [ln.split(" | ")[1] for ln in table][0] == "fvi"
+    assert {ln.split(" | ")[2] for ln in table} == {"policy", "planner"}
+    assert "not trained" not in md and "only on" not in md
     assert "holds 240 beats" in md and "success: noise 1e-3" in md and "McNemar" in md
     rows = list(csv.DictReader(open(out / "benchmark.csv")))
     assert {(r["controller"], r["condition"]) for r in rows} == {

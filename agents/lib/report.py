@@ -1,5 +1,6 @@
 """The benchmark's statistics of a cell and its report (``python -m agents.benchmark``):
-``benchmark.md`` (protocol, goals, a table per case and league, tuning, cost, notes, figures),
+``benchmark.md`` (protocol, the leaderboard of every id, goals, then per id every controller
+that runs on it ranked best first with its settings and tuning, cost, notes, figures),
 ``benchmark.csv`` (a row per cell and condition) and ``figures/benchmark_overview.png``."""
 
 from __future__ import annotations
@@ -155,59 +156,11 @@ def write_outputs(res: dict[str, Any], out: Path, command: str, n_seeds: int, n_
          "(`drift=0.02`), and the 1e-3 noise, no phi and the +-2 % plant at once. Planners plan on the nominal model from "
          "the sensed state; without phi they predict it with their model. Tuning of the "
          f"classical controllers uses seeds {TUNE_SEED} .. {TUNE_SEED + N_TUNE - 1}.", ""]
+    L += leaderboard(res)
     L += goals(res)
+    rob = [c for c in conditions if c != "nominal"]
     for case, tr in res["cases"].items():
-        env_id, kw = env_of(case)
-        spec = case_spec(case)
-        metric = spec["metric"]
-        desc = f"`{env_id}`" + (f" with `{json.dumps(kw)}`" if kw else "")
-        L += [f"## {case} ({desc})", ""]
-        label = {"success": "success", "apex_mean": "mean apex", "episode_return": "return"}[metric]
-        rob = [c for c in conditions if c != "nominal"]
-        for league, title in (("policy", "Policies (act from observations)"),
-                              ("planner", "Planners (read or simulate the simulator; upper bounds)")):
-            names = [n for n, cr in tr["controllers"].items() if cr["league"] == league]
-            if not names:
-                continue
-            L += [f"**{title}**", "",
-                  "| controller | setting | seeds | success | on target | holds 240 beats | mean apex "
-                  "| return | effort | vs best constant | "
-                  + " | ".join(f"{label}: {CONDITION_LABELS[c]}" for c in rob) + " |",
-                  "|" + "---|" * (10 + len(rob))]
-            for name in names:
-                cr = tr["controllers"][name]
-                cell = cr.get("cells", {}).get("nominal")
-                if cell is None:
-                    L.append(f"| {name} | {cr['setting']} | - |" + " - |" * (7 + len(rob)))
-                    continue
-                s = summary(cell)
-                robs = []
-                for c in rob:
-                    rc = cr.get("cells", {}).get(c)
-                    robs.append(_primary(summary(rc), metric) if rc else "-")
-                L.append(
-                    f"| {name} | {cr['setting']} | {s['n']} | "
-                    f"{_pct(s['success']) if 'success' in s else 'n/a'} | "
-                    f"{_num(s['on_target']) if 'on_target' in s else 'n/a'} | "
-                    f"{_pct(s['holds']) if 'holds' in s else 'n/a'} | {_num(s['apex_mean'])} | "
-                    f"{_num(s['episode_return'], 1)} | {_num(s['control_effort'], 3)} | "
-                    f"{_cmp_text(cr.get('vs_best_constant', {}).get('nominal'))} | "
-                    + " | ".join(robs) + " |")
-            L.append("")
-        t = tr.get("tuned", {})
-        if t:
-            what = label if metric != "success" else "success rate"
-            sw = ", ".join(f"{fmt_action(json.loads(a))[4:]}: {v[0]:.3g} / {v[1]:.1f}"
-                           for a, v in t["constant_sweep"].items())
-            L += [f"Constant sweep on the tuning seeds ({what} / mean return): {sw}."]
-            if "gain_sweep" in t:
-                L += [f"Delayed-feedback gain sweep ({what} / mean return): " + ", ".join(
-                    f"{float(g):g}: {v[0]:.3g} / {v[1]:.1f}" for g, v in t["gain_sweep"].items()) + "."]
-            if "ogy_model" in t:
-                m = t["ogy_model"]
-                L += [f"OGY return-map fit: h* = {m['h_star']:.3f}, a = {[round(x, 3) for x in m['a']]}, "
-                      f"g = {m['g']:.3f}, RMS residual {m['resid']:.3f} on {m['n_points']} points."]
-            L.append("")
+        L += case_section(case, tr, rob)
     L += timing_lines(res, n_seeds)
     if models is not None and Path(models).is_dir():
         L += training_lines(Path(models))
@@ -215,6 +168,126 @@ def write_outputs(res: dict[str, Any], out: Path, command: str, n_seeds: int, n_
         L += [NOTES.read_text().rstrip(), ""]
     L += ["## Figures", ""] + [f"![{f}](figures/{f})" for f in figs] + [""]
     (out / "benchmark.md").write_text("\n".join(L))
+
+
+#: what each axis value asks of a controller, for the heading of an id's leaderboard
+_AXIS_TEXT = {
+    "task": {"periodic": "period-1 jumping", "period2": "period-2 jumping",
+             "height": "the highest jumps", "chaotic": "chaotic jumping in a narrow band",
+             "target_height": "a target height"},
+    "actuator": {"intensity": "the light's intensity", "painting_radius": "the painting radius",
+                 "both": "intensity and painting radius"},
+    "decision": {"fixed": "every 0.5 time units", "cycle": "once per beat",
+                 "apex": "once per apex of a jump"},
+    "start": {"chaos": "from the chaos", "hold": "from 1e-3 off the h = 2.505 orbit",
+              "capture": "from 1e-2 off the h = 2.505 orbit"},
+}
+
+
+def id_heading(case: str) -> str:
+    """``LCEBalloonJumpApex-v0``: what its axes ask (the case name as the cells call it)."""
+    from lce_jump_env.envs.variants import AXES_OF
+
+    env_id, kw = env_of(case)
+    ax = AXES_OF.get(env_id)
+    what = "" if ax is None else (
+        f": {_AXIS_TEXT['task'][ax['task']]} {_AXIS_TEXT['start'][ax['start']]}, with "
+        f"{_AXIS_TEXT['actuator'][ax['actuator']]}, deciding {_AXIS_TEXT['decision'][ax['decision']]}")
+    extra = f" with `{json.dumps(kw)}`" if kw else ""
+    return f"`{env_id}`{extra}{what} (case `{case}`)"
+
+
+def _rank_key(s: dict[str, Any], metric: str) -> tuple[float, ...]:
+    """Higher is better: success then holding, or the mean of the metric."""
+    if metric == "success":
+        return (s["success"][0], s.get("holds", (0.0,))[0], s["on_target"][0])
+    v = s[metric][0]
+    return (v if math.isfinite(v) else -math.inf,)
+
+
+def ranked(tr: dict[str, Any], metric: str, league: str | None = None
+           ) -> list[tuple[str, dict[str, Any], dict[str, Any]]]:
+    """``(name, controller record, nominal summary)`` of the controllers of a case that have a
+    nominal cell (of ``league``, or all), best first; ties keep the registry's order."""
+    rows = []
+    for name, cr in tr["controllers"].items():
+        cell = cr.get("cells", {}).get("nominal")
+        if cell is None or (league is not None and cr["league"] != league):
+            continue
+        rows.append((name, cr, summary(cell)))
+    return sorted(rows, key=lambda r: _rank_key(r[2], metric), reverse=True)
+
+
+def leaderboard(res: dict[str, Any]) -> list[str]:
+    """One line per id: its best policy, its best planner and its best constant, nominal."""
+    L = ["## Leaderboard", "",
+         "The best policy (acts from its observation) and the best planner (simulates the "
+         "nominal model) of every id on the nominal plant, beside the best constant light on the "
+         "same seeds; an id's section below ranks every controller that runs on it.", "",
+         "| id | metric | best policy | best planner | best constant |", "|---|---|---|---|---|"]
+    for case, tr in res["cases"].items():
+        metric = case_spec(case)["metric"]
+        label = {"success": "success", "apex_mean": "mean apex", "episode_return": "return"}[metric]
+
+        def best(league: str, skip: tuple[str, ...] = ()) -> str:
+            for name, cr, s in ranked(tr, metric, league):
+                if name not in skip:
+                    c = cr.get("vs_best_constant", {}).get("nominal")
+                    vs = f" ({c['verdict']})" if c and league == "policy" else ""
+                    return f"`{name}` {_primary(s, metric)}{vs}"
+            return "-"
+
+        const = next((f"{_primary(s, metric)}" for name, cr, s in ranked(tr, metric)
+                      if name == "best_constant"), "-")
+        pol = best("policy", skip=("best_constant", "apex_constant", "uncontrolled", "random"))
+        env_id, _ = env_of(case)
+        L.append(f"| [`{env_id}`](#{case}) | {label} | {pol} | {best('planner')} | {const} |")
+    return L + [""]
+
+
+def case_section(case: str, tr: dict[str, Any], rob: list[str]) -> list[str]:
+    """An id's leaderboard: every controller with a nominal cell, best first, then their
+    settings and the classical controllers' tuning."""
+    metric = case_spec(case)["metric"]
+    label = {"success": "success", "apex_mean": "mean apex", "episode_return": "return"}[metric]
+    L = [f'<a id="{case}"></a>', "", f"## {id_heading(case)}", ""]
+    rows = ranked(tr, metric)
+    if not rows:
+        return L + ["No controller has a nominal cell here yet.", ""]
+    L += ["| rank | controller | league | seeds | success | holds 240 beats | on target | mean apex "
+          "| return | effort | vs best constant | "
+          + " | ".join(f"{label}: {CONDITION_LABELS[c]}" for c in rob) + " |",
+          "|" + "---|" * (11 + len(rob))]
+    for i, (name, cr, s) in enumerate(rows, 1):
+        robs = []
+        for c in rob:
+            rc = cr.get("cells", {}).get(c)
+            robs.append(_primary(summary(rc), metric) if rc else "-")
+        L.append(
+            f"| {i} | {name} | {cr['league']} | {s['n']} | "
+            f"{_pct(s['success']) if 'success' in s else 'n/a'} | "
+            f"{_pct(s['holds']) if 'holds' in s else 'n/a'} | "
+            f"{_num(s['on_target']) if 'on_target' in s else 'n/a'} | {_num(s['apex_mean'])} | "
+            f"{_num(s['episode_return'], 1)} | {_num(s['control_effort'], 3)} | "
+            f"{_cmp_text(cr.get('vs_best_constant', {}).get('nominal'))} | "
+            + " | ".join(robs) + " |")
+    L += ["", "Settings:", ""] + [f"- `{name}`: {cr['setting']}" for name, cr, _ in rows] + [""]
+    t = tr.get("tuned", {})
+    if t:
+        what = label if metric != "success" else "success rate"
+        sw = ", ".join(f"{fmt_action(json.loads(a))[4:]}: {v[0]:.3g} / {v[1]:.1f}"
+                       for a, v in t["constant_sweep"].items())
+        L += [f"Constant sweep on the tuning seeds ({what} / mean return): {sw}."]
+        if "gain_sweep" in t:
+            L += [f"Delayed-feedback gain sweep ({what} / mean return): " + ", ".join(
+                f"{float(g):g}: {v[0]:.3g} / {v[1]:.1f}" for g, v in t["gain_sweep"].items()) + "."]
+        if "ogy_model" in t:
+            m = t["ogy_model"]
+            L += [f"OGY return-map fit: h* = {m['h_star']:.3f}, a = {[round(x, 3) for x in m['a']]}, "
+                  f"g = {m['g']:.3f}, RMS residual {m['resid']:.3f} on {m['n_points']} points."]
+        L.append("")
+    return L
+
 
 
 def timing_lines(res: dict[str, Any], n_seeds: int) -> list[str]:
