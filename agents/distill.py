@@ -38,7 +38,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -51,6 +50,7 @@ from lce_jump_env.params import check_number
 
 from .lib.config import dump_yaml, load_config
 from .lib.provenance import atomic_write, command_line, provenance, save_npz, save_torch, write_json
+from .lib.rounds import Rounds
 from .lib.settings import settings_from_dict
 
 __all__ = ["DistillConfig", "train", "soft_targets", "expert_values"]
@@ -220,7 +220,6 @@ def train(cfg: DistillConfig, out: str | Path, progress: bool = True,
           command: str | None = None) -> dict[str, Any]:
     """Run (or continue) the distillation into ``out``; returns ``meta``."""
     import torch
-    from tqdm import tqdm
 
     out = Path(out)
     ppo = cfg.ppo()
@@ -258,40 +257,34 @@ def train(cfg: DistillConfig, out: str | Path, progress: bool = True,
         student.net.load_state_dict(torch.load(out / "student.pt", weights_only=True))
     torch.manual_seed(cfg.seed * 1000 + done)
     gen = torch.Generator().manual_seed(cfg.seed * 1000 + done)
-    t0, wall0 = time.time(), float(dist["wall_seconds"])
-    best = max((r["eval_success"] for r in dist["rounds"]), default=-1.0)
-    bar = tqdm(total=cfg.rounds, initial=done, desc="distill rounds", disable=not progress)
-    try:
-        for k in range(done, cfg.rounds):
-            beta = 1.0 if student is None else cfg.beta(k)
-            d = _episodes(cfg, ppo, expert, student, beta, DISTILL_SEED + cfg.seed * 100_000
-                          + k * cfg.n_envs, cfg.n_envs, record=True)
-            F_all = d["F"] if F_all is None else np.concatenate([F_all, d["F"]])
-            Q_all = d["Q"] if Q_all is None else np.concatenate([Q_all, d["Q"]])
-            if student is None:
-                student = _Student(ppo, F_all.shape[1], C)
-            loss = _fit(student, F_all, soft_targets(Q_all, cfg.tau), cfg, gen)
-            ev = _episodes(cfg, ppo, expert, student, 0.0, cfg.eval_seed, cfg.eval_episodes,
-                           record=False)["success"].mean()
-            rec = {"round": k, "beta": beta, "samples": int(len(F_all)), "loss": loss,
-                   "rollout_success": float(d["success"].mean()), "eval_success": float(ev)}
-            save_npz(dpath, compressed=True, F=F_all, Q=Q_all)
-            save_torch(student.net.state_dict(), out / "student.pt")
-            if ev > best:  # the best round's student is the run's model
-                best = float(ev)
-                export_sb3(student, ppo, cfg, out)
-                rec["exported"] = True
-            dist["rounds"].append(rec)
-            dist["wall_seconds"] = round(wall0 + time.time() - t0, 1)
-            meta["wall_seconds_total"] = dist["wall_seconds"]
-            write_json(mpath, meta)
-            bar.update(1)
-            bar.set_postfix(beta=beta, loss=f"{loss:.3f}", eval=f"{ev:.2f}",
-                            rollout=f"{rec['rollout_success']:.2f}")
-    except KeyboardInterrupt:
+    runner = Rounds(meta, mpath, cfg.rounds, desc="distill rounds", score="eval_success",
+                    best_name="best_eval_success", progress=progress, section="distill")
+
+    def one_round(k: int) -> tuple[dict[str, Any], dict[str, Any]]:
+        nonlocal F_all, Q_all, student
+        beta = 1.0 if student is None else cfg.beta(k)
+        d = _episodes(cfg, ppo, expert, student, beta, DISTILL_SEED + cfg.seed * 100_000
+                      + k * cfg.n_envs, cfg.n_envs, record=True)
+        F_all = d["F"] if F_all is None else np.concatenate([F_all, d["F"]])
+        Q_all = d["Q"] if Q_all is None else np.concatenate([Q_all, d["Q"]])
+        if student is None:
+            student = _Student(ppo, F_all.shape[1], C)
+        loss = _fit(student, F_all, soft_targets(Q_all, cfg.tau), cfg, gen)
+        ev = float(_episodes(cfg, ppo, expert, student, 0.0, cfg.eval_seed, cfg.eval_episodes,
+                             record=False)["success"].mean())
+        rec = {"beta": beta, "samples": int(len(F_all)), "loss": loss,
+               "rollout_success": float(d["success"].mean()), "eval_success": ev}
+        save_npz(dpath, compressed=True, F=F_all, Q=Q_all)
+        save_torch(student.net.state_dict(), out / "student.pt")
+        if runner.improves(ev):  # the best round's student (a later one wins a tie) is the model
+            export_sb3(student, ppo, cfg, out)
+            rec["exported"] = True
+        return rec, {"beta": beta, "loss": f"{loss:.3f}", "eval": f"{ev:.2f}",
+                     "rollout": f"{rec['rollout_success']:.2f}"}
+
+    meta = runner.run(one_round)
+    if meta["status"] == "interrupted":
         print(f"\ninterrupted: {len(dist['rounds'])} rounds kept in {out}", file=sys.stderr)
-    finally:
-        bar.close()
     return meta
 
 

@@ -196,3 +196,30 @@ def test_distill_settings_read_back_from_json():
         DistillConfig.from_dict({"nope": 1})
     with pytest.raises(ValueError, match="betas"):
         DistillConfig(betas=(1.5,))
+
+
+def test_distill_runs_on_the_round_loop_and_resumes_after_its_last_round(tmp_path):
+    """agents.distill shares the round loop of fvi, fqi and tabulate (agents.lib.rounds): each
+    round is recorded under ``meta["distill"]`` with its wall time, the best round's student is
+    exported, and a rerun with more rounds continues after the last one (the first round's
+    record unchanged)."""
+    import json
+
+    pytest.importorskip("stable_baselines3")
+    from agents.distill import DistillConfig, train
+
+    cfg = DistillConfig(rounds=1, n_envs=2, epochs=1, batch_size=64, eval_episodes=2)
+    meta = train(cfg, tmp_path, progress=False)
+    assert meta["status"] == "finished" and (tmp_path / "model.zip").is_file()
+    first = meta["distill"]["rounds"]
+    assert [r["round"] for r in first] == [0] and first[0]["exported"] is True
+    assert first[0]["wall_seconds"] >= 0 and meta["best_eval_success"] == first[0]["eval_success"]
+    assert meta["distill"]["wall_seconds"] == meta["wall_seconds_total"]
+    on_disk = json.loads((tmp_path / "meta.json").read_text())
+    assert on_disk["distill"]["rounds"] == first
+    meta = train(DistillConfig(rounds=2, n_envs=2, epochs=1, batch_size=64, eval_episodes=2),
+                 tmp_path, progress=False)
+    rounds = meta["distill"]["rounds"]
+    assert [r["round"] for r in rounds] == [0, 1] and rounds[0] == first[0]
+    assert rounds[1]["samples"] > rounds[0]["samples"]  # the data of every round are kept
+    assert json.loads((tmp_path / "meta.json").read_text())["distill"]["rounds"] == rounds

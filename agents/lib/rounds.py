@@ -1,5 +1,5 @@
 """The round loop of the round-based trainers (:mod:`agents.fvi`, :mod:`agents.fqi`,
-:mod:`agents.tabulate`): what they share around the work of one round.
+:mod:`agents.tabulate`, :mod:`agents.distill`): what they share around the work of one round.
 
     runner = Rounds(meta, mpath, cfg.rounds, desc="fvi rounds", score="eval_success",
                     best_name="best_eval_success", progress=progress)
@@ -10,6 +10,10 @@ A round's record (its fields after ``"round"``) is appended to ``meta["rounds"]`
 after its last finished round (:func:`agents.lib.settings.open_run`). Ctrl-C ends the run as
 ``"interrupted"`` with every finished round kept. ``meta["wall_seconds_total"]`` counts every
 invocation, and ``meta[best_name]`` is the best score (None before the first round).
+
+With ``section`` the rounds live in ``meta[section]["rounds"]`` and that record's
+``wall_seconds`` is kept equal to ``meta["wall_seconds_total"]`` (the layout of
+:mod:`agents.distill`, whose ``meta.json`` is also an SB3 run's).
 """
 
 from __future__ import annotations
@@ -28,16 +32,19 @@ class Rounds:
     ``mpath``; ``score`` names the field of a round's record that :meth:`improves` ranks."""
 
     def __init__(self, meta: dict[str, Any], mpath: Path, total: int, *, desc: str, score: str,
-                 best_name: str, progress: bool = True):
+                 best_name: str, progress: bool = True, section: str | None = None):
         self.meta, self.mpath, self.total = meta, Path(mpath), int(total)
         self.desc, self.score, self.best_name, self.progress = desc, score, best_name, progress
-        self.best = max((r[score] for r in meta["rounds"]), default=None)
-        self._t0, self._wall0 = time.time(), float(meta["wall_seconds_total"])
+        self.section = section
+        self.rounds: list[dict[str, Any]] = (meta if section is None else meta[section])["rounds"]
+        self.best = max((r[score] for r in self.rounds), default=None)
+        wall = meta.get("wall_seconds_total") if section is None else meta[section]["wall_seconds"]
+        self._t0, self._wall0 = time.time(), float(wall or 0.0)
 
     @property
     def done(self) -> int:
         """The rounds already in the run."""
-        return len(self.meta["rounds"])
+        return len(self.rounds)
 
     def improves(self, score: float) -> bool:
         """Whether ``score`` is at least the best so far (a later round wins a tie); it then
@@ -49,6 +56,8 @@ class Rounds:
 
     def _write(self) -> None:
         self.meta["wall_seconds_total"] = round(self._wall0 + time.time() - self._t0, 1)
+        if self.section is not None:
+            self.meta[self.section]["wall_seconds"] = self.meta["wall_seconds_total"]
         write_json(self.mpath, self.meta)
 
     def run(self, one_round: Callable[[int], tuple[dict[str, Any], dict[str, Any]]]
@@ -64,8 +73,8 @@ class Rounds:
             for rnd in range(self.done, self.total):
                 t1 = time.time()
                 record, postfix = one_round(rnd)
-                self.meta["rounds"].append({"round": rnd, **record,
-                                            "wall_seconds": round(time.time() - t1, 1)})
+                self.rounds.append({"round": rnd, **record,
+                                    "wall_seconds": round(time.time() - t1, 1)})
                 self._write()
                 bar.update()
                 bar.set_postfix(**postfix)
