@@ -242,9 +242,11 @@ def _conditions(args: argparse.Namespace, case: str, league: str) -> list[str]:
 def _plan_controller(args: argparse.Namespace, case: str, name: str, tuned: dict[str, Any],
                      cache: dict[str, Any]) -> tuple[dict[str, Any], list[Job]]:
     """The record of controller ``name`` on ``case`` (setting, league, its cached cells; None
-    for a cell to compute, with ``--report`` no entry) and the jobs of its cells to compute."""
+    for a cell to compute, with ``--report`` no entry; whether it applies to the case: else its
+    setting says why not) and the jobs of its cells to compute."""
     pol, setting, fp = controller_for(name, case, tuned, Path(args.models))
-    cr: dict[str, Any] = {"setting": setting, "league": league_of(name, pol), "cells": {}}
+    cr: dict[str, Any] = {"setting": setting, "league": league_of(name, pol), "cells": {},
+                          "applies": pol is not None}
     if pol is None:
         if setting.startswith(CANNOT_LOAD):
             print(f"benchmark: {name} on {case} skipped: {setting}", file=sys.stderr)

@@ -592,3 +592,27 @@ def test_training_time_adds_a_tables_value_and_names_what_is_missing(tmp_path, c
     (tab / "meta.json").write_text("{}")
     with pytest.raises(ValueError, match="wall_seconds_total"):
         training_time(tab)
+
+
+def test_the_leaderboard_says_why_an_id_has_no_controller_of_a_league():
+    """An id's reference row names its best policy and planner, or why none applies: each
+    controller's reason (not trained, another case) or that it applies but has not run."""
+    from agents.lib.report import leaderboard, why_none
+
+    cell = {"episodes": [{"seed": 20000 + i, "success": i % 2 == 0, "on_target": 0.5,
+                          "holds": False, "apex_mean": 3.0, "episode_return": 1.0,
+                          "control_effort": 0.0, "stabilised_at": None} for i in range(4)]}
+    tr = {"controllers": {
+        "best_constant": {"setting": "a = 0", "league": "policy", "cells": {"nominal": cell},
+                          "applies": True},
+        "table": {"setting": "not trained (models/table_periodic missing)", "league": "policy",
+                  "cells": {}, "applies": False},
+        "fvi": {"setting": "lookahead", "league": "planner", "cells": {}, "applies": True},
+        "mpc": {"setting": "only on period1_cycle", "league": "planner", "cells": {},
+                "applies": False}}}
+    assert why_none(tr, "planner") == "`fvi` not run yet; `mpc` only on period1_cycle"
+    assert why_none(tr, "policy", skip=("best_constant",)) == \
+        "`table` not trained (models/table_periodic missing)"
+    row = [ln for ln in leaderboard({"cases": {"periodic": tr}}) if "LCEBalloonJump-v0" in ln][0]
+    assert "none: `table` not trained" in row and "none: `fvi` not run yet" in row
+    assert row.endswith("| 50 % [15, 85] |")

@@ -218,12 +218,29 @@ def ranked(tr: dict[str, Any], metric: str, league: str | None = None
     return sorted(rows, key=lambda r: _rank_key(r[2], metric), reverse=True)
 
 
+def why_none(tr: dict[str, Any], league: str, skip: tuple[str, ...] = ()) -> str:
+    """Why no controller of ``league`` has a nominal cell on a case: each one's reason (its
+    setting, e.g. ``not trained (... missing)`` or ``only on ...``), or that it applies but has
+    not run (no cell)."""
+    from .registry import CONTROLLER_BUILDERS
+
+    parts = []
+    for name, cr in tr["controllers"].items():
+        entry = CONTROLLER_BUILDERS.get(name)
+        of = entry.league if entry is not None else cr["league"]
+        if of != league or name in skip or "nominal" in cr.get("cells", {}):
+            continue
+        parts.append(f"`{name}` " + ("not run yet" if cr.get("applies") else cr["setting"]))
+    return "; ".join(parts)
+
+
 def leaderboard(res: dict[str, Any]) -> list[str]:
     """One line per id: its best policy, its best planner and its best constant, nominal."""
     L = ["## Leaderboard", "",
          "The best policy (acts from its observation) and the best planner (simulates the "
          "nominal model) of every id on the nominal plant, beside the best constant light on the "
-         "same seeds; an id's section below ranks every controller that runs on it.", "",
+         "same seeds (where none runs on an id, why); an id's section below ranks every "
+         "controller that runs on it.", "",
          "| id | metric | best policy | best planner | best constant |", "|---|---|---|---|---|"]
     for case, tr in res["cases"].items():
         metric = case_spec(case)["metric"]
@@ -235,7 +252,7 @@ def leaderboard(res: dict[str, Any]) -> list[str]:
                     c = cr.get("vs_best_constant", {}).get("nominal")
                     vs = f" ({c['verdict']})" if c and league == "policy" else ""
                     return f"`{name}` {_primary(s, metric)}{vs}"
-            return "-"
+            return "none: " + (why_none(tr, league, skip) or "no controller of this kind ran")
 
         const = next((f"{_primary(s, metric)}" for name, cr, s in ranked(tr, metric)
                       if name == "best_constant"), "-")
