@@ -52,7 +52,7 @@ import numpy as np
 from lce_jump_env.control.policies import Policy, load_policy
 from lce_jump_env.distributed import DistributedError, maybe_ray, ray_address
 
-from .lib.cells import CELLS_FILE, read_cells, write_cells
+from .lib.cells import CELLS_FILE, merge_cells, read_cells, write_cells
 from .lib.episodes import hold_steps_for, run_episodes
 from .lib.registry import (
     CACHE_VERSION,
@@ -358,6 +358,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--fresh", action="store_true", help="ignore the cache")
     ap.add_argument("--report", action="store_true",
                     help="compute nothing: rebuild the report from the cells in --cache")
+    ap.add_argument("--merge", nargs="+", metavar="CELLS", default=None,
+                    help="only add the cells of these cells files (from other machines or "
+                         "runs) to --cache, and exit; a cell whose outcomes differ is an error")
     ap.add_argument("--ray", metavar="ADDRESS", default=None,
                     help="run the cells as Ray tasks on the cluster at ADDRESS ('local': a Ray "
                          "started for this run; default $LCE_RAY_ADDRESS, else here); the same "
@@ -386,6 +389,22 @@ def _check(ap: argparse.ArgumentParser, args: argparse.Namespace) -> None:
         ap.error(f"--out {out}: cannot write there ({e})")
 
 
+def merge(args: argparse.Namespace) -> int:
+    """``--merge``: the cells of each file added to ``--cache`` (written once, at the end)."""
+    cache_p = Path(args.cache)
+    cache = load_cache(cache_p, False) if cache_p.is_file() else {}
+    cache.setdefault("version", CACHE_VERSION)
+    try:
+        for f in args.merge:
+            added, same = merge_cells(cache, read_cells(f), name=f)
+            print(f"benchmark: {f}: {added} cells added, {same} already in {cache_p}")
+    except (ValueError, OSError) as e:
+        print(f"benchmark: error: {e}; {cache_p} is unchanged", file=sys.stderr)
+        return 2
+    write_cells(cache_p, cache)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = _parser()
     args = ap.parse_args(argv)
@@ -400,6 +419,8 @@ def main(argv: list[str] | None = None) -> int:
         print("\n".join(scaling(Path(args.models))))
         return 0
     _check(ap, args)
+    if args.merge:
+        return merge(args)
     cache_p = Path(args.cache)
     cache_p.parent.mkdir(parents=True, exist_ok=True)
     cache = load_cache(cache_p, args.fresh)

@@ -616,3 +616,31 @@ def test_the_leaderboard_says_why_an_id_has_no_controller_of_a_league():
     row = [ln for ln in leaderboard({"cases": {"periodic": tr}}) if "LCEBalloonJump-v0" in ln][0]
     assert "none: `table` not trained" in row and "none: `fvi` not run yet" in row
     assert row.endswith("| 50 % [15, 85] |")
+
+
+def test_cells_files_merge_and_a_differing_cell_is_refused(tmp_path, capsys):
+    """--merge adds the cells another run computed (e.g. on another machine) to --cache; the
+    same key with other outcomes is an error naming it, and the cache is left unchanged."""
+    from agents.benchmark import main
+    from agents.lib.cells import read_cells, write_cells
+
+    ep = {"seed": 20000, "success": True}
+    a = {"version": CACHE_VERSION, "v/x/a/nominal/1": {"episodes": [ep], "wall_s": 1.0}}
+    b = {"version": CACHE_VERSION, "v/x/a/nominal/1": {"episodes": [ep], "wall_s": 9.0},
+         "v/x/b/nominal/2": {"episodes": [ep], "wall_s": 2.0}, "tune9/x": {"best_constant": [0]}}
+    pa, pb = tmp_path / "a.json.gz", tmp_path / "b.json.gz"
+    write_cells(pa, a)
+    write_cells(pb, b)
+    assert main(["--cache", str(pa), "--merge", str(pb), "--out", str(tmp_path / "o")]) == 0
+    assert "2 cells added, 1 already" in capsys.readouterr().out
+    merged = read_cells(pa)
+    assert set(merged) == set(a) | set(b) and merged["v/x/a/nominal/1"]["wall_s"] == 1.0
+    bad = {**b, "v/x/b/nominal/2": {"episodes": [{**ep, "success": False}], "wall_s": 2.0}}
+    write_cells(pb, bad)
+    before = pa.read_bytes()
+    assert main(["--cache", str(pa), "--merge", str(pb), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "v/x/b/nominal/2 differs" in err and pa.read_bytes() == before
+    write_cells(pb, {**b, "version": CACHE_VERSION - 1})
+    assert main(["--cache", str(pa), "--merge", str(pb), "--out", str(tmp_path / "o")]) == 2
+    assert "cache version" in capsys.readouterr().err

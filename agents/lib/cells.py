@@ -14,7 +14,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-__all__ = ["CELLS_FILE", "read_cells", "write_cells"]
+__all__ = ["CELLS_FILE", "merge_cells", "read_cells", "write_cells"]
 
 #: the committed cells (the default of ``--cache``)
 CELLS_FILE = "docs/benchmark_cells.json.gz"
@@ -40,3 +40,32 @@ def write_cells(path: str | Path, cells: dict[str, Any]) -> None:
     tmp = path.with_name(f".{path.name}.partial")
     tmp.write_bytes(data)
     os.replace(tmp, path)
+
+
+def merge_cells(into: dict[str, Any], other: dict[str, Any], name: str = "the other file"
+                ) -> tuple[int, int]:
+    """Add the cells (and tunings) of ``other`` that ``into`` lacks; ``(added, already there)``.
+
+    A key names a cell's inputs (case, controller, condition, fingerprint), so the same key
+    must hold the same outcomes: a key whose episodes differ between the two is a
+    ``ValueError`` that names it (the wall time of a cell may differ). Both must be of the same
+    cache version."""
+    if into.get("version") != other.get("version"):
+        raise ValueError(f"{name} is of cache version {other.get('version')!r}, expected "
+                         f"{into.get('version')!r}")
+    added = same = 0
+    for key, value in other.items():
+        if key == "version":
+            continue
+        if key not in into:
+            into[key] = value
+            added += 1
+            continue
+        a, b = into[key], value
+        if isinstance(a, dict) and "episodes" in a:
+            a, b = a["episodes"], b.get("episodes") if isinstance(b, dict) else b
+        if a != b:
+            raise ValueError(f"{name}: the cell {key} differs from the one already there "
+                             "(the same inputs must give the same outcomes)")
+        same += 1
+    return added, same
