@@ -610,12 +610,18 @@ def test_the_leaderboard_says_why_an_id_has_no_controller_of_a_league():
         "fvi": {"setting": "lookahead", "league": "planner", "cells": {}, "applies": True},
         "mpc": {"setting": "only on period1_cycle", "league": "planner", "cells": {},
                 "applies": False}}}
-    assert why_none(tr, "planner") == "`fvi` not run yet; `mpc` only on period1_cycle"
-    assert why_none(tr, "policy", skip=("best_constant",)) == \
-        "`table` not trained (models/table_periodic missing)"
+    assert why_none(tr, "planner") == "`fvi`: not run yet; `mpc`: made for other ids"
+    assert why_none(tr, "policy", skip=("best_constant",)) == "`table`: not trained for this id"
     row = [ln for ln in leaderboard({"cases": {"periodic": tr}}) if "LCEBalloonJump-v0" in ln][0]
-    assert "none: `table` not trained" in row and "none: `fvi` not run yet" in row
+    assert "none (`table`: not trained for this id)" in row
+    assert "none (`fvi`: not run yet; `mpc`: made for other ids)" in row
     assert row.endswith("| 50 % [15, 85] |")
+    # a policy no better than the constant is not the id's reference
+    tr["controllers"]["table"] = {"setting": "t", "league": "policy", "cells": {"nominal": cell},
+                                  "applies": True,
+                                  "vs_best_constant": {"nominal": {"verdict": "no difference"}}}
+    row = [ln for ln in leaderboard({"cases": {"periodic": tr}}) if "LCEBalloonJump-v0" in ln][0]
+    assert "none above the constant (best: `table` 50 % [15, 85], no difference)" in row
 
 
 def test_cells_files_merge_and_a_differing_cell_is_refused(tmp_path, capsys):

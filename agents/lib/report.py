@@ -218,20 +218,33 @@ def ranked(tr: dict[str, Any], metric: str, league: str | None = None
     return sorted(rows, key=lambda r: _rank_key(r[2], metric), reverse=True)
 
 
+def _why(cr: dict[str, Any]) -> str:
+    """A controller's reason for having no cell, in a few words."""
+    setting = cr["setting"]
+    if cr.get("applies"):
+        return "not run yet"
+    if setting.startswith(("not trained", "no fvi model")):
+        return "not trained for this id"
+    if setting.startswith("only on"):
+        return "made for other ids"
+    if setting.startswith("one action dimension"):
+        return "one action only"
+    return setting
+
+
 def why_none(tr: dict[str, Any], league: str, skip: tuple[str, ...] = ()) -> str:
-    """Why no controller of ``league`` has a nominal cell on a case: each one's reason (its
-    setting, e.g. ``not trained (... missing)`` or ``only on ...``), or that it applies but has
-    not run (no cell)."""
+    """Why no controller of ``league`` has a nominal cell on a case: the controllers grouped by
+    their reason (not trained for this id, made for other ids, one action only, not run yet)."""
     from .registry import CONTROLLER_BUILDERS
 
-    parts = []
+    groups: dict[str, list[str]] = {}
     for name, cr in tr["controllers"].items():
         entry = CONTROLLER_BUILDERS.get(name)
         of = entry.league if entry is not None else cr["league"]
         if of != league or name in skip or "nominal" in cr.get("cells", {}):
             continue
-        parts.append(f"`{name}` " + ("not run yet" if cr.get("applies") else cr["setting"]))
-    return "; ".join(parts)
+        groups.setdefault(_why(cr), []).append(f"`{name}`")
+    return "; ".join(f"{', '.join(names)}: {why}" for why, names in groups.items())
 
 
 def leaderboard(res: dict[str, Any]) -> list[str]:
@@ -250,9 +263,11 @@ def leaderboard(res: dict[str, Any]) -> list[str]:
             for name, cr, s in ranked(tr, metric, league):
                 if name not in skip:
                     c = cr.get("vs_best_constant", {}).get("nominal")
-                    vs = f" ({c['verdict']})" if c and league == "policy" else ""
-                    return f"`{name}` {_primary(s, metric)}{vs}"
-            return "none: " + (why_none(tr, league, skip) or "no controller of this kind ran")
+                    if league == "policy" and c and c["verdict"] != "better":
+                        return (f"none above the constant (best: `{name}` "
+                                f"{_primary(s, metric)}, {c['verdict']})")
+                    return f"`{name}` {_primary(s, metric)}" + (" (better)" if c else "")
+            return "none (" + (why_none(tr, league, skip) or "no controller of this kind ran") + ")"
 
         const = next((f"{_primary(s, metric)}" for name, cr, s in ranked(tr, metric)
                       if name == "best_constant"), "-")
