@@ -253,6 +253,15 @@ class SB3Policy(Policy):
         except (TypeError, ValueError) as e:
             raise ModelFolderError(f"{where}: vec_env_wrapper: {e}") from None
         n_in = settings.decision.obs_dim
+        if settings.decision.obs_mode == "orbit":  # trained on the orbit's coordinates, which
+            # it computes from the env's own observation as the env did
+            if self.transform is not None:
+                raise ModelFolderError(f"{where}: obs_mode 'orbit' and a vec_env_wrapper: "
+                                       f"not both")
+            from lce_jump_env.envs.orbit import orbit_observation
+
+            orbit = settings.orbit
+            self.transform = lambda o: orbit_observation(o, orbit)
         if self.transform is not None:
             n_in = self.transform(np.zeros((1, n_in), np.float32)).shape[1]
         check_layers(self.layers, f"{zp}")
@@ -285,7 +294,15 @@ class SB3Policy(Policy):
         self.env_id = env_id
         # a categorical policy acts with the levels' values on the continuous-action env (the
         # same plant steps, bit for bit), so it runs wherever a continuous policy runs
-        self.env_kwargs = {k: v for k, v in env_kwargs.items() if k != "action_levels"}
+        # and on the env's state observation (``obs_mode``: it makes the orbit's coordinates
+        # itself); the ``dense`` reward was the training's, the task is the env's
+        self.env_kwargs = {k: v for k, v in env_kwargs.items()
+                           if k not in ("action_levels", "obs_mode")}
+        tk = {k: v for k, v in (self.env_kwargs.get("task_kwargs") or {}).items() if k != "dense"}
+        if tk:
+            self.env_kwargs["task_kwargs"] = tk
+        else:
+            self.env_kwargs.pop("task_kwargs", None)
         self.meta = meta
         steps = meta.get("num_timesteps", "?")
         wall = meta.get("wall_seconds_total")

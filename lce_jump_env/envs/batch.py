@@ -62,6 +62,9 @@ class VecBatch:
         raise TypeError(f"a parameter set must be a BalloonParams or a mapping, got {p!r}")
 
     def _check_nominal(self, p: BalloonParams) -> BalloonParams:
+        if self.settings.orbit is not None and p != self.settings.plant.params:
+            raise ValueError("obs_mode='orbit' and the dense reward use the orbit of the nominal "
+                             "plant: per-env parameters cannot differ from it")
         return self.settings.actuator.check_nominal(p)
 
     def set_params(self, params: Any, indices: Iterable[int] | None = None) -> None:

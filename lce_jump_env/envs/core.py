@@ -8,7 +8,7 @@ one record field (:data:`OPTIONS`, flat name -> (record, field)):
 - ``actuator`` (:class:`ActuatorSettings`): ``control``, ``intensity_band``, ``radius_band``,
   ``action_levels``;
 - ``decision`` (:class:`DecisionSettings`): ``decision`` (as ``mode``), ``control_dt``,
-  ``max_cycle_time``, ``n_obs_apexes``;
+  ``max_cycle_time``, ``n_obs_apexes``, ``obs_mode``;
 - ``start`` (:class:`StartSettings`): ``init_noise``, ``warmup``, ``start_state`` (as
   ``state``), ``start_noise`` (as ``noise``);
 - ``sensor`` (:class:`~lce_jump_env.plant.SensorSettings`): ``obs_noise``, ``observe_phi``,
@@ -37,6 +37,7 @@ from .. import physics as K
 from ..params import DEFAULT_STATE0, PARAM_NAMES, BalloonParams, as_options, as_state, check_number
 from ..plant import (HIST_LEN, OBS_CLIP, PERIOD_MAX, PlantConfig, PlantSettings,
                      SensorSettings, SolverSettings)
+from .orbit import OBS_MODES, ORBIT_CLIP, ORBIT_OBS_DIM, OrbitModel, check_orbit_settings
 from .tasks import Task, make_task
 
 __all__ = ["EnvSettings", "ActuatorSettings", "DecisionSettings", "StartSettings", "OPTIONS",
@@ -214,12 +215,15 @@ class ActuatorSettings:
 class DecisionSettings:
     """When the agent decides and what it is shown: the decision ``mode`` (``"fixed"``: every
     ``control_dt``; ``"cycle"``: at every maximum of ``r``; ``"apex"``: at every apex), the
-    longest decision of the event modes, and the apex heights in the observation."""
+    longest decision of the event modes, and the apex heights in the observation; ``obs_mode``
+    ``"orbit"`` shows the agent the period-1 orbit's coordinates instead
+    (:mod:`.orbit`)."""
 
     mode: str
     control_dt: float
     max_cycle_time: float
     n_obs_apexes: int
+    obs_mode: str = "state"
 
     @property
     def obs_dim(self) -> int:
@@ -261,6 +265,7 @@ OPTIONS: dict[str, tuple[str, str | None]] = {
     "control_dt": ("decision", "control_dt"),
     "max_cycle_time": ("decision", "max_cycle_time"),
     "n_obs_apexes": ("decision", "n_obs_apexes"),
+    "obs_mode": ("decision", "obs_mode"),
     "init_noise": ("start", "init_noise"),
     "warmup": ("start", "warmup"),
     "start_state": ("start", "state"),
@@ -323,10 +328,33 @@ class EnvSettings:
     solver: SolverSettings
 
     plant_config: PlantConfig = field(init=False, repr=False, compare=False)
+    #: the period-1 orbit's section LQR of ``obs_mode="orbit"`` and the periodic task's
+    #: ``dense`` reward (:mod:`.orbit`; None without either)
+    orbit: OrbitModel | None = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "plant_config", plant_config(
             self.task, self.actuator, self.decision, self.sensor, self.plant, self.solver))
+        orbit = None
+        for what, on in (("obs_mode='orbit'", self.decision.obs_mode == "orbit"),
+                         ("task_kwargs dense", self.dense > 0)):
+            if on:
+                orbit = check_orbit_settings(
+                    what, self.decision.mode, self.actuator.control,
+                    self.actuator.intensity_band, self.plant.params,
+                    self.plant.param_ranges, BalloonParams(**self.task.default_params))
+        object.__setattr__(self, "orbit", orbit)
+
+    @property
+    def dense(self) -> float:
+        """The periodic task's ``dense`` (0: the returns' reward)."""
+        return float(getattr(self.task, "dense", 0.0))
+
+    @property
+    def obs_dim(self) -> int:
+        """Length of the agent's observation: the env's (:attr:`DecisionSettings.obs_dim`) or,
+        with ``obs_mode="orbit"``, the orbit's coordinates."""
+        return ORBIT_OBS_DIM if self.decision.obs_mode == "orbit" else self.decision.obs_dim
 
     def option(self, name: str) -> Any:
         """The value of the flat option ``name`` (:data:`OPTIONS`) in its record (the task
@@ -373,6 +401,7 @@ class EnvSettings:
         action_levels: int = 0,
         event_jitter: float = 0.0,
         drift: float = 0.0,
+        obs_mode: str = "state",
     ) -> "EnvSettings":
         """The settings of the flat options (the one facade: every option goes into one record
         field, :data:`OPTIONS`); a ``ValueError`` or ``TypeError`` names a bad option."""
@@ -437,6 +466,10 @@ class EnvSettings:
         if ej > 0 and decision not in ("cycle", "apex"):
             raise ValueError(f"event_jitter delays the decisions taken at events: it needs "
                              f"decision='cycle' or 'apex', not {decision!r}")
+        if obs_mode not in OBS_MODES:
+            raise ValueError(f"unknown obs_mode {obs_mode!r}; expected one of {list(OBS_MODES)} "
+                             f"('orbit': the period-1 orbit's coordinates, with decision='cycle' "
+                             f"or 'apex')")
         if t.lag >= HIST_LEN:
             raise ValueError(f"the task looks back {t.lag} returns; at most {HIST_LEN - 1} are kept")
         act = ActuatorSettings(control=control, intensity_band=ib, radius_band=rb,
@@ -447,7 +480,7 @@ class EnvSettings:
                                 why="time units; an episode lasts 400"),
             max_cycle_time=_bounded("max_cycle_time", max_cycle_time, 0.0, TIME_MAX,
                                     strict=True, why="time units; a beat lasts 3.4"),
-            n_obs_apexes=int(n_obs_apexes))
+            n_obs_apexes=int(n_obs_apexes), obs_mode=obs_mode)
         start = StartSettings(
             init_noise=_bounded("init_noise", init_noise, 0.0, START_NOISE_MAX,
                                 why="the default start stays physical within 0.1; 0.01 is the "
@@ -472,7 +505,10 @@ class EnvSettings:
         """``(observation_space, action_space)`` of one env: a ``Box(-1, 1)`` action, or with
         ``action_levels = n`` a ``Discrete(n)`` (``MultiDiscrete([n, n])`` for ``control =
         'both'``)."""
-        obs = spaces.Box(-OBS_CLIP, OBS_CLIP, (self.decision.obs_dim,), np.float32)
+        if self.decision.obs_mode == "orbit":
+            obs = spaces.Box(-ORBIT_CLIP, ORBIT_CLIP, (ORBIT_OBS_DIM,), np.float32)
+        else:
+            obs = spaces.Box(-OBS_CLIP, OBS_CLIP, (self.decision.obs_dim,), np.float32)
         n = self.actuator.action_levels
         act_dim = self.actuator.act_dim
         if not n:

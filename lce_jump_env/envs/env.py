@@ -23,6 +23,7 @@ from ..plant import (OBS_CENTER, OBS_CLIP, OBS_NAMES, OBS_SCALE, STATE_ARRAYS,  
                      BalloonBatch)
 from .core import (CONTROLS, DECISIONS, STEP,
                    EnvSettings)
+from .orbit import apply_dense, orbit_observation
 
 __all__ = ["LCEBalloonJumpEnv", "EnvSettings", "BalloonBatch", "CONTROLS", "DECISIONS",
            "STATE_ARRAYS", "OBS_CENTER", "OBS_SCALE", "OBS_CLIP", "OBS_NAMES"]
@@ -83,6 +84,12 @@ class LCEBalloonJumpEnv(gym.Env):
     chaotic rewards compare (default ``n_obs_apexes = max(4, 2 k)``). Values are clipped to the
     bounds (the attractors stay well inside); history slots not yet filled read 0.
 
+    With ``obs_mode="orbit"`` (``decision="cycle"`` or ``"apex"``) the observation is instead
+    ``Box(-10, 10, (5,), float32)``, the h = 2.505 period-1 orbit's own coordinates computed from
+    the observation above (so from what the sensor read): the section state's deviation from
+    the orbit's fixed point in the section's deviation scales, magnified 100 times (clipped to
+    +-10), and the section LQR's action ``-K (x - x*)`` (:mod:`lce_jump_env.envs.orbit`).
+
     ## Rewards
 
     Set by ``task`` (see :mod:`lce_jump_env.envs.tasks`, where each formula is documented); always
@@ -96,6 +103,11 @@ class LCEBalloonJumpEnv(gym.Env):
 
     ``info["is_success"]`` (not for ``height``): the last ``window`` returns of the episode all
     met the task's tolerance.
+
+    ``task_kwargs={"dense": rho_d}`` (periodic, period 1, ``decision="cycle"`` or ``"apex"``;
+    off by default): ``reward_periodic`` of a step is ``w_main * exp(-q / rho_d)`` instead,
+    ``q`` the section LQR's scaled cost-to-go of the state the step ends on (``q = 1`` where
+    the LQR's action reaches the band's edge); ``is_success`` is unchanged.
 
     ## Starting State
 
@@ -148,9 +160,13 @@ class LCEBalloonJumpEnv(gym.Env):
 
     - ``task`` (``"periodic"``): ``"periodic"``, ``"chaotic"``, ``"height"``, ``"target_height"``
       or a :class:`~lce_jump_env.envs.tasks.Task`; ``task_kwargs`` its fields (``period``, ``sigma``,
-      ``tol``, ``window``, ``w_main``, ``w_ctrl``, ``w_light``, ``lags``, ``target``).
+      ``tol``, ``window``, ``w_main``, ``w_ctrl``, ``w_light``, ``lags``, ``target``, ``dense``).
     - ``control`` (``"intensity"``), ``intensity_band`` (0.05), ``radius_band`` (0.05).
     - ``decision`` (``"fixed"``), ``control_dt`` (0.5), ``max_cycle_time`` (20).
+    - ``obs_mode`` (``"state"``): ``"orbit"`` for the period-1 orbit's coordinates (above);
+      with ``task_kwargs={"dense": ...}`` it needs the nominal plant (no ``params``,
+      ``param_ranges`` or :meth:`set_params`), the intensity as the actuator and its band 0.05
+      (a ``ValueError`` otherwise).
     - ``action_levels`` (0): 0 for the ``Box(-1, 1)`` action; ``n >= 2`` for a ``Discrete(n)``
       action (``MultiDiscrete([n, n])`` with ``control="both"``) whose level ``k`` is the
       normalised action ``-1 + 2 k / (n - 1)`` (for categorical policies, DQN, and the
@@ -201,7 +217,8 @@ class LCEBalloonJumpEnv(gym.Env):
 
     - v0: initial release. 0.2.0: ``obs_noise`` noises the apex heights too (observations
       under ``obs_noise`` differ from 0.1's); ``param_jitter`` keeps only plants that beat;
-      ``event_jitter`` and ``drift`` added; the defaults unchanged.
+      ``event_jitter`` and ``drift`` added; the defaults unchanged. ``obs_mode="orbit"`` and
+      the periodic task's ``dense`` added (off by default; the defaults unchanged).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
@@ -223,6 +240,10 @@ class LCEBalloonJumpEnv(gym.Env):
         self._OBS0 = self._core.OBS[0]
         self._nominal = self.settings.plant.params
         self._has_reset = False
+        #: the orbit model of obs_mode="orbit" (None: the state observation)
+        self._orbit_obs = self.settings.orbit if self.settings.decision.obs_mode == "orbit" \
+            else None
+        self._dense = self.settings.dense > 0
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         # a pickle copies the views of the core's row: take them anew
@@ -244,7 +265,13 @@ class LCEBalloonJumpEnv(gym.Env):
         info = core.reset_info(0)
         if self.settings.plant.param_jitter > 0:
             info["plant_draws"] = ep.draws
-        return core.OBS[0].copy(), info
+        return self._obs(), info
+
+    def _obs(self) -> np.ndarray:
+        """The agent's observation of the row (a fresh array): the env's, or the orbit's."""
+        if self._orbit_obs is None:
+            return self._OBS0.copy()
+        return orbit_observation(self._core.OBS[:1], self._orbit_obs)[0]
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if not self._has_reset:
@@ -267,11 +294,13 @@ class LCEBalloonJumpEnv(gym.Env):
             self._A0[:] = self.settings.actuator.action_values(a)
             core.JOB[0] = STEP
             core.run()
+        if self._dense:
+            apply_dense(self.settings, core)
         info = core.step_info(0)
         terminated = "sim_failed" in info
         if terminated:
             self._has_reset = False
-        return self._OBS0.copy(), core.REW.item(0), terminated, False, info
+        return self._obs(), core.REW.item(0), terminated, False, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -302,6 +331,9 @@ class LCEBalloonJumpEnv(gym.Env):
         otherwise, and the nominal set stays as it was.
         """
         p = params if isinstance(params, BalloonParams) else self._nominal.replace(**dict(params))
+        if self.settings.orbit is not None and p != self.settings.plant.params:
+            raise ValueError("obs_mode='orbit' and the dense reward use the orbit of the nominal "
+                             "plant: its parameters cannot be set")
         self._nominal = self.settings.actuator.check_nominal(p)
 
     @property

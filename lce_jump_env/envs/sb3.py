@@ -13,6 +13,7 @@ import numpy as np
 from .. import physics as K
 from .batch import VecBatch
 from .core import EnvSettings
+from .orbit import agent_observation, apply_dense
 from ..params import BalloonParams
 from ..plant import BalloonBatch
 
@@ -82,7 +83,7 @@ class SB3VecEnv(VecEnv):
         self.reset_infos = [self._reset_info(i) for i in range(n)]
         self._reset_seeds()
         self._reset_options()
-        return b.core.OBS.copy()
+        return agent_observation(b.settings, b.core.OBS)
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = self._b.check_actions(actions)
@@ -98,10 +99,11 @@ class SB3VecEnv(VecEnv):
         self._actions = None
         core.JOB[:] = K.STEP
         b.run(())
+        apply_dense(b.settings, core)
         stepped = np.ones(self.num_envs, dtype=bool)
         terminated, truncated = b.outcome(stepped)
         dones = terminated | truncated
-        obs = core.OBS.copy()
+        obs = agent_observation(b.settings, core.OBS)
         rewards = core.REW.astype(np.float32)
         if self.info_keys == "all":
             infos = [core.step_info(i) for i in range(self.num_envs)]
@@ -120,7 +122,7 @@ class SB3VecEnv(VecEnv):
             core.JOB[:] = K.SKIP
             b.stage_resets(done_idx, self._start_options(done_idx, [None] * len(done_idx)))
             b.run(done_idx)
-            obs[done_idx] = core.OBS[done_idx]
+            obs[done_idx] = agent_observation(b.settings, core.OBS[done_idx])
             for i in done_idx:
                 self.reset_infos[i] = self._reset_info(i)
         return obs, rewards, dones, infos

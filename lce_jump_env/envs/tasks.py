@@ -170,6 +170,13 @@ class PeriodicTask(Task):
     The target term (off by default, ``w_target = 0``) is training-time shaping toward a chosen
     orbit, e.g. ``target = 5.89``, the least unstable period-1 orbit of the default band
     (``agents/mpc.py``); it does not change ``is_success``.
+
+    ``dense`` (off by default, 0; period 1 with ``decision="cycle"`` or ``"apex"`` only): a
+    dense reward for holding the h = 2.505 orbit. The main term of a step is then
+    ``w_main * exp(-q / dense)`` instead of the returns' terms, ``q`` the scaled cost-to-go of
+    the section LQR of the state the step ends on (:mod:`lce_jump_env.envs.orbit`; ``q = 1``
+    where the LQR's action reaches the band's edge). ``is_success`` is unchanged. At its default
+    the field is not in :meth:`to_dict`.
     """
 
     name: ClassVar[str] = "periodic"
@@ -184,10 +191,26 @@ class PeriodicTask(Task):
     target: float = 0.0
     w_target: float = 0.0
     sigma_target: float = 0.5
+    dense: float = 0.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.dense > 0 and self.period != 1:
+            raise ValueError(f"PeriodicTask.dense rewards holding the period-1 orbit; it needs "
+                             f"period = 1, got period = {self.period}")
+        if self.dense > 0 and self.w_target > 0:
+            raise ValueError("PeriodicTask.dense replaces the returns' terms, the target term "
+                             "included: set w_target = 0 with dense")
 
     @property
     def lag(self) -> int:
         return self.period
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        if not d["dense"]:  # the records of the tasks without it stay as they were
+            del d["dense"]
+        return d
 
 
 @dataclass(frozen=True)

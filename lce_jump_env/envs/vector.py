@@ -27,6 +27,7 @@ from gymnasium.vector.utils import batch_space
 from .. import physics as K
 from .batch import VecBatch
 from .core import EnvSettings
+from .orbit import agent_observation, apply_dense
 from ..params import BalloonParams, as_options
 from ..plant import BalloonBatch
 
@@ -252,7 +253,7 @@ class LCEBalloonJumpVectorEnv(VectorEnv):
         self._prev_done = self._prev_done & ~mask
         self._any_done = bool(self._prev_done.any())
         info = _with_draws(_info_arrays(b.core, self._none, mask, self._none), b, mask)
-        return b.core.OBS.copy(), info
+        return agent_observation(b.settings, b.core.OBS), info
 
     def _env_options(self, opts: Mapping[str, Any], i: int) -> dict[str, Any]:
         out: dict[str, Any] = {}
@@ -288,7 +289,8 @@ class LCEBalloonJumpVectorEnv(VectorEnv):
             stepped = self._all
             core.JOB[:] = K.STEP
             core.run()
-        obs = core.OBS.copy()
+        apply_dense(b.settings, core, stepped)
+        obs = agent_observation(b.settings, core.OBS)
         rewards, terminated, truncated, done, info = _post(core, b.steps, b.max_episode_steps,
                                                            stepped, reset)
         _with_draws(info, b, reset)
@@ -306,7 +308,7 @@ class LCEBalloonJumpVectorEnv(VectorEnv):
             core.JOB[:] = K.SKIP
             b.stage_resets(di, [None] * len(di))
             b.run(di)
-            obs[done] = core.OBS[done]
+            obs[done] = agent_observation(b.settings, core.OBS[done])
             reset_info = _with_draws(_info_arrays(core, self._none, done, self._none), b, done)
             final_info = {k: _masked(v, info["_" + k] & done)
                           for k, v in info.items() if not k.startswith("_")}
