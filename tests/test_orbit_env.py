@@ -63,6 +63,16 @@ def test_the_orbit_observation_is_built_from_the_sensed_observation():
             assert env.observation_space.contains(o)
     # the deviation is in the section's deviation scales, magnified 100 times, and the last
     # column is the section LQR's action, both on the state the observation shows
+    # "orbit_state": the same five, then the state observation itself
+    env = gym.make(HOLD, obs_mode="orbit_state", obs_noise=1e-3)
+    twin = gym.make(HOLD, obs_mode="orbit", obs_noise=1e-3)
+    plain = gym.make(HOLD, obs_noise=1e-3)
+    assert env.observation_space.shape == (15,)
+    for e in (env, twin, plain):
+        e.reset(seed=11)
+    for a in _actions(1, 3)[:, 0]:
+        o = env.step(a)[0]
+        np.testing.assert_array_equal(o, np.r_[twin.step(a)[0], plain.step(a)[0]])
     env = gym.make(HOLD, obs_mode="orbit")
     o, _ = env.reset(seed=3)
     m = env.unwrapped.settings.orbit

@@ -253,15 +253,15 @@ class SB3Policy(Policy):
         except (TypeError, ValueError) as e:
             raise ModelFolderError(f"{where}: vec_env_wrapper: {e}") from None
         n_in = settings.decision.obs_dim
-        if settings.decision.obs_mode == "orbit":  # trained on the orbit's coordinates, which
+        if settings.decision.obs_mode != "state":  # trained on the orbit's coordinates, which
             # it computes from the env's own observation as the env did
             if self.transform is not None:
                 raise ModelFolderError(f"{where}: obs_mode 'orbit' and a vec_env_wrapper: "
                                        f"not both")
             from lce_jump_env.envs.orbit import orbit_observation
 
-            orbit = settings.orbit
-            self.transform = lambda o: orbit_observation(o, orbit)
+            orbit, full = settings.orbit, settings.decision.obs_mode == "orbit_state"
+            self.transform = lambda o: orbit_observation(o, orbit, full)
         if self.transform is not None:
             n_in = self.transform(np.zeros((1, n_in), np.float32)).shape[1]
         check_layers(self.layers, f"{zp}")

@@ -336,7 +336,8 @@ class EnvSettings:
         object.__setattr__(self, "plant_config", plant_config(
             self.task, self.actuator, self.decision, self.sensor, self.plant, self.solver))
         orbit = None
-        for what, on in (("obs_mode='orbit'", self.decision.obs_mode == "orbit"),
+        for what, on in ((f"obs_mode={self.decision.obs_mode!r}",
+                          self.decision.obs_mode != "state"),
                          ("task_kwargs dense", self.dense > 0)):
             if on:
                 orbit = check_orbit_settings(
@@ -353,8 +354,12 @@ class EnvSettings:
     @property
     def obs_dim(self) -> int:
         """Length of the agent's observation: the env's (:attr:`DecisionSettings.obs_dim`) or,
-        with ``obs_mode="orbit"``, the orbit's coordinates."""
-        return ORBIT_OBS_DIM if self.decision.obs_mode == "orbit" else self.decision.obs_dim
+        with ``obs_mode="orbit"``, the orbit's coordinates (``"orbit_state"``: and the env's).
+        """
+        mode = self.decision.obs_mode
+        if mode == "state":
+            return self.decision.obs_dim
+        return ORBIT_OBS_DIM + (self.decision.obs_dim if mode == "orbit_state" else 0)
 
     def option(self, name: str) -> Any:
         """The value of the flat option ``name`` (:data:`OPTIONS`) in its record (the task
@@ -505,10 +510,8 @@ class EnvSettings:
         """``(observation_space, action_space)`` of one env: a ``Box(-1, 1)`` action, or with
         ``action_levels = n`` a ``Discrete(n)`` (``MultiDiscrete([n, n])`` for ``control =
         'both'``)."""
-        if self.decision.obs_mode == "orbit":
-            obs = spaces.Box(-ORBIT_CLIP, ORBIT_CLIP, (ORBIT_OBS_DIM,), np.float32)
-        else:
-            obs = spaces.Box(-OBS_CLIP, OBS_CLIP, (self.decision.obs_dim,), np.float32)
+        clip = OBS_CLIP if self.decision.obs_mode == "state" else max(OBS_CLIP, ORBIT_CLIP)
+        obs = spaces.Box(-clip, clip, (self.obs_dim,), np.float32)
         n = self.actuator.action_levels
         act_dim = self.actuator.act_dim
         if not n:

@@ -88,7 +88,8 @@ class LCEBalloonJumpEnv(gym.Env):
     ``Box(-10, 10, (5,), float32)``, the h = 2.505 period-1 orbit's own coordinates computed from
     the observation above (so from what the sensor read): the section state's deviation from
     the orbit's fixed point in the section's deviation scales, magnified 100 times (clipped to
-    +-10), and the section LQR's action ``-K (x - x*)`` (:mod:`lce_jump_env.envs.orbit`).
+    +-10), and the section LQR's action ``-K (x - x*)`` (:mod:`lce_jump_env.envs.orbit`);
+    ``obs_mode="orbit_state"``: these five followed by the observation above.
 
     ## Rewards
 
@@ -241,8 +242,9 @@ class LCEBalloonJumpEnv(gym.Env):
         self._nominal = self.settings.plant.params
         self._has_reset = False
         #: the orbit model of obs_mode="orbit" (None: the state observation)
-        self._orbit_obs = self.settings.orbit if self.settings.decision.obs_mode == "orbit" \
+        self._orbit_obs = self.settings.orbit if self.settings.decision.obs_mode != "state" \
             else None
+        self._with_state = self.settings.decision.obs_mode == "orbit_state"
         self._dense = self.settings.dense > 0
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -271,7 +273,7 @@ class LCEBalloonJumpEnv(gym.Env):
         """The agent's observation of the row (a fresh array): the env's, or the orbit's."""
         if self._orbit_obs is None:
             return self._OBS0.copy()
-        return orbit_observation(self._core.OBS[:1], self._orbit_obs)[0]
+        return orbit_observation(self._core.OBS[:1], self._orbit_obs, self._with_state)[0]
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if not self._has_reset:

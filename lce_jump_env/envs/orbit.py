@@ -21,6 +21,8 @@ generator)::
   action (its projection on the orbit's unstable direction, in units of the band). ``x`` is
   read from the env's own (sensed) observation only: with ``obs_noise`` it is noised, without
   ``phi`` (``observe_phi=False``) its ``phi`` is the value the observation shows.
+  ``obs_mode="orbit_state"``: ``(z, u)`` followed by the env's state observation (for starts
+  far from the orbit, where ``z`` is clipped).
 - ``task_kwargs={"dense": rho_d}`` (the periodic task, period 1): the main reward term of a step
   is ``w_main * exp(-q / rho_d)`` instead of the returns' terms, ``q = d P d / rho`` the scaled
   cost-to-go of the state ``d = x - x*`` the step ends on (the true state, as every reward
@@ -47,7 +49,7 @@ __all__ = ["OrbitModel", "ORBITS", "OBS_MODES", "ORBIT_SCALE", "ORBIT_CLIP", "OR
            "apply_dense"]
 
 #: the observation modes: the env's state observation, or the orbit's coordinates
-OBS_MODES = ("state", "orbit")
+OBS_MODES = ("state", "orbit", "orbit_state")
 #: the deviation (in the section's deviation scales) that reads 1 in the orbit observation
 ORBIT_SCALE = 1e-2
 #: the orbit observation's bound
@@ -107,9 +109,11 @@ ORBITS: dict[str, OrbitModel] = {
 }
 
 
-def orbit_observation(obs: np.ndarray, model: OrbitModel) -> np.ndarray:
+def orbit_observation(obs: np.ndarray, model: OrbitModel, with_state: bool = False
+                      ) -> np.ndarray:
     """The orbit observations ``(n, 5)`` float32 of the env's observations ``obs`` ``(n, d)``
-    (their state columns, unscaled): ``(z, u)`` of the module's docstring."""
+    (their state columns, unscaled): ``(z, u)`` of the module's docstring; ``with_state``:
+    followed by ``obs`` itself (``(n, 5 + d)``, ``obs_mode="orbit_state"``)."""
     o = np.asarray(obs, dtype=np.float32)
     cols = list(model.cols)
     x = o[:, cols].astype(np.float64) * OBS_SCALE[cols] + OBS_CENTER[cols]
@@ -119,6 +123,8 @@ def orbit_observation(obs: np.ndarray, model: OrbitModel) -> np.ndarray:
     out[:, 4] = -(d @ model.K)
     np.clip(out, -ORBIT_CLIP, ORBIT_CLIP, out=out)
     out[~np.isfinite(out)] = 0.0  # not reached: the observation is finite (clipped)
+    if with_state:
+        return np.concatenate([out.astype(np.float32), o], axis=1)
     return out.astype(np.float32)
 
 
@@ -150,9 +156,11 @@ def check_orbit_settings(what: str, decision: str, control: str, intensity_band:
 
 def agent_observation(settings: Any, obs: np.ndarray) -> np.ndarray:
     """What the agent is shown of the env's observations ``obs`` ``(n, d)`` (a fresh array):
-    ``obs`` itself, or with ``obs_mode="orbit"`` their orbit observations."""
-    if settings.decision.obs_mode == "orbit":
-        return orbit_observation(obs, settings.orbit)
+    ``obs`` itself, or with ``obs_mode="orbit"`` their orbit observations (``"orbit_state"``:
+    followed by ``obs``)."""
+    mode = settings.decision.obs_mode
+    if mode != "state":
+        return orbit_observation(obs, settings.orbit, mode == "orbit_state")
     return obs.copy()
 
 
