@@ -173,3 +173,29 @@ def test_the_orbit_plant_keeps_its_nominal_parameters():
         venv.env_method("set_params", {"I": 0.5})
     ok = gym.make(HOLD, obs_mode="orbit", param_jitter=0.02, obs_noise=1e-3)  # conditions: fine
     assert ok.reset(seed=0)[0].shape == (5,)
+
+
+def test_a_shipped_orbit_policy_computes_its_observation_from_the_env_s_own():
+    """``load_policy`` of a model trained with ``obs_mode="orbit"`` (and the dense reward) runs
+    on the registered env: it acts as SB3's own predict does on the orbit env's observations."""
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+
+    from lce_jump_env.control.policies import MODELS, load_policy
+
+    d = MODELS / "ppo_orbit_hold"
+    pol = load_policy(d)
+    assert (pol.env_id, pol.env_kwargs) == (HOLD, {})  # the benchmark's hold case, as is
+    model = PPO.load(d / "model.zip", device="cpu")
+    env, orbit_env = gym.make(HOLD), gym.make(HOLD, obs_mode="orbit")
+    obs, _ = env.reset(seed=2)
+    oo, _ = orbit_env.reset(seed=2)
+    O, OO = [], []
+    for _ in range(20):
+        O.append(obs)
+        OO.append(oo)
+        a = pol.forward(obs[None])[0].astype(np.float32)
+        obs = env.step(a)[0]
+        oo = orbit_env.step(a)[0]
+    ref, _ = model.predict(np.array(OO), deterministic=True)
+    np.testing.assert_allclose(pol.forward(np.array(O)), np.clip(ref, -1, 1), atol=1e-5)
