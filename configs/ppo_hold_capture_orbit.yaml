@@ -2,12 +2,14 @@
 # h = 2.505 period-1 orbit, one decision per beat, in the orbit's own coordinates (obs_mode:
 # orbit) with the dense reward exp(-q / 10) of the section LQR's cost-to-go (task_kwargs
 # dense: ten times wider than on hold, so that a start 1e-2 off still sees a gradient); the
-# benchmark judges the registered task's is_success. Env options only:
-#   python -m agents.train --algo ppo --env LCEBalloonJumpCapture-v0 --config configs/ppo_hold_capture_orbit.yaml --run-dir runs/ppo_orbit_capture
-#   python -m rl_zoo3.train --algo ppo --env LCEBalloonJumpCapture-v0 --gym-packages lce_jump_env --conf-file configs/ppo_hold_capture_orbit.yaml
+# benchmark judges the registered task's is_success. Env options only. A curriculum: the run
+# starts from the weights of the hold policy (configs/ppo_hold_orbit.yaml, shipped as
+# ppo_orbit_hold); from scratch PPO learned nothing here in 600 k steps.
+#   python -m agents.train --algo ppo --env LCEBalloonJumpCapture-v0 --config configs/ppo_hold_capture_orbit.yaml --init-from lce_jump_env/models/ppo_orbit_hold --run-dir runs/ppo_orbit_capture
+#   python -m rl_zoo3.train --algo ppo --env LCEBalloonJumpCapture-v0 --gym-packages lce_jump_env --conf-file configs/ppo_hold_capture_orbit.yaml -i lce_jump_env/models/ppo_orbit_hold/model.zip
 LCEBalloonJumpCapture-v0:
   n_envs: 16
-  n_timesteps: 1000000
+  n_timesteps: 600000
   policy: MlpPolicy
   normalize: false
   policy_kwargs: {net_arch: [64, 64], log_std_init: -2.0}

@@ -314,6 +314,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                     help="curriculum: largest number of beats before capture a start may lie")
     ap.add_argument("--curriculum-default", type=float, default=0.2,
                     help="curriculum: fraction of episodes from the task's own start")
+    ap.add_argument("--init-from", metavar="MODEL_DIR",
+                    help="start a new run from the policy weights of a trained model folder "
+                         "(its model.zip, read without unpickling) of the same algorithm and "
+                         "spaces: a curriculum over env options, e.g. hold -> capture")
     ap.add_argument("--eval-freq", type=int, default=20_000, help="env steps between evaluations")
     ap.add_argument("--eval-episodes", type=int, default=8)
     ap.add_argument("--n-eval-envs", type=int, default=4)
@@ -373,7 +377,38 @@ def resolve(args: argparse.Namespace) -> tuple[TrainConfig, Path, dict[str, Any]
             raise ConfigError("--curriculum-depth must be >= 0 and --curriculum-default in [0, 1]")
         rec["curriculum"] = {"pool": str(args.curriculum), "max_depth": args.curriculum_depth,
                              "p_default": args.curriculum_default}
+    if args.init_from:
+        if not (Path(args.init_from) / "model.zip").is_file():
+            raise ConfigError(f"--init-from: {args.init_from!r} has no model.zip (a folder "
+                              f"of agents.train or its --export)")
+        if cfg.normalize is not None:
+            raise ConfigError("--init-from starts from the weights alone: a config that "
+                              "normalises the observations (normalize) would show them other "
+                              "statistics than they were trained on; use normalize: false")
+        rec["init_from"] = str(args.init_from)
     return cfg, run, rec
+
+
+def init_weights(model: Any, folder: Path) -> None:
+    """Load the policy weights of the model folder ``folder`` (its ``model.zip``'s
+    ``policy.pth``, read as tensors only) into ``model``; a :class:`ConfigError` names a
+    mismatch (another algorithm, architecture or spaces)."""
+    from lce_jump_env.control.folder import MAX_ARCHIVE_BYTES, load_weights, open_zip
+
+    zp = folder / "model.zip"
+    with open_zip(zp, str(zp), MAX_ARCHIVE_BYTES, "SB3 model") as z:
+        try:
+            raw = z.read("policy.pth")
+        except KeyError:
+            raise ConfigError(f"--init-from: {zp} is not an SB3 model (no policy.pth)") from None
+    state = load_weights(raw, f"{zp}:policy.pth", MAX_ARCHIVE_BYTES)
+    own = model.policy.state_dict()
+    bad = sorted(k for k in set(own) | set(state)
+                 if k not in own or k not in state or own[k].shape != state[k].shape)
+    if bad:
+        raise ConfigError(f"--init-from: {zp} does not fit this run's policy (another "
+                          f"algorithm, architecture or spaces): {bad[:4]}")
+    model.policy.load_state_dict(state)
 
 
 def run_training(argv: list[str] | None = None) -> int:
@@ -477,6 +512,11 @@ def _build(args: argparse.Namespace, cfg: TrainConfig, run: Path, rec: dict[str,
             # SB3 checks some keywords only in the constructor (an assert for n_steps, ...)
             raise _SetupError(f"the config {rec.get('config_file', 'config.yaml')!r} does not make a "
                               f"{cls.__name__}: {type(e).__name__}: {e}") from None
+        if rec.get("init_from"):
+            try:
+                init_weights(model, Path(rec["init_from"]))
+            except ConfigError as e:
+                raise _SetupError(str(e)) from None
     return model, venv, eval_env, recorder, extra_callbacks, src if resuming else None
 
 
