@@ -22,3 +22,20 @@ LCEBalloonJumpCapture-v0:
   learning_rate: 3.0e-4
   ent_coef: 0.0
   clip_range: 0.2
+# the same at the apex, from ppo_orbit_hold_apex:
+#   python -m agents.train --algo ppo --env LCEBalloonJumpApexCapture-v0 --config configs/ppo_hold_capture_orbit.yaml --init-from lce_jump_env/models/ppo_orbit_hold_apex --run-dir runs/ppo_orbit_capture_apex
+LCEBalloonJumpApexCapture-v0:
+  n_envs: 16
+  n_timesteps: 600000
+  policy: MlpPolicy
+  normalize: false
+  policy_kwargs: {net_arch: [64, 64], log_std_init: -2.0}
+  env_kwargs: {obs_mode: orbit, task_kwargs: {dense: 10.0}}
+  n_steps: 128
+  batch_size: 512
+  n_epochs: 10
+  gamma: 0.98
+  gae_lambda: 0.95
+  learning_rate: 3.0e-4
+  ent_coef: 0.0
+  clip_range: 0.2
