@@ -141,7 +141,7 @@ def test_every_env_option_is_either_the_problem_or_a_condition():
     options = set(inspect.signature(EnvSettings.from_kwargs).parameters) - {"cls"}
     problem_options = {"task", "task_kwargs", "control", "decision", "control_dt", "params",
                        "param_ranges", "intensity_band", "radius_band", "n_obs_apexes",
-                       "max_cycle_time", "action_levels"}
+                       "max_cycle_time", "action_levels", "obs_mode"}
     assert set(_PROBLEM) <= problem_options
     assert options - problem_options - CONDITION_OPTIONS == set(), "classify the new options"
     assert not problem_options & CONDITION_OPTIONS

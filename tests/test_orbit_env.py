@@ -199,3 +199,13 @@ def test_a_shipped_orbit_policy_computes_its_observation_from_the_env_s_own():
         oo = orbit_env.step(a)[0]
     ref, _ = model.predict(np.array(OO), deterministic=True)
     np.testing.assert_allclose(pol.forward(np.array(O)), np.clip(ref, -1, 1), atol=1e-5)
+
+
+def test_an_orbit_policy_is_handed_the_state_observation():
+    """It makes the orbit's coordinates itself: an env that already shows them is refused."""
+    from lce_jump_env.control.policies import check_env, load_policy
+
+    pol = load_policy("ppo_orbit_hold")
+    check_env(pol, gym.make(HOLD, obs_noise=1e-3))
+    with pytest.raises(ValueError, match="obs_mode"):
+        check_env(pol, gym.make(HOLD, obs_mode="orbit"))

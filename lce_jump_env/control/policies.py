@@ -57,7 +57,8 @@ CONDITION_OPTIONS = frozenset({"init_noise", "warmup", "start_state", "start_noi
 #: the options that define the problem (flat names, read from the records of an
 #: :class:`lce_jump_env.envs.core.EnvSettings` by its ``option``)
 _PROBLEM = ("task", "control", "decision", "control_dt", "params", "param_ranges",
-            "intensity_band", "radius_band", "n_obs_apexes", "max_cycle_time", "action_levels")
+            "intensity_band", "radius_band", "n_obs_apexes", "max_cycle_time", "action_levels",
+            "obs_mode")
 
 # the batch-invariant MLP forward pass: lce_jump_env.control.mlp (imported here from its old place)
 from .folder import MAX_LEVELS, model_env, section_columns_of  # noqa: E402
