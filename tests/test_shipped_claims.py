@@ -124,7 +124,8 @@ def test_under_the_honest_sensor_the_apex_record_is_no_better_than_the_noisy_sta
 
 
 @pytest.mark.parametrize("name", ["table_period1_apex", "table_period2_cycle", "fqi_height_cycle",
-                                  "fqi_height_apex", "ppo_chaotic"])
+                                  "fqi_height_apex", "ppo_chaotic", "ppo_orbit_hold",
+                                  "ppo_orbit_hold_apex"])
 def test_the_policies_that_reach_the_goals_trained_within_the_budget(name):
     """The policy each of the issue's goals is reached by trained in at most 60 minutes, by the
     wall time its run recorded (a table's with the fvi value it is built on)."""
@@ -142,4 +143,4 @@ def test_every_shipped_policy_trained_within_the_budget():
     times = [training_time(d) for d in sorted(MODELS.iterdir()) if (d / "meta.json").is_file()]
     over = {t["name"] for t in times if t["policy"] and t["total_minutes"] > BUDGET_MINUTES}
     assert over == set(), over
-    assert sum(t["policy"] for t in times) == 14
+    assert sum(t["policy"] for t in times) == 16  # with ppo_orbit_hold, ppo_orbit_hold_apex
