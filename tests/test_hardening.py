@@ -207,6 +207,30 @@ def test_vecnormalize_npz_round_trip_is_data_only(tmp_path):
         read_stats(tmp_path / "garbled.npz")
 
 
+def test_a_normaliser_of_the_reward_only_saves_and_loads(tmp_path):
+    """``normalize: {norm_obs: false}``: SB3's VecNormalize then has no observation statistics;
+    the npz holds the identity for them, and loading gives the same reward scaling and leaves
+    the observation alone (the policy's normaliser too)."""
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from lce_jump_env.control.normalizer import load_vecnormalize, save_vecnormalize
+    from lce_jump_env.control.policies import ObsNormalizer
+    from lce_jump_env.envs.vector import make_sb3_vec_env
+
+    vn = VecNormalize(make_sb3_vec_env("LCEBalloonJump-v0", n_envs=2), norm_obs=False)
+    vn.reset()
+    for _ in range(5):
+        vn.step(np.zeros((2, 1), dtype=np.float32))
+    path = save_vecnormalize(vn, tmp_path / "vecnormalize.npz")
+    back = load_vecnormalize(path, make_sb3_vec_env("LCEBalloonJump-v0", n_envs=2))
+    assert not back.norm_obs and back.ret_rms.var == vn.ret_rms.var
+    obs = np.random.default_rng(0).normal(size=(2, vn.observation_space.shape[0]))
+    assert np.array_equal(back.normalize_obs(obs), obs)
+    assert np.array_equal(back.normalize_reward(np.ones(2)), vn.normalize_reward(np.ones(2)))
+    assert np.array_equal(ObsNormalizer.load(path)(obs), obs)
+
+
 class _Exploit:
     """Unpickling this runs ``open(marker, "w")``: what a crafted vecnormalize.pkl can do."""
 

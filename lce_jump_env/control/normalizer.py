@@ -49,12 +49,14 @@ def save_vecnormalize(vn: Any, path: str | Path | IO[bytes]) -> Path | IO[bytes]
     if not hasattr(path, "write"):
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-    if isinstance(vn.obs_rms, dict):
+    obs_rms = getattr(vn, "obs_rms", None)  # SB3 makes none with norm_obs=False
+    if isinstance(obs_rms, dict):
         raise NormalizerError("dict observation spaces are not supported by vecnormalize.npz")
+    shape = vn.observation_space.shape
     np.savez(path,
-             obs_mean=np.asarray(vn.obs_rms.mean, dtype=np.float64),
-             obs_var=np.asarray(vn.obs_rms.var, dtype=np.float64),
-             obs_count=np.float64(vn.obs_rms.count),
+             obs_mean=np.zeros(shape) if obs_rms is None else np.asarray(obs_rms.mean, np.float64),
+             obs_var=np.ones(shape) if obs_rms is None else np.asarray(obs_rms.var, np.float64),
+             obs_count=np.float64(0.0 if obs_rms is None else obs_rms.count),
              ret_mean=np.float64(vn.ret_rms.mean), ret_var=np.float64(vn.ret_rms.var),
              ret_count=np.float64(vn.ret_rms.count),
              clip_obs=np.float64(vn.clip_obs), clip_reward=np.float64(vn.clip_reward),
@@ -112,9 +114,10 @@ def load_vecnormalize(path: str | Path, venv: Any, training: bool = True) -> Any
                       norm_reward=bool(d["norm_reward"]), clip_obs=float(d["clip_obs"]),
                       clip_reward=float(d["clip_reward"]), gamma=float(d["gamma"]),
                       epsilon=float(d["epsilon"]))
-    vn.obs_rms.mean = d["obs_mean"].astype(np.float64)
-    vn.obs_rms.var = d["obs_var"].astype(np.float64)
-    vn.obs_rms.count = float(d["obs_count"])
+    if hasattr(vn, "obs_rms"):  # SB3 makes none with norm_obs=False
+        vn.obs_rms.mean = d["obs_mean"].astype(np.float64)
+        vn.obs_rms.var = d["obs_var"].astype(np.float64)
+        vn.obs_rms.count = float(d["obs_count"])
     vn.ret_rms.mean = np.float64(d["ret_mean"])
     vn.ret_rms.var = np.float64(d["ret_var"])
     vn.ret_rms.count = float(d["ret_count"])
