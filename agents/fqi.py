@@ -91,6 +91,13 @@ class FQIConfig:
     eval_episodes: int = 64
     eval_seed: int = 50_000
     seed: int = 0
+    #: training over the family (domain randomisation): the envs whose states are sampled, and
+    #: so the beats simulated from them, are plants drawn with ``param_jitter = plant_jitter``
+    #: (only plants that beat, as the env draws them); the policy's own env stays the model
+    plant_jitter: float = 0.0
+    #: a round's score is the mean of the primary metric on the evaluation seeds over these
+    #: ``param_jitter`` values (0: the nominal plant), the same seeds for each
+    eval_jitters: tuple[float, ...] = (0.0,)
 
     def __post_init__(self) -> None:
         check_fitting_settings(self)
@@ -99,10 +106,38 @@ class FQIConfig:
                             f"{self.env_kwargs!r}")
         check_levels("FQIConfig.levels", self.levels)
         check_number("FQIConfig.fail_value", self.fail_value)
+        _check_jitter("FQIConfig.plant_jitter", self.plant_jitter)
+        if self.plant_jitter > 0 and "param_jitter" in self.env_kwargs:
+            raise ValueError("FQIConfig: give the training plants' jitter once, as plant_jitter "
+                             "(env_kwargs['param_jitter'] would also become the policy's env)")
+        if isinstance(self.eval_jitters, list):
+            object.__setattr__(self, "eval_jitters", tuple(self.eval_jitters))
+        if not isinstance(self.eval_jitters, tuple) or not self.eval_jitters:
+            raise ValueError(f"FQIConfig.eval_jitters must be a non-empty list of param_jitter "
+                             f"values, got {self.eval_jitters!r}")
+        for j in self.eval_jitters:
+            _check_jitter("FQIConfig.eval_jitters", j)
+        if len(set(self.eval_jitters)) != len(self.eval_jitters):
+            raise ValueError(f"FQIConfig.eval_jitters repeats a value: {self.eval_jitters!r}")
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "FQIConfig":
         return settings_from_dict(cls, d)
+
+
+def _check_jitter(name: str, value: Any) -> None:
+    """A ``param_jitter`` value: a relative half-width in [0, 0.5) (as the env takes it)."""
+    if check_number(name, value, low=0.0) >= 0.5:
+        raise ValueError(f"{name} is a relative half-width of every parameter (0.05 = +-5 %); "
+                         f"it must be < 0.5, got {value!r}")
+
+
+def _train_kwargs(cfg: FQIConfig) -> dict[str, Any]:
+    """The env options of the envs whose states are sampled: ``env_kwargs`` with the family's
+    ``param_jitter`` (the snapshots carry each env's plant into the simulated beats)."""
+    if cfg.plant_jitter > 0:
+        return {**cfg.env_kwargs, "param_jitter": float(cfg.plant_jitter)}
+    return cfg.env_kwargs
 
 
 def _eval_kwargs(cfg: FQIConfig) -> dict[str, Any]:
@@ -142,7 +177,7 @@ def _collect(cfg: FQIConfig, n: int, seed: int, act: Any = None) -> dict[str, np
     import gymnasium as gym
 
     venv = gym.make_vec(cfg.env_id, num_envs=n, vectorization_mode="vector_entry_point",
-                        **cfg.env_kwargs)
+                        **_train_kwargs(cfg))
     obs, _ = venv.reset(seed=seed)
     core = plant_for_fvi(venv)
     levels = np.asarray(cfg.levels, np.float32).astype(np.float64)
@@ -211,14 +246,21 @@ def _check_env(venv: Any, env_id: str) -> list[int]:
     return cols
 
 
-def _evaluate(folder: Path, cfg: FQIConfig, weights: str = "q.pt") -> float:
+def _evaluate(folder: Path, cfg: FQIConfig, weights: str = "q.pt") -> list[float]:
     """The primary metric of the greedy policy saved as ``weights`` in ``folder`` on the
-    evaluation seeds: the mean apex height on the height task, the success rate on the
-    periodic tasks, the mean return otherwise."""
+    evaluation seeds, one per ``cfg.eval_jitters`` (plants drawn with that ``param_jitter``):
+    the mean apex height on the height task, the success rate on the periodic tasks, the mean
+    return otherwise."""
     from .lib.episodes import run_episodes
 
     pol = QPolicy(folder, weights=weights)
-    outs = run_episodes(pol, list(range(cfg.eval_seed, cfg.eval_seed + cfg.eval_episodes)))
+    seeds = list(range(cfg.eval_seed, cfg.eval_seed + cfg.eval_episodes))
+    return [_metric(run_episodes(pol, seeds, env_kwargs={"param_jitter": float(j)} if j > 0
+                                 else None), cfg) for j in cfg.eval_jitters]
+
+
+def _metric(outs: list[Any], cfg: FQIConfig) -> float:
+    """The primary metric of episodes ``outs`` (see :func:`_evaluate`)."""
     task = cfg.env_kwargs.get("task", "periodic")
     if task == "height":
         return float(np.nanmean([o.apex_mean for o in outs]))
@@ -276,14 +318,17 @@ def train(cfg: FQIConfig, out: str | Path, progress: bool = True,
         loss = _fit(net, data, cfg, cfg.iters_first if rnd == 0 else cfg.iters, gen, cols)
         net.eval()
         save_torch(net.state_dict(), out / "q_round.pt")  # q.pt only holds finished rounds
-        score = _evaluate(out, cfg, "q_round.pt")
+        scores = _evaluate(out, cfg, "q_round.pt")
+        score = float(np.mean(scores))
         os.replace(out / "q_round.pt", out / "q.pt")
         if runner.improves(score):
             save_torch(net.state_dict(), out / "best_q.pt")
         save_npz(dfile, **data)
         save_generator(gen, out)
-        return ({"states": int(len(data["X"])), "loss": round(loss, 5), "eval": round(score, 4)},
-                {"eval": f"{score:.3f}", "states": len(data["X"])})
+        row = {"states": int(len(data["X"])), "loss": round(loss, 5), "eval": round(score, 4)}
+        if cfg.eval_jitters != (0.0,):  # the score's parts, one per plant family
+            row["eval_by_jitter"] = {f"{j:g}": round(v, 4) for j, v in zip(cfg.eval_jitters, scores)}
+        return row, {"eval": f"{score:.3f}", "states": len(data["X"])}
 
     return runner.run(one_round)
 
