@@ -24,6 +24,14 @@ for training, as a generative model (Ernst et al. 2005, tree-based batch mode RL
 - the policy is ``argmax_a Q(x, a)`` of the observation (:class:`lce_jump_env.control.qpolicy.QPolicy`):
   no simulator at run time.
 
+Over a family of plants (``plant_jitter``, ``configs/fqi_height_apex_family.yaml``): the envs
+whose states are sampled are plants drawn off the model as the env draws them (``param_jitter``:
+every parameter times ``1 + plant_jitter U(-1, 1)``, only plants that beat), and each state's
+beats are simulated on its own plant (the snapshot carries the plant's parameters), so that Q is
+the expected return over the family (domain randomisation); the policy still reads only the
+observation, and its env is the model's. ``eval_jitters`` scores a round by the mean of the
+primary metric over those ``param_jitter`` values (0: the nominal plant), the same seeds for each.
+
 Each round is evaluated on seeds ``eval_seed ..`` (not the benchmark's) by the task's primary
 metric (the mean apex height on the height task, the success rate on the periodic tasks, the
 mean return otherwise); the best round's
