@@ -40,7 +40,7 @@ def test_the_shipped_models_are_listed_and_found_by_name():
     assert names == sorted(d.name for d in (ROOT / "lce_jump_env" / "models").iterdir() if d.is_dir())
     by_name = lce_jump_env.load_policy("fqi_height_apex")
     assert by_name.folder == MODELS / "fqi_height_apex"
-    with pytest.raises(FileNotFoundError, match="the name of a shipped one: fqi_height_apex"):
+    with pytest.raises(FileNotFoundError, match="the name of a shipped one: .*fqi_height_apex"):
         lce_jump_env.load_policy("no_such_model")
 
 
