@@ -15,6 +15,8 @@
 # it trains within the budget on a shared machine: 51.7 min wall on the 2 cores shared with
 # other jobs (about 21 CPU minutes). The shipped run was started with rounds: 4 and stopped
 # during round 2 (a round does not depend on the number of rounds: the same computation).
+# A third round (python -m agents.fqi --out RUN --rounds 3 on a copy of the run) scores
+# 5.30 on the selection seeds (5.36 nominal, 5.24 at +-5 %), below round 1: not shipped.
 
 LCEBalloonJumpCycle-v0:
   env_kwargs: {task: height, decision: apex, task_kwargs: {w_light: 0.0, offset: 5.0}}
