@@ -6,7 +6,7 @@ benchmark's table.
 
 A card says what the controller is and what it reads, the env to make for it, the command that
 trained it and its minutes (``meta.json``), and its rows of the benchmark's tables (its 200
-seeds, by condition; ``docs/robustness/benchmark.csv`` before ``docs/benchmark.csv``).
+seeds, by condition, from ``docs/benchmark.csv``).
 """
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ from .lib.registry import CASES, MODELS_OF
 __all__ = ["card", "main"]
 
 #: the benchmark's tables, newest first: a row of an earlier one for the same (task,
-#: controller, condition) is superseded (docs/robustness: the cells under the honest sensor)
-BENCHMARK_CSVS = (Path("docs/robustness/benchmark.csv"), Path("docs/benchmark.csv"))
+#: controller, condition) is superseded (one table now: the report of the committed cells)
+BENCHMARK_CSVS = (Path("docs/benchmark.csv"),)
 
 
 def read_rows(paths: Sequence[Path]) -> list[dict[str, str]]:
@@ -41,7 +41,7 @@ def read_rows(paths: Sequence[Path]) -> list[dict[str, str]]:
                 key = (r["task"], r["controller"], r["condition"])
                 if key not in seen:
                     seen.add(key)
-                    out.append({**r, "report": path.parent.as_posix()})
+                    out.append(dict(r))
     return out
 
 
@@ -61,12 +61,6 @@ def _pct(row: dict[str, str], key: str) -> str:
 def _num(row: dict[str, str], key: str) -> str:
     v = float(row[key] or "nan")
     return "-" if math.isnan(v) else f"{v:.3f}"
-
-
-def _report(row: dict[str, str]) -> str:
-    d = row.get("report", "docs")
-    return "robustness (the honest sensor)" if d.endswith("robustness") else \
-        "benchmark (noise on the state only)"
 
 
 def _versus(row: dict[str, str]) -> str:
@@ -112,11 +106,10 @@ def card(folder: Path, rows: list[dict[str, str]]) -> str:
         out += ["The benchmark's 200 seeds (`python -m agents.benchmark`; `docs/benchmark.md`): "
                 "success with its 95 % interval, mean apex height, mean return, the paired test "
                 "against the best constant (on the task's own measure).", "",
-                "| task | condition | seeds | success | mean apex | return | vs the best constant | report |",
-                "|---|---|---|---|---|---|---|---|"]
+                "| case | condition | seeds | success | mean apex | return | vs the best constant |",
+                "|---|---|---|---|---|---|---|"]
         out += [f"| {r['task']} | {r['condition']} | {r['n_seeds']} | {_pct(r, 'success')} | "
-                f"{_num(r, 'apex_mean')} | {_num(r, 'episode_return')} | {_versus(r)} | "
-                f"{_report(r)} |"
+                f"{_num(r, 'apex_mean')} | {_num(r, 'episode_return')} | {_versus(r)} |"
                 for r in mine]
     return "\n".join(out) + "\n"
 

@@ -68,8 +68,7 @@ def test_every_number_of_the_readme_results_table_is_one_the_benchmark_states():
     rows = [line for line in section.splitlines() if line.startswith("| ") and "---" not in line]
     assert len(rows) >= 4
     stated = "\n".join(p.read_text() for p in [ROOT / "docs" / "benchmark.md",
-                                                ROOT / "docs" / "robustness.md",
-                                                *(ROOT / "docs").glob("benchmark_additions/*/*.md")])
+                                                ROOT / "docs" / "robustness.md"])
     for row in rows[1:]:
         for number in re.findall(r"(?<![\w.])\d+(?:\.\d+)?(?:e-\d+)?(?![\w.])", row):
             assert re.search(rf"(?<![\w.]){re.escape(number)}(?![\w])", stated), (number, row)

@@ -1,4 +1,4 @@
-"""docs/robustness.md quotes the robustness report's table (docs/robustness/benchmark.csv, rebuilt
+"""docs/robustness.md quotes the benchmark's table (docs/benchmark.csv, rebuilt
 from the committed cells by ``python -m agents.benchmark --report``): every number, as computed."""
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ def _cells(line: str) -> list[str]:
 
 @pytest.mark.nojit
 def test_the_robustness_page_quotes_its_report():
-    with open(ROOT / "docs" / "robustness" / "benchmark.csv", newline="") as f:
+    with open(ROOT / "docs" / "benchmark.csv", newline="") as f:
         got = {(r["task"], r["controller"], r["condition"]): r for r in csv.DictReader(f)}
     page = (ROOT / "docs" / "robustness.md").read_text()
     table = page[page.index("| goal | policy |"):].split("\n\n")[0].splitlines()[2:]

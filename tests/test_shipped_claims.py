@@ -1,6 +1,6 @@
 """The claims of docs/controllers.md (and the README's results table) on the shipped fqi and
-table policies, on the first seeds of the benchmark's list (its full 200 seeds:
-docs/benchmark_additions/height_apex, .../period2 and .../apex_table)."""
+table policies, on the first seeds of the benchmark's list (its full 200 seeds: the sections
+height_apex, period2_cycle and period1_apex of docs/benchmark.md)."""
 
 from pathlib import Path
 
@@ -74,7 +74,7 @@ def test_the_apex_table_policy_reaches_period_1_from_the_chaos_also_under_sensor
     policy lands (nearly) all on the period-1 orbit, at 1e-4 sensor noise too (on every measured
     channel, the apex record it reads the height from included: 64 of 64 measured; at 1e-3, not
     tested here, 58 of 64), where a = 0 lands none; the cycle section's table keeps about 2/3 at
-    1e-4 (docs/benchmark_additions/table)."""
+    1e-4 (the 0.1 benchmark of the cycle table)."""
     pol = _model("table_period1_apex")
     assert not pol.needs_simulator and (pol.env_id, pol.env_kwargs) == ("LCEBalloonJumpApex-v0", {})
     assert pol.sensor_noise is not None  # its filter predicts phi when phi is not observed
