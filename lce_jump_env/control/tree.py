@@ -19,8 +19,9 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -59,7 +60,17 @@ class TreeConfig:
 class TreeSearchController:
     """Exhaustive receding-horizon search on copies of a vector env's batch (batch controller:
     :meth:`attach`, :meth:`reset`, :meth:`act_batch`). Plans one action dimension, from the
-    sensed state (and the model's ``phi`` where the env does not observe it)."""
+    sensed state (and the model's ``phi`` where the env does not observe it).
+
+    The tree is simulated level by level (each node stepped once, its children copies of it:
+    ``L + L**2 + ... + L**depth`` simulated decisions instead of ``depth * L**depth``) and kept
+    between decisions: where the sensed state is bit for bit the node the planner predicted
+    for the action it took (an exact model: no sensor noise, no plant mismatch), the subtree
+    of that node is the new tree and only its new last level is simulated (``L**depth``
+    decisions, one kernel call). Elsewhere the tree is grown again from the sensed state. The
+    scores are those of simulating every sequence from the sensed state, bit for bit (the
+    kernel's step is a function of the copied state alone; ``tests/test_planners_speed.py``).
+    """
 
     needs_info = False
 
@@ -70,15 +81,60 @@ class TreeSearchController:
         self.seqs = self.cfg.sequences
         self.core: BalloonBatch | None = None
         self.sim: BalloonBatch | None = None
+        self._tree: list[tuple[dict[str, np.ndarray], np.ndarray]] | None = None
+        #: decisions whose tree was grown from the root, and those that reused the last one
+        self.n_grown = 0
+        self.n_reused = 0
 
     def attach(self, venv: Any) -> None:
         self.core = core = one_action_plant(venv, "TreeSearchController")
         self.sim = BalloonBatch(core.n * len(self.seqs), core.config, parallel=True)
         self.phi_obs = None if core.config.sensor.observe_phi else PhiObserver(core)
+        self._tree = None
 
     def reset(self, seeds: Sequence[int]) -> None:
         if self.phi_obs is not None:
             self.phi_obs.reset()
+        self._tree = None
+
+    # ------------------------------------------------------------------ the tree
+    def _rows(self, d: int, envs: np.ndarray) -> np.ndarray:
+        """The rows of level ``d`` (``L**d`` nodes per env, env-major) of ``envs``."""
+        w = len(self.cfg.levels) ** d
+        return (envs[:, None] * w + np.arange(w)[None, :]).reshape(-1)
+
+    def _children(self, snap: dict[str, np.ndarray], alive: np.ndarray) -> np.ndarray:
+        """Step every live node of ``snap`` under each level, on rows ``0 ..`` of the private
+        batch (node ``j``'s children are rows ``j * L .. j * L + L - 1``, in the order of
+        :attr:`TreeConfig.levels`), where they stay; returns which children live (a failed
+        node has no live children: it is not stepped again)."""
+        sim, lv = self.sim, np.asarray(self.cfg.levels, np.float32).astype(np.float64)
+        L, m = len(lv), alive.size
+        sim.restore(snap, slice(0, m * L), np.repeat(np.arange(m), L))
+        child_alive = np.repeat(alive, L)
+        live = np.flatnonzero(child_alive)
+        sim.step(np.tile(lv, m)[live], live)
+        child_alive &= sim.ok[:m * L]
+        return child_alive
+
+    def _grow(self, root: dict[str, np.ndarray], envs: np.ndarray,
+              tree: list[tuple[dict[str, np.ndarray], np.ndarray]]) -> None:
+        """Levels ``0 .. depth - 1`` of ``envs`` from their roots, written into ``tree``."""
+        snap = {k: v[envs] for k, v in root.items()}
+        alive = np.ones(envs.size, bool)
+        self._put(tree, 0, envs, snap, alive)
+        for d in range(1, self.cfg.depth):
+            alive = self._children(snap, alive)
+            snap = self.sim.snapshot(np.arange(alive.size))
+            self._put(tree, d, envs, snap, alive)
+
+    def _put(self, tree: list, d: int, envs: np.ndarray, snap: dict[str, np.ndarray],
+             alive: np.ndarray) -> None:
+        rows = self._rows(d, envs)
+        lvl, al = tree[d]
+        for k, v in snap.items():
+            lvl[k][rows] = v
+        al[rows] = alive
 
     def scores(self) -> np.ndarray:
         """What every sequence pays from the current state, ``(n, len(sequences))``
@@ -86,27 +142,59 @@ class TreeSearchController:
         core, sim, seqs = self.core, self.sim, self.seqs
         if core is None:
             raise RuntimeError("TreeSearchController.attach(venv) must be called first")
-        K, n = len(seqs), core.n
+        K, n, D = len(seqs), core.n, self.cfg.depth
         phi = None if self.phi_obs is None else self.phi_obs.phi
-        sim.restore(core.snapshot(sensed=True, phi=phi), slice(None), np.repeat(np.arange(n), K))
-        acts = np.tile(seqs, (n, 1)).astype(np.float64)
-        n0 = sim.apex_count()
-        alive = np.ones(n * K, bool)
-        for d in range(self.cfg.depth):
-            live = np.flatnonzero(alive)
-            sim.step(acts[live, d], live)
-            alive &= sim.ok
+        root = core.snapshot(sensed=True, phi=phi)
+        tree = self._tree
+        if tree is None:
+            L = len(self.cfg.levels)
+            tree = [({k: np.empty((n * L ** d,) + v.shape[1:], v.dtype) for k, v in root.items()},
+                     np.zeros(n * L ** d, bool)) for d in range(D)]
+            fresh = np.arange(n)
+        else:  # reuse where the root is the predicted node, bit for bit
+            same = np.ones(n, bool)
+            for k, v in root.items():
+                a, b = v.reshape(n, -1), tree[0][0][k].reshape(n, -1)
+                same &= (a.view(np.uint8).reshape(n, -1) == b.view(np.uint8).reshape(n, -1)).all(1)
+            fresh = np.flatnonzero(~same)
+        if fresh.size:
+            self._grow(root, fresh, tree)
+        self.n_grown += fresh.size
+        self.n_reused += n - fresh.size
+        self._tree = tree
+        # the last level of every env, one kernel call: the leaves, row j = sequence j % K of env j // K
+        alive = self._children(*tree[D - 1])
+        n0 = np.repeat(core.apex_count(), K)
         q = HIST_LEN
-        new_n = np.minimum(sim.apex_count() - n0, q)
-        h = sim.recent_apexes(q)
+        new_n = np.minimum(sim.apex_count(slice(0, n * K)) - n0, q)
+        h = sim.recent_apexes(q, slice(0, n * K))
         new = np.arange(q)[None, :] >= q - new_n[:, None]
         score = ((h - self.cfg.offset) * new).sum(1)
         score[~alive] = -math.inf
+        self._alive = alive
         return score.reshape(n, K)
+
+    def _advance(self, best: np.ndarray) -> None:
+        """Keep the subtree under each env's chosen first action (level ``d + 1`` becomes
+        level ``d``; the leaves, still in the private batch, become level ``depth - 1``)."""
+        tree, L, D = self._tree, len(self.cfg.levels), self.cfg.depth
+        n = best.size
+        first = best // L ** (D - 1)  # the index of the first action in the levels
+        out = []
+        for d in range(D):  # new level d: old level d + 1, the subtree of `first`
+            w = L ** d
+            rows = ((np.arange(n) * L + first)[:, None] * w + np.arange(w)[None, :]).reshape(-1)
+            if d + 1 < D:
+                lvl, al = tree[d + 1]
+                out.append(({k: v[rows] for k, v in lvl.items()}, al[rows]))
+            else:
+                out.append((self.sim.snapshot(rows), self._alive[rows]))
+        self._tree = out
 
     def act_batch(self, obs: np.ndarray, infos: Any = None) -> np.ndarray:
         """The first action of every env's best sequence (the first best one on ties)."""
         best = np.argmax(self.scores(), axis=1)
+        self._advance(best)
         a = self.seqs[best, 0].astype(np.float64)[:, None]
         if self.phi_obs is not None:
             self.phi_obs.predict(a)
