@@ -91,6 +91,7 @@ def test_tree_acts_as_the_reference_bit_for_bit(cond):
 
     new = _hashes(fast, seeds, 25, **cond)
     assert new == _hashes(lambda n: ReferenceTree(cfg), seeds, 25, **cond)
+    assert new == _hashes(lambda n: TreeSearchController(cfg, reference=True), seeds, 25, **cond)
     if not cond:  # the exact model: every decision after the first reuses the last tree
         assert made[0].n_grown == 3 and made[0].n_reused == 3 * 24
     # one env at a time gives the same episodes

@@ -80,6 +80,82 @@ def bench_vector(num_envs: int, batch_steps: int, repeats: int, mode: str = "vec
     return _median_rate(run, repeats)
 
 
+def _timed_kernel(core) -> list[float]:
+    """Make the kernel calls of ``core`` (``run``; ``step_row0``, the single env's step) add
+    their wall time to the returned cell."""
+    spent = [0.0]
+    run, step_row0 = core.run, core.step_row0
+
+    def timed_run() -> None:
+        t0 = time.perf_counter()
+        run()
+        spent[0] += time.perf_counter() - t0
+
+    def timed_step(action: np.ndarray) -> bool:
+        t0 = time.perf_counter()
+        ok = step_row0(action)
+        spent[0] += time.perf_counter() - t0
+        return ok
+
+    core.run = timed_run
+    core.step_row0 = timed_step
+    return spent
+
+
+def split_single(steps: int, repeats: int) -> tuple[float, float]:
+    """(us per step, us of it in the kernel) of the unwrapped single env (median of runs)."""
+    env = gym.make(ENV_ID).unwrapped
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, 1)).astype(np.float32)
+    env.reset(seed=0)
+    limit = gym.spec(ENV_ID).max_episode_steps
+    spent = _timed_kernel(env.core)
+    totals, kernels = [], []
+    for _ in range(repeats):
+        spent[0] = 0.0
+        t0 = time.perf_counter()
+        for k, a in enumerate(actions, 1):
+            _, _, term, _, _ = env.step(a)
+            if term or k % limit == 0:
+                env.reset()
+        totals.append((time.perf_counter() - t0) / steps * 1e6)
+        kernels.append(spent[0] / steps * 1e6)
+    return STAT_TIME(totals), STAT_TIME(kernels)
+
+
+def split_vector(num_envs: int, batch_steps: int, repeats: int) -> tuple[float, float]:
+    """(us per vector step, us of it in the kernel) of the numba ``VectorEnv``."""
+    venv = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    actions = np.random.default_rng(0).uniform(-1, 1, (batch_steps, num_envs, 1)).astype(np.float32)
+    venv.reset(seed=0)
+    spent = _timed_kernel(venv.core)
+    totals, kernels = [], []
+    for _ in range(repeats):
+        spent[0] = 0.0
+        t0 = time.perf_counter()
+        for a in actions:
+            venv.step(a)
+        totals.append((time.perf_counter() - t0) / batch_steps * 1e6)
+        kernels.append(spent[0] / batch_steps * 1e6)
+    return STAT_TIME(totals), STAT_TIME(kernels)
+
+
+def bench_sb3(num_envs: int, batch_steps: int, repeats: int) -> tuple[float, float]:
+    from lce_jump_env.envs.vector import make_sb3_vec_env
+
+    venv = make_sb3_vec_env(ENV_ID, n_envs=num_envs)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (batch_steps, num_envs, 1)).astype(np.float32)
+    venv.seed(0)
+    venv.reset()
+
+    def run() -> int:
+        for a in actions:
+            venv.step(a)
+        return batch_steps * num_envs
+
+    return _median_rate(run, repeats)
+
+
 def bench_sync(num_envs: int, batch_steps: int, repeats: int) -> tuple[float, float]:
     return bench_vector(num_envs, batch_steps, repeats, mode="sync")
 

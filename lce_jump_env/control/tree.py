@@ -74,10 +74,13 @@ class TreeSearchController:
 
     needs_info = False
 
-    def __init__(self, config: TreeConfig | None = None, **kw: Any):
+    def __init__(self, config: TreeConfig | None = None, *, reference: bool = False, **kw: Any):
         if config is not None and kw:
             raise TypeError("pass either config= or keyword settings, not both")
         self.cfg = config if config is not None else TreeConfig(**kw)
+        #: simulate every sequence from the sensed state at every decision (the same scores,
+        #: ``depth * L**depth`` simulated decisions: the yardstick of ``bench_env --planners``)
+        self.reference = bool(reference)
         self.seqs = self.cfg.sequences
         self.core: BalloonBatch | None = None
         self.sim: BalloonBatch | None = None
@@ -145,6 +148,8 @@ class TreeSearchController:
         K, n, D = len(seqs), core.n, self.cfg.depth
         phi = None if self.phi_obs is None else self.phi_obs.phi
         root = core.snapshot(sensed=True, phi=phi)
+        if self.reference:
+            return self._reference_scores(root)
         tree = self._tree
         if tree is None:
             L = len(self.cfg.levels)
@@ -174,6 +179,26 @@ class TreeSearchController:
         self._alive = alive
         return score.reshape(n, K)
 
+    def _reference_scores(self, root: dict[str, np.ndarray]) -> np.ndarray:
+        """:meth:`scores` by simulating every sequence from the root, depth by depth."""
+        sim, seqs, n = self.sim, self.seqs, self.core.n
+        K = len(seqs)
+        sim.restore(root, slice(None), np.repeat(np.arange(n), K))
+        acts = np.tile(seqs, (n, 1)).astype(np.float64)
+        n0 = sim.apex_count()
+        alive = np.ones(n * K, bool)
+        for d in range(self.cfg.depth):
+            live = np.flatnonzero(alive)
+            sim.step(acts[live, d], live)
+            alive &= sim.ok
+        q = HIST_LEN
+        new_n = np.minimum(sim.apex_count() - n0, q)
+        h = sim.recent_apexes(q)
+        new = np.arange(q)[None, :] >= q - new_n[:, None]
+        score = ((h - self.cfg.offset) * new).sum(1)
+        score[~alive] = -math.inf
+        return score.reshape(n, K)
+
     def _advance(self, best: np.ndarray) -> None:
         """Keep the subtree under each env's chosen first action (level ``d + 1`` becomes
         level ``d``; the leaves, still in the private batch, become level ``depth - 1``)."""
@@ -194,7 +219,8 @@ class TreeSearchController:
     def act_batch(self, obs: np.ndarray, infos: Any = None) -> np.ndarray:
         """The first action of every env's best sequence (the first best one on ties)."""
         best = np.argmax(self.scores(), axis=1)
-        self._advance(best)
+        if not self.reference:
+            self._advance(best)
         a = self.seqs[best, 0].astype(np.float64)[:, None]
         if self.phi_obs is not None:
             self.phi_obs.predict(a)
