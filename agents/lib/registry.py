@@ -92,6 +92,11 @@ FVI_HOLD_Q = 1.0
 MPC_CASES: dict[str, tuple[float | None, float, int]] = {
     "period1_cycle": (2.505, 1.0, 128), "period2_cycle": (None, 1.0, 64),
     "height_cycle": (None, 0.0, 64)}
+#: the sampling planner's light search (:class:`lce_jump_env.control.mpc.MPCConfig`): where the
+#: shifted last plan is known, one iteration of this many candidates first, kept where it pays
+#: within ``light_margin`` of what the last plan was predicted to pay; the full search elsewhere
+#: (chosen on the selection seeds 50000 ..: ``python -m agents.planner_cost``, docs/benchmark.md)
+MPC_LIGHT: dict[str, Any] = {"light_candidates": 16, "light_margin": 3.0}
 #: the cases where the planners also run the robustness conditions (their CPU cost): period 1
 #: from the chaos, at r max and at the apex
 PLANNER_ROBUSTNESS = ("period1_cycle", "period1_apex")
@@ -420,30 +425,47 @@ def _ogy_section(c: BuildContext) -> Built:
                             lambda: SectionOGY(mdl, window=1.0)), s, s
 
 
-def _mpc(c: BuildContext) -> Built:
-    if c.case not in MPC_CASES:
-        return None, f"only on {', '.join(MPC_CASES)}", ""
+def mpc_planner(case: str, reference: bool = False) -> tuple[Callable[[int], Any], str]:
+    """The sampling planner of ``case`` (one of :data:`MPC_CASES`): its batch-controller factory
+    and its setting; ``reference=True``: the full search at every decision (no light search)."""
     from lce_jump_env.control.mpc import expert_for
 
-    env_id, kw = c.env_id, c.env_kwargs
-    h, w_pair, cand = MPC_CASES[c.case]
-    probe = expert_for(env_id, kw, h, cand, w_pair=w_pair)
+    env_id, kw = env_of(case)
+    h, w_pair, cand = MPC_CASES[case]
+    light = {} if reference else MPC_LIGHT
+    probe = expert_for(env_id, kw, h, cand, w_pair=w_pair, **light)
     target = f", target h = {h:g}" if h is not None else ""
     s = (f"CEM, {cand} candidates x {probe.cfg.iters} iterations, {probe.cfg.horizon} cycles "
          f"ahead{target}")
-    return (PlannerPolicy(c.name, env_id, kw,
-                          lambda n: expert_for(env_id, kw, h, cand, w_pair=w_pair), s), s, s)
+    if light:
+        s += (f"; a light search of {probe.cfg.light_candidates} first, kept within "
+              f"{probe.cfg.light_margin:g} of the last plan's score")
+    return (lambda n: expert_for(env_id, kw, h, cand, w_pair=w_pair, **light)), s
 
 
-def _tree(c: BuildContext) -> Built:
+def tree_planner(reference: bool = False) -> tuple[Callable[[int], Any], str]:
+    """The tree search (:data:`TREE_DEPTH`, :data:`TREE_LEVELS`): its factory and setting;
+    ``reference=True``: every sequence simulated from the root at every decision (the same
+    actions)."""
     from lce_jump_env.control.tree import TreeConfig, TreeSearchController
 
     cfg = TreeConfig(depth=TREE_DEPTH, levels=TREE_LEVELS)
     s = (f"every sequence of a in {{{', '.join(f'{a:+g}' for a in cfg.levels)}}} over "
          f"{cfg.depth} beats ({len(cfg.sequences)}) on the simulator, each apex paying "
          f"h - {cfg.offset:g}")
-    return (PlannerPolicy(c.name, c.env_id, c.env_kwargs, lambda n: TreeSearchController(cfg), s),
-            s, s)
+    return (lambda n: TreeSearchController(cfg, reference=reference)), s
+
+
+def _mpc(c: BuildContext) -> Built:
+    if c.case not in MPC_CASES:
+        return None, f"only on {', '.join(MPC_CASES)}", ""
+    factory, s = mpc_planner(c.case)
+    return PlannerPolicy(c.name, c.env_id, c.env_kwargs, factory, s), s, s
+
+
+def _tree(c: BuildContext) -> Built:
+    factory, s = tree_planner()
+    return PlannerPolicy(c.name, c.env_id, c.env_kwargs, factory, s), s, s
 
 
 def _fvi_lqr(c: BuildContext) -> Built:

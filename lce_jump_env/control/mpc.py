@@ -26,7 +26,8 @@ the same seeds give the same episodes.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -72,6 +73,9 @@ class MPCConfig:
     common_noise: bool = False
     w_prior: float = 0.0
     gate_pair: bool = False
+    light_candidates: int = 0
+    light_margin: float = 3.0
+    light_anchor: bool = False
 
     def __post_init__(self) -> None:
         for name in ("n_candidates", "horizon", "hold", "iters", "lag", "n_score_apexes"):
@@ -86,6 +90,13 @@ class MPCConfig:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"MPCConfig.{name} must be a positive number, got {v!r}")
+        if not isinstance(self.light_candidates, (int, np.integer)) or not (
+                0 <= self.light_candidates <= self.n_candidates):
+            raise ValueError(f"MPCConfig.light_candidates must be an integer in [0, "
+                             f"n_candidates = {self.n_candidates}], got {self.light_candidates!r}")
+        if not (np.isfinite(self.light_margin) and self.light_margin >= 0):
+            raise ValueError(f"MPCConfig.light_margin must be a non-negative number, got "
+                             f"{self.light_margin!r}")
         if self.n_score_apexes > HIST_LEN:
             raise ValueError(f"MPCConfig.n_score_apexes must be <= {HIST_LEN}, got {self.n_score_apexes}")
 
@@ -148,6 +159,10 @@ class MPCController:
         self.core: BalloonBatch | None = None
         self.sim: BalloonBatch | None = None
         self.n_planned = 0
+        #: plans kept after the light search alone (``light_candidates``), and candidate
+        #: sequences simulated (the planner's cost in rollouts of ``length`` decisions)
+        self.n_light = 0
+        self.n_rollouts = 0
 
     # ----------------------------------------------------------------- batch protocol
     def attach(self, venv: Any) -> None:
@@ -163,6 +178,8 @@ class MPCController:
         self.rngs = [np.random.default_rng([int(s), 7]) for s in seeds]
         self.plan = np.zeros((len(seeds), self.cfg.horizon))
         self.k_in_block = np.zeros(len(seeds), dtype=np.int64)
+        #: the score each env's plan was predicted to pay when it was made (-inf: none yet)
+        self.last_score = np.full(len(seeds), -np.inf)
 
     def act_batch(self, obs: np.ndarray, infos: list[dict[str, Any]],
                   prior: np.ndarray | None = None) -> np.ndarray:
@@ -188,39 +205,72 @@ class MPCController:
     # ----------------------------------------------------------------- planning
     def _replan(self, rows: np.ndarray, prior: np.ndarray | None = None) -> None:
         cfg = self.cfg
-        c, B = cfg.n_candidates, cfg.horizon
-        n_el = max(2, int(round(cfg.elite_frac * c)))
         if cfg.warm_start:  # the previous plan, shifted by one block
             mu = np.concatenate([self.plan[rows, 1:], self.plan[rows, -1:]], axis=1)
         else:  # every plan starts from the nominal control: a function of the state alone
-            mu = np.zeros((rows.size, B))
+            mu = np.zeros((rows.size, cfg.horizon))
         if prior is not None:
             mu[:, 0] = prior[rows]
+        full = rows
+        if cfg.light_candidates and prior is None:
+            # the light search first where the last plan's score is known: one iteration of
+            # light_candidates around the shifted plan, kept where it pays within light_margin
+            # of what the last plan was predicted to pay; the full search elsewhere
+            known = np.isfinite(self.last_score[rows])
+            lr = rows[known]
+            if lr.size:
+                best, score = self._cem(lr, mu[known], cfg.light_candidates, 1, None)
+                keep = score >= self.last_score[lr] - cfg.light_margin
+                self.plan[lr[keep]] = best[keep].astype(np.float32)
+                if not cfg.light_anchor:
+                    self.last_score[lr[keep]] = score[keep]
+                self.n_light += int(keep.sum())
+                full_mask = ~known
+                full_mask[np.flatnonzero(known)[~keep]] = True
+                full, mu = rows[full_mask], mu[full_mask]
+        if full.size:
+            best, score = self._cem(full, mu, cfg.n_candidates, cfg.iters, prior)
+            self.plan[full] = best.astype(np.float32)
+            self.last_score[full] = score
+        self.k_in_block[rows] = 0
+        self.n_planned += rows.size
+
+    def _cem(self, rows: np.ndarray, mu: np.ndarray, c: int, iters: int,
+             prior: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """``iters`` iterations of the cross-entropy method with ``c`` candidates per env from
+        the means ``mu`` (rows.size, horizon): the last iteration's best candidate of each env
+        and its score."""
+        cfg = self.cfg
+        B = cfg.horizon
+        n_el = max(2, round(cfg.elite_frac * c))
+        mu = mu.copy()
         sd = np.full_like(mu, cfg.init_std)
         best = mu.copy()
-        for it in range(cfg.iters):
+        best_score = np.full(rows.size, -np.inf)
+        for it in range(iters):
             acts = np.empty((rows.size, c, B))
             for j, i in enumerate(rows):
                 noise = (np.random.default_rng([it, 11]) if cfg.common_noise
                          else self.rngs[i]).standard_normal((c, B))
                 acts[j] = np.clip(mu[j] + sd[j] * noise, -1.0, 1.0)
                 acts[j, 0] = mu[j]  # the shifted previous plan always competes
-            score = self._rollout(rows, acts.reshape(-1, B)).reshape(rows.size, c)
+            score = self._rollout(rows, acts.reshape(-1, B), c).reshape(rows.size, c)
             if prior is not None and cfg.w_prior:
                 score -= cfg.w_prior * (acts[:, :, 0] - prior[rows, None]) ** 2
             order = np.argsort(-score, axis=1)
-            for j in range(rows.size):
-                el = acts[j, order[j, :n_el]]
-                mu[j], sd[j] = el.mean(0), el.std(0) + cfg.min_std
-                best[j] = acts[j, order[j, 0]]
-        self.plan[rows] = best.astype(np.float32)
-        self.k_in_block[rows] = 0
-        self.n_planned += rows.size
+            el = np.take_along_axis(acts, order[:, :n_el, None], axis=1)
+            mu, sd = el.mean(1), el.std(1) + cfg.min_std
+            top = order[:, 0]
+            best = acts[np.arange(rows.size), top]
+            best_score = score[np.arange(rows.size), top]
+        return best, best_score
 
-    def _rollout(self, rows: np.ndarray, acts: np.ndarray) -> np.ndarray:
+    def _rollout(self, rows: np.ndarray, acts: np.ndarray, c: int | None = None) -> np.ndarray:
+        """The score of every candidate of ``acts`` (``c`` per env of ``rows``, env-major)."""
         cfg, core, sim = self.cfg, self.core, self.sim
-        c = cfg.n_candidates
+        c = cfg.n_candidates if c is None else c
         m = rows.size * c
+        self.n_rollouts += m
         # the env receives float32 actions (the action space's dtype): plan with the same values
         acts = acts.astype(np.float32).astype(np.float64)
         snap = core.snapshot(rows, sensed=True, phi=self._phi_estimate(rows))

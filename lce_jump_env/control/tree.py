@@ -88,6 +88,10 @@ class TreeSearchController:
         #: decisions whose tree was grown from the root, and those that reused the last one
         self.n_grown = 0
         self.n_reused = 0
+        #: decisions taken (one per env and call of act_batch) and decisions simulated on the
+        #: private batch for them (the planner's cost)
+        self.n_decided = 0
+        self.n_simulated = 0
 
     def attach(self, venv: Any) -> None:
         self.core = core = one_action_plant(venv, "TreeSearchController")
@@ -117,6 +121,7 @@ class TreeSearchController:
         child_alive = np.repeat(alive, L)
         live = np.flatnonzero(child_alive)
         sim.step(np.tile(lv, m)[live], live)
+        self.n_simulated += live.size
         child_alive &= sim.ok[:m * L]
         return child_alive
 
@@ -190,6 +195,7 @@ class TreeSearchController:
         for d in range(self.cfg.depth):
             live = np.flatnonzero(alive)
             sim.step(acts[live, d], live)
+            self.n_simulated += live.size
             alive &= sim.ok
         q = HIST_LEN
         new_n = np.minimum(sim.apex_count() - n0, q)
@@ -219,6 +225,7 @@ class TreeSearchController:
     def act_batch(self, obs: np.ndarray, infos: Any = None) -> np.ndarray:
         """The first action of every env's best sequence (the first best one on ties)."""
         best = np.argmax(self.scores(), axis=1)
+        self.n_decided += best.size
         if not self.reference:
             self._advance(best)
         a = self.seqs[best, 0].astype(np.float64)[:, None]
