@@ -19,6 +19,16 @@ rewards returns that already repeat within about the success tolerance. This is 
 "targeting" of Shinbrot, Ott, Grebogi & Yorke (1990) done by search instead of by hand: use
 the chaos to reach the neighbourhood of an unstable orbit, then keep the jumping on it.
 
+The light search (``light_candidates > 0``; off by default) is the warm start taken further:
+once a plan exists, each replanning first runs one CEM iteration of ``light_candidates``
+candidates around the shifted plan (which competes itself), and keeps its best where that pays
+at least the score the last plan was predicted to pay minus ``light_margin``; only elsewhere
+(the capture from chaos, a plan the sensed state no longer bears out) does the full search run.
+On the model's own plant the shifted plan's prediction holds exactly, so most decisions of a
+caught orbit are light: the benchmark's ``mpc`` simulates about 20 sequences per decision
+instead of 384 (``python -m agents.planner_cost``). Without it the planner is the full search
+at every decision, as it always was (tested against a frozen copy of the old code).
+
 Random numbers come from the controller's own generator, seeded per episode in ``reset``:
 the same seeds give the same episodes.
 """
@@ -75,7 +85,6 @@ class MPCConfig:
     gate_pair: bool = False
     light_candidates: int = 0
     light_margin: float = 3.0
-    light_anchor: bool = False
 
     def __post_init__(self) -> None:
         for name in ("n_candidates", "horizon", "hold", "iters", "lag", "n_score_apexes"):
@@ -222,8 +231,7 @@ class MPCController:
                 best, score = self._cem(lr, mu[known], cfg.light_candidates, 1, None)
                 keep = score >= self.last_score[lr] - cfg.light_margin
                 self.plan[lr[keep]] = best[keep].astype(np.float32)
-                if not cfg.light_anchor:
-                    self.last_score[lr[keep]] = score[keep]
+                self.last_score[lr[keep]] = score[keep]
                 self.n_light += int(keep.sum())
                 full_mask = ~known
                 full_mask[np.flatnonzero(known)[~keep]] = True
