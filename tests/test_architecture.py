@@ -95,7 +95,8 @@ def test_no_shims_are_left():
 #: (``agents.lib``) and ``lce_jump_env``, never each other
 SCRIPTS = frozenset({"agents.benchmark", "agents.cards", "agents.compare", "agents.curriculum", "agents.distill",
                      "agents.evaluate", "agents.fqi", "agents.fvi", "agents.imitate",
-                     "agents.orbit_search", "agents.policies", "agents.tabulate", "agents.train",
+                     "agents.orbit_search", "agents.planner_cost", "agents.policies",
+                     "agents.tabulate", "agents.train",
                      "agents.tune"})
 MAX_LINES = 800
 

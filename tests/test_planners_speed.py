@@ -300,3 +300,17 @@ def test_tree_with_three_levels_matches_the_reference():
         venv.step(a.astype(np.float32))
     assert fast.n_reused > 0
     venv.close()
+
+
+def test_planner_cost_refuses_bad_numbers_and_prints_its_table(capsys):
+    from agents import planner_cost
+
+    with pytest.raises(SystemExit):
+        planner_cost.main(["--envs", "0"])
+    assert "--envs must be at least 1" in capsys.readouterr().err
+    row = {"planner": "tree", "case": "height_cycle", "ref": 10.0, "new": 2.0, "ratio": 5.0,
+           "ref_cpu": 12.0, "new_cpu": 3.0, "cpu_ratio": 4.0, "kernel": 0.95, "sim_ref": 2048,
+           "sim_new": 258}
+    lines = planner_cost.table([row])
+    assert lines[2] == ("| tree | height_cycle | 10.00 | 2.00 | 5.0x | 12.00 | 3.00 | 4.0x | 95 % "
+                        "| 2048 / 258 |")
