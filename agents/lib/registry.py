@@ -88,14 +88,17 @@ CONDITION_LABELS = {"nominal": "nominal", "noise_1e-4": "noise 1e-4", "noise_1e-
 #: cost-to-go ``q`` is below this (``q < 1``: the LQR's action lies inside the band)
 FVI_HOLD_Q = 1.0
 #: the sampling planner per case: (apex height it targets, weight of repeating returns, candidates)
-#: (on the cycle variants only: about 27 s of CPU per episode with the 240-beat extension)
+#: (on the cycle variants only; its cost per episode: ``python -m agents.planner_cost``)
 MPC_CASES: dict[str, tuple[float | None, float, int]] = {
     "period1_cycle": (2.505, 1.0, 128), "period2_cycle": (None, 1.0, 64),
     "height_cycle": (None, 0.0, 64)}
 #: the sampling planner's light search (:class:`lce_jump_env.control.mpc.MPCConfig`): where the
 #: shifted last plan is known, one iteration of this many candidates first, kept where it pays
-#: within ``light_margin`` of what the last plan was predicted to pay; the full search elsewhere
-#: (chosen on the selection seeds 50000 ..: ``python -m agents.planner_cost``, docs/benchmark.md)
+#: within ``light_margin`` of what the last plan was predicted to pay; the full search elsewhere.
+#: Chosen on period1_cycle's selection seeds 50000 .. 50007 (margin 3): 16 light candidates
+#: 8 of 8 successes, 6 of 8 held, 20 sequences simulated per decision; 32: 7 of 8, 7 of 8, 35
+#: per decision; a margin of 1 (16 candidates) kept 41 % of the plans light, 244 per decision
+#: (the full search: 384)
 MPC_LIGHT: dict[str, Any] = {"light_candidates": 16, "light_margin": 3.0}
 #: the cases where the planners also run the robustness conditions (their CPU cost): period 1
 #: from the chaos, at r max and at the apex
