@@ -348,8 +348,9 @@ def _parser() -> argparse.ArgumentParser:
                     help=f"controller names (default: {', '.join(CONTROLLERS)} and every trained "
                          f"model folder <models>/<name>_<case>)")
     ap.add_argument("--seeds", type=int, default=200, help="evaluation seeds per cell")
-    ap.add_argument("--planner-seeds", type=int, default=10,
-                    help="seeds for the sampling planner mpc (the first of the same list)")
+    ap.add_argument("--planner-seeds", type=int, default=200,
+                    help="seeds for the sampling planner mpc (the first of the same list; fewer "
+                         "for a quick look: about 3 s of CPU per episode)")
     ap.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS))
     ap.add_argument("--models", default="lce_jump_env/models")
     ap.add_argument("--out", default="docs")

@@ -135,9 +135,10 @@ def write_outputs(res: dict[str, Any], out: Path, command: str, n_seeds: int, n_
          f"2-core machine, shared with other jobs. `benchmark.csv` (beside this file) has every cell and "
          f"condition with the interval ends and each cell's wall time.", "",
          "**Protocol.** One episode per evaluation seed and controller: "
-         f"{n_seeds} seeds ({EVAL_SEED} .. {EVAL_SEED + n_seeds - 1}) for every controller except "
-         f"the sampling planner `mpc` ({n_planner} seeds, the first of the same list, and its "
-         "comparisons are on those). Episodes run batched on the vector env; a test "
+         f"{n_seeds} seeds ({EVAL_SEED} .. {EVAL_SEED + n_seeds - 1}) for every controller"
+         + ("" if n_planner >= n_seeds else
+            f" except the sampling planner `mpc` ({n_planner} seeds, the first of the same list, "
+            "and its comparisons are on those)") + ". Episodes run batched on the vector env; a test "
          "(`tests/test_benchmark.py`) checks that the outcome of every kind of controller equals "
          "one `gymnasium.make` env per seed, seed by seed. Columns: *success*, the task's "
          "`is_success` at the episode's last step (Wilson 95 % interval); *on target*, the "

@@ -10,7 +10,7 @@ function of the state alone, so its episodes are the same batched or one env per
 
 It is an upper bound for the height policies, not a policy (it simulates the simulator): on
 ``height_cycle`` (one decision per beat) 6 beats of bang-bang search jump 17 % higher than
-the best constant, 8 beats (the benchmark's ``tree`` row, ``docs/benchmark_additions/height``)
+the best constant, 8 beats (the benchmark's ``tree`` row, ``docs/benchmark.md``, ``height_cycle``)
 57 % (mean apex 7.03 against 4.49). The gain is not monotone in the depth (1-4 beats do no
 better than the constant): high jumps are prepared over several beats.
 """
