@@ -422,8 +422,14 @@ def fixed_point(config: Any, template: Snapshot, params: np.ndarray, x0: np.ndar
         done = res < tol
         if done.all():
             break
-        step = np.linalg.solve(A - np.eye(4), d[:, :, None])[:, :, 0]
-        x = np.where(done[:, None] | ~s.ok[:, None], x, x - step)
+        M = A - np.eye(4)
+        # a failed beat or a singular Newton matrix: that row stops where it is (its residual
+        # stays above tol)
+        stuck = ~s.ok | ~np.isfinite(M).all((1, 2)) | ~np.isfinite(d).all(1)
+        stuck |= np.abs(np.linalg.det(np.where(stuck[:, None, None], -np.eye(4), M))) < 1e-12
+        M[stuck] = -np.eye(4)
+        step = np.linalg.solve(M, np.where(stuck[:, None], 0.0, d)[:, :, None])[:, :, 0]
+        x = np.where(done[:, None] | stuck[:, None], x, x - step)
     B = _jac_a(config, tpl, U, params, x)
     return FixedPoint(x=x, A=A, B=B, residual=res, action=float(action))
 

@@ -676,6 +676,10 @@ def _load(d: Path, trust_pickle: bool) -> Policy:
         if model.get("kind") == "fqi":  # a fitted Q: a policy that acts from the observation
             return QPolicy(d)
         if model.get("kind") == "table":  # fvi's lookahead through a table: a policy
+            if "adaptive" in model:  # one that identifies the plant (agents.adapt_table)
+                from .tableadapt import AdaptiveTablePolicy
+
+                return AdaptiveTablePolicy(d)
             return TablePolicy(d)
         if model.get("kind", "fvi") != "fvi":
             raise ModelFolderError(f"{mj}: kind {model.get('kind')!r:.40}, expected 'fqi', "

@@ -41,10 +41,11 @@ from lce_jump_env.plant import OBS_SCALE
 from .beattable import _APEX_COLS, _OBS_APEX, BeatTable, TableLookahead
 from .identify import N_PARAMS, sensitivities
 from .lqr import dlqr
+from .policies import TablePolicy
 from .section import DEVIATION_WEIGHTS
 
 __all__ = ["row_sensitivities", "IdentTable", "OrbitTable", "AdaptiveTableLookahead",
-           "table_jtheta", "SECTION_WEIGHTS"]
+           "table_jtheta", "SECTION_WEIGHTS", "AdaptiveTablePolicy"]
 
 #: the deviation scales of the apex section (y, r, rdot, phi)
 SECTION_WEIGHTS = DEVIATION_WEIGHTS[_APEX_COLS]
@@ -94,6 +95,10 @@ def table_jtheta(config: Any, template: dict[str, np.ndarray], table: BeatTable,
     return Jt, err
 
 
+#: the error (scaled units) of an estimate of phi that is not observed (the tables' prediction)
+_PHI_BLIND_SD = 2e-2
+
+
 def _f16(a: np.ndarray) -> np.ndarray:
     """What is stored is what acts: float16 storage, float64 arithmetic."""
     return np.clip(np.asarray(a, np.float64), -6.0e4, 6.0e4).astype(np.float16).astype(np.float64)
@@ -131,15 +136,23 @@ class IdentTable:
         return {"X": self.X, "F": self.F.astype(np.float32), "Jx": self.Jx.astype(np.float16),
                 "Jt": self.Jt.astype(np.float16), "ok": np.ones(len(self.X), bool)}
 
+    def predict(self, x: np.ndarray) -> np.ndarray:
+        """The nominal beat under ``a = 0`` of section states ``x`` (m, 4) from the nearest
+        rows."""
+        x = np.asarray(x, np.float64).reshape(-1, 4)
+        _, j = self.tree.query(x / SECTION_WEIGHTS)
+        return self.F[j] + (self.Jx[j] * (x - self.X[j])[:, None, :]).sum(-1)
+
     def identify(self, x: np.ndarray, y: np.ndarray, jitter: float, noise: float = 0.0,
-                 outlier: float = 5.0, passes: int = 3) -> np.ndarray:
+                 outlier: float = 5.0, passes: int = 3, blind: bool = False) -> np.ndarray:
         """``theta`` (11,) of one plant from its beats ``x_k -> y_k`` (N, 4) under ``a = 0``:
         the bounded linear least squares on the scaled residuals of the nearest rows,
         whitened by ``R + J_x R J_x^T`` (``R`` the sensor's variance at ``noise`` observation
         scales) and ``(d^2 / 2)^2`` (``d`` the scaled distance to the row: what the row's
         linearisation misses), with the prior ``theta_i ~ N(0, jitter^2 / 3)`` and bounds
         ``|theta_i| <= jitter``; beats whose residual after the fit exceeds ``outlier`` times
-        the median are dropped (``passes`` fits)."""
+        the median are dropped (``passes`` fits). ``blind``: ``phi`` was not observed (``x``
+        and ``y`` carry an estimate of it), so its residual carries no weight."""
         from scipy.optimize import lsq_linear
 
         w = SECTION_WEIGHTS
@@ -154,8 +167,13 @@ class IdentTable:
         Jt = self.Jt[j] / w[:, None]
         Jxs = self.Jx[j] / w[:, None] * w[None, :]
         R = np.diag((max(noise, 0.0) * OBS_SCALE[[_OBS_APEX, 2, 3, 4]] / w) ** 2)
-        C = (R + 1e-8 * np.eye(4))[None] + Jxs @ R @ Jxs.transpose(0, 2, 1) \
+        R_in = R.copy()
+        if blind:  # phi is the tables' prediction: its error enters through J_x
+            R_in[3, 3] = _PHI_BLIND_SD ** 2
+        C = (R + 1e-8 * np.eye(4))[None] + Jxs @ R_in @ Jxs.transpose(0, 2, 1) \
             + ((0.5 * dist ** 2) ** 2)[:, None, None] * np.eye(4)
+        if blind:  # and its own residual carries no information
+            r, Jt, C = r[:, :3], Jt[:, :3], C[:, :3, :3]
         L = np.linalg.cholesky(np.linalg.inv(C)).transpose(0, 2, 1)
         rw = np.einsum("nij,nj->ni", L, r)
         Jw = np.einsum("nij,njk->nik", L, Jt)
@@ -223,7 +241,8 @@ class AdaptiveTableLookahead(TableLookahead):
     def __init__(self, table: BeatTable, jtheta: np.ndarray, fvi: Any, ident: IdentTable,
                  orbits: OrbitTable, jitter: float, id_beats: int = 30, hold_q: float = 1.0,
                  refine: float = 0.0, sensor_noise: float | None = None, q: float = 1.0,
-                 r: float = 1e-4, depth: int = 1):
+                 r: float = 1e-4, depth: int = 1,
+                 model_var: Sequence[float] = (1e-3 ** 2, 10.0 ** 2, 10.0 ** 2, 1e-4 ** 2)):
         super().__init__(table, fvi, hold_q, None)
         if depth not in (1, 2):
             raise ValueError(f"AdaptiveTableLookahead: depth must be 1 or 2, got {depth!r}")
@@ -235,11 +254,18 @@ class AdaptiveTableLookahead(TableLookahead):
         if np.shape(jtheta) != (len(table), C, 4, N_PARAMS):
             raise ValueError(f"AdaptiveTableLookahead: J_theta {np.shape(jtheta)} does not fit "
                              f"the table's {len(table)} rows of {C} candidates")
-        self.jtheta = _f16(jtheta)
+        # the stored float16 values, widened once (a policy's batches share them)
+        self.jtheta = jtheta if jtheta.dtype == np.float64 else _f16(jtheta)
         self.ident, self.orbits = ident, orbits
         self.jitter, self.id_beats = float(jitter), int(id_beats)
         self.refine, self.noise = float(refine), float(sensor_noise or 0.0)
+        #: with a sensor model: after the identification the state is estimated by a
+        #: :class:`~.beattable.SectionFilter` on the corrected prediction (before it, the
+        #: nominal light needs no state; the identification weighs the noise itself)
+        self.use_filter = sensor_noise is not None
+        self.model_var = np.asarray(model_var, np.float64)
         self.q_lqr, self.r_lqr = float(q), float(r)
+        self.phi0 = float(np.mean(ident.X[:, 3]))
         self.reset([])
 
     def reset(self, seeds: Sequence[int]) -> None:
@@ -252,11 +278,16 @@ class AdaptiveTableLookahead(TableLookahead):
         self.K = np.tile(self.fvi.K, (n, 1))
         self.v = np.zeros((n, 4))
         self.a_prev = np.zeros(n)
+        #: the estimate of an unobserved phi: the tables' prediction of the last beat
+        self.phi_hat = np.full(n, self.phi0)
+        self.blind = np.zeros(n, bool)
+        self.filter = None
 
     def _identify(self) -> None:
         H = np.stack(self.hist)  # (k + 1, n, 4)
         for g in range(self.n):
-            self.theta[g] = self.ident.identify(H[:-1, g], H[1:, g], self.jitter, self.noise)
+            self.theta[g] = self.ident.identify(H[:-1, g], H[1:, g], self.jitter, self.noise,
+                                                blind=bool(self.blind[g]))
         x, A, B = self.orbits.orbit(self.theta)
         self.xs, self.x_ref = x.copy(), x.copy()
         for g in range(self.n):
@@ -316,12 +347,20 @@ class AdaptiveTableLookahead(TableLookahead):
         if x.shape[0] != self.n:
             raise RuntimeError(f"AdaptiveTableLookahead: reset(seeds) for {x.shape[0]} envs "
                                f"must start the episodes")
+        # a phi that reads exactly its scaled centre is not observed: the last prediction
+        blind = np.asarray(obs)[:, 4] == 0.0
+        self.blind |= blind
+        x[blind, 3] = self.phi_hat[blind]
         self.hist.append(x.copy())
         if self.k < self.id_beats:
             a = np.zeros(self.n)
         else:
             if self.k == self.id_beats:
                 self._identify()
+                if self.use_filter:
+                    self._start_filter(x, blind)
+            if self.filter is not None:
+                x = self.filter.update(x, ~blind)
             if self.refine > 0:
                 u = -((x - self.x_ref) * self.K).sum(1)
                 near = (np.abs(u) < 0.5) & (self._q(x, self.x_ref) < self.hold_q)
@@ -335,4 +374,134 @@ class AdaptiveTableLookahead(TableLookahead):
         self.k += 1
         a = a.astype(np.float32).astype(np.float64)
         self.a_prev = a
+        if self.filter is not None:
+            self.filter.record(a)
+        elif self.blind.any():
+            self._predict_phi(x, a)
         return a[:, None]
+
+    def _start_filter(self, x: np.ndarray, blind: np.ndarray) -> None:
+        """The filter on the beat table corrected by the identified ``theta``, from the
+        current reading (an unobserved ``phi``: the tables' prediction so far)."""
+        from .beattable import SectionFilter
+
+        f = SectionFilter(_Corrected(self), self.fvi.cands, self.noise, (self.phi0, 0.02),
+                          _APEX_COLS)
+        f.model_var = self.model_var
+        f.reset(self.n)
+        f.update(x, ~blind)
+        f.m[blind, 3] = self.phi_hat[blind]
+        f.P[blind, 3, 3] = _PHI_BLIND_SD ** 2 * SECTION_WEIGHTS[3] ** 2
+        self.filter = f
+
+    def _jtheta_at(self, x: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """``J_theta`` (m, 4, 11) of the nearest rows at actions ``a``, linear between the two
+        nearest candidates (as :meth:`~.beattable.BeatTable.predict_at`)."""
+        c = np.asarray(self.fvi.cands, np.float64)
+        _, j = self.table.tree.query(x / self.table.scale)
+        k = np.clip(np.searchsorted(c, a) - 1, 0, c.size - 2)
+        wt = np.clip((a - c[k]) / (c[k + 1] - c[k]), 0.0, 1.0)
+        return (1 - wt)[:, None, None] * self.jtheta[j, k] + wt[:, None, None] * self.jtheta[j, k + 1]
+
+    def _predict_phi(self, x: np.ndarray, a: np.ndarray) -> None:
+        """``phi`` at the next decision as the tables predict it (the identification table
+        under ``a = 0`` before the identification; after it, the beat table at ``a``, linear
+        between the two nearest candidates, corrected by ``J_theta theta``)."""
+        if self.k <= self.id_beats:
+            nxt = self.ident.predict(x)[:, 3]
+        else:
+            pred, _, ok = _Corrected(self).predict_at(x, a, np.asarray(self.fvi.cands, np.float64))
+            nxt = np.where(ok, pred[:, 3], np.nan)
+        self.phi_hat = np.where(np.isfinite(nxt), nxt, self.phi0)
+
+
+class _Corrected:
+    """The beat table's :meth:`~.beattable.BeatTable.predict_at` corrected by ``J_theta
+    theta`` of a controller's rows (every row of the batch: the filter predicts all at once)."""
+
+    def __init__(self, ctrl: "AdaptiveTableLookahead"):
+        self.ctrl = ctrl
+
+    def predict_at(self, x: np.ndarray, a: np.ndarray, cands: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        c = self.ctrl
+        pred, J, ok = c.table.predict_at(x, a, cands)
+        return pred + np.einsum("nij,nj->ni", c._jtheta_at(x, a), c.theta), J, ok
+
+
+class AdaptiveTablePolicy(TablePolicy):
+    """The adaptive table policy of a model folder (:mod:`agents.adapt_table`: a table
+    folder whose ``model.json`` has an ``adaptive`` block, with ``jtheta.npz``, ``ident.npz``
+    and ``orbits.npz``); it acts from the observation alone, row by row. Loading reads data
+    only, every array checked (a :class:`~lce_jump_env.control.folder.ModelFolderError`)."""
+
+    def __init__(self, folder: Any):
+        from pathlib import Path
+
+        from .folder import (
+            MAX_TABLE_BYTES,
+            ModelFolderError,
+            check_float,
+            check_int,
+            folder_file,
+            read_model_json,
+            read_npz,
+        )
+
+        d = Path(folder)
+        mj, model = read_model_json(d, "agents.adapt_table")
+        ad = model.get("adaptive")
+        if not isinstance(ad, dict):
+            raise ModelFolderError(f"{mj}: no 'adaptive' block: not an agents.adapt_table model")
+        self.settings = {
+            "jitter": check_float(ad.get("jitter"), f"{mj}: adaptive.jitter", 0.0, 0.2,
+                                  open_low=True),
+            "id_beats": check_int(ad.get("id_beats"), f"{mj}: adaptive.id_beats", 0, 10_000),
+            "depth": check_int(ad.get("depth"), f"{mj}: adaptive.depth", 1, 2),
+            "hold_q": check_float(ad.get("hold_q"), f"{mj}: adaptive.hold_q", 0.0, 1e6),
+            "refine": check_float(ad.get("refine"), f"{mj}: adaptive.refine", 0.0, 1.0),
+            "sensor_noise": None if ad.get("sensor_noise") is None else check_float(
+                ad.get("sensor_noise"), f"{mj}: adaptive.sensor_noise", 0.0, 1.0)}
+        arrays = {}
+        for key, names in (("jtheta", ("Jtheta",)), ("ident", ("X", "F", "Jx", "Jt", "ok")),
+                           ("orbits", ("theta", "x", "A", "B", "M"))):
+            p = folder_file(d, ad.get(key), f"{mj}: adaptive.{key}")
+            a = read_npz(p, str(p), MAX_TABLE_BYTES, names)
+            for k in names:
+                if k != "ok" and (a[k].dtype.kind != "f" or not np.isfinite(a[k]).all()):
+                    raise ModelFolderError(f"{p}: {k} must be finite floating-point numbers")
+            arrays[key] = a
+        try:
+            self.ident = IdentTable(**{k: arrays["ident"][k] for k in ("X", "F", "Jx", "Jt",
+                                                                       "ok")})
+            o = arrays["orbits"]
+            self.orbits = OrbitTable(o["theta"], o["x"], o["A"], o["B"], o["M"])
+        except ValueError as e:
+            raise ModelFolderError(f"{d}: {e}") from None
+        self.jtheta = _f16(arrays["jtheta"]["Jtheta"])
+        super().__init__(d)
+        if list(self._fvi.cols) != _APEX_COLS:
+            raise ModelFolderError(f"{mj}: the adaptive table acts on the apex section")
+        if self.jtheta.shape != (len(self.table), self.table.n_candidates, 4, N_PARAMS):
+            raise ModelFolderError(f"{d}: jtheta {self.jtheta.shape} does not fit the table's "
+                                   f"{len(self.table)} rows of {self.table.n_candidates} "
+                                   f"candidates")
+        self.name = "table_adaptive"
+        s = self.settings
+        self.description = (
+            f"the nominal light for {s['id_beats']} apexes, then the plant's parameter offsets "
+            f"by least squares through a table of the chaos' beats with their parameter "
+            f"sensitivities ({len(self.ident)} states, prior +-{s['jitter']:g}), its orbit "
+            f"from a table of {len(self.orbits)} orbits of the family, and fvi's "
+            f"{'two-beat ' if s['depth'] == 2 else ''}lookahead ({self.table.n_candidates} "
+            f"actions) through a table of the beat ({len(self.table)} states) corrected by "
+            f"J_theta theta, aimed at the identified orbit; the section LQR of that orbit "
+            f"where the sensed q < {s['hold_q']:g}")
+
+    def batch(self, n: int) -> Any:
+        """A controller for ``n`` envs (its own memory; the tables are shared)."""
+        s = self.settings
+        return AdaptiveTableLookahead(self.table, self.jtheta, self._fvi, self.ident,
+                                      self.orbits, s["jitter"], id_beats=s["id_beats"],
+                                      hold_q=s["hold_q"], refine=s["refine"], depth=s["depth"],
+                                      sensor_noise=s["sensor_noise"])

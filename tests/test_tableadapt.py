@@ -1,0 +1,155 @@
+"""The adaptive table policy (lce_jump_env.control.tableadapt, agents.adapt_table): the stored
+parameter sensitivities are those of identify.sensitivities; the identification through the
+chaos table places the orbit of plants drawn with known parameters far closer than the nominal
+model does; the orbit table reproduces its own samples; the shipped policy loads by name,
+refuses another env, and acts the same in a batch of any size."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import lce_jump_env
+from lce_jump_env.control import adaptive as A
+from lce_jump_env.control import identify as I
+from lce_jump_env.control.policies import MODELS
+from lce_jump_env.control.tableadapt import (
+    AdaptiveTablePolicy,
+    IdentTable,
+    OrbitTable,
+    row_sensitivities,
+)
+from lce_jump_env.plant import plant_of
+
+NAME = "table_adaptive_period1_apex"
+FOLDER = MODELS / NAME
+
+
+@pytest.fixture(scope="module")
+def policy():
+    return lce_jump_env.load_policy(NAME)
+
+
+@pytest.fixture(scope="module")
+def template():
+    return A.hold_template("apex")
+
+
+def test_it_loads_by_name_as_the_adaptive_table(policy):
+    assert isinstance(policy, AdaptiveTablePolicy)
+    assert policy.env_id == "LCEBalloonJumpApex-v0" and policy.env_kwargs == {}
+    assert not policy.needs_simulator
+    assert policy.jtheta.shape == (len(policy.table), policy.table.n_candidates, 4, 11)
+
+
+def test_the_stored_j_theta_is_that_of_identify_sensitivities(policy, template):
+    """Three rows of the beat table, three candidates each: the float16 J_theta of the folder
+    against sensitivities afresh on the same states (and the template reproduces the rows'
+    stored successors)."""
+    config, tpl, _ = template
+    rows, cands = np.array([0, 2500, 6000]), np.array([0, 10, 20])
+    c = np.linspace(-1, 1, policy.table.n_candidates).astype(np.float32).astype(np.float64)
+    X = np.repeat(policy.table.X[rows], cands.size, 0)
+    s = row_sensitivities(config, tpl, X, np.tile(c[cands], rows.size), jx=False)
+    assert s["ok"].all()
+    np.testing.assert_allclose(s["F"], policy.table.F[rows][:, cands].reshape(-1, 4),
+                               atol=1e-5)
+    stored = policy.jtheta[rows][:, cands].reshape(-1, 4, 11)
+    scale = np.abs(s["Jt"]).max(axis=(1, 2), keepdims=True)
+    assert np.abs(stored - s["Jt"]).max() / scale.max() < 2e-3  # float16 storage
+
+
+def test_identification_through_the_table_places_the_orbits_of_known_plants(policy, template):
+    """Four plants drawn at +-2 % (selection seeds 50000..: their true parameters known to
+    the test), 30 beats of their chaos under a = 0 as the policy sees them: the identified
+    orbit (the orbit table at the identified offsets) is within 2e-2 (scaled) of the plant's
+    own (Newton on the true parameters) for every plant, and closer than the nominal orbit."""
+    config, tpl, x0 = template
+    n = 4
+    venv = gym.make_vec("LCEBalloonJumpApex-v0", num_envs=n,
+                        vectorization_mode="vector_entry_point", param_jitter=0.02)
+    ctrl = policy.batch(n)
+    try:
+        obs, _ = venv.reset(seed=50000)
+        true = plant_of(venv, "test").PB.copy()
+        ctrl.reset(list(range(n)))
+        xs = [ctrl.section_state(obs)]
+        for _ in range(30):
+            obs, *_ = venv.step(np.zeros((n, 1), np.float32))
+            xs.append(ctrl.section_state(obs))
+    finally:
+        venv.close()
+    H = np.stack(xs)
+    th = np.array([policy.ident.identify(H[:-1, g], H[1:, g], 0.05) for g in range(n)])
+    x_id, _, _ = policy.orbits.orbit(th)
+    fp = I.fixed_point(config, tpl, true, x0)
+    nom = I.fixed_point(config, tpl, config.plant.params.as_array(), x0).x[0]
+    assert (fp.residual < 1e-9).all()
+    d_id = I.scaled_distance(x_id, fp.x, config)
+    d_nom = I.scaled_distance(nom[None], fp.x, config)
+    assert (d_id < 2e-2).all() and (d_id < d_nom).all(), (d_id, d_nom)
+
+
+def test_the_orbit_table_reproduces_its_samples_and_the_model(policy, template):
+    config, tpl, x0 = template
+    o = policy.orbits
+    i = np.array([0, len(o) // 2, len(o) - 1])
+    x, Am, B = o.orbit(o.theta[i])
+    np.testing.assert_array_equal(x, o.x[i])
+    np.testing.assert_array_equal(Am, o.A[i])
+    nom = I.fixed_point(config, tpl, config.plant.params.as_array(), x0)
+    x0_, _, _ = o.orbit(np.zeros(11))
+    assert I.scaled_distance(x0_, nom.x, config)[0] < 1e-9
+
+
+def test_the_tables_refuse_arrays_that_do_not_fit():
+    with pytest.raises(ValueError, match="IdentTable: X"):
+        IdentTable(np.zeros((3, 4)), np.zeros((3, 4)), np.zeros((3, 4, 4)), np.zeros((3, 4, 10)),
+                   np.ones(3, bool))
+    with pytest.raises(ValueError, match="OrbitTable"):
+        OrbitTable(np.zeros((2, 11)), np.zeros((2, 4)), np.zeros((2, 4, 4)), np.zeros((2, 3)),
+                   np.zeros((2, 4, 11)))
+
+
+def test_it_refuses_another_env(policy):
+    env = gym.make("LCEBalloonJumpCycle-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"\(table_adaptive_period1_apex\) was made for gym.make"
+                                         r".*decision: made for 'apex', this env has 'cycle'"):
+        policy.reset(seed=0, env=env)
+
+
+def test_a_row_acts_the_same_in_a_batch_of_any_size(policy):
+    """Three envs of +-2 % plants for 45 decisions (past the identification at 30 and into the
+    lookahead): each row's actions, fed the same observations alone, are the same bits."""
+    n, steps = 3, 45
+    venv = gym.make_vec(policy.env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                        param_jitter=0.02)
+    ctrl = policy.batch(n)
+    try:
+        obs, _ = venv.reset(seed=50010)
+        ctrl.reset(list(range(n)))
+        O, U = [], []
+        for _ in range(steps):
+            a = ctrl.act_batch(obs)
+            O.append(obs.copy())
+            U.append(a.copy())
+            obs, *_ = venv.step(a.astype(np.float32))
+    finally:
+        venv.close()
+    O, U = np.stack(O), np.stack(U)
+    assert np.abs(U[policy.settings["id_beats"]:]).max() > 0  # it acted after identifying
+    for i in range(n):
+        one = policy.batch(1)
+        one.reset([0])
+        alone = np.stack([one.act_batch(O[k, i:i + 1]) for k in range(steps)])
+        np.testing.assert_array_equal(alone[:, 0], U[:, i])
+
+
+def test_its_folder_says_how_it_was_built():
+    import json
+
+    m = json.loads((FOLDER / "model.json").read_text())
+    meta = json.loads((FOLDER / "meta.json").read_text())
+    assert m["kind"] == "table" and set(m["adaptive"]) >= {"jitter", "id_beats", "depth"}
+    assert meta["algo"] == "adapt_table" and meta["status"] == "finished"
+    assert meta["commands"][0].startswith("python -m agents.adapt_table")
