@@ -242,7 +242,7 @@ class AdaptiveTableLookahead(TableLookahead):
                  orbits: OrbitTable, jitter: float, id_beats: int = 30, hold_q: float = 1.0,
                  refine: float = 0.0, sensor_noise: float | None = None, q: float = 1.0,
                  r: float = 1e-4, depth: int = 1,
-                 model_var: Sequence[float] = (1e-3 ** 2, 10.0 ** 2, 10.0 ** 2, 1e-4 ** 2)):
+                 model_var: Sequence[float] | None = None):
         super().__init__(table, fvi, hold_q, None)
         if depth not in (1, 2):
             raise ValueError(f"AdaptiveTableLookahead: depth must be 1 or 2, got {depth!r}")
@@ -263,7 +263,8 @@ class AdaptiveTableLookahead(TableLookahead):
         #: :class:`~.beattable.SectionFilter` on the corrected prediction (before it, the
         #: nominal light needs no state; the identification weighs the noise itself)
         self.use_filter = sensor_noise is not None
-        self.model_var = np.asarray(model_var, np.float64)
+        self.model_var = _model_var(_FILTER_SD) if model_var is None else \
+            np.asarray(model_var, np.float64)
         self.q_lqr, self.r_lqr = float(q), float(r)
         self.phi0 = float(np.mean(ident.X[:, 3]))
         self.reset([])
@@ -322,22 +323,25 @@ class AdaptiveTableLookahead(TableLookahead):
         out[~np.isfinite(out)] = -np.inf
         return out
 
-    def choice(self, x: np.ndarray) -> np.ndarray:
-        """The candidate of the best ``r + gamma V`` of the corrected predictions, both about
-        the identified orbit (``depth=2``: ``r(x_1) + gamma max (r(x_2) + gamma V(x_2))``
-        over every pair of candidates)."""
+    def choice(self, x: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """The candidate of the best ``r + gamma V`` of the corrected predictions of the
+        section states ``x`` of the batch's rows ``rows`` (default all), both about the
+        identified orbit (``depth=2``: ``r(x_1) + gamma max (r(x_2) + gamma V(x_2))`` over
+        every pair of candidates)."""
         fv = self.fvi
+        idx = np.arange(self.n) if rows is None else np.asarray(rows)
+        theta, xs = self.theta[idx], self.xs[idx]
         m, C = len(x), self.table.n_candidates
-        self.theta_rows = self.theta
+        self.theta_rows = theta
         X1, ok1 = self._predict(x)
         if self.depth == 1:
-            Q = self._reward_value(X1, self.xs)
+            Q = self._reward_value(X1, xs)
         else:
-            self.theta_rows = np.repeat(self.theta, C, 0)
+            self.theta_rows = np.repeat(theta, C, 0)
             X2, ok2 = self._predict(X1.reshape(-1, 4))
-            v2 = self._reward_value(X2, np.repeat(self.xs, C, 0))
+            v2 = self._reward_value(X2, np.repeat(xs, C, 0))
             v2[~ok2] = -np.inf
-            Q = self._reward_value(X1, self.xs, value=False) + fv.gamma * v2.max(1).reshape(m, C)
+            Q = self._reward_value(X1, xs, value=False) + fv.gamma * v2.max(1).reshape(m, C)
             Q[~np.isfinite(X1).all(-1)] = -np.inf
         Q[~ok1] = -np.inf
         return np.argmax(Q, axis=1)
@@ -366,11 +370,12 @@ class AdaptiveTableLookahead(TableLookahead):
                 near = (np.abs(u) < 0.5) & (self._q(x, self.x_ref) < self.hold_q)
                 est = x - self.v * self.a_prev[:, None]
                 self.x_ref[near] += self.refine * (est[near] - self.x_ref[near])
-            a = self.fvi.cands[self.choice(x)].astype(np.float64)
-            if self.hold_q > 0:
-                near = self._q(x, self.x_ref) < self.hold_q
-                lqr = np.clip(-((x - self.x_ref) * self.K).sum(-1), -1.0, 1.0)
-                a = np.where(near, lqr, a)
+            near = (self._q(x, self.x_ref) < self.hold_q) if self.hold_q > 0 \
+                else np.zeros(self.n, bool)
+            a = np.clip(-((x - self.x_ref) * self.K).sum(-1), -1.0, 1.0)
+            far = np.flatnonzero(~near)  # the lookahead only where the LQR does not act
+            if far.size:
+                a[far] = self.fvi.cands[self.choice(x[far], far)]
         self.k += 1
         a = a.astype(np.float32).astype(np.float64)
         self.a_prev = a
@@ -413,6 +418,15 @@ class AdaptiveTableLookahead(TableLookahead):
             pred, _, ok = _Corrected(self).predict_at(x, a, np.asarray(self.fvi.cands, np.float64))
             nxt = np.where(ok, pred[:, 3], np.nan)
         self.phi_hat = np.where(np.isfinite(nxt), nxt, self.phi0)
+
+
+#: the filter's model error per beat of the height and of phi (r and rdot are taken as sensed,
+#: as :data:`~.beattable._APEX_MODEL_VAR` does)
+_FILTER_SD = (1e-3, 1e-4)
+
+
+def _model_var(sd: Sequence[float]) -> np.ndarray:
+    return np.array([float(sd[0]), 10.0, 10.0, float(sd[1])]) ** 2
 
 
 class _Corrected:
@@ -461,7 +475,12 @@ class AdaptiveTablePolicy(TablePolicy):
             "hold_q": check_float(ad.get("hold_q"), f"{mj}: adaptive.hold_q", 0.0, 1e6),
             "refine": check_float(ad.get("refine"), f"{mj}: adaptive.refine", 0.0, 1.0),
             "sensor_noise": None if ad.get("sensor_noise") is None else check_float(
-                ad.get("sensor_noise"), f"{mj}: adaptive.sensor_noise", 0.0, 1.0)}
+                ad.get("sensor_noise"), f"{mj}: adaptive.sensor_noise", 0.0, 1.0),
+            "filter_sd": [check_float(v, f"{mj}: adaptive.filter_sd", 0.0, 10.0, open_low=True)
+                          for v in ad.get("filter_sd", _FILTER_SD)]}
+        if len(self.settings["filter_sd"]) != 2:
+            raise ModelFolderError(f"{mj}: adaptive.filter_sd must be 2 numbers (the model's "
+                                   f"error per beat of the height and of phi)")
         arrays = {}
         for key, names in (("jtheta", ("Jtheta",)), ("ident", ("X", "F", "Jx", "Jt", "ok")),
                            ("orbits", ("theta", "x", "A", "B", "M"))):
@@ -504,4 +523,5 @@ class AdaptiveTablePolicy(TablePolicy):
         return AdaptiveTableLookahead(self.table, self.jtheta, self._fvi, self.ident,
                                       self.orbits, s["jitter"], id_beats=s["id_beats"],
                                       hold_q=s["hold_q"], refine=s["refine"], depth=s["depth"],
-                                      sensor_noise=s["sensor_noise"])
+                                      sensor_noise=s["sensor_noise"],
+                                      model_var=_model_var(s["filter_sd"]))
