@@ -233,13 +233,102 @@ def export(run: str | Path, dest: str | Path) -> Path:
     return dest
 
 
+def measure_success(folder: str | Path, jitter: float, noise: float = 0.0,
+                    observe_phi: bool = True, seed: int = 50_000, n: int = 32,
+                    settings: dict[str, Any] | None = None) -> np.ndarray:
+    """The success (``is_success`` at the episode's end) of the policy of ``folder`` on ``n``
+    episodes of its env (seeds ``seed ..``: the selection seeds by default) with
+    ``param_jitter=jitter``, ``obs_noise=noise`` and ``observe_phi``; ``settings`` replace
+    some of the policy's own (``adaptive`` in its ``model.json``: to measure a choice)."""
+    from lce_jump_env.control.controllers import rollout
+    from lce_jump_env.control.policies import load_policy
+
+    pol = load_policy(folder)
+    bad = sorted(set(settings or {}) - set(pol.settings))
+    if bad:
+        raise ValueError(f"--set {bad}: not settings of the policy; it has {sorted(pol.settings)}")
+    pol.settings.update(settings or {})
+    kw = {**pol.env_kwargs, "param_jitter": jitter, "obs_noise": noise,
+          "observe_phi": observe_phi}
+    eps = rollout(pol.env_id, pol.batch(n), seed, n, kw)
+    return np.array([bool(e.success) for e in eps])
+
+
+def measure_identification(folder: str | Path, jitter: float, beats: int = 20,
+                           noise: float = 0.0, seed: int = 50_000, n: int = 16
+                           ) -> dict[str, np.ndarray]:
+    """The scaled distance of the identified orbit (the policy's tables, from the first
+    ``beats`` beats of the chaos under ``a = 0`` as the policy sees them) and of the nominal
+    orbit from each plant's own (Newton on its true parameters, read for the measurement
+    only), on ``n`` plants of ``param_jitter=jitter`` (seeds ``seed ..``)."""
+    import gymnasium as gym
+
+    from lce_jump_env.control.identify import fixed_point, scaled_distance
+    from lce_jump_env.control.policies import load_policy
+    from lce_jump_env.plant import plant_of
+
+    pol = load_policy(folder)
+    ctrl = pol.batch(n)
+    venv = gym.make_vec(pol.env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                        **pol.env_kwargs, param_jitter=jitter, obs_noise=noise)
+    try:
+        obs, _ = venv.reset(seed=seed)
+        true = plant_of(venv, "measure_identification").PB.copy()
+        xs = [ctrl.section_state(obs)]
+        for _ in range(beats):
+            obs, *_ = venv.step(np.zeros((n, 1), np.float32))
+            xs.append(ctrl.section_state(obs))
+    finally:
+        venv.close()
+    H = np.stack(xs)
+    th = np.array([pol.ident.identify(H[:-1, g], H[1:, g], pol.settings["jitter"], noise)
+                   for g in range(n)])
+    config, tpl, x0 = _template()
+    fp = fixed_point(config, tpl, true, x0)
+    nom = fixed_point(config, tpl, config.plant.params.as_array(), x0)
+    x_id, _, _ = pol.orbits.orbit(th)
+    found = fp.residual < 1e-9
+    return {"identified": np.where(found, scaled_distance(x_id, fp.x, config), np.nan),
+            "nominal": np.where(found, scaled_distance(nom.x, fp.x, config), np.nan)}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.adapt_table",
                                  description=__doc__.split("\n")[0])
     ap.add_argument("--config", help="a YAML file of AdaptConfig settings")
     ap.add_argument("--out", default="runs/table_adaptive_period1_apex", help="the run folder")
     ap.add_argument("--export", metavar="DEST", help="write the finished run's model to DEST")
+    ap.add_argument("--measure", metavar="FOLDER", help="measure the policy of FOLDER on the "
+                    "selection seeds (success, or with --identification the orbit's error)")
+    ap.add_argument("--identification", action="store_true")
+    ap.add_argument("--jitter", type=float, nargs="+", default=[0.02])
+    ap.add_argument("--noise", type=float, default=0.0)
+    ap.add_argument("--no-phi", action="store_true", help="with --measure: phi unobserved")
+    ap.add_argument("--episodes", type=int, default=32)
+    ap.add_argument("--beats", type=int, default=20)
+    ap.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="with --measure: replace the policy's settings (JSON values), e.g. "
+                         "depth=1 id_beats=30 sensor_noise=0.001")
     args = ap.parse_args(argv)
+    if args.measure:
+        for jit in args.jitter:
+            if args.identification:
+                d = measure_identification(args.measure, jit, args.beats, args.noise,
+                                           n=args.episodes)
+                di, dn = d["identified"], d["nominal"]
+                print(f"+-{jit:g}, noise {args.noise:g}, {args.beats} beats: identified orbit "
+                      f"off median {np.nanmedian(di):.1e}, max {np.nanmax(di):.1e}, within "
+                      f"1e-2 {int((di < 1e-2).sum())}/{int(np.isfinite(di).sum())}; nominal "
+                      f"orbit off median {np.nanmedian(dn):.3f}", flush=True)
+            else:
+                over = {k: json.loads(v) for k, v in (kv.split("=", 1) for kv in args.set)}
+                s = measure_success(args.measure, jit, args.noise, not args.no_phi,
+                                    n=args.episodes, settings=over)
+                print(f"+-{jit:g}, noise {args.noise:g}, phi {'un' if args.no_phi else ''}"
+                      f"observed{', ' + ' '.join(args.set) if args.set else ''}: "
+                      f"{int(s.sum())}/{s.size} "
+                      f"{''.join(map(str, s.astype(int)))}", flush=True)
+        return 0
     if args.export:
         print(export(args.out, args.export))
         return 0

@@ -93,7 +93,7 @@ def test_no_shims_are_left():
 #: the scripts of ``agents/`` (``python -m agents.<name>``): the modules with an
 #: ``if __name__ == "__main__"`` block or a module-level ``main(argv)``; they import the library
 #: (``agents.lib``) and ``lce_jump_env``, never each other
-SCRIPTS = frozenset({"agents.benchmark", "agents.cards", "agents.compare", "agents.curriculum", "agents.distill",
+SCRIPTS = frozenset({"agents.adapt_table", "agents.benchmark", "agents.cards", "agents.compare", "agents.curriculum", "agents.distill",
                      "agents.evaluate", "agents.fqi", "agents.fvi", "agents.imitate",
                      "agents.orbit_search", "agents.policies", "agents.tabulate", "agents.train",
                      "agents.tune"})

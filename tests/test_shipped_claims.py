@@ -142,4 +142,4 @@ def test_every_shipped_policy_trained_within_the_budget():
     times = [training_time(d) for d in sorted(MODELS.iterdir()) if (d / "meta.json").is_file()]
     over = {t["name"] for t in times if t["policy"] and t["total_minutes"] > BUDGET_MINUTES}
     assert over == set(), over
-    assert sum(t["policy"] for t in times) == 14
+    assert sum(t["policy"] for t in times) == 15

@@ -11,9 +11,8 @@ import pytest
 import lce_jump_env
 from lce_jump_env.control import adaptive as A
 from lce_jump_env.control import identify as I
-from lce_jump_env.control.policies import MODELS
+from lce_jump_env.control.policies import MODELS, AdaptiveTablePolicy
 from lce_jump_env.control.tableadapt import (
-    AdaptiveTablePolicy,
     IdentTable,
     OrbitTable,
     row_sensitivities,
@@ -153,3 +152,52 @@ def test_its_folder_says_how_it_was_built():
     assert m["kind"] == "table" and set(m["adaptive"]) >= {"jitter", "id_beats", "depth"}
     assert meta["algo"] == "adapt_table" and meta["status"] == "finished"
     assert meta["commands"][0].startswith("python -m agents.adapt_table")
+
+
+def test_the_build_runs_end_to_end_on_a_tiny_budget(tmp_path):
+    """agents.adapt_table on a base table of 3 rows, 2 plants x 3 beats of chaos and 3 orbit
+    samples: every step's file, a folder that loads as the adaptive policy and acts, and a
+    rerun that finds the build finished."""
+    import shutil
+
+    from agents import adapt_table
+    from lce_jump_env.control.beattable import BeatTable
+
+    base = tmp_path / "table_p"
+    base.mkdir()
+    src = MODELS / "table_period1_apex"
+    for f in ("model.json", "best_value.pt", "meta.json", "config.json"):
+        shutil.copy2(src / f, base / f)
+    t = BeatTable.load(src / "table.npz")
+    BeatTable(t.X[:3], t.F[:3], t.J[:3], t.ok[:3], t.scale).save(base / "table.npz")
+    cfg = adapt_table.AdaptConfig(base=str(base), ident_jitters=(0.02,), ident_envs=(2,),
+                                  ident_beats=3, orbit_samples=3, id_beats=2)
+    out = tmp_path / "run"
+    meta = adapt_table.build(cfg, out, command="python -m agents.adapt_table (test)")
+    assert meta["status"] == "finished" and all((out / f).is_file() for f in adapt_table.STEPS)
+    assert meta["steps"]["ident.npz"]["rows"] == 6
+    again = adapt_table.build(cfg, out, command="again")
+    assert again["steps"] == meta["steps"]
+    with pytest.raises(ValueError, match="built with other settings"):
+        adapt_table.build(adapt_table.AdaptConfig(base=str(base), orbit_samples=4), out)
+    dest = adapt_table.export(out, tmp_path / "table_adaptive_p")
+    pol = lce_jump_env.load_policy(dest)
+    assert isinstance(pol, AdaptiveTablePolicy) and len(pol.table) == 3
+    env = gym.make(pol.env_id, param_jitter=0.02)
+    obs, info = env.reset(seed=3)
+    pol.reset(seed=3, env=env)
+    for _ in range(4):  # the nominal light, the identification, the lookahead
+        a = pol.act(obs, info)
+        obs, *_ = env.step(a.astype(np.float32))
+    assert env.action_space.contains(a.astype(np.float32))
+
+
+def test_the_build_refuses_bad_settings():
+    from agents.adapt_table import AdaptConfig
+
+    with pytest.raises(ValueError, match="same length"):
+        AdaptConfig(ident_jitters=(0.02, 0.05), ident_envs=(4,))
+    with pytest.raises(ValueError, match="depth must be 1 or 2"):
+        AdaptConfig(depth=3)
+    with pytest.raises(ValueError, match="unknown AdaptConfig keys"):
+        AdaptConfig.from_dict({"jiter": 0.02})

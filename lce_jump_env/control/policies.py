@@ -42,7 +42,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-__all__ = ["Policy", "SB3Policy", "QPolicy", "TablePolicy", "PlannerPolicy", "ControllerPolicy",
+__all__ = ["Policy", "SB3Policy", "QPolicy", "TablePolicy", "AdaptiveTablePolicy", "PlannerPolicy", "ControllerPolicy",
            "load_policy", "shipped_models", "check_env", "registered_env", "CONDITION_OPTIONS", "MODELS",
            "ObsNormalizer", "mlp_forward"]
 
@@ -577,6 +577,41 @@ class TablePolicy(Policy):
         return TableLookahead(self.table, self._fvi, self.hold_q, self.sensor_noise)
 
 
+class AdaptiveTablePolicy(TablePolicy):
+    """A table policy that identifies the plant it is on and aims at the plant's own orbit (an
+    :mod:`agents.adapt_table` folder: a table folder whose ``model.json`` has an ``adaptive``
+    block; :mod:`lce_jump_env.control.tableadapt`). It acts from the observation alone, row
+    by row; loading reads data only, every array checked."""
+
+    def __init__(self, folder: str | Path):
+        from .folder import ModelFolderError, read_model_json
+        from .tableadapt import N_PARAMS, describe, load_adaptive
+
+        d = Path(folder)
+        mj, model = read_model_json(d, "agents.adapt_table")
+        self.settings, self.ident, self.orbits, self.jtheta = load_adaptive(d, mj, model)
+        super().__init__(d)
+        if list(self._fvi.cols) != [0, 2, 3, 4]:
+            raise ModelFolderError(f"{mj}: the adaptive table acts on the apex section")
+        if self.jtheta.shape != (len(self.table), self.table.n_candidates, 4, N_PARAMS):
+            raise ModelFolderError(f"{d}: jtheta {self.jtheta.shape} does not fit the table's "
+                                   f"{len(self.table)} rows of {self.table.n_candidates} "
+                                   f"candidates")
+        self.name = "table_adaptive"
+        self.description = describe(self.settings, self.ident, self.orbits, self.table)
+
+    def batch(self, n: int) -> Any:
+        """A controller for ``n`` envs (its own memory; the tables are shared)."""
+        from .tableadapt import AdaptiveTableLookahead, filter_model_var
+
+        s = self.settings
+        return AdaptiveTableLookahead(self.table, self.jtheta, self._fvi, self.ident,
+                                      self.orbits, s["jitter"], id_beats=s["id_beats"],
+                                      hold_q=s["hold_q"], refine=s["refine"], depth=s["depth"],
+                                      sensor_noise=s["sensor_noise"],
+                                      model_var=filter_model_var(s["filter_sd"]))
+
+
 def shipped_models() -> list[str]:
     """The names of the controllers shipped with the package (``load_policy(name)``)."""
     return sorted(d.name for d in MODELS.iterdir() if d.is_dir()) if MODELS.is_dir() else []
@@ -677,8 +712,6 @@ def _load(d: Path, trust_pickle: bool) -> Policy:
             return QPolicy(d)
         if model.get("kind") == "table":  # fvi's lookahead through a table: a policy
             if "adaptive" in model:  # one that identifies the plant (agents.adapt_table)
-                from .tableadapt import AdaptiveTablePolicy
-
                 return AdaptiveTablePolicy(d)
             return TablePolicy(d)
         if model.get("kind", "fvi") != "fvi":

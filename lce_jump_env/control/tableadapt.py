@@ -41,11 +41,11 @@ from lce_jump_env.plant import OBS_SCALE
 from .beattable import _APEX_COLS, _OBS_APEX, BeatTable, TableLookahead
 from .identify import N_PARAMS, sensitivities
 from .lqr import dlqr
-from .policies import TablePolicy
 from .section import DEVIATION_WEIGHTS
 
 __all__ = ["row_sensitivities", "IdentTable", "OrbitTable", "AdaptiveTableLookahead",
-           "table_jtheta", "SECTION_WEIGHTS", "AdaptiveTablePolicy"]
+           "table_jtheta", "SECTION_WEIGHTS",
+           "FILTER_SD", "filter_model_var", "load_adaptive", "describe"]
 
 #: the deviation scales of the apex section (y, r, rdot, phi)
 SECTION_WEIGHTS = DEVIATION_WEIGHTS[_APEX_COLS]
@@ -263,7 +263,7 @@ class AdaptiveTableLookahead(TableLookahead):
         #: :class:`~.beattable.SectionFilter` on the corrected prediction (before it, the
         #: nominal light needs no state; the identification weighs the noise itself)
         self.use_filter = sensor_noise is not None
-        self.model_var = _model_var(_FILTER_SD) if model_var is None else \
+        self.model_var = filter_model_var(FILTER_SD) if model_var is None else \
             np.asarray(model_var, np.float64)
         self.q_lqr, self.r_lqr = float(q), float(r)
         self.phi0 = float(np.mean(ident.X[:, 3]))
@@ -422,10 +422,10 @@ class AdaptiveTableLookahead(TableLookahead):
 
 #: the filter's model error per beat of the height and of phi (r and rdot are taken as sensed,
 #: as :data:`~.beattable._APEX_MODEL_VAR` does)
-_FILTER_SD = (1e-3, 1e-4)
+FILTER_SD = (1e-3, 1e-4)
 
 
-def _model_var(sd: Sequence[float]) -> np.ndarray:
+def filter_model_var(sd: Sequence[float]) -> np.ndarray:
     return np.array([float(sd[0]), 10.0, 10.0, float(sd[1])]) ** 2
 
 
@@ -443,85 +443,65 @@ class _Corrected:
         return pred + np.einsum("nij,nj->ni", c._jtheta_at(x, a), c.theta), J, ok
 
 
-class AdaptiveTablePolicy(TablePolicy):
-    """The adaptive table policy of a model folder (:mod:`agents.adapt_table`: a table
-    folder whose ``model.json`` has an ``adaptive`` block, with ``jtheta.npz``, ``ident.npz``
-    and ``orbits.npz``); it acts from the observation alone, row by row. Loading reads data
-    only, every array checked (a :class:`~lce_jump_env.control.folder.ModelFolderError`)."""
+def load_adaptive(d: Any, mj: Any, model: dict[str, Any]
+                  ) -> tuple[dict[str, Any], IdentTable, OrbitTable, np.ndarray]:
+    """``(settings, ident, orbits, jtheta)`` of an :mod:`agents.adapt_table` model folder
+    ``d`` (its ``model.json`` ``mj`` read as ``model``), every value and array checked (a
+    :class:`~lce_jump_env.control.folder.ModelFolderError`)."""
+    from .folder import (
+        MAX_TABLE_BYTES,
+        ModelFolderError,
+        check_float,
+        check_int,
+        folder_file,
+        read_npz,
+    )
 
-    def __init__(self, folder: Any):
-        from pathlib import Path
+    ad = model.get("adaptive")
+    if not isinstance(ad, dict):
+        raise ModelFolderError(f"{mj}: no 'adaptive' block: not an agents.adapt_table model")
+    settings = {
+        "jitter": check_float(ad.get("jitter"), f"{mj}: adaptive.jitter", 0.0, 0.2,
+                              open_low=True),
+        "id_beats": check_int(ad.get("id_beats"), f"{mj}: adaptive.id_beats", 0, 10_000),
+        "depth": check_int(ad.get("depth"), f"{mj}: adaptive.depth", 1, 2),
+        "hold_q": check_float(ad.get("hold_q"), f"{mj}: adaptive.hold_q", 0.0, 1e6),
+        "refine": check_float(ad.get("refine"), f"{mj}: adaptive.refine", 0.0, 1.0),
+        "sensor_noise": None if ad.get("sensor_noise") is None else check_float(
+            ad.get("sensor_noise"), f"{mj}: adaptive.sensor_noise", 0.0, 1.0)}
+    fsd = ad.get("filter_sd", list(FILTER_SD))
+    if not isinstance(fsd, list) or len(fsd) != 2:
+        raise ModelFolderError(f"{mj}: adaptive.filter_sd must be 2 numbers (the model's error "
+                               f"per beat of the height and of phi)")
+    settings["filter_sd"] = [check_float(v, f"{mj}: adaptive.filter_sd", 0.0, 10.0,
+                                         open_low=True) for v in fsd]
+    arrays = {}
+    for key, names in (("jtheta", ("Jtheta",)), ("ident", ("X", "F", "Jx", "Jt", "ok")),
+                       ("orbits", ("theta", "x", "A", "B", "M"))):
+        p = folder_file(d, ad.get(key), f"{mj}: adaptive.{key}")
+        a = read_npz(p, str(p), MAX_TABLE_BYTES, names)
+        for k in names:
+            if k != "ok" and (a[k].dtype.kind != "f" or not np.isfinite(a[k]).all()):
+                raise ModelFolderError(f"{p}: {k} must be finite floating-point numbers")
+        arrays[key] = a
+    try:
+        ident = IdentTable(**{k: arrays["ident"][k] for k in ("X", "F", "Jx", "Jt", "ok")})
+        o = arrays["orbits"]
+        orbits = OrbitTable(o["theta"], o["x"], o["A"], o["B"], o["M"])
+    except ValueError as e:
+        raise ModelFolderError(f"{d}: {e}") from None
+    return settings, ident, orbits, _f16(arrays["jtheta"]["Jtheta"])
 
-        from .folder import (
-            MAX_TABLE_BYTES,
-            ModelFolderError,
-            check_float,
-            check_int,
-            folder_file,
-            read_model_json,
-            read_npz,
-        )
 
-        d = Path(folder)
-        mj, model = read_model_json(d, "agents.adapt_table")
-        ad = model.get("adaptive")
-        if not isinstance(ad, dict):
-            raise ModelFolderError(f"{mj}: no 'adaptive' block: not an agents.adapt_table model")
-        self.settings = {
-            "jitter": check_float(ad.get("jitter"), f"{mj}: adaptive.jitter", 0.0, 0.2,
-                                  open_low=True),
-            "id_beats": check_int(ad.get("id_beats"), f"{mj}: adaptive.id_beats", 0, 10_000),
-            "depth": check_int(ad.get("depth"), f"{mj}: adaptive.depth", 1, 2),
-            "hold_q": check_float(ad.get("hold_q"), f"{mj}: adaptive.hold_q", 0.0, 1e6),
-            "refine": check_float(ad.get("refine"), f"{mj}: adaptive.refine", 0.0, 1.0),
-            "sensor_noise": None if ad.get("sensor_noise") is None else check_float(
-                ad.get("sensor_noise"), f"{mj}: adaptive.sensor_noise", 0.0, 1.0),
-            "filter_sd": [check_float(v, f"{mj}: adaptive.filter_sd", 0.0, 10.0, open_low=True)
-                          for v in ad.get("filter_sd", _FILTER_SD)]}
-        if len(self.settings["filter_sd"]) != 2:
-            raise ModelFolderError(f"{mj}: adaptive.filter_sd must be 2 numbers (the model's "
-                                   f"error per beat of the height and of phi)")
-        arrays = {}
-        for key, names in (("jtheta", ("Jtheta",)), ("ident", ("X", "F", "Jx", "Jt", "ok")),
-                           ("orbits", ("theta", "x", "A", "B", "M"))):
-            p = folder_file(d, ad.get(key), f"{mj}: adaptive.{key}")
-            a = read_npz(p, str(p), MAX_TABLE_BYTES, names)
-            for k in names:
-                if k != "ok" and (a[k].dtype.kind != "f" or not np.isfinite(a[k]).all()):
-                    raise ModelFolderError(f"{p}: {k} must be finite floating-point numbers")
-            arrays[key] = a
-        try:
-            self.ident = IdentTable(**{k: arrays["ident"][k] for k in ("X", "F", "Jx", "Jt",
-                                                                       "ok")})
-            o = arrays["orbits"]
-            self.orbits = OrbitTable(o["theta"], o["x"], o["A"], o["B"], o["M"])
-        except ValueError as e:
-            raise ModelFolderError(f"{d}: {e}") from None
-        self.jtheta = _f16(arrays["jtheta"]["Jtheta"])
-        super().__init__(d)
-        if list(self._fvi.cols) != _APEX_COLS:
-            raise ModelFolderError(f"{mj}: the adaptive table acts on the apex section")
-        if self.jtheta.shape != (len(self.table), self.table.n_candidates, 4, N_PARAMS):
-            raise ModelFolderError(f"{d}: jtheta {self.jtheta.shape} does not fit the table's "
-                                   f"{len(self.table)} rows of {self.table.n_candidates} "
-                                   f"candidates")
-        self.name = "table_adaptive"
-        s = self.settings
-        self.description = (
-            f"the nominal light for {s['id_beats']} apexes, then the plant's parameter offsets "
+def describe(settings: dict[str, Any], ident: IdentTable, orbits: OrbitTable,
+             table: BeatTable) -> str:
+    """The one-paragraph description of an adaptive table policy."""
+    s = settings
+    return (f"the nominal light for {s['id_beats']} apexes, then the plant's parameter offsets "
             f"by least squares through a table of the chaos' beats with their parameter "
-            f"sensitivities ({len(self.ident)} states, prior +-{s['jitter']:g}), its orbit "
-            f"from a table of {len(self.orbits)} orbits of the family, and fvi's "
-            f"{'two-beat ' if s['depth'] == 2 else ''}lookahead ({self.table.n_candidates} "
-            f"actions) through a table of the beat ({len(self.table)} states) corrected by "
-            f"J_theta theta, aimed at the identified orbit; the section LQR of that orbit "
-            f"where the sensed q < {s['hold_q']:g}")
-
-    def batch(self, n: int) -> Any:
-        """A controller for ``n`` envs (its own memory; the tables are shared)."""
-        s = self.settings
-        return AdaptiveTableLookahead(self.table, self.jtheta, self._fvi, self.ident,
-                                      self.orbits, s["jitter"], id_beats=s["id_beats"],
-                                      hold_q=s["hold_q"], refine=s["refine"], depth=s["depth"],
-                                      sensor_noise=s["sensor_noise"],
-                                      model_var=_model_var(s["filter_sd"]))
+            f"sensitivities ({len(ident)} states, prior +-{s['jitter']:g}), its orbit from a "
+            f"table of {len(orbits)} orbits of the family, and fvi's "
+            f"{'two-beat ' if s['depth'] == 2 else ''}lookahead ({table.n_candidates} actions) "
+            f"through a table of the beat ({len(table)} states) corrected by J_theta theta, "
+            f"aimed at the identified orbit; the section LQR of that orbit where the sensed "
+            f"q < {s['hold_q']:g}")
