@@ -13,8 +13,10 @@ ROOT = Path(__file__).resolve().parent.parent
 CONDITIONS = ("nominal", "noise_1e-4", "noise_1e-3", "no_phi", "mismatch", "mismatch_5", "drift",
               "combined")
 #: the page's rows: (task, controller, metric)
-ROWS = [("period1_apex", "table"), ("period1_apex", "best_constant"), ("period2_cycle", "table"),
-        ("period2_cycle", "best_constant"), ("height_apex", "fqi"), ("height_apex", "best_constant")]
+ROWS = [("period1_apex", "table"), ("period1_apex", "table_adaptive"),
+        ("period1_apex", "best_constant"), ("period2_cycle", "table"),
+        ("period2_cycle", "best_constant"), ("height_apex", "fqi"), ("height_apex", "fqi_family"),
+        ("height_apex", "best_constant")]
 
 
 def _cells(line: str) -> list[str]:
@@ -31,7 +33,10 @@ def test_the_robustness_page_quotes_its_report():
     for (task, ctrl), line in zip(ROWS, table):
         values = _cells(line)[2:]
         for cond, text in zip(CONDITIONS, values):
-            r = got[(task, ctrl, cond)]
+            r = got.get((task, ctrl, cond))
+            if r is None:  # a cell not computed is a dash, never a number
+                assert text == "-", (task, ctrl, cond, text)
+                continue
             if task == "height_apex":
                 assert text == f"{float(r['apex_mean']):.2f}", (task, ctrl, cond)
             else:
@@ -45,3 +50,8 @@ def test_the_robustness_page_quotes_its_report():
     gain = float(got[("height_apex", "fqi", "mismatch_5")]["apex_mean"]) / \
         float(got[("height_apex", "best_constant", "mismatch_5")]["apex_mean"]) - 1
     assert re.search(rf"it is \+{100 * gain:.0f} %", page)
+    adaptive = 100 * float(got[("period1_apex", "table_adaptive", "mismatch")]["success"])
+    assert f"It lands {adaptive:.0f} % of the +-2 % plants" in page
+    fam = float(got[("height_apex", "fqi_family", "mismatch_5")]["apex_mean"]) / \
+        float(got[("height_apex", "best_constant", "mismatch_5")]["apex_mean"]) - 1
+    assert f"jumps +{100 * fam:.0f} % above the constant" in page
