@@ -101,6 +101,13 @@ def test_every_block_of_every_shipped_config_loads():
             cfg = FVIConfig.from_dict(load_settings_file(str(f), "FVIConfig"))
             assert cfg.env_id in yaml.safe_load(f.read_text())
             continue
+        if f.name.startswith("table_adaptive"):  # agents.adapt_table's settings
+            from agents.adapt_table import AdaptConfig
+            from agents.lib.settings import load_settings_file
+
+            cfg = AdaptConfig.from_dict(load_settings_file(str(f), "AdaptConfig"))
+            assert Path(cfg.base).is_dir(), (f, cfg.base)
+            continue
         algo = "sac" if f.name.startswith("sac") else "ppo"
         for env_id in yaml.safe_load(f.read_text()):
             cfg = load_config(f, algo, env_id)
