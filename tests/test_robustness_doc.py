@@ -55,3 +55,5 @@ def test_the_robustness_page_quotes_its_report():
     fam = float(got[("height_apex", "fqi_family", "mismatch_5")]["apex_mean"]) / \
         float(got[("height_apex", "best_constant", "mismatch_5")]["apex_mean"]) - 1
     assert f"jumps +{100 * fam:.0f} % above the constant" in page
+    r = got[("period1_apex", "table_adaptive", "noise_1e-3")]
+    assert f"noise it lands {100 * float(r['success']):.1f} % and holds {100 * float(r['holds']):.0f} %" in page
