@@ -57,3 +57,6 @@ def test_the_robustness_page_quotes_its_report():
     assert f"jumps +{100 * fam:.0f} % above the constant" in page
     r = got[("period1_apex", "table_adaptive", "noise_1e-3")]
     assert f"noise it lands {100 * float(r['success']):.1f} % and holds {100 * float(r['holds']):.0f} %" in page
+    m5 = 100 * float(got[("period1_apex", "table_adaptive", "mismatch_5")]["success"])
+    comb = 100 * float(got[("period1_apex", "table_adaptive", "combined")]["success"])
+    assert f"plants it lands {m5:.0f} %" in page and f"combined column {comb:.1f} %" in page
