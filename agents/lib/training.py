@@ -393,7 +393,12 @@ def init_weights(model: Any, folder: Path) -> None:
     """Load the policy weights of the model folder ``folder`` (its ``model.zip``'s
     ``policy.pth``, read as tensors only) into ``model``; a :class:`ConfigError` names a
     mismatch (another algorithm, architecture or spaces)."""
-    from lce_jump_env.control.folder import MAX_ARCHIVE_BYTES, load_weights, open_zip
+    from lce_jump_env.control.folder import (
+        MAX_ARCHIVE_BYTES,
+        load_weights,
+        open_zip,
+        state_tensors,
+    )
 
     zp = folder / "model.zip"
     with open_zip(zp, str(zp), MAX_ARCHIVE_BYTES, "SB3 model") as z:
@@ -408,7 +413,7 @@ def init_weights(model: Any, folder: Path) -> None:
     if bad:
         raise ConfigError(f"--init-from: {zp} does not fit this run's policy (another "
                           f"algorithm, architecture or spaces): {bad[:4]}")
-    model.policy.load_state_dict(state)
+    model.policy.load_state_dict(state_tensors(state))
 
 
 def run_training(argv: list[str] | None = None) -> int:

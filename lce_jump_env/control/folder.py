@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import math
+import pickle
 import zipfile
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
@@ -34,6 +35,7 @@ import numpy as np
 __all__ = ["ConfigError", "ModelFolderError", "read_model_json", "read_json", "read_yaml",
            "check_env_id", "check_env_kwargs", "check_int", "check_float", "check_array",
            "check_layers", "folder_file", "parse_literal", "read_meta", "layer_shapes", "model_env", "section_columns_of", "open_zip", "read_npz", "load_weights",
+           "state_tensors",
            "MAX_TEXT_BYTES", "MAX_ARCHIVE_BYTES", "MAX_WEIGHTS_BYTES", "MAX_STATS_BYTES",
            "MAX_TABLE_BYTES", "MAX_HIDDEN", "MAX_DEPTH", "MAX_LEVELS", "MAX_NET_PARAMS"]
 
@@ -491,37 +493,116 @@ def read_npz(path: str | Path, what: str, limit: int,
     return out
 
 
+#: the dtypes of the storages a weights file may hold (torch's storage class names)
+_STORAGES = {"FloatStorage": np.float32, "DoubleStorage": np.float64, "HalfStorage": np.float16}
+
+
+class _WeightsUnpickler(pickle.Unpickler):
+    """The unpickler of a torch state dict file's ``data.pkl`` that builds nothing but what a
+    state dict of tensors is made of: an ``OrderedDict``, and tensors (as numpy arrays) of the
+    storages in the zip. Any other global (a class, a function) is refused before it is looked
+    up, so the file's pickle never runs code: this is what ``torch.load(weights_only=True)``
+    allows, without torch."""
+
+    def __init__(self, data: bytes, storage: Any, what: str):
+        import io
+
+        super().__init__(io.BytesIO(data))
+        self._storage, self._what = storage, what
+
+    def find_class(self, module: str, name: str) -> Any:
+        if (module, name) == ("collections", "OrderedDict"):
+            import collections
+
+            return collections.OrderedDict
+        if (module, name) == ("torch._utils", "_rebuild_tensor_v2"):
+            return _rebuild_tensor
+        if module == "torch" and name in _STORAGES:
+            return _STORAGES[name]
+        raise pickle.UnpicklingError(f"global {module}.{name} is not part of a state dict of "
+                                     f"tensors")
+
+    def persistent_load(self, pid: Any) -> np.ndarray:
+        if not (isinstance(pid, tuple) and len(pid) == 5 and pid[0] == "storage"
+                and pid[1] in _STORAGES.values() and isinstance(pid[2], str)
+                and isinstance(pid[4], int)):
+            raise pickle.UnpicklingError(f"unexpected persistent id {str(pid)[:60]}")
+        return self._storage(pid[2], np.dtype(pid[1]), pid[4])
+
+
+def _rebuild_tensor(storage: np.ndarray, offset: int, size: tuple, stride: tuple,
+                    requires_grad: bool = False, hooks: Any = None, *rest: Any) -> np.ndarray:
+    """torch's ``_rebuild_tensor_v2`` for a storage read as a 1-D numpy array: the
+    ``size``/``stride`` view from ``offset`` (each index checked to lie in the storage),
+    copied."""
+    if not (isinstance(storage, np.ndarray) and isinstance(offset, int)
+            and isinstance(size, tuple) and isinstance(stride, tuple)
+            and len(size) == len(stride)
+            and all(isinstance(x, int) and x >= 0 for x in size + stride)):
+        raise pickle.UnpicklingError("a tensor's size or stride is not a tuple of counts")
+    last = offset + sum((n - 1) * st for n, st in zip(size, stride)) if all(size) else offset - 1
+    if offset < 0 or last >= storage.size:
+        raise pickle.UnpicklingError(f"a tensor of size {size} at offset {offset} reaches past "
+                                     f"its storage of {storage.size}")
+    it = storage.itemsize
+    view = np.lib.stride_tricks.as_strided(storage[offset:] if storage.size else storage, size,
+                                           tuple(st * it for st in stride), writeable=False)
+    return np.array(view)
+
+
 def load_weights(src: str | Path | bytes, what: str, limit: int = MAX_WEIGHTS_BYTES
-                 ) -> dict[str, Any]:
-    """The tensors of a torch state dict file (a path or its bytes): its zip directory bounded
-    by ``limit``, read with ``torch.load(weights_only=True)``; a file that holds anything but
-    tensors, or is not torch's zip format, is refused (its pickle is never run)."""
-    import io
+                 ) -> dict[str, np.ndarray]:
+    """The tensors of a torch state dict file (a path or its bytes: torch's zip format, as
+    ``torch.save`` writes it), as numpy arrays, read without torch: the zip directory bounded by
+    ``limit``, the pickle read by an unpickler that builds only an ``OrderedDict`` of tensors
+    from the zip's storages. A file that holds anything but floating-point tensors, or is not
+    torch's zip format, is refused (its pickle is never run)."""
+    z = open_zip(src, what, limit, "torch weights file")
+    with z:
+        names = z.namelist()
+        pkl = [n for n in names if n.endswith("/data.pkl") and n.count("/") == 1]
+        if len(pkl) != 1:
+            raise ModelFolderError(
+                f"{what}: not a file of plain tensor weights (no single data.pkl in its zip); "
+                f"it is refused: ask for its state dict saved with torch.save, or retrain")
+        prefix = pkl[0][: -len("data.pkl")]
+        order = z.read(prefix + "byteorder").decode().strip() if (
+            prefix + "byteorder") in names else "little"
+        if order not in ("little", "big"):
+            raise ModelFolderError(f"{what}: byte order {order[:20]!r} is neither little nor big")
 
-    import torch
+        def storage(key: str, dtype: np.dtype, numel: int) -> np.ndarray:
+            name = f"{prefix}data/{key}"
+            if name not in names:
+                raise pickle.UnpicklingError(f"its storage {key[:20]!r} is missing")
+            raw = z.read(name)
+            if len(raw) != numel * dtype.itemsize:
+                raise pickle.UnpicklingError(f"its storage {key!r} holds {len(raw)} bytes, not "
+                                             f"{numel} numbers of {dtype}")
+            return np.frombuffer(raw, dtype.newbyteorder("<" if order == "little" else ">"))
 
-    open_zip(src, what, limit, "torch weights file").close()
-    try:
-        state = torch.load(io.BytesIO(src) if isinstance(src, bytes) else src,
-                           weights_only=True, map_location="cpu")
-    except Exception as e:  # UnpicklingError, RuntimeError, EOFError from a crafted file
-        # torch's own message suggests loading with the full unpickler: that runs the file
-        first = str(e).strip().splitlines()[0] if str(e).strip() else ""
-        first = first.split("(1)")[0].split(" In PyTorch 2.6")[0].strip()
-        raise ModelFolderError(
-            f"{what}: not a file of plain tensor weights ({type(e).__name__}"
-            f"{': ' + first[:120] if first else ''}); it is refused, and a weights file "
-            f"from someone else must never be unpickled: ask for its state dict saved with "
-            f"torch.save, or retrain") from None
+        try:
+            state = _WeightsUnpickler(z.read(pkl[0]), storage, what).load()
+        except Exception as e:  # UnpicklingError, EOFError, ... from a crafted file
+            first = " ".join(str(e).split())
+            raise ModelFolderError(
+                f"{what}: not a file of plain tensor weights ({type(e).__name__}"
+                f"{': ' + first[:120] if first else ''}); it is refused, and a weights file "
+                f"from someone else must never be unpickled: ask for its state dict saved with "
+                f"torch.save, or retrain") from None
     if not isinstance(state, dict) or not all(
-            isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in state.items()):
+            isinstance(k, str) and isinstance(v, np.ndarray) for k, v in state.items()):
         raise ModelFolderError(f"{what}: a state dict of named tensors expected, got "
                                f"{type(state).__name__}")
-    for k, v in state.items():
-        if not v.is_floating_point():
-            raise ModelFolderError(f"{what}: {k} has dtype {v.dtype}, floating-point weights "
-                                   f"expected")
-    return state
+    return {k: v.astype(v.dtype.newbyteorder("="), copy=False) for k, v in state.items()}
+
+
+def state_tensors(state: Mapping[str, np.ndarray]) -> dict[str, Any]:
+    """The arrays of :func:`load_weights` as torch tensors (for ``load_state_dict``; needs
+    torch, which acting with a loaded policy does not)."""
+    import torch
+
+    return {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in state.items()}
 
 
 def layer_shapes(state: Mapping[str, Any], prefix: str, where: str) -> list[tuple[int, int]]:

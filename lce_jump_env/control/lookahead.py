@@ -276,6 +276,26 @@ class FVIController:
         #: the state columns of the section the model was built on (r max: y, ydot, r, phi)
         self.cols = [int(c) for c in model.get("section_columns", SECTION_IDX)]
 
+    #: the weights :meth:`load` read (arrays; the torch net is built from them on first use)
+    _state: dict[str, np.ndarray] | None = None
+
+    @property
+    def net(self) -> Any:
+        """The torch value network: the one trained, or built from the loaded weights on first
+        use (training and the planners that refit need it; acting does not, so a loaded
+        controller runs without torch)."""
+        if self._net is None and self._state is not None:
+            from .folder import state_tensors
+
+            net = value_net(int(self.model["hidden"]))
+            net.load_state_dict(state_tensors(self._state))
+            self._net = net.eval()
+        return self._net
+
+    @net.setter
+    def net(self, net: Any) -> None:
+        self._net = net
+
     def hold_law(self, x: np.ndarray) -> np.ndarray:
         """The action near the orbit, ``clip(hold_action - K_i (x - x*_i), -1, 1)`` at the
         nearest orbit state ``i`` (the section LQR of a period-1 orbit: ``-K (x - x*)``)."""
@@ -301,7 +321,7 @@ class FVIController:
         entry checked (:func:`check_model`) and the weights' shapes and values checked before
         the network is built (:mod:`lce_jump_env.control.folder`)."""
         from .folder import check_layers, layer_shapes, load_weights, read_model_json
-        from .mlp import torch_layers
+        from .mlp import ACT_NONE, ACT_SILU, torch_layers
 
         d = Path(folder)
         mj, model = read_model_json(d, "agents.fvi")
@@ -318,11 +338,9 @@ class FVIController:
 
             raise ModelFolderError(f"{wf} does not fit the value network of {mj}: layers "
                                    f"(out, in) {have}, the model declares {want}")
-        net = value_net(hidden)
-        net.load_state_dict(state)
-        net.eval()
-        ctrl = cls(net, model, hold_q=hold_q)
-        ctrl._layers = torch_layers(net)
+        ctrl = cls(None, model, hold_q=hold_q)
+        ctrl._state = state
+        ctrl._layers = torch_layers(None, state, "", ACT_SILU, last_activation=ACT_NONE)
         check_layers(ctrl._layers, str(wf), n_in=5, n_out=1)
         ctrl.env_id, ctrl.env_kwargs = env_id, env_kwargs
         return ctrl

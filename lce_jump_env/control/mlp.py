@@ -9,7 +9,7 @@ policy or a value acts on one env exactly as on that env in a batch of any size
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numba as nb
 import numpy as np
@@ -78,10 +78,13 @@ def mlp_forward(X: np.ndarray, layers: Sequence[tuple[np.ndarray, np.ndarray, in
     return np.ascontiguousarray(h.T)
 
 
-def torch_layers(modules: Any, state: dict[str, Any] | None = None, prefix: str = "",
-                 activation: int | None = None) -> list[tuple[np.ndarray, np.ndarray, int]]:
+def torch_layers(modules: Any, state: Mapping[str, Any] | None = None, prefix: str = "",
+                 activation: int | None = None, last_activation: int | None = None
+                 ) -> list[tuple[np.ndarray, np.ndarray, int]]:
     """The ``(W, b, activation)`` layers of a ``torch.nn.Sequential`` (or of the Linear layers
-    ``prefix<i>.weight`` in a state dict, separated by ``activation``), as float64 arrays."""
+    ``prefix<i>.weight`` in a state dict of arrays or tensors, each followed by ``activation``,
+    the last by ``last_activation`` where given), as float64 arrays. From a state dict no torch
+    is needed (:func:`lce_jump_env.control.folder.load_weights` reads one without it)."""
     layers: list[list[Any]] = []
     if state is None:
         import torch
@@ -99,7 +102,9 @@ def torch_layers(modules: Any, state: dict[str, Any] | None = None, prefix: str 
     idx = sorted({int(k[len(prefix):].split(".")[0]) for k in state
                   if k.startswith(prefix) and k.endswith(".weight")})
     for j, i in enumerate(idx):
-        W = state[f"{prefix}{i}.weight"].double().numpy().copy()
-        b = state[f"{prefix}{i}.bias"].double().numpy().copy()
+        W = np.array(state[f"{prefix}{i}.weight"], dtype=np.float64)
+        b = np.array(state[f"{prefix}{i}.bias"], dtype=np.float64)
         layers.append([W, b, activation if activation is not None else ACT_NONE])
+    if layers and last_activation is not None:
+        layers[-1][2] = last_activation
     return [tuple(x) for x in layers]  # type: ignore[misc]

@@ -23,8 +23,9 @@ Two leagues: *policies* act from the observation alone (``needs_simulator = Fals
 the classical controllers); *planners* read the simulator's state or simulate candidate actions
 on copies of it (``needs_simulator = True``: :mod:`agents.fvi`, :mod:`lce_jump_env.control.mpc`).
 
-Loading reads data only: the network weights from the ``policy.pth`` inside ``model.zip`` with
-``torch.load(weights_only=True)`` and the architecture from the run's ``config.yaml``; the
+Loading reads data only, and needs no torch: the network weights from the ``policy.pth`` inside
+``model.zip`` with :func:`~lce_jump_env.control.folder.load_weights` (torch's zip format read
+into float arrays; any global but a tensor's is refused) and the architecture from the run's ``config.yaml``; the
 observation statistics from ``vecnormalize.npz``. SB3's own ``.zip`` loader unpickles parts of
 the file, and ``vecnormalize.pkl`` is a pickle: a pickle from someone else is code, so it is
 read only with ``trust_pickle=True``. Every file of a folder is read through
@@ -63,7 +64,7 @@ _PROBLEM = ("task", "control", "decision", "control_dt", "params", "param_ranges
 # the batch-invariant MLP forward pass: lce_jump_env.control.mlp (imported here from its old place)
 from .folder import MAX_LEVELS, model_env, section_columns_of  # noqa: E402
 from .mlp import ACT_NAMES as _ACT_NAMES  # noqa: E402,F401
-from .mlp import ACT_NONE, mlp_forward, torch_layers
+from .mlp import ACT_NONE, ACT_SILU, mlp_forward, torch_layers
 
 
 # ----------------------------------------------------------------------------------------------
@@ -228,8 +229,8 @@ class SB3Policy(Policy):
         layer_shapes(state, hid, str(zp))  # every hidden weight with a bias that fits it
         try:
             hidden = torch_layers(None, state, hid, act)
-            head = [(state[out + "weight"].double().numpy().copy(),
-                     state[out + "bias"].double().numpy().copy(), ACT_NONE)]
+            head = [(np.array(state[out + "weight"], dtype=np.float64),
+                     np.array(state[out + "bias"], dtype=np.float64), ACT_NONE)]
         except KeyError as e:
             raise ModelFolderError(f"{zp}: not a {algo} MLP policy (no {e.args[0]} in its "
                                    f"policy.pth)") from None
@@ -466,7 +467,7 @@ class QPolicy(Policy):
             read_meta,
             read_model_json,
         )
-        from .qpolicy import obs_features, q_net
+        from .qpolicy import obs_features
 
         d = Path(folder)
         mj, model = read_model_json(d, "agents.fqi")
@@ -492,14 +493,8 @@ class QPolicy(Policy):
         if have != want or len(state) != 2 * len(want):
             raise ModelFolderError(f"{wf} does not fit the network of {mj}: layers (out, in) "
                                    f"{have}, the model declares {want}")
-        net = q_net(hidden, self.levels.size, depth)
-        try:
-            net.load_state_dict(state)
-        except RuntimeError as e:
-            raise ModelFolderError(f"{wf} does not fit the network of {mj}: "
-                                   f"{' '.join(str(e).split())[:200]}") from None
-        self.net = net.eval()
-        self.layers = torch_layers(net)
+        self._state, self._depth, self._net = state, depth, None
+        self.layers = torch_layers(None, state, "", ACT_SILU, last_activation=ACT_NONE)
         check_layers(self.layers, str(wf), n_in=4, n_out=self.levels.size)
         #: the observation's columns of the section state (r max; those of an apex model in
         #: its ``model.json``)
@@ -515,6 +510,19 @@ class QPolicy(Policy):
             f"greedy on a fitted Q of the section state ({self.levels.size} levels), round "
             f"{best.get('round', '?')} of {len(rounds)}, "
             f"{_num(self.meta.get('wall_seconds_total'), float('nan')) / 60:.1f} min")
+
+    @property
+    def net(self) -> Any:
+        """The torch Q network, built from the weights on first use (needs torch; acting with
+        :meth:`q_values` does not)."""
+        if self._net is None:
+            from .folder import state_tensors
+            from .qpolicy import q_net
+
+            net = q_net(int(self.model["hidden"]), self.levels.size, self._depth)
+            net.load_state_dict(state_tensors(self._state))
+            self._net = net.eval()
+        return self._net
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """``Q(x, a)`` of a batch of observations, (n, levels), row by row in float64."""
@@ -689,6 +697,11 @@ def load_policy(path: str | Path, *, trust_pickle: bool = False) -> Policy:
         pol = _load(d, trust_pickle)
     except (ModelFolderError, OSError):
         raise
+    except ModuleNotFoundError as e:  # an extra not installed: say which, and how
+        raise ModuleNotFoundError(
+            f"{d}: loading this model needs the module {e.name!r}, which is not installed; "
+            f"install the controllers' extra: pip install \"lce_jump_env[control]\" (scipy "
+            f"and pyyaml; running a shipped policy needs no torch)", name=e.name) from None
     except Exception as e:  # whatever else a crafted folder provokes: one line, no traceback
         msg = " ".join(str(e).split())[:200]
         raise ModelFolderError(f"{d}: not a usable model folder ({type(e).__name__}: {msg}); "
