@@ -51,7 +51,6 @@ from lce_jump_env.control.lookahead import (
     OrbitReward,
     check_section_env,
     plant_for_fvi,
-    predict_value,
     value_net,
 )
 from lce_jump_env.control.section import DEVIATION_WEIGHTS, full_states
@@ -68,6 +67,7 @@ from .lib.settings import (
     save_generator,
     settings_from_dict,
 )
+from .lib.valuefit import fit_value
 
 __all__ = ["FVIConfig", "train", "export", "hold_window"]
 
@@ -174,29 +174,6 @@ def _near_orbit(env_id: str, xs: np.ndarray, n: int, seed: int,
     return snap
 
 
-def _fit(net: Any, rew: OrbitReward, X: np.ndarray, Xn: np.ndarray, ok: np.ndarray,
-         cfg: FVIConfig, iters: int, gen: Any) -> float:
-    import torch
-
-    R = rew(Xn)
-    vmax = 1.0 / (1.0 - cfg.gamma)
-    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
-    F = torch.from_numpy(rew.features(X))
-    loss = torch.tensor(0.0)
-    for _ in range(iters):
-        Q = np.where(ok, R + cfg.gamma * predict_value(net, rew, Xn), -1.0)
-        y = torch.from_numpy(np.clip(Q.max(axis=1), 0.0, vmax).astype(np.float32))
-        for _ in range(cfg.epochs):
-            perm = torch.randperm(len(F), generator=gen)
-            for b in range(0, len(F), cfg.batch_size):
-                idx = perm[b:b + cfg.batch_size]
-                loss = ((net(F[idx]).squeeze(-1) - y[idx]) ** 2).mean()
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
-    return float(loss.item())
-
-
 def _success(env_id: str, ctrl: Any, seed: int, n: int,
              env_kwargs: dict | None = None) -> tuple[float, float]:
     eps = rollout(env_id, ctrl, seed, n, env_kwargs=env_kwargs)
@@ -266,7 +243,8 @@ def train(cfg: FVIConfig, out: str | Path, progress: bool = True,
             Xn2, ok2 = beat(snap)
             X = np.concatenate([X, snap["S"][:, cols]])
             Xn, ok = np.concatenate([Xn, Xn2]), np.concatenate([ok, ok2])
-        loss = _fit(net, rew, X, Xn, ok, cfg, cfg.iters_first if rnd == 0 else cfg.iters, gen)
+        loss = fit_value(net, rew, X, Xn, ok, cfg, cfg.iters_first if rnd == 0 else cfg.iters,
+                         gen)
         net.eval()
         succ, ret = _success(cfg.env_id, lookahead.FVIController(net, model), cfg.eval_seed,
                              cfg.eval_episodes, cfg.env_kwargs)
@@ -386,6 +364,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--export", metavar="DIR",
                     help="copy the run's best round (what the controller needs, a few hundred kB) "
                          "to DIR, e.g. lce_jump_env/models/fvi_period1_cycle, and exit")
+    ap.add_argument("--threads", type=int, default=1,
+                    help="torch threads of the fits (default 1: the same weights to the last bit "
+                         "as 2, and on a loaded machine half the time; python -m agents.train_cost)")
     ap.add_argument("--speed", metavar="MODEL_DIR", nargs="?", const="lce_jump_env/models/fvi_period1_cycle",
                     help="only time 4 episodes under the fvi value of MODEL_DIR against the planner")
     args = ap.parse_args(argv)
@@ -433,7 +414,9 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(str(e))
     import torch
 
-    torch.set_num_threads(max(1, min(2, torch.get_num_threads())))
+    if args.threads < 1:
+        ap.error(f"--threads must be at least 1, got {args.threads}")
+    torch.set_num_threads(args.threads)
     cmd = command_line("agents.fvi", argv)
     try:
         meta = train(cfg, args.out, command=cmd)

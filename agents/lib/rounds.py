@@ -7,8 +7,9 @@
 
 A round's record (its fields after ``"round"``) is appended to ``meta["rounds"]`` with its
 ``wall_seconds``, and ``meta.json`` is replaced whole (strict JSON) after every round, so an interrupted run resumes
-after its last finished round (:func:`agents.lib.settings.open_run`). Ctrl-C ends the run as
-``"interrupted"`` with every finished round kept. ``meta["wall_seconds_total"]`` counts every
+after its last finished round (:func:`agents.lib.settings.open_run`). Ctrl-C, or a SIGTERM (what
+``kill``, ``timeout`` and job schedulers send), ends the run as ``"interrupted"`` with every
+finished round kept and the status and best score written. ``meta["wall_seconds_total"]`` counts every
 invocation, and ``meta[best_name]`` is the best score (None before the first round).
 
 With ``section`` the rounds live in ``meta[section]["rounds"]`` and that record's
@@ -18,13 +19,35 @@ With ``section`` the rounds live in ``meta[section]["rounds"]`` and that record'
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from .provenance import write_json
 
 __all__ = ["Rounds"]
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+@contextmanager
+def _sigterm_interrupts() -> Iterator[None]:
+    """Within: a SIGTERM raises ``KeyboardInterrupt`` as Ctrl-C does (in the main thread only,
+    where Python delivers signals; the handler before is restored after)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, before)
 
 
 class Rounds:
@@ -70,14 +93,15 @@ class Rounds:
                    disable=not self.progress)
         status = "finished"
         try:
-            for rnd in range(self.done, self.total):
-                t1 = time.time()
-                record, postfix = one_round(rnd)
-                self.rounds.append({"round": rnd, **record,
-                                    "wall_seconds": round(time.time() - t1, 1)})
-                self._write()
-                bar.update()
-                bar.set_postfix(**postfix)
+            with _sigterm_interrupts():
+                for rnd in range(self.done, self.total):
+                    t1 = time.time()
+                    record, postfix = one_round(rnd)
+                    self.rounds.append({"round": rnd, **record,
+                                        "wall_seconds": round(time.time() - t1, 1)})
+                    self._write()
+                    bar.update()
+                    bar.set_postfix(**postfix)
         except KeyboardInterrupt:
             status = "interrupted"
         finally:
