@@ -11,8 +11,8 @@ reduced data set: ``--states`` section states near the apex orbit, seed 7):
   (:class:`~lce_jump_env.control.lookahead.OneBeat`, numba; the same code before and now);
 - ``fit``: ``--sweeps`` sweeps of the fit (the successors' values, the targets, ``epochs``
   passes of Adam), before (:func:`agents.lib.valuefit.reference_fit`, at the two torch threads
-  ``agents.fvi`` used) and now (:func:`agents.lib.valuefit.fit_value` at its default one
-  thread); the weights after either are checked equal bit for bit (the ``same`` column);
+  ``agents.fvi`` used, and at one) and now (:func:`agents.lib.valuefit.fit_value` at its
+  default one thread); the weights after each are checked equal bit for bit (``same``);
 - ``evaluation``: ``--episodes`` episodes of the fitted controller from the chaos, batched (the
   round's evaluation and, at ``n_policy_envs`` envs, its data collection; the same code).
 
@@ -123,10 +123,14 @@ def measure(states: int, sweeps: int, hidden: int, repeats: int,
         w, c, (Xn, ok) = _clock(lambda: beat(snap))
         add("successors", "new", w, c)
         w, c, ref = _fit_once(reference_fit, 2, model, X, Xn, ok, cfg, sweeps)
-        add("fit", "ref", w, c)
+        add("fit, before at 2 threads", "ref", w, c)
+        w, c, ref1 = _fit_once(reference_fit, 1, model, X, Xn, ok, cfg, sweeps)
+        add("fit, before at 1 thread", "ref", w, c)
         w, c, net = _fit_once(fit_value, 1, model, X, Xn, ok, cfg, sweeps)
-        add("fit", "new", w, c)
-        same &= all(torch.equal(a, b) for a, b in zip(ref.parameters(), net.parameters()))
+        add("fit, before at 2 threads", "new", w, c)
+        add("fit, before at 1 thread", "new", w, c)
+        same &= all(torch.equal(a, b) and torch.equal(a, b1) for a, b, b1 in
+                    zip(net.parameters(), ref.parameters(), ref1.parameters()))
     model["hidden"] = hidden
     ctrl = FVIController(net, model)
     rollout(APEX_ENV, ctrl, 20_000, 1, env_kwargs=APEX)  # compile
@@ -175,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\n{os.cpu_count()} cores, load average before {load:.2f}; {args.states} states near "
           f"the apex orbit, 21 candidates, {args.sweeps} sweeps of 6 epochs at {args.hidden} "
           f"hidden units, {args.episodes} evaluation episodes (seeds 20000 ..); median of "
-          f"{args.repeats} runs; before: the fit at 2 torch threads, now: at 1\n")
+          f"{args.repeats} runs; now: the fit at 1 torch thread\n")
     print("\n".join(table(rows)))
     return 0
 

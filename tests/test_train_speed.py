@@ -16,10 +16,10 @@ import lce_jump_env  # noqa: F401  (registers the envs)
 
 torch = pytest.importorskip("torch")
 
-from agents import fvi  # noqa: E402
-from agents.lib import valuefit  # noqa: E402
-from lce_jump_env.control import lookahead  # noqa: E402
-from lce_jump_env.control.lookahead import OneBeat, OrbitReward, value_net  # noqa: E402
+from agents import fvi
+from agents.lib import valuefit
+from lce_jump_env.control import lookahead
+from lce_jump_env.control.lookahead import OneBeat, OrbitReward, value_net
 
 APEX = {"decision": "apex"}
 
@@ -62,7 +62,7 @@ def _fit(fit, beats, threads, hidden=256, iters=2):
 
 
 def test_successor_values_are_predict_value_row_for_row(beats, monkeypatch):
-    model, X, Xn, ok = beats
+    model, _, Xn, ok = beats
     rew = OrbitReward(model)
     torch.manual_seed(1)
     net = value_net(64)
@@ -88,8 +88,9 @@ def test_the_fit_gives_the_reference_weights_bit_for_bit(beats, threads, threads
 
 @pytest.mark.slow
 def test_a_run_is_the_run_of_the_reference_fit_bit_for_bit(tmp_path, monkeypatch):
-    tiny = dict(n_random_envs=4, n_near=200, iters_first=3, iters=2, epochs=2, eval_episodes=2,
-                n_policy_envs=2, hidden=32, batch_size=128, env_kwargs=APEX)
+    tiny = {"n_random_envs": 4, "n_near": 200, "iters_first": 3, "iters": 2, "epochs": 2,
+            "eval_episodes": 2, "n_policy_envs": 2, "hidden": 32, "batch_size": 128,
+            "env_kwargs": APEX}
     fvi.train(fvi.FVIConfig(rounds=2, **tiny), tmp_path / "new", progress=False)
     monkeypatch.setattr(fvi, "fit_value", valuefit.reference_fit)
     fvi.train(fvi.FVIConfig(rounds=2, **tiny), tmp_path / "ref", progress=False)
@@ -119,5 +120,7 @@ def test_train_cost_measures_every_phase_on_a_small_case():
     from agents import train_cost
 
     rows = train_cost.measure(states=24, sweeps=1, hidden=16, repeats=1, episodes=1)
-    assert [r["phase"] for r in rows] == ["successors", "fit", "evaluation"]
+    assert [r["phase"] for r in rows] == ["successors", "fit, before at 2 threads",
+                                          "fit, before at 1 thread", "evaluation"]
     assert rows[1]["same"] is True and all(r["new"] > 0 and r["new_cpu"] >= 0 for r in rows)
+    assert rows[1]["new"] == rows[2]["new"]  # the same runs of the new fit
