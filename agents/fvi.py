@@ -29,7 +29,8 @@ evaluations, the wall time, the command, the package version and commit), ``valu
 ``best_value.pt``, ``model.json`` (what the controller needs besides the net) and ``data.npz``
 (the transitions, for resuming; not needed to act) and ``rng.pt`` (the minibatch generator's
 state, so that a resumed run is bit-identical to an uninterrupted one). A rerun of the same
-command continues after the last finished round; Ctrl-C keeps every finished round.
+command continues after the last finished round; Ctrl-C or a SIGTERM keeps every
+finished round and writes the status.
 """
 
 from __future__ import annotations

@@ -27,7 +27,8 @@ Each round is evaluated on the success of ``eval_episodes`` episodes from the ch
 the model. The run folder keeps ``config.json``, ``meta.json`` (rounds, evaluations, rows, wall
 time, commands, package version and commit), ``model.json`` (the fvi model's, with the table's
 settings), ``best_value.pt`` (the fvi value) and one ``rows_NNN.npz`` per round. A rerun of the
-same command continues after the last finished round; Ctrl-C keeps every finished round.
+same command continues after the last finished round; Ctrl-C or a SIGTERM keeps every
+finished round and writes the status.
 ``--export`` writes ``table.npz`` (the best round's rows) with the rest of the model.
 """
 
