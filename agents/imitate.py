@@ -20,6 +20,15 @@ The run folder has the layout of :mod:`agents.train` (``config.yaml``, ``command
 with PPO and ``agents.evaluate`` / the benchmark load it as they load any PPO model. Each
 round's labels are saved as ``dagger/round_<r>.npz`` as soon as the round ends; rerunning the
 command skips the rounds on disk (Ctrl-C loses at most the round in progress).
+
+``--expert table`` takes a shipped (or any) :mod:`agents.tabulate` model as the teacher
+(``table_period1_apex``, ``table_period2_cycle``: from the chaos to the orbit, no simulator at
+run time); it runs the table's own batch controller, whose filter is told the action the
+*policy* took. A config with ``normalize: false`` fits the policy on the observations as they
+are (no ``VecNormalize``), so that ``agents.train --init-from DIR`` (and RL Zoo's ``-i
+DIR/model.zip``) continues it with PPO; with ``obs_mode`` ``"orbit"`` / ``"orbit_state"``
+the rollouts run on the env's state observation, which the teacher reads, and the policy is
+shown the orbit's coordinates made from it (as the env makes them).
 """
 
 from __future__ import annotations
@@ -64,10 +73,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--epochs", type=int, default=40, help="fitting epochs per round")
     ap.add_argument("--log-std", type=float, default=-2.0,
                     help="log standard deviation of the fitted policy (PPO's exploration)")
-    ap.add_argument("--expert", choices=["mpc", "section_ogy", "fvi"], default="mpc",
+    ap.add_argument("--expert", choices=["mpc", "section_ogy", "fvi", "table"], default="mpc",
                     help="the teacher: the CEM planner, OGY on the full section map (cycle "
-                         "variant; clean labels near the h = 2.505 orbit), or the one-step "
-                         "lookahead of an agents.fvi value (cycle variant; see --fvi-model)")
+                         "variant; clean labels near the h = 2.505 orbit), the one-step "
+                         "lookahead of an agents.fvi value (cycle variant; see --fvi-model), or "
+                         "an agents.tabulate table (see --table-model)")
+    ap.add_argument("--table-model", default="table_period1_apex",
+                    help="with --expert table: the agents.tabulate folder or shipped model name "
+                         "(trained on the same env as --env)")
     ap.add_argument("--fvi-model", default="lce_jump_env/models/fvi_period1_cycle",
                     help="with --expert fvi: the agents.fvi run or model folder")
     ap.add_argument("--curriculum", metavar="POOL",
@@ -133,6 +146,49 @@ class SectionExpert:
         return np.stack([self.ctrl.act(o, {}) for o in obs])
 
 
+class TableExpert:
+    """An :mod:`agents.tabulate` table policy as a batch expert: its own batch controller
+    (:class:`lce_jump_env.control.beattable.TableLookahead`, with the table's filter if it has
+    one), reset at every round; :meth:`taken` tells the filter the action actually taken. The
+    env ``env_id`` must pose the table's problem (its start may differ: a table of
+    ``LCEBalloonJumpApex-v0`` teaches on ``LCEBalloonJumpApexCapture-v0``)."""
+
+    def __init__(self, model: str | Path, env_id: str):
+        from lce_jump_env.control.policies import TablePolicy, check_env, load_policy
+
+        pol = load_policy(model)
+        if not isinstance(pol, TablePolicy):
+            raise TypeError(f"--table-model {model!r} is not an agents.tabulate table "
+                             f"({type(pol).__name__})")
+        import gymnasium as gym
+
+        env = gym.make(env_id)  # the same plant and task; the start may differ (capture)
+        try:
+            check_env(pol, env)
+        except ValueError as e:
+            raise ValueError(f"--table-model: {e}") from None
+        finally:
+            env.close()
+        self.pol = pol
+        self.ctrl: Any = None
+        self.cfg = f"TablePolicy({Path(pol.folder).name}: {pol.description})"
+
+    def attach(self, venv: Any) -> None:
+        pass
+
+    def reset(self, seeds: Any) -> None:
+        self.ctrl = self.pol.batch(len(seeds))
+        self.ctrl.reset(list(seeds))
+
+    def act_batch(self, obs: np.ndarray, infos: Any, prior: Any = None) -> np.ndarray:
+        return np.asarray(self.ctrl.act_batch(obs), np.float64)
+
+    def taken(self, a: np.ndarray) -> None:
+        """The actions the env stepped with (the filter predicts the beat from them)."""
+        if getattr(self.ctrl, "filter", None) is not None:
+            self.ctrl.filter.record(np.clip(np.asarray(a, np.float64).reshape(-1), -1, 1))
+
+
 def rollout_round(env_id: str, env_kwargs: dict[str, Any], expert: Any, policy, seed: int,
                   n: int, progress: bool, transform=None, starts=None) -> dict[str, np.ndarray]:
     """One episode per env: the policy acts (the expert if ``policy`` is None); every state
@@ -161,6 +217,8 @@ def rollout_round(env_id: str, env_kwargs: dict[str, Any], expert: Any, policy, 
         a = a_exp if a_pol is None else a_pol
         O.append(tf(obs).copy())
         A.append(a_exp)
+        if hasattr(expert, "taken"):
+            expert.taken(a)
         obs, r, term, trunc, info = venv.step(np.asarray(a, np.float32).reshape(n, -1))
         R.append(r)
         if "is_success" in info:
@@ -183,22 +241,26 @@ def discounted(rew: np.ndarray, gamma: float) -> np.ndarray:
 
 def fit(model, vn, data: list[dict[str, np.ndarray]], gamma: float, epochs: int, seed: int,
         log_std: float) -> dict[str, float]:
-    """Fit ``model.policy`` (actor mean and critic) to the labels; set ``vn``'s statistics."""
+    """Fit ``model.policy`` (actor mean and critic) to the labels; set ``vn``'s statistics
+    (``vn`` None: no ``VecNormalize``, the observations and returns as they are)."""
     import torch as th
 
     obs = np.concatenate([d["obs"].reshape(-1, d["obs"].shape[-1]) for d in data])
     act = np.concatenate([d["act"].reshape(-1, d["act"].shape[-1]) for d in data])
-    if vn.norm_obs:
-        vn.obs_rms.mean = obs.mean(0)
-        vn.obs_rms.var = obs.var(0) + 1e-8
-        vn.obs_rms.count = float(len(obs))
-    # VecNormalize scales rewards by the std of the running discounted return
     rets = [discounted(d["rew"], gamma) for d in data]
     flat_ret = np.concatenate([r.ravel() for r in rets])
-    vn.ret_rms.mean, vn.ret_rms.var, vn.ret_rms.count = 0.0, float(flat_ret.var() + 1e-8), float(flat_ret.size)
-    scale = np.sqrt(vn.ret_rms.var + vn.epsilon)
-    val = np.concatenate([r.ravel() for r in rets]) / scale
-    x = th.as_tensor(vn.normalize_obs(obs), dtype=th.float32)
+    if vn is None:
+        val, xin = flat_ret, obs
+    else:
+        if vn.norm_obs:
+            vn.obs_rms.mean = obs.mean(0)
+            vn.obs_rms.var = obs.var(0) + 1e-8
+            vn.obs_rms.count = float(len(obs))
+        # VecNormalize scales rewards by the std of the running discounted return
+        vn.ret_rms.mean, vn.ret_rms.var, vn.ret_rms.count = 0.0, float(flat_ret.var() + 1e-8), float(flat_ret.size)
+        scale = np.sqrt(vn.ret_rms.var + vn.epsilon)
+        val, xin = flat_ret / scale, vn.normalize_obs(obs)
+    x = th.as_tensor(xin, dtype=th.float32)
     y = th.as_tensor(act, dtype=th.float32)
     v = th.as_tensor(val, dtype=th.float32)
     pol = model.policy
@@ -223,7 +285,7 @@ def fit(model, vn, data: list[dict[str, np.ndarray]], gamma: float, epochs: int,
         lat_pi, lat_vf = pol.mlp_extractor(feat)
         mse = float(((th.clamp(pol.action_net(lat_pi), -1, 1) - y) ** 2).mean())
         vmse = float(((pol.value_net(lat_vf).squeeze(-1) - v) ** 2).mean())
-    return {"samples": int(len(x)), "action_mse": mse, "value_mse": vmse,
+    return {"samples": len(x), "action_mse": mse, "value_mse": vmse,
             "label_var": float(y.var())}
 
 
@@ -270,12 +332,30 @@ def main(argv: list[str] | None = None) -> int:
     venv = wrap_vec_env(make_sb3_vec_env(cfg.env_id, n_envs=cfg.n_envs, **cfg.env_kwargs),
                         cfg.vec_env_wrapper)
     transform = wrapper_transform(cfg.vec_env_wrapper)
-    norm = dict(cfg.normalize or {"norm_obs": True, "norm_reward": True})
+    roll_kwargs = dict(cfg.env_kwargs)
+    mode = roll_kwargs.pop("obs_mode", "state")
+    if mode != "state":  # the rollouts show the teacher the state; the policy its orbit's view
+        from lce_jump_env.envs.orbit import orbit_observation
+
+        if transform is not None:
+            print("error: obs_mode 'orbit' and a vec_env_wrapper: not both", file=sys.stderr)
+            return 2
+        orbit, full = venv.settings.orbit, mode == "orbit_state"
+        transform = lambda o: orbit_observation(o, orbit, full)
     gamma = float(cfg.algo_kwargs.get("gamma", 0.99))
-    norm.setdefault("gamma", gamma)
-    vn = VecNormalize(venv, **norm)
-    model = PPO(cfg.policy, vn, seed=args.seed, device="cpu", **cfg.model_kwargs())
-    if args.expert == "section_ogy":
+    vn = None
+    if cfg.normalize is not None or args.expert != "table":  # (the older experts: always)
+        norm = dict(cfg.normalize or {"norm_obs": True, "norm_reward": True})
+        norm.setdefault("gamma", gamma)
+        vn = VecNormalize(venv, **norm)
+    model = PPO(cfg.policy, vn or venv, seed=args.seed, device="cpu", **cfg.model_kwargs())
+    if args.expert == "table":
+        try:
+            expert = TableExpert(args.table_model, cfg.env_id)
+        except (FileNotFoundError, TypeError, ValueError) as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+    elif args.expert == "section_ogy":
         expert = SectionExpert(cfg.env_id)
     elif args.expert == "fvi":
         try:
@@ -289,7 +369,7 @@ def main(argv: list[str] | None = None) -> int:
                             common_noise=True)
 
     def policy(obs: np.ndarray) -> np.ndarray:
-        a, _ = model.predict(vn.normalize_obs(obs), deterministic=True)
+        a, _ = model.predict(obs if vn is None else vn.normalize_obs(obs), deterministic=True)
         return np.asarray(a)
 
     meta: dict[str, Any] = {**provenance(), "algo": "ppo", "env_id": cfg.env_id,
@@ -307,7 +387,7 @@ def main(argv: list[str] | None = None) -> int:
                 src = "loaded"
             else:
                 seed = DAGGER_SEED + 1000 * args.seed + r * args.n_envs
-                d = rollout_round(cfg.env_id, cfg.env_kwargs, expert, None if r == 0 else policy,
+                d = rollout_round(cfg.env_id, roll_kwargs, expert, None if r == 0 else policy,
                                   seed, args.n_envs, not args.no_progress_bar, transform, starts)
                 save_npz(path, compressed=True, **d)
                 src = "collected"
@@ -322,7 +402,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"{stats['action_mse']:.4f} (label var {stats['label_var']:.3f}), "
                   f"{stats['wall_seconds']:.0f} s", flush=True)
             model.save(str(run / "model.zip"))
-            save_vecnormalize(vn, run / NPZ_NAME)
+            if vn is not None:
+                save_vecnormalize(vn, run / NPZ_NAME)
     except KeyboardInterrupt:
         status = "interrupted"
         print("\ninterrupted; the finished rounds are saved. Rerun the same command to continue.")
@@ -331,8 +412,10 @@ def main(argv: list[str] | None = None) -> int:
     meta["num_timesteps"] = 0
     meta["status"] = status
     write_json(run / "meta.json", meta)
+    follow = (f"--init-from {run} --algo ppo --env {cfg.env_id} --config {args.config}"
+              if vn is None else f"--resume {run} --total-timesteps N")
     print(f"{status}: DAgger in {wall:.0f} s; model in {run}. Fine-tune with PPO:\n"
-          f"  python -m agents.train --resume {run} --total-timesteps N")
+          f"  python -m agents.train {follow}")
     return 130 if status == "interrupted" else 0
 
 
