@@ -71,6 +71,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                     help="expert: cost of departing from the policy's action (guided search; 0: "
                          "plain DAgger)")
     ap.add_argument("--epochs", type=int, default=40, help="fitting epochs per round")
+    ap.add_argument("--fit-near", type=float, metavar="Z",
+                    help="with obs_mode 'orbit' / 'orbit_state': fit the action only to the "
+                         "labels of states within Z of the orbit in each of its four scaled "
+                         "deviations (1: 1e-2; region-restricted: the chaos brings the state "
+                         "there); default: every label")
     ap.add_argument("--log-std", type=float, default=-2.0,
                     help="log standard deviation of the fitted policy (PPO's exploration)")
     ap.add_argument("--expert", choices=["mpc", "section_ogy", "fvi", "table"], default="mpc",
@@ -81,6 +86,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--table-model", default="table_period1_apex",
                     help="with --expert table: the agents.tabulate folder or shipped model name "
                          "(trained on the same env as --env)")
+    ap.add_argument("--table-margin", type=float, default=0.0,
+                    help="with --expert table, from round 1: label the candidate nearest the "
+                         "policy's action among those whose lookahead value is within this of "
+                         "the best (guided, like --w-prior; 0: the table's own action)")
     ap.add_argument("--fvi-model", default="lce_jump_env/models/fvi_period1_cycle",
                     help="with --expert fvi: the agents.fvi run or model folder")
     ap.add_argument("--curriculum", metavar="POOL",
@@ -91,6 +100,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                     help="for the PPO run that resumes this one")
     ap.add_argument("--no-progress-bar", action="store_true")
     args = ap.parse_args(argv)
+    if args.fit_near is not None and not 0 < args.fit_near <= 10:
+        ap.error(f"--fit-near must be in (0, 10] (the orbit coordinates' bound), got "
+                 f"{args.fit_near}")
     for name in ("rounds", "n_envs", "candidates", "epochs", "horizon"):
         if getattr(args, name) < 1:
             ap.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
@@ -153,8 +165,14 @@ class TableExpert:
     env ``env_id`` must pose the table's problem (its start may differ: a table of
     ``LCEBalloonJumpApex-v0`` teaches on ``LCEBalloonJumpApexCapture-v0``)."""
 
-    def __init__(self, model: str | Path, env_id: str):
+    def __init__(self, model: str | Path, env_id: str, margin: float = 0.0):
         from lce_jump_env.control.policies import TablePolicy, check_env, load_policy
+
+        if not np.isfinite(margin) or margin < 0:
+            raise ValueError(f"--table-margin must be a finite value >= 0, got {margin}")
+        #: with a policy's action (the prior), the label is the candidate nearest it among
+        #: those whose lookahead value is within ``margin`` of the best (0: the table's own)
+        self.margin = float(margin)
 
         pol = load_policy(model)
         if not isinstance(pol, TablePolicy):
@@ -181,7 +199,25 @@ class TableExpert:
         self.ctrl.reset(list(seeds))
 
     def act_batch(self, obs: np.ndarray, infos: Any, prior: Any = None) -> np.ndarray:
-        return np.asarray(self.ctrl.act_batch(obs), np.float64)
+        if prior is None or self.margin == 0:
+            return np.asarray(self.ctrl.act_batch(obs), np.float64)
+        c = self.ctrl
+        fv = c.fvi
+        x = c.estimate(obs)
+        Xn, ok, _ = c.table.predict(x)
+        Q = fv.rew(Xn) + fv.gamma * fv.value(Xn)  # as beattable.best_candidate scores them
+        Q[~ok] = -np.inf
+        good = Q >= Q.max(axis=1, keepdims=True) - self.margin
+        far = np.abs(fv.cands[None, :] - np.asarray(prior, np.float64).reshape(-1, 1))
+        a = fv.cands[np.argmin(np.where(good, far, np.inf), axis=1)].astype(np.float64)
+        if c.hold_q > 0:  # the table's own hold near the orbit
+            near = fv.rew.q(x) < c.hold_q
+            hold = (np.clip(-((x - fv.rew.xs) * fv.K).sum(-1), -1.0, 1.0) if fv.K.ndim == 1
+                    else fv.hold_law(x))
+            a = np.where(near, hold, a)
+        if c.filter is not None:
+            c.filter.record(a)
+        return a[:, None]
 
     def taken(self, a: np.ndarray) -> None:
         """The actions the env stepped with (the filter predicts the beat from them)."""
@@ -240,13 +276,16 @@ def discounted(rew: np.ndarray, gamma: float) -> np.ndarray:
 
 
 def fit(model, vn, data: list[dict[str, np.ndarray]], gamma: float, epochs: int, seed: int,
-        log_std: float) -> dict[str, float]:
+        log_std: float, near: float | None = None) -> dict[str, float]:
     """Fit ``model.policy`` (actor mean and critic) to the labels; set ``vn``'s statistics
-    (``vn`` None: no ``VecNormalize``, the observations and returns as they are)."""
+    (``vn`` None: no ``VecNormalize``, the observations and returns as they are). ``near``
+    (observations in the orbit's coordinates): the actor is fitted only to the labels of the
+    states whose four deviations are all below it in magnitude (the critic to all)."""
     import torch as th
 
     obs = np.concatenate([d["obs"].reshape(-1, d["obs"].shape[-1]) for d in data])
     act = np.concatenate([d["act"].reshape(-1, d["act"].shape[-1]) for d in data])
+    w_pi = np.ones(len(obs)) if near is None else (np.abs(obs[:, :4]) < near).all(1) * 1.0
     rets = [discounted(d["rew"], gamma) for d in data]
     flat_ret = np.concatenate([r.ravel() for r in rets])
     if vn is None:
@@ -263,6 +302,7 @@ def fit(model, vn, data: list[dict[str, np.ndarray]], gamma: float, epochs: int,
     x = th.as_tensor(xin, dtype=th.float32)
     y = th.as_tensor(act, dtype=th.float32)
     v = th.as_tensor(val, dtype=th.float32)
+    wp = th.as_tensor(w_pi, dtype=th.float32)
     pol = model.policy
     opt = th.optim.Adam(pol.parameters(), lr=1e-3)
     gen = th.Generator().manual_seed(seed)
@@ -274,7 +314,7 @@ def fit(model, vn, data: list[dict[str, np.ndarray]], gamma: float, epochs: int,
             feat = pol.extract_features(x[j])
             lat_pi, lat_vf = pol.mlp_extractor(feat)
             mean = th.clamp(pol.action_net(lat_pi), -1.5, 1.5)
-            loss_pi = ((mean - y[j]) ** 2).mean()
+            loss_pi = (((mean - y[j]) ** 2).mean(-1) * wp[j]).sum() / wp[j].sum().clamp(min=1.0)
             loss_v = ((pol.value_net(lat_vf).squeeze(-1) - v[j]) ** 2).mean()
             opt.zero_grad()
             (loss_pi + 0.5 * loss_v).backward()
@@ -283,10 +323,11 @@ def fit(model, vn, data: list[dict[str, np.ndarray]], gamma: float, epochs: int,
         pol.log_std.fill_(log_std)
         feat = pol.extract_features(x)
         lat_pi, lat_vf = pol.mlp_extractor(feat)
-        mse = float(((th.clamp(pol.action_net(lat_pi), -1, 1) - y) ** 2).mean())
+        fitted = wp > 0
+        mse = float(((th.clamp(pol.action_net(lat_pi), -1, 1) - y)[fitted] ** 2).mean())
         vmse = float(((pol.value_net(lat_vf).squeeze(-1) - v) ** 2).mean())
-    return {"samples": len(x), "action_mse": mse, "value_mse": vmse,
-            "label_var": float(y.var())}
+    return {"samples": len(x), "fitted": int(fitted.sum()), "action_mse": mse,
+            "value_mse": vmse, "label_var": float(y[fitted].var())}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -342,6 +383,10 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         orbit, full = venv.settings.orbit, mode == "orbit_state"
         transform = lambda o: orbit_observation(o, orbit, full)
+    if args.fit_near is not None and mode == "state":
+        print("error: --fit-near needs obs_mode 'orbit' or 'orbit_state' in the config's "
+              "env_kwargs (it reads the orbit's coordinates)", file=sys.stderr)
+        return 2
     gamma = float(cfg.algo_kwargs.get("gamma", 0.99))
     vn = None
     if cfg.normalize is not None or args.expert != "table":  # (the older experts: always)
@@ -351,7 +396,7 @@ def main(argv: list[str] | None = None) -> int:
     model = PPO(cfg.policy, vn or venv, seed=args.seed, device="cpu", **cfg.model_kwargs())
     if args.expert == "table":
         try:
-            expert = TableExpert(args.table_model, cfg.env_id)
+            expert = TableExpert(args.table_model, cfg.env_id, args.table_margin)
         except (FileNotFoundError, TypeError, ValueError) as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
@@ -392,13 +437,15 @@ def main(argv: list[str] | None = None) -> int:
                 save_npz(path, compressed=True, **d)
                 src = "collected"
             data.append(d)
-            stats = fit(model, vn, data, gamma, args.epochs, args.seed + r, args.log_std)
+            stats = fit(model, vn, data, gamma, args.epochs, args.seed + r, args.log_std,
+                        args.fit_near)
             stats.update({"round": r, "actor": "expert" if r == 0 else "policy", "source": src,
                           "success_rate_of_actor": float(d["success"].mean()),
                           "wall_seconds": round(time.time() - t0, 1)})
             meta["dagger"]["rounds"].append(stats)
             print(f"round {r} ({stats['actor']}, {src}): success {stats['success_rate_of_actor']:.0%} "
-                  f"of {d['success'].size}, {stats['samples']} labels, action mse "
+                  f"of {d['success'].size}, {stats['samples']} labels ({stats['fitted']} "
+                  f"fitted), action mse "
                   f"{stats['action_mse']:.4f} (label var {stats['label_var']:.3f}), "
                   f"{stats['wall_seconds']:.0f} s", flush=True)
             model.save(str(run / "model.zip"))

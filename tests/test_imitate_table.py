@@ -120,3 +120,68 @@ def test_a_wrong_table_is_refused_with_its_name(tmp_path, capsys):
     assert main(["--env", "LCEBalloonJumpCycle-v0", "--table-model", str(tmp_path / "none"),
                  "--run-dir", str(tmp_path / "c")] + common) == 2
     assert "no model folder" in capsys.readouterr().err
+
+
+@needs_table
+def test_the_guided_label_is_the_tables_unless_a_near_equal_candidate_is_nearer_the_policy():
+    from agents.imitate import TableExpert
+
+    venv = gym.make_vec("LCEBalloonJumpApex-v0", num_envs=8, vectorization_mode="vector_entry_point")
+    obs, _ = venv.reset(seed=5)
+    own = TableExpert("table_period1_apex", "LCEBalloonJumpApex-v0")
+    own.reset(range(8))
+    a_own = own.act_batch(obs, []).reshape(-1)
+    # the prior at the table's own action: every margin keeps it
+    guided = TableExpert("table_period1_apex", "LCEBalloonJumpApex-v0", margin=0.3)
+    guided.reset(range(8))
+    np.testing.assert_allclose(guided.act_batch(obs, [], prior=a_own).reshape(-1), a_own)
+    # a margin past every value gap: the candidate nearest the prior (the start is in the
+    # chaos, far from the orbit's hold)
+    wide = TableExpert("table_period1_apex", "LCEBalloonJumpApex-v0", margin=1e9)
+    wide.reset(range(8))
+    prior = np.linspace(-0.93, 0.97, 8)
+    assert (wide.ctrl.fvi.rew.q(wide.ctrl.estimate(obs)) > 1).all()
+    wide.reset(range(8))
+    np.testing.assert_allclose(wide.act_batch(obs, [], prior=prior).reshape(-1),
+                               np.round(prior, 1))
+    with pytest.raises(ValueError, match="--table-margin"):
+        TableExpert("table_period1_apex", "LCEBalloonJumpApex-v0", margin=-1.0)
+    venv.close()
+
+
+def test_fit_near_fits_the_action_to_the_labels_near_the_orbit_only():
+    from stable_baselines3 import PPO
+
+    from agents.imitate import fit
+    from lce_jump_env.envs.vector import make_sb3_vec_env
+
+    venv = make_sb3_vec_env("LCEBalloonJumpApexCapture-v0", n_envs=2, obs_mode="orbit")
+    rng = np.random.default_rng(0)
+    obs = rng.uniform(-1, 1, (64, 2, 5)).astype(np.float32)
+    obs[32:, :, 0] = 10.0  # the second half far off
+    x = obs.reshape(-1, 5)
+
+    def fitted(far_label: float, near: float | None) -> np.ndarray:
+        act = np.where(np.arange(64)[:, None, None] < 32, -0.5, far_label) * np.ones((64, 2, 1))
+        data = [{"obs": obs, "act": act, "rew": np.zeros((64, 2)), "success": np.zeros(2, bool)}]
+        model = PPO("MlpPolicy", venv, seed=0, device="cpu", policy_kwargs={"net_arch": [16]})
+        stats = fit(model, None, data, 0.99, 30, 0, -2.0, near)
+        assert stats["fitted"] == (128 if near is None else 64)
+        return model.predict(x, deterministic=True)[0]
+
+    # with near, the far labels do not move the actor at all (the same fit, bit for bit)
+    np.testing.assert_array_equal(fitted(0.9, 5.0), fitted(-0.9, 5.0))
+    assert np.abs(fitted(0.9, None) - fitted(-0.9, None)).max() > 0.1  # without, they do
+    venv.close()
+
+
+def test_fit_near_needs_the_orbit_coordinates(tmp_path, capsys):
+    from agents.imitate import main
+
+    cfg = _config(tmp_path, "LCEBalloonJumpPeriod2Cycle-v0", "{}")
+    assert main(["--env", "LCEBalloonJumpPeriod2Cycle-v0", "--config", cfg, "--expert", "table",
+                 "--table-model", "table_period2_cycle", "--fit-near", "3", "--rounds", "1",
+                 "--n-envs", "1", "--run-dir", str(tmp_path / "a"), "--no-progress-bar"]) == 2
+    assert "--fit-near needs obs_mode" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--fit-near", "0", "--run-dir", str(tmp_path / "b")])
