@@ -76,6 +76,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                          "labels of states within Z of the orbit in each of its four scaled "
                          "deviations (1: 1e-2; region-restricted: the chaos brings the state "
                          "there); default: every label")
+    ap.add_argument("--far-label", type=float, metavar="A",
+                    help="with --fit-near: fit the action to the constant A (e.g. 0, the "
+                         "nominal light: the chaos itself brings the state near) at the other "
+                         "states instead of leaving them out")
     ap.add_argument("--log-std", type=float, default=-2.0,
                     help="log standard deviation of the fitted policy (PPO's exploration)")
     ap.add_argument("--expert", choices=["mpc", "section_ogy", "fvi", "table"], default="mpc",
@@ -103,6 +107,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.fit_near is not None and not 0 < args.fit_near <= 10:
         ap.error(f"--fit-near must be in (0, 10] (the orbit coordinates' bound), got "
                  f"{args.fit_near}")
+    if args.far_label is not None and (args.fit_near is None or not -1 <= args.far_label <= 1):
+        ap.error(f"--far-label needs --fit-near and a value in [-1, 1], got {args.far_label}")
     for name in ("rounds", "n_envs", "candidates", "epochs", "horizon"):
         if getattr(args, name) < 1:
             ap.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
@@ -276,16 +282,21 @@ def discounted(rew: np.ndarray, gamma: float) -> np.ndarray:
 
 
 def fit(model, vn, data: list[dict[str, np.ndarray]], gamma: float, epochs: int, seed: int,
-        log_std: float, near: float | None = None) -> dict[str, float]:
+        log_std: float, near: float | None = None, far_label: float | None = None
+        ) -> dict[str, float]:
     """Fit ``model.policy`` (actor mean and critic) to the labels; set ``vn``'s statistics
     (``vn`` None: no ``VecNormalize``, the observations and returns as they are). ``near``
     (observations in the orbit's coordinates): the actor is fitted only to the labels of the
-    states whose four deviations are all below it in magnitude (the critic to all)."""
+    states whose four deviations are all below it in magnitude (the critic to all); with
+    ``far_label`` the actor is fitted to that constant action at the other states instead."""
     import torch as th
 
     obs = np.concatenate([d["obs"].reshape(-1, d["obs"].shape[-1]) for d in data])
     act = np.concatenate([d["act"].reshape(-1, d["act"].shape[-1]) for d in data])
     w_pi = np.ones(len(obs)) if near is None else (np.abs(obs[:, :4]) < near).all(1) * 1.0
+    if near is not None and far_label is not None:
+        act = np.where(w_pi[:, None] > 0, act, far_label)
+        w_pi = np.ones(len(obs))
     rets = [discounted(d["rew"], gamma) for d in data]
     flat_ret = np.concatenate([r.ravel() for r in rets])
     if vn is None:
@@ -438,7 +449,7 @@ def main(argv: list[str] | None = None) -> int:
                 src = "collected"
             data.append(d)
             stats = fit(model, vn, data, gamma, args.epochs, args.seed + r, args.log_std,
-                        args.fit_near)
+                        args.fit_near, args.far_label)
             stats.update({"round": r, "actor": "expert" if r == 0 else "policy", "source": src,
                           "success_rate_of_actor": float(d["success"].mean()),
                           "wall_seconds": round(time.time() - t0, 1)})

@@ -8,12 +8,12 @@
 # cost-to-go in PPO's fine-tuning (the benchmark judges the registered task's is_success). Env
 # options only. The shipped model (ppo_dagger_capture_apex) is an SB3 PPO model trained by PPO
 # from the DAgger start:
-#   python -m agents.imitate --env LCEBalloonJumpApexCapture-v0 --config configs/ppo_dagger_capture_apex.yaml --expert table --table-model table_period1_apex --table-margin 0.1 --rounds 8 --n-envs 64 --epochs 30 --run-dir runs/dagger_capture_apex
-#   python -m agents.train --algo ppo --env LCEBalloonJumpApexCapture-v0 --config configs/ppo_dagger_capture_apex.yaml --init-from runs/dagger_capture_apex --run-dir runs/ppo_dagger_capture_apex
+#   python -m agents.imitate --env LCEBalloonJumpApexCapture-v0 --config configs/ppo_dagger_capture_apex.yaml --expert table --table-model table_period1_apex --table-margin 0.1 --fit-near 10 --rounds 6 --n-envs 64 --epochs 40 --run-dir runs/dagger_capture_apex
+#   python -m agents.train --algo ppo --env LCEBalloonJumpApexCapture-v0 --config configs/ppo_dagger_capture_apex.yaml --init-from runs/dagger_capture_apex --run-dir runs/ppo_dagger_capture_apex --total-timesteps 150000 --eval-freq 25000 --eval-episodes 64
 #   python -m rl_zoo3.train --algo ppo --env LCEBalloonJumpApexCapture-v0 --gym-packages lce_jump_env --conf-file configs/ppo_dagger_capture_apex.yaml -i runs/dagger_capture_apex/model.zip
 LCEBalloonJumpApexCapture-v0:
   n_envs: 16
-  n_timesteps: 300000
+  n_timesteps: 150000
   policy: MlpPolicy
   normalize: false
   policy_kwargs: {net_arch: [256, 256], log_std_init: -2.0}

@@ -172,6 +172,14 @@ def test_fit_near_fits_the_action_to_the_labels_near_the_orbit_only():
     # with near, the far labels do not move the actor at all (the same fit, bit for bit)
     np.testing.assert_array_equal(fitted(0.9, 5.0), fitted(-0.9, 5.0))
     assert np.abs(fitted(0.9, None) - fitted(-0.9, None)).max() > 0.1  # without, they do
+    # far_label: the far states are fitted to that constant, whatever their labels
+    act = np.where(np.arange(64)[:, None, None] < 32, -0.5, 0.9) * np.ones((64, 2, 1))
+    data = [{"obs": obs, "act": act, "rew": np.zeros((64, 2)), "success": np.zeros(2, bool)}]
+    model = PPO("MlpPolicy", venv, seed=0, device="cpu", policy_kwargs={"net_arch": [16]})
+    stats = fit(model, None, data, 0.99, 300, 0, -2.0, 5.0, far_label=0.0)
+    assert stats["fitted"] == 128
+    far = model.predict(obs[32:].reshape(-1, 5), deterministic=True)[0]
+    assert np.abs(far).max() < 0.2  # 0, not the labels' 0.9
     venv.close()
 
 
@@ -185,3 +193,5 @@ def test_fit_near_needs_the_orbit_coordinates(tmp_path, capsys):
     assert "--fit-near needs obs_mode" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["--fit-near", "0", "--run-dir", str(tmp_path / "b")])
+    with pytest.raises(SystemExit):  # --far-label without --fit-near
+        main(["--far-label", "0", "--run-dir", str(tmp_path / "c")])
