@@ -6,8 +6,9 @@
 # best; the network's mean is fitted to the labels). The env shows the orbit's coordinates and
 # the state (obs_mode: orbit_state) and pays the dense reward exp(-q / 10) of the section LQR's
 # cost-to-go in PPO's fine-tuning (the benchmark judges the registered task's is_success). Env
-# options only. The shipped model (ppo_dagger_capture_apex) is an SB3 PPO model trained by PPO
-# from the DAgger start:
+# options only. An experiment (docs/training.md: it did not reach the
+# issue's goal: 27 % capture, and PPO from it stayed there; stopped at 75 k steps), so no
+# model is shipped:
 #   python -m agents.imitate --env LCEBalloonJumpApexCapture-v0 --config configs/ppo_dagger_capture_apex.yaml --expert table --table-model table_period1_apex --table-margin 0.1 --fit-near 10 --rounds 6 --n-envs 64 --epochs 40 --run-dir runs/dagger_capture_apex
 #   python -m agents.train --algo ppo --env LCEBalloonJumpApexCapture-v0 --config configs/ppo_dagger_capture_apex.yaml --init-from runs/dagger_capture_apex --run-dir runs/ppo_dagger_capture_apex --total-timesteps 150000 --eval-freq 25000 --eval-episodes 64
 #   python -m rl_zoo3.train --algo ppo --env LCEBalloonJumpApexCapture-v0 --gym-packages lce_jump_env --conf-file configs/ppo_dagger_capture_apex.yaml -i runs/dagger_capture_apex/model.zip

@@ -4,8 +4,9 @@
 # network's mean is fitted to the labels, no simulator in the loop at run time). The env shows
 # the orbit's coordinates and the state (obs_mode: orbit_state) and pays the dense reward
 # exp(-q / 10) of the section LQR's cost-to-go in PPO's fine-tuning (task_kwargs dense; the
-# benchmark judges the registered task's is_success). Env options only. The shipped model
-# (ppo_dagger_period1_apex) is an SB3 PPO model trained by PPO from the DAgger start:
+# benchmark judges the registered task's is_success). Env options only. An experiment (docs/training.md: it did not reach the
+# issue's goal; the DAgger run was stopped after 4 fits, its policy 0 of 200 from the chaos, and
+# the PPO step not run), so no model is shipped:
 #   python -m agents.imitate --env LCEBalloonJumpApex-v0 --config configs/ppo_dagger_period1_apex.yaml --expert table --table-model table_period1_apex --rounds 10 --n-envs 64 --epochs 30 --run-dir runs/dagger_period1_apex
 #   python -m agents.train --algo ppo --env LCEBalloonJumpApex-v0 --config configs/ppo_dagger_period1_apex.yaml --init-from runs/dagger_period1_apex --run-dir runs/ppo_dagger_period1_apex
 #   python -m rl_zoo3.train --algo ppo --env LCEBalloonJumpApex-v0 --gym-packages lce_jump_env --conf-file configs/ppo_dagger_period1_apex.yaml -i runs/dagger_period1_apex/model.zip

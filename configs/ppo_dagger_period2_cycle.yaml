@@ -2,8 +2,8 @@
 # beat, started from a policy distilled from the model-based table_period2_cycle by DAgger
 # (agents.imitate --expert table: the table labels every state the policy visits; the network's
 # mean is fitted to the labels). The env's state observation and the task's own reward; env
-# options only. The shipped model (ppo_dagger_period2_cycle) is an SB3 PPO model trained by PPO
-# from the DAgger start:
+# options only. An experiment (docs/training.md: it did not reach the
+# issue's goal), so no model is shipped:
 #   python -m agents.imitate --env LCEBalloonJumpPeriod2Cycle-v0 --config configs/ppo_dagger_period2_cycle.yaml --expert table --table-model table_period2_cycle --table-margin 0.1 --rounds 4 --n-envs 64 --epochs 30 --run-dir runs/dagger_period2_cycle
 #   python -m agents.train --algo ppo --env LCEBalloonJumpPeriod2Cycle-v0 --config configs/ppo_dagger_period2_cycle.yaml --init-from runs/dagger_period2_cycle --run-dir runs/ppo_dagger_period2_cycle --total-timesteps 200000 --eval-freq 25000 --eval-episodes 64
 #   python -m rl_zoo3.train --algo ppo --env LCEBalloonJumpPeriod2Cycle-v0 --gym-packages lce_jump_env --conf-file configs/ppo_dagger_period2_cycle.yaml -i runs/dagger_period2_cycle/model.zip
