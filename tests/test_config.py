@@ -108,6 +108,14 @@ def test_every_block_of_every_shipped_config_loads():
             cfg = AdaptConfig.from_dict(load_settings_file(str(f), "AdaptConfig"))
             assert Path(cfg.base).is_dir(), (f, cfg.base)
             continue
+        if f.name.startswith("table_scan"):  # agents.scan_table's settings
+            from agents.lib.settings import load_settings_file
+            from lce_jump_env.control.holdscan import check_settings
+
+            cfg = load_settings_file(str(f), "scan_table")
+            assert Path(cfg.pop("base")).is_dir(), f
+            check_settings(cfg, str(f))
+            continue
         algo = "sac" if f.name.startswith("sac") else "ppo"
         for env_id in yaml.safe_load(f.read_text()):
             cfg = load_config(f, algo, env_id)

@@ -150,4 +150,4 @@ def test_every_shipped_policy_trained_within_the_budget():
     over = {t["name"] for t in times if t["policy"] and t["total_minutes"] > BUDGET_MINUTES}
     assert over == OVER_BUDGET, over
     assert all(t["total_minutes"] <= 1.1 * BUDGET_MINUTES for t in times if t["name"] in over)
-    assert sum(t["policy"] for t in times) == 18  # with ppo_orbit_hold(_apex), fqi_family_height_apex, table_adaptive_period1_apex
+    assert sum(t["policy"] for t in times) == 19  # with ppo_orbit_hold(_apex), fqi_family_height_apex, table_adaptive_period1_apex, table_scan_period2_cycle

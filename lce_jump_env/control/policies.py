@@ -731,6 +731,10 @@ def _load(d: Path, trust_pickle: bool) -> Policy:
         if model.get("kind") == "table":  # fvi's lookahead through a table: a policy
             if "adaptive" in model:  # one that identifies the plant (agents.adapt_table)
                 return AdaptiveTablePolicy(d)
+            if "hold_scan" in model:  # one that lets the plant settle (agents.scan_table)
+                from .holdscan import HoldScanTablePolicy
+
+                return HoldScanTablePolicy(d)
             return TablePolicy(d)
         if model.get("kind", "fvi") != "fvi":
             raise ModelFolderError(f"{mj}: kind {model.get('kind')!r:.40}, expected 'fqi', "
