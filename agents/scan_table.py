@@ -23,15 +23,16 @@ import argparse
 import json
 import shutil
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from .lib.provenance import command_line, provenance, write_json
 from .lib.settings import load_settings_file
 
-__all__ = ["export", "measure", "BASE_FILES"]
+__all__ = ["BASE_FILES", "export", "measure"]
 
 #: the files of the base table folder the policy reads
 BASE_FILES = ("model.json", "best_value.pt", "table.npz")
@@ -125,10 +126,11 @@ class _Constant:
 
 def measure(folder: str | Path, jitter: float, noise: float = 0.0, observe_phi: bool = True,
             n: int = 64, seed: int = SELECTION_SEED, settings: dict[str, Any] | None = None,
-            constant: float = -0.8) -> dict[str, Any]:
+            constant: float | None = -0.8) -> dict[str, Any]:
     """The policy of ``folder`` (its settings replaced by ``settings``) and the constant
     ``constant`` on the same ``n`` plants (seeds ``seed ..``, ``param_jitter=jitter``,
-    ``obs_noise=noise``): success, genuine period 2, and the paired counts."""
+    ``obs_noise=noise``): success, genuine period 2, and the paired counts (the constant's
+    entries None with ``constant=None``)."""
     from lce_jump_env.control.holdscan import check_settings
     from lce_jump_env.control.policies import load_policy
 
@@ -145,6 +147,9 @@ def measure(folder: str | Path, jitter: float, noise: float = 0.0, observe_phi: 
         kw["observe_phi"] = False
     seeds = list(range(seed, seed + n))
     s, g = _episodes(pol, pol.batch(n), seeds, kw)
+    if constant is None:
+        return {"success": s, "genuine": g, "constant": None, "constant_genuine": None,
+                "only_policy": None, "only_constant": None}
     c, cg = _episodes(pol, _Constant(constant), seeds, kw)
     return {"success": s, "genuine": g, "constant": c, "constant_genuine": cg,
             "only_policy": int((s & ~c).sum()), "only_constant": int((c & ~s).sum())}
@@ -162,6 +167,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--noise", type=float, default=0.0)
     ap.add_argument("--no-phi", action="store_true", help="with --measure: phi unobserved")
     ap.add_argument("--episodes", type=int, default=64)
+    ap.add_argument("--no-constant", action="store_true",
+                    help="with --measure: skip the constant's episodes")
     ap.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
                     help="with --measure: replace the policy's settings (JSON values), e.g. "
                          "settle_beats=32 'holds=[-0.8]'")
@@ -171,8 +178,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         for jit in args.jitter:
             t0 = time.time()
             r = measure(args.measure, jit, args.noise, not args.no_phi, n=args.episodes,
-                        settings=over)
+                        settings=over, constant=None if args.no_constant else -0.8)
             s, c = r["success"], r["constant"]
+            if c is None:
+                print(f"+-{jit:g}, noise {args.noise:g}{', ' + ' '.join(args.set) if args.set else ''}"
+                      f": policy {int(s.sum())}/{s.size} (genuine period 2: "
+                      f"{int(r['genuine'].sum())}) ({time.time() - t0:.0f} s)", flush=True)
+                continue
             print(f"+-{jit:g}, noise {args.noise:g}, phi {'un' if args.no_phi else ''}observed"
                   f"{', ' + ' '.join(args.set) if args.set else ''}: policy {int(s.sum())}/"
                   f"{s.size} (genuine period 2: {int(r['genuine'].sum())}), constant -0.8 "

@@ -24,6 +24,9 @@ plants do have a stable period-2 orbit under some constant light in ``[-1, -0.6]
    model's orbit;
 3. otherwise it **moves on** to the next constant of ``holds`` (cyclically) and steers again.
 
+With ``hold_first`` an episode begins in step 2 with the first constant (the chaos of many
+plants settles by itself under it; the table's steering from the start changes their path).
+
 Only the observation is read: the section state (filtered by the table's Kalman filter when the
 table has a sensor model) and the four newest apex heights. Nothing is simulated and no plant
 parameter is known. A row acts the same in a batch of any size (every test is per row).
@@ -31,8 +34,9 @@ parameter is known. A row acts the same in a batch of any size (every test is pe
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -41,13 +45,19 @@ from lce_jump_env.plant import OBS_CENTER, OBS_SCALE
 from .beattable import _OBS_APEX, TableLookahead
 from .policies import TablePolicy
 
-__all__ = ["HoldScanLookahead", "HoldScanTablePolicy", "DEFAULTS", "check_settings",
-           "settle_gap"]
+__all__ = [
+    "DEFAULTS",
+    "HoldScanLookahead",
+    "HoldScanTablePolicy",
+    "check_settings",
+    "settle_gap",
+]
 
 #: the settings chosen on the selection seeds 50000 .. 50063 (``python -m agents.scan_table
 #: --measure``): see ``configs/table_scan_period2_cycle.yaml``
 DEFAULTS: dict[str, Any] = {"release_q": 10.0, "settle_beats": 24, "settle_tol": 0.1,
-                            "near_tol": 0.3, "near_after": 15, "steer_beats": 30,
+                            "near_tol": 0.3, "near_after": 30, "steer_beats": 60,
+                            "hold_first": False,
                             "holds": [-0.8, -1.0, -0.9, -0.7, -0.6]}
 #: the apex slots the settling test reads (h_n, h_(n-1), h_(n-2), h_(n-3))
 _N_SLOTS = 4
@@ -94,7 +104,16 @@ def check_settings(block: Any, where: str) -> dict[str, Any]:
                                     10_000),
             "steer_beats": check_int(b["steer_beats"], f"{where}: hold_scan.steer_beats", 1,
                                      10_000),
+            "hold_first": _check_bool(b["hold_first"], f"{where}: hold_scan.hold_first"),
             "holds": [float(v) for v in holds]}
+
+
+def _check_bool(v: Any, where: str) -> bool:
+    from .folder import ModelFolderError
+
+    if not isinstance(v, bool):
+        raise ModelFolderError(f"{where} must be true or false, got {v!r}")
+    return v
 
 
 class HoldScanLookahead(TableLookahead):
@@ -107,7 +126,7 @@ class HoldScanLookahead(TableLookahead):
     def __init__(self, table: Any, fvi: Any, hold_q: float = 1.0,
                  sensor_noise: float | None = None, *, release_q: float = 10.0,
                  settle_beats: int = 24, settle_tol: float = 0.1, near_tol: float = 0.3,
-                 near_after: int = 15, steer_beats: int = 30,
+                 near_after: int = 30, steer_beats: int = 60, hold_first: bool = False,
                  holds: Sequence[float] = (-0.8,)):
         super().__init__(table, fvi, hold_q, sensor_noise)
         if fvi.K is None or np.asarray(fvi.K).ndim != 2:
@@ -122,14 +141,14 @@ class HoldScanLookahead(TableLookahead):
         self.release_q, self.settle_tol, self.near_tol = (float(release_q), float(settle_tol),
                                                           float(near_tol))
         self.settle_beats, self.steer_beats = int(settle_beats), int(steer_beats)
-        self.near_after = int(near_after)
+        self.near_after, self.hold_first = int(near_after), bool(hold_first)
         self.holds = h
         self.reset([])
 
     def reset(self, seeds: Sequence[int]) -> None:
         super().reset(seeds)
         n = len(seeds)
-        self.holding = np.zeros(n, bool)
+        self.holding = np.full(n, getattr(self, "hold_first", False))
         self.since = np.zeros(n, np.int64)
         self.which = np.zeros(n, np.int64)
 
