@@ -167,6 +167,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--noise", type=float, default=0.0)
     ap.add_argument("--no-phi", action="store_true", help="with --measure: phi unobserved")
     ap.add_argument("--episodes", type=int, default=64)
+    ap.add_argument("--seed", type=int, default=SELECTION_SEED,
+                    help="with --measure: the first seed (default the selection seeds 50000 ..; "
+                         "choose settings there, never on the benchmark's 20000 ..)")
     ap.add_argument("--no-constant", action="store_true",
                     help="with --measure: skip the constant's episodes")
     ap.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
@@ -178,7 +181,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for jit in args.jitter:
             t0 = time.time()
             r = measure(args.measure, jit, args.noise, not args.no_phi, n=args.episodes,
-                        settings=over, constant=None if args.no_constant else -0.8)
+                        seed=args.seed, settings=over, constant=None if args.no_constant else -0.8)
             s, c = r["success"], r["constant"]
             if c is None:
                 print(f"+-{jit:g}, noise {args.noise:g}{', ' + ' '.join(args.set) if args.set else ''}"
