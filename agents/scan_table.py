@@ -78,7 +78,7 @@ def export(config: dict[str, Any], dest: str | Path, command: str = "") -> Path:
     return dest
 
 
-def _episodes(policy: Any, ctrl: Any, seeds: Sequence[int], kw: dict[str, Any]
+def _episodes(ctrl: Any, seeds: Sequence[int], kw: dict[str, Any]
               ) -> tuple[np.ndarray, np.ndarray]:
     """``(success, genuine)`` of the batch controller ``ctrl`` on one episode per seed: success
     is ``is_success`` at the episode's end, genuine a success whose last 10 returns each differ
@@ -87,8 +87,6 @@ def _episodes(policy: Any, ctrl: Any, seeds: Sequence[int], kw: dict[str, Any]
     import gymnasium as gym
 
     from lce_jump_env.plant import plant_of
-
-    from .lib.episodes import _given_batch
 
     n = len(seeds)
     steps = int(gym.spec(ENV_ID).max_episode_steps)
@@ -99,8 +97,8 @@ def _episodes(policy: Any, ctrl: Any, seeds: Sequence[int], kw: dict[str, Any]
     plant = plant_of(venv)
     succ = np.zeros(n, bool)
     for k in range(steps):
-        a = np.clip(np.asarray(ctrl.act_batch(obs, _given_batch(info, policy, plant)),
-                               np.float64).reshape(n, -1), -1, 1)
+        # the controllers measured here read the observation only (no info)
+        a = np.clip(np.asarray(ctrl.act_batch(obs, None), np.float64).reshape(n, -1), -1, 1)
         obs, _, _, _, info = venv.step(a.astype(np.float32))
         if k == steps - 1:
             succ = np.asarray(info.get("is_success"), bool) & np.asarray(
@@ -146,11 +144,11 @@ def measure(folder: str | Path, jitter: float, noise: float = 0.0, observe_phi: 
     if not observe_phi:
         kw["observe_phi"] = False
     seeds = list(range(seed, seed + n))
-    s, g = _episodes(pol, pol.batch(n), seeds, kw)
+    s, g = _episodes(pol.batch(n), seeds, kw)
     if constant is None:
         return {"success": s, "genuine": g, "constant": None, "constant_genuine": None,
                 "only_policy": None, "only_constant": None}
-    c, cg = _episodes(pol, _Constant(constant), seeds, kw)
+    c, cg = _episodes(_Constant(constant), seeds, kw)
     return {"success": s, "genuine": g, "constant": c, "constant_genuine": cg,
             "only_policy": int((s & ~c).sum()), "only_constant": int((c & ~s).sum())}
 

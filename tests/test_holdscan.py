@@ -175,8 +175,8 @@ def test_it_lands_more_plus_minus_2_percent_plants_than_the_table_it_builds_on(p
 
     seeds = list(range(50000, 50032))
     kw = {"param_jitter": 0.02}
-    s, g = _episodes(policy, policy.batch(32), seeds, kw)
+    s, g = _episodes(policy.batch(32), seeds, kw)
     base = lce_jump_env.load_policy(BASE)
-    b, _ = _episodes(base, base.batch(32), seeds, kw)
+    b, _ = _episodes(base.batch(32), seeds, kw)
     assert int(s.sum()) >= int(b.sum()) + 4, (int(s.sum()), int(b.sum()))
     assert g.sum() >= 0.9 * s.sum()
