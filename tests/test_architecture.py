@@ -96,7 +96,7 @@ def test_no_shims_are_left():
 SCRIPTS = frozenset({"agents.adapt_table", "agents.benchmark", "agents.cards", "agents.compare", "agents.curriculum", "agents.distill",
                      "agents.evaluate", "agents.fqi", "agents.fvi", "agents.imitate",
                      "agents.orbit_search", "agents.planner_cost", "agents.policies",
-                     "agents.tabulate", "agents.train",
+                     "agents.scan_table", "agents.tabulate", "agents.train",
                      "agents.tune"})
 MAX_LINES = 800
 

@@ -16,10 +16,10 @@ from lce_jump_env.control.folder import ModelFolderError
 from lce_jump_env.control.holdscan import (
     DEFAULTS,
     HoldScanLookahead,
-    HoldScanTablePolicy,
     check_settings,
     settle_gap,
 )
+from lce_jump_env.control.policies import HoldScanTablePolicy
 from lce_jump_env.plant import OBS_CENTER, OBS_SCALE
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -35,7 +35,6 @@ parameter is known. A row acts the same in a batch of any size (every test is pe
 from __future__ import annotations
 
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -43,15 +42,8 @@ import numpy as np
 from lce_jump_env.plant import OBS_CENTER, OBS_SCALE
 
 from .beattable import _OBS_APEX, TableLookahead
-from .policies import TablePolicy
 
-__all__ = [
-    "DEFAULTS",
-    "HoldScanLookahead",
-    "HoldScanTablePolicy",
-    "check_settings",
-    "settle_gap",
-]
+__all__ = ["DEFAULTS", "HoldScanLookahead", "check_settings", "describe", "settle_gap"]
 
 #: the settings chosen on the selection seeds 50000 .. 50063 (``python -m agents.scan_table
 #: --measure``): see ``configs/table_scan_period2_cycle.yaml``
@@ -183,32 +175,13 @@ class HoldScanLookahead(TableLookahead):
         return a[:, None]
 
 
-class HoldScanTablePolicy(TablePolicy):
-    """A period-2 table policy that lets a plant off the model settle on its own period-2 orbit
-    (an :mod:`agents.scan_table` folder: a table folder whose ``model.json`` has a
-    ``hold_scan`` block). It acts from the observation alone, row by row; loading reads data
-    only, every setting checked."""
-
-    def __init__(self, folder: str | Path):
-        from .folder import ModelFolderError, read_model_json
-
-        d = Path(folder)
-        mj, model = read_model_json(d, "agents.scan_table")
-        self.settings = check_settings(model.get("hold_scan"), str(mj))
-        super().__init__(d)
-        if np.asarray(self._fvi.K).ndim != 2:
-            raise ModelFolderError(f"{mj}: hold_scan needs a period-2 table (its fvi model "
-                                   f"holds a period-1 orbit)")
-        self.name = "table_scan"
-        s = self.settings
-        self.description = (
-            f"{self.description}; released within q < {s['release_q']:g} of the model's orbit "
-            f"(or where the returns repeat every second beat within {s['near_tol']:g} after "
-            f"{s['near_after']} decisions, or after {s['steer_beats']} decisions) to a constant light held while the returns "
-            f"settle within {s['settle_tol']:g} (judged after {s['settle_beats']} decisions), "
-            f"else the next of {', '.join(f'{v:g}' for v in s['holds'])}")
-
-    def batch(self, n: int) -> HoldScanLookahead:
-        """A controller for ``n`` envs (its own memory; the table is shared)."""
-        return HoldScanLookahead(self.table, self._fvi, self.hold_q, self.sensor_noise,
-                                 **self.settings)
+def describe(settings: dict[str, Any]) -> str:
+    """What the hold-scan adds to the table's description (the policy's loader,
+    :class:`lce_jump_env.control.policies.HoldScanTablePolicy`, appends it)."""
+    s = settings
+    return (f"released within q < {s['release_q']:g} of the model's orbit (or where the returns "
+            f"repeat every second beat within {s['near_tol']:g} after {s['near_after']} "
+            f"decisions, or after {s['steer_beats']} decisions) to a constant light held while "
+            f"the returns settle within {s['settle_tol']:g} (judged after {s['settle_beats']} "
+            f"decisions), else the next of {', '.join(f'{v:g}' for v in s['holds'])}"
+            f"{'; the first held from the start' if s['hold_first'] else ''}")

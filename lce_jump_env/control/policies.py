@@ -42,7 +42,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-__all__ = ["Policy", "SB3Policy", "QPolicy", "TablePolicy", "AdaptiveTablePolicy", "PlannerPolicy", "ControllerPolicy",
+__all__ = ["Policy", "SB3Policy", "QPolicy", "TablePolicy", "AdaptiveTablePolicy", "HoldScanTablePolicy", "PlannerPolicy", "ControllerPolicy",
            "load_policy", "shipped_models", "check_env", "registered_env", "CONDITION_OPTIONS", "MODELS",
            "ObsNormalizer", "mlp_forward"]
 
@@ -630,6 +630,33 @@ class AdaptiveTablePolicy(TablePolicy):
                                       model_var=filter_model_var(s["filter_sd"]))
 
 
+class HoldScanTablePolicy(TablePolicy):
+    """A period-2 table policy that lets a plant off the model settle on its own period-2 orbit
+    (an :mod:`agents.scan_table` folder: a table folder whose ``model.json`` has a
+    ``hold_scan`` block; :mod:`lce_jump_env.control.holdscan`). It acts from the observation
+    alone, row by row; loading reads data only, every setting checked."""
+
+    def __init__(self, folder: str | Path):
+        from .folder import ModelFolderError, read_model_json
+        from .holdscan import check_settings, describe
+
+        d = Path(folder)
+        mj, model = read_model_json(d, "agents.scan_table")
+        self.settings = check_settings(model.get("hold_scan"), str(mj))
+        super().__init__(d)
+        if np.asarray(self._fvi.K).ndim != 2:
+            raise ModelFolderError(f"{mj}: hold_scan needs a period-2 table (its fvi model "
+                                   f"holds a period-1 orbit)")
+        self.name = "table_scan"
+        self.description = f"{self.description}; {describe(self.settings)}"
+
+    def batch(self, n: int) -> Any:
+        """A controller for ``n`` envs (its own memory; the table is shared)."""
+        from .holdscan import HoldScanLookahead
+
+        return HoldScanLookahead(self.table, self._fvi, self.hold_q, self.sensor_noise,
+                                 **self.settings)
+
 def shipped_models() -> list[str]:
     """The names of the controllers shipped with the package (``load_policy(name)``)."""
     return sorted(d.name for d in MODELS.iterdir() if d.is_dir()) if MODELS.is_dir() else []
@@ -732,8 +759,6 @@ def _load(d: Path, trust_pickle: bool) -> Policy:
             if "adaptive" in model:  # one that identifies the plant (agents.adapt_table)
                 return AdaptiveTablePolicy(d)
             if "hold_scan" in model:  # one that lets the plant settle (agents.scan_table)
-                from .holdscan import HoldScanTablePolicy
-
                 return HoldScanTablePolicy(d)
             return TablePolicy(d)
         if model.get("kind", "fvi") != "fvi":
