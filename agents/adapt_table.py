@@ -76,6 +76,11 @@ class AdaptConfig:
     #: the sensor noise (observation scales) the identification and the state filter after
     #: it assume; None: no filter, and an exact sensor for the identification
     sensor_noise: float | None = None
+    #: the nominal gate: where the nominal model's one-beat error (median over the first
+    #: id_beats, scaled) is below nominal_rms the policy acts as the nominal table policy
+    #: (0: never), its section filter assuming nominal_noise (None: no filter)
+    nominal_rms: float = 0.0
+    nominal_noise: float | None = None
     env_kwargs: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -94,8 +99,10 @@ class AdaptConfig:
         check_number("AdaptConfig.jitter", self.jitter, low=0, strict=True, high=0.2)
         check_number("AdaptConfig.hold_q", self.hold_q, low=0)
         check_number("AdaptConfig.refine", self.refine, low=0, high=1)
-        if self.sensor_noise is not None:
-            check_number("AdaptConfig.sensor_noise", self.sensor_noise, low=0, high=1)
+        for f in ("sensor_noise", "nominal_noise"):
+            if getattr(self, f) is not None:
+                check_number(f"AdaptConfig.{f}", getattr(self, f), low=0, high=1)
+        check_number("AdaptConfig.nominal_rms", self.nominal_rms, low=0, high=1e3)
         if self.depth not in (1, 2):
             raise ValueError(f"AdaptConfig.depth must be 1 or 2, got {self.depth!r}")
 
@@ -109,7 +116,16 @@ class AdaptConfig:
 
     def policy_settings(self) -> dict[str, Any]:
         return {"jitter": self.jitter, "id_beats": self.id_beats, "depth": self.depth,
-                "hold_q": self.hold_q, "refine": self.refine, "sensor_noise": self.sensor_noise}
+                "hold_q": self.hold_q, "refine": self.refine, "sensor_noise": self.sensor_noise,
+                "nominal_rms": self.nominal_rms, "nominal_noise": self.nominal_noise}
+
+    def table_settings(self) -> dict[str, Any]:
+        """The settings the build's tables depend on (the policy's own may change without
+        recomputing them: a rerun then only re-exports)."""
+        d = asdict(self)
+        for k in self.policy_settings():
+            d.pop(k)
+        return d
 
 
 def _template() -> tuple[Any, dict[str, np.ndarray], np.ndarray]:
@@ -183,8 +199,11 @@ def build(cfg: AdaptConfig, out: str | Path, command: str | None = None) -> dict
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     cpath, mpath = out / "config.json", out / "meta.json"
-    if cpath.is_file() and json.loads(cpath.read_text()) != json.loads(json.dumps(asdict(cfg))):
-        raise ValueError(f"{out} was built with other settings ({cpath}); use a new --out")
+    if cpath.is_file():
+        old = AdaptConfig.from_dict(json.loads(cpath.read_text()))
+        if json.loads(json.dumps(old.table_settings())) != \
+                json.loads(json.dumps(cfg.table_settings())):
+            raise ValueError(f"{out} was built with other settings ({cpath}); use a new --out")
     write_json(cpath, asdict(cfg))
     meta = json.loads(mpath.read_text()) if mpath.is_file() else {
         "algo": "adapt_table", "env_id": cfg.env_id, "steps": {}, "wall_seconds_total": 0.0,

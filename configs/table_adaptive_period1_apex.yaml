@@ -24,3 +24,5 @@ LCEBalloonJumpApex-v0:
   depth: 2
   hold_q: 1.0
   refine: 0.0
+  nominal_rms: 0.015
+  nominal_noise: 0.0001

@@ -180,9 +180,16 @@ def test_the_build_runs_end_to_end_on_a_tiny_budget(tmp_path):
     assert again["steps"] == meta["steps"]
     with pytest.raises(ValueError, match="built with other settings"):
         adapt_table.build(adapt_table.AdaptConfig(base=str(base), orbit_samples=4), out)
+    # the policy's own settings change without recomputing the tables
+    cfg2 = adapt_table.AdaptConfig(base=str(base), ident_jitters=(0.02,), ident_envs=(2,),
+                                   ident_beats=3, orbit_samples=3, id_beats=2,
+                                   nominal_rms=0.015, nominal_noise=1e-4)
+    again = adapt_table.build(cfg2, out, command="policy settings")
+    assert again["steps"] == meta["steps"]
     dest = adapt_table.export(out, tmp_path / "table_adaptive_p")
     pol = lce_jump_env.load_policy(dest)
     assert isinstance(pol, AdaptiveTablePolicy) and len(pol.table) == 3
+    assert pol.settings["nominal_rms"] == 0.015 and pol.settings["nominal_noise"] == 1e-4
     env = gym.make(pol.env_id, param_jitter=0.02)
     obs, info = env.reset(seed=3)
     pol.reset(seed=3, env=env)
@@ -201,3 +208,90 @@ def test_the_build_refuses_bad_settings():
         AdaptConfig(depth=3)
     with pytest.raises(ValueError, match="unknown AdaptConfig keys"):
         AdaptConfig.from_dict({"jiter": 0.02})
+
+
+def _beats(jitter, noise, seed, n, beats, policy):
+    """The section states the policy sees over ``beats`` beats of the chaos (a = 0) of ``n``
+    plants (seeds ``seed ..``), (beats + 1, n, 4)."""
+    venv = gym.make_vec(policy.env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                        param_jitter=jitter, obs_noise=noise)
+    ctrl = policy.batch(n)
+    try:
+        obs, _ = venv.reset(seed=seed)
+        xs = [ctrl.section_state(obs)]
+        for _ in range(beats):
+            obs, *_ = venv.step(np.zeros((n, 1), np.float32))
+            xs.append(ctrl.section_state(obs))
+    finally:
+        venv.close()
+    return np.stack(xs)
+
+
+def test_the_nominal_residual_tells_sensor_noise_from_a_plant_off_the_model(policy):
+    """Four nominal plants seen through sensor noise 1e-3 and four plants +-2 % off the model
+    (noise-free; selection seeds 50000..), 20 beats of chaos: the nominal model's median
+    one-beat error is below the shipped gate for every nominal plant and above it for every
+    plant off the model (selection seeds 50000..50063: 4e-3 - 1.2e-2 against 1.2e-2 - 0.54)."""
+    gate = policy.settings["nominal_rms"]
+    assert gate > 0
+    nom = _beats(0.0, 1e-3, 50000, 4, 20, policy)
+    off = _beats(0.02, 0.0, 50000, 4, 20, policy)
+    rn = [policy.ident.nominal_residual(nom[:-1, g], nom[1:, g]) for g in range(4)]
+    ro = [policy.ident.nominal_residual(off[:-1, g], off[1:, g]) for g in range(4)]
+    assert max(rn) < gate < min(ro), (rn, ro)
+    assert policy.ident.nominal_residual(np.full((3, 4), np.nan), np.zeros((3, 4))) == np.inf
+
+
+def test_past_the_gate_a_nominal_plant_gets_the_nominal_table_policys_actions(policy):
+    """Nominal plants seen through sensor noise 1e-3 (the gate passes them): from the decision
+    of the identification on, the adaptive policy's actions are those of the nominal table
+    policy (TableLookahead with its filter, started at that decision) fed the same
+    observations; before it, the nominal light."""
+    from lce_jump_env.control.beattable import TableLookahead
+
+    n, steps, k0 = 3, 40, policy.settings["id_beats"]
+    venv = gym.make_vec(policy.env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                        obs_noise=1e-3)
+    ctrl = policy.batch(n)
+    try:
+        obs, _ = venv.reset(seed=50003)
+        ctrl.reset(list(range(n)))
+        O, U = [], []
+        for _ in range(steps):
+            a = ctrl.act_batch(obs)
+            O.append(obs.copy())
+            U.append(a[:, 0].copy())
+            obs, *_ = venv.step(a.astype(np.float32))
+    finally:
+        venv.close()
+    assert ctrl.nominal.all() and not ctrl.theta.any()
+    U = np.stack(U)
+    assert not U[:k0].any()
+    base = TableLookahead(policy.table, policy._fvi, policy.settings["hold_q"],
+                          policy.settings["nominal_noise"])
+    base.reset(list(range(n)))
+    ref = np.stack([base.act_batch(O[k])[:, 0] for k in range(k0, steps)])
+    np.testing.assert_array_equal(U[k0:], ref.astype(np.float32).astype(np.float64))
+    assert np.abs(U[k0:]).max() > 0
+
+
+def test_the_gate_refuses_bad_settings(tmp_path):
+    import json
+    import shutil
+
+    from lce_jump_env.control.folder import ModelFolderError
+
+    d = tmp_path / "m"
+    shutil.copytree(FOLDER, d)
+    m = json.loads((d / "model.json").read_text())
+    m["adaptive"]["nominal_rms"] = -1.0
+    (d / "model.json").write_text(json.dumps(m))
+    with pytest.raises(ModelFolderError, match="adaptive.nominal_rms must be a finite number"):
+        lce_jump_env.load_policy(d)
+    # a folder of before the gate: it loads with the gate off
+    for k in ("nominal_rms", "nominal_noise"):
+        m["adaptive"].pop(k)
+    (d / "model.json").write_text(json.dumps(m))
+    pol = lce_jump_env.load_policy(d)
+    assert pol.settings["nominal_rms"] == 0.0 and pol.settings["nominal_noise"] is None
+    assert pol.batch(2).nominal_rms == 0.0

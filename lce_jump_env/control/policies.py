@@ -627,7 +627,9 @@ class AdaptiveTablePolicy(TablePolicy):
                                       self.orbits, s["jitter"], id_beats=s["id_beats"],
                                       hold_q=s["hold_q"], refine=s["refine"], depth=s["depth"],
                                       sensor_noise=s["sensor_noise"],
-                                      model_var=filter_model_var(s["filter_sd"]))
+                                      model_var=filter_model_var(s["filter_sd"]),
+                                      nominal_rms=s["nominal_rms"],
+                                      nominal_noise=s["nominal_noise"])
 
 
 def shipped_models() -> list[str]:

@@ -24,7 +24,12 @@ The pieces (all tables computed offline by :mod:`agents.adapt_table` with
   ``J_theta theta`` (the table's stored ``J_theta``), reward and value centred on the identified
   orbit, and the section LQR about the identified orbit where the estimated ``q < hold_q``,
   its reference walked toward the plant's orbit of zero steady action (``refine``, as
-  :class:`.adaptive.AdaptiveHold`).
+  :class:`.adaptive.AdaptiveHold`). Where the nominal model already explains the beats
+  (:meth:`IdentTable.nominal_residual` below ``nominal_rms``: a plant on the model, its beats
+  seen through sensor noise) the row acts as the nominal table policy does from then on
+  (:class:`~.beattable.TableLookahead`: its filter of the section state, one-beat lookahead,
+  the section LQR of the nominal orbit): an identification that fits the noise costs more
+  than it gains there.
 
 It reads the observation only (the section state from the observation: the newest apex height,
 ``r``, ``rdot``, ``phi``), row by row: a row acts the same in a batch of any size.
@@ -143,6 +148,21 @@ class IdentTable:
         _, j = self.tree.query(x / SECTION_WEIGHTS)
         return self.F[j] + (self.Jx[j] * (x - self.X[j])[:, None, :]).sum(-1)
 
+    def nominal_residual(self, x: np.ndarray, y: np.ndarray, blind: bool = False) -> float:
+        """The median over the beats ``x_k -> y_k`` (N, 4) under ``a = 0`` of the scaled
+        one-beat error of the nominal model (the nearest rows' ``F + J_x dx``): about the
+        sensor noise carried through a beat on a plant of the model (6e-3 at ``obs_noise``
+        1e-3), 4e-2 and more on plants 2 % off it. ``blind``: ``phi`` was not observed, its
+        error does not count. ``inf`` without a finite beat."""
+        x, y = np.asarray(x, np.float64).reshape(-1, 4), np.asarray(y, np.float64).reshape(-1, 4)
+        good = np.isfinite(x).all(1) & np.isfinite(y).all(1)
+        if not good.any():
+            return float("inf")
+        r = (y[good] - self.predict(x[good])) / SECTION_WEIGHTS
+        if blind:
+            r = r[:, :3]
+        return float(np.median(np.linalg.norm(r, axis=1)))
+
     def identify(self, x: np.ndarray, y: np.ndarray, jitter: float, noise: float = 0.0,
                  outlier: float = 5.0, passes: int = 3, blind: bool = False) -> np.ndarray:
         """``theta`` (11,) of one plant from its beats ``x_k -> y_k`` (N, 4) under ``a = 0``:
@@ -242,8 +262,13 @@ class AdaptiveTableLookahead(TableLookahead):
                  orbits: OrbitTable, jitter: float, id_beats: int = 30, hold_q: float = 1.0,
                  refine: float = 0.0, sensor_noise: float | None = None, q: float = 1.0,
                  r: float = 1e-4, depth: int = 1,
-                 model_var: Sequence[float] | None = None):
+                 model_var: Sequence[float] | None = None, nominal_rms: float = 0.0,
+                 nominal_noise: float | None = None):
         super().__init__(table, fvi, hold_q, None)
+        #: the nominal model's one-beat error below which a row acts as the nominal table
+        #: policy (0: never), and the sensor noise that policy's filter assumes (None: none)
+        self.nominal_rms = float(nominal_rms)
+        self.nominal_noise = nominal_noise
         if depth not in (1, 2):
             raise ValueError(f"AdaptiveTableLookahead: depth must be 1 or 2, got {depth!r}")
         self.depth = int(depth)
@@ -283,18 +308,35 @@ class AdaptiveTableLookahead(TableLookahead):
         self.phi_hat = np.full(n, self.phi0)
         self.blind = np.zeros(n, bool)
         self.filter = None
+        #: the rows the nominal model explains (see nominal_rms), and their filter
+        self.nominal = np.zeros(n, bool)
+        self.nominal_filter = None
 
     def _identify(self) -> None:
         H = np.stack(self.hist)  # (k + 1, n, 4)
         for g in range(self.n):
-            self.theta[g] = self.ident.identify(H[:-1, g], H[1:, g], self.jitter, self.noise,
-                                                blind=bool(self.blind[g]))
+            if self.nominal_rms > 0:
+                self.nominal[g] = self.ident.nominal_residual(
+                    H[:-1, g], H[1:, g], bool(self.blind[g])) < self.nominal_rms
+            if not self.nominal[g]:
+                self.theta[g] = self.ident.identify(H[:-1, g], H[1:, g], self.jitter,
+                                                    self.noise, blind=bool(self.blind[g]))
         x, A, B = self.orbits.orbit(self.theta)
         self.xs, self.x_ref = x.copy(), x.copy()
         for g in range(self.n):
             K, _ = dlqr(A[g], B[g][:, None], self.q_lqr * np.eye(4), np.array([[self.r_lqr]]))
             self.K[g] = K.ravel()
         self.v = np.linalg.solve(np.eye(4)[None] - A, B[:, :, None])[:, :, 0]
+        nom = self.nominal
+        self.xs[nom], self.x_ref[nom], self.K[nom] = self.fvi.rew.xs, self.fvi.rew.xs, self.fvi.K
+        if nom.any() and self.nominal_noise is not None:
+            from .beattable import SectionFilter
+
+            phi = self.table.X[:, 3]
+            self.nominal_filter = SectionFilter(self.table, self.fvi.cands, self.nominal_noise,
+                                                (float(phi.mean()), float(phi.std())),
+                                                self.cols)
+            self.nominal_filter.reset(self.n)
 
     def _q(self, X: np.ndarray, xs: np.ndarray) -> np.ndarray:
         rew = self.fvi.rew
@@ -354,6 +396,7 @@ class AdaptiveTableLookahead(TableLookahead):
         # a phi that reads exactly its scaled centre is not observed: the last prediction
         blind = np.asarray(obs)[:, 4] == 0.0
         self.blind |= blind
+        sensed = x.copy()
         x[blind, 3] = self.phi_hat[blind]
         self.hist.append(x.copy())
         if self.k < self.id_beats:
@@ -373,9 +416,11 @@ class AdaptiveTableLookahead(TableLookahead):
             near = (self._q(x, self.x_ref) < self.hold_q) if self.hold_q > 0 \
                 else np.zeros(self.n, bool)
             a = np.clip(-((x - self.x_ref) * self.K).sum(-1), -1.0, 1.0)
-            far = np.flatnonzero(~near)  # the lookahead only where the LQR does not act
+            far = np.flatnonzero(~near & ~self.nominal)  # the lookahead where no LQR acts
             if far.size:
                 a[far] = self.fvi.cands[self.choice(x[far], far)]
+            if self.nominal.any():
+                a[self.nominal] = self._act_nominal(sensed, blind)
         self.k += 1
         a = a.astype(np.float32).astype(np.float64)
         self.a_prev = a
@@ -384,6 +429,29 @@ class AdaptiveTableLookahead(TableLookahead):
         elif self.blind.any():
             self._predict_phi(x, a)
         return a[:, None]
+
+    def _act_nominal(self, sensed: np.ndarray, blind: np.ndarray) -> np.ndarray:
+        """The nominal table policy's actions (:meth:`~.beattable.TableLookahead.act_batch`,
+        the same arithmetic) of the nominal rows, on their sensed states (their filter's
+        estimates with ``nominal_noise``; the filter keeps every row, each on its own)."""
+        from .beattable import best_candidate
+
+        fv, nom = self.fvi, self.nominal
+        if self.nominal_filter is not None:
+            x = self.nominal_filter.update(sensed, ~blind)[nom]
+        else:
+            x = sensed[nom].copy()
+            x[blind[nom], 3] = self.phi_hat[nom][blind[nom]]
+        Xn, ok, _ = self.table.predict(x)
+        a = fv.cands[best_candidate(fv, Xn, ok)].astype(np.float64)
+        if self.hold_q > 0:
+            near = fv.rew.q(x) < self.hold_q
+            a = np.where(near, np.clip(-((x - fv.rew.xs) * fv.K).sum(-1), -1.0, 1.0), a)
+        if self.nominal_filter is not None:
+            full = np.zeros(self.n)
+            full[nom] = a
+            self.nominal_filter.record(full)
+        return a
 
     def _start_filter(self, x: np.ndarray, blind: np.ndarray) -> None:
         """The filter on the beat table corrected by the identified ``theta``, from the
@@ -468,7 +536,12 @@ def load_adaptive(d: Any, mj: Any, model: dict[str, Any]
         "hold_q": check_float(ad.get("hold_q"), f"{mj}: adaptive.hold_q", 0.0, 1e6),
         "refine": check_float(ad.get("refine"), f"{mj}: adaptive.refine", 0.0, 1.0),
         "sensor_noise": None if ad.get("sensor_noise") is None else check_float(
-            ad.get("sensor_noise"), f"{mj}: adaptive.sensor_noise", 0.0, 1.0)}
+            ad.get("sensor_noise"), f"{mj}: adaptive.sensor_noise", 0.0, 1.0),
+        # a folder without them (built before the nominal gate): the gate off
+        "nominal_rms": check_float(ad.get("nominal_rms", 0.0), f"{mj}: adaptive.nominal_rms",
+                                   0.0, 1e3),
+        "nominal_noise": None if ad.get("nominal_noise") is None else check_float(
+            ad.get("nominal_noise"), f"{mj}: adaptive.nominal_noise", 0.0, 1.0)}
     fsd = ad.get("filter_sd", list(FILTER_SD))
     if not isinstance(fsd, list) or len(fsd) != 2:
         raise ModelFolderError(f"{mj}: adaptive.filter_sd must be 2 numbers (the model's error "
