@@ -277,9 +277,12 @@ def measure_identification(folder: str | Path, jitter: float, beats: int = 20,
                            noise: float = 0.0, seed: int = 50_000, n: int = 16
                            ) -> dict[str, np.ndarray]:
     """The scaled distance of the identified orbit (the policy's tables, from the first
-    ``beats`` beats of the chaos under ``a = 0`` as the policy sees them) and of the nominal
-    orbit from each plant's own (Newton on its true parameters, read for the measurement
-    only), on ``n`` plants of ``param_jitter=jitter`` (seeds ``seed ..``)."""
+    ``beats`` beats of the chaos under ``a = 0`` as the policy sees them), of the orbit
+    table's orbit at the plant's true offsets (``true_theta``: what the orbit table alone
+    misses) and of the nominal orbit from each plant's own (Newton on its true parameters, read
+    for the measurement only), and the nominal model's one-beat error the gate reads
+    (``residual``, :meth:`~lce_jump_env.control.tableadapt.IdentTable.nominal_residual`), on
+    ``n`` plants of ``param_jitter=jitter`` (seeds ``seed ..``)."""
     import gymnasium as gym
 
     from lce_jump_env.control.identify import fixed_point, scaled_distance
@@ -306,9 +309,18 @@ def measure_identification(folder: str | Path, jitter: float, beats: int = 20,
     fp = fixed_point(config, tpl, true, x0)
     nom = fixed_point(config, tpl, config.plant.params.as_array(), x0)
     x_id, _, _ = pol.orbits.orbit(th)
+    x_true, _, _ = pol.orbits.orbit(true / config.plant.params.as_array() - 1.0)
     found = fp.residual < 1e-9
+    res = np.array([pol.ident.nominal_residual(H[:-1, g], H[1:, g]) for g in range(n)])
     return {"identified": np.where(found, scaled_distance(x_id, fp.x, config), np.nan),
-            "nominal": np.where(found, scaled_distance(nom.x, fp.x, config), np.nan)}
+            "true_theta": np.where(found, scaled_distance(x_true, fp.x, config), np.nan),
+            "nominal": np.where(found, scaled_distance(nom.x, fp.x, config), np.nan),
+            "residual": res}
+
+
+def load_policy_settings(folder: str | Path) -> dict[str, Any]:
+    """The ``adaptive`` block of a model folder's ``model.json`` (for the printout)."""
+    return dict(json.loads((Path(folder) / "model.json").read_text()).get("adaptive") or {})
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -334,11 +346,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.identification:
                 d = measure_identification(args.measure, jit, args.beats, args.noise,
                                            n=args.episodes)
-                di, dn = d["identified"], d["nominal"]
+                di, dn, dt, r = d["identified"], d["nominal"], d["true_theta"], d["residual"]
+                gate = load_policy_settings(args.measure).get("nominal_rms", 0.0)
                 print(f"+-{jit:g}, noise {args.noise:g}, {args.beats} beats: identified orbit "
                       f"off median {np.nanmedian(di):.1e}, max {np.nanmax(di):.1e}, within "
-                      f"1e-2 {int((di < 1e-2).sum())}/{int(np.isfinite(di).sum())}; nominal "
-                      f"orbit off median {np.nanmedian(dn):.3f}", flush=True)
+                      f"1e-2 {int((di < 1e-2).sum())}/{int(np.isfinite(di).sum())}; the orbit "
+                      f"table at the true offsets off median {np.nanmedian(dt):.1e}, max "
+                      f"{np.nanmax(dt):.1e}, within 3e-3 {int((dt < 3e-3).sum())}; nominal "
+                      f"orbit off median {np.nanmedian(dn):.3f}; the gate's residual min "
+                      f"{r.min():.1e}, median {np.median(r):.1e}, max {r.max():.1e}, below "
+                      f"{gate:g}: {int((r < gate).sum())}/{r.size}", flush=True)
             else:
                 over = {k: json.loads(v) for k, v in (kv.split("=", 1) for kv in args.set)}
                 s = measure_success(args.measure, jit, args.noise, not args.no_phi,
