@@ -577,4 +577,9 @@ def describe(settings: dict[str, Any], ident: IdentTable, orbits: OrbitTable,
             f"{'two-beat ' if s['depth'] == 2 else ''}lookahead ({table.n_candidates} actions) "
             f"through a table of the beat ({len(table)} states) corrected by J_theta theta, "
             f"aimed at the identified orbit; the section LQR of that orbit where the sensed "
-            f"q < {s['hold_q']:g}")
+            f"q < {s['hold_q']:g}" + (
+                f"; where the nominal model already explains those apexes (median one-beat "
+                f"error below {s['nominal_rms']:g}, scaled), the nominal table policy"
+                + ("" if s.get("nominal_noise") is None else
+                   f" with its filter of sensor noise {s['nominal_noise']:g}")
+                if s.get("nominal_rms", 0.0) > 0 else ""))
