@@ -295,3 +295,25 @@ def test_the_gate_refuses_bad_settings(tmp_path):
     pol = lce_jump_env.load_policy(d)
     assert pol.settings["nominal_rms"] == 0.0 and pol.settings["nominal_noise"] is None
     assert pol.batch(2).nominal_rms == 0.0
+
+
+def test_with_phi_unobserved_the_gate_passes_nominal_plants_and_not_plants_off_it(policy):
+    """phi unobserved (the tables' prediction stands in for it, its residual does not count):
+    four nominal plants are handed to the nominal table policy at the identification, four
+    +-2 % plants (selection seeds 50000..) are identified."""
+    k0 = policy.settings["id_beats"]
+    for jitter, want in ((0.0, True), (0.02, False)):
+        venv = gym.make_vec(policy.env_id, num_envs=4, vectorization_mode="vector_entry_point",
+                            observe_phi=False, param_jitter=jitter)
+        ctrl = policy.batch(4)
+        try:
+            obs, _ = venv.reset(seed=50000)
+            ctrl.reset(list(range(4)))
+            for _ in range(k0 + 1):
+                a = ctrl.act_batch(obs)
+                obs, *_ = venv.step(a.astype(np.float32))
+        finally:
+            venv.close()
+        assert ctrl.blind.all()
+        assert (ctrl.nominal == want).all(), (jitter, ctrl.nominal)
+        assert (np.abs(ctrl.theta).max(1) > 0).all() != want
