@@ -76,6 +76,11 @@ class AdaptConfig:
     #: the sensor noise (observation scales) the identification and the state filter after
     #: it assume; None: no filter, and an exact sensor for the identification
     sensor_noise: float | None = None
+    #: the nominal gate: where the nominal model's one-beat error (median over the first
+    #: id_beats, scaled) is below nominal_rms the policy acts as the nominal table policy
+    #: (0: never), its section filter assuming nominal_noise (None: no filter)
+    nominal_rms: float = 0.0
+    nominal_noise: float | None = None
     env_kwargs: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -94,8 +99,10 @@ class AdaptConfig:
         check_number("AdaptConfig.jitter", self.jitter, low=0, strict=True, high=0.2)
         check_number("AdaptConfig.hold_q", self.hold_q, low=0)
         check_number("AdaptConfig.refine", self.refine, low=0, high=1)
-        if self.sensor_noise is not None:
-            check_number("AdaptConfig.sensor_noise", self.sensor_noise, low=0, high=1)
+        for f in ("sensor_noise", "nominal_noise"):
+            if getattr(self, f) is not None:
+                check_number(f"AdaptConfig.{f}", getattr(self, f), low=0, high=1)
+        check_number("AdaptConfig.nominal_rms", self.nominal_rms, low=0, high=1e3)
         if self.depth not in (1, 2):
             raise ValueError(f"AdaptConfig.depth must be 1 or 2, got {self.depth!r}")
 
@@ -109,7 +116,16 @@ class AdaptConfig:
 
     def policy_settings(self) -> dict[str, Any]:
         return {"jitter": self.jitter, "id_beats": self.id_beats, "depth": self.depth,
-                "hold_q": self.hold_q, "refine": self.refine, "sensor_noise": self.sensor_noise}
+                "hold_q": self.hold_q, "refine": self.refine, "sensor_noise": self.sensor_noise,
+                "nominal_rms": self.nominal_rms, "nominal_noise": self.nominal_noise}
+
+    def table_settings(self) -> dict[str, Any]:
+        """The settings the build's tables depend on (the policy's own may change without
+        recomputing them: a rerun then only re-exports)."""
+        d = asdict(self)
+        for k in self.policy_settings():
+            d.pop(k)
+        return d
 
 
 def _template() -> tuple[Any, dict[str, np.ndarray], np.ndarray]:
@@ -183,8 +199,11 @@ def build(cfg: AdaptConfig, out: str | Path, command: str | None = None) -> dict
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     cpath, mpath = out / "config.json", out / "meta.json"
-    if cpath.is_file() and json.loads(cpath.read_text()) != json.loads(json.dumps(asdict(cfg))):
-        raise ValueError(f"{out} was built with other settings ({cpath}); use a new --out")
+    if cpath.is_file():
+        old = AdaptConfig.from_dict(json.loads(cpath.read_text()))
+        if json.loads(json.dumps(old.table_settings())) != \
+                json.loads(json.dumps(cfg.table_settings())):
+            raise ValueError(f"{out} was built with other settings ({cpath}); use a new --out")
     write_json(cpath, asdict(cfg))
     meta = json.loads(mpath.read_text()) if mpath.is_file() else {
         "algo": "adapt_table", "env_id": cfg.env_id, "steps": {}, "wall_seconds_total": 0.0,
@@ -258,9 +277,12 @@ def measure_identification(folder: str | Path, jitter: float, beats: int = 20,
                            noise: float = 0.0, seed: int = 50_000, n: int = 16
                            ) -> dict[str, np.ndarray]:
     """The scaled distance of the identified orbit (the policy's tables, from the first
-    ``beats`` beats of the chaos under ``a = 0`` as the policy sees them) and of the nominal
-    orbit from each plant's own (Newton on its true parameters, read for the measurement
-    only), on ``n`` plants of ``param_jitter=jitter`` (seeds ``seed ..``)."""
+    ``beats`` beats of the chaos under ``a = 0`` as the policy sees them), of the orbit
+    table's orbit at the plant's true offsets (``true_theta``: what the orbit table alone
+    misses) and of the nominal orbit from each plant's own (Newton on its true parameters, read
+    for the measurement only), and the nominal model's one-beat error the gate reads
+    (``residual``, :meth:`~lce_jump_env.control.tableadapt.IdentTable.nominal_residual`), on
+    ``n`` plants of ``param_jitter=jitter`` (seeds ``seed ..``)."""
     import gymnasium as gym
 
     from lce_jump_env.control.identify import fixed_point, scaled_distance
@@ -287,9 +309,18 @@ def measure_identification(folder: str | Path, jitter: float, beats: int = 20,
     fp = fixed_point(config, tpl, true, x0)
     nom = fixed_point(config, tpl, config.plant.params.as_array(), x0)
     x_id, _, _ = pol.orbits.orbit(th)
+    x_true, _, _ = pol.orbits.orbit(true / config.plant.params.as_array() - 1.0)
     found = fp.residual < 1e-9
+    res = np.array([pol.ident.nominal_residual(H[:-1, g], H[1:, g]) for g in range(n)])
     return {"identified": np.where(found, scaled_distance(x_id, fp.x, config), np.nan),
-            "nominal": np.where(found, scaled_distance(nom.x, fp.x, config), np.nan)}
+            "true_theta": np.where(found, scaled_distance(x_true, fp.x, config), np.nan),
+            "nominal": np.where(found, scaled_distance(nom.x, fp.x, config), np.nan),
+            "residual": res}
+
+
+def load_policy_settings(folder: str | Path) -> dict[str, Any]:
+    """The ``adaptive`` block of a model folder's ``model.json`` (for the printout)."""
+    return dict(json.loads((Path(folder) / "model.json").read_text()).get("adaptive") or {})
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -315,11 +346,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.identification:
                 d = measure_identification(args.measure, jit, args.beats, args.noise,
                                            n=args.episodes)
-                di, dn = d["identified"], d["nominal"]
+                di, dn, dt, r = d["identified"], d["nominal"], d["true_theta"], d["residual"]
+                gate = load_policy_settings(args.measure).get("nominal_rms", 0.0)
                 print(f"+-{jit:g}, noise {args.noise:g}, {args.beats} beats: identified orbit "
                       f"off median {np.nanmedian(di):.1e}, max {np.nanmax(di):.1e}, within "
-                      f"1e-2 {int((di < 1e-2).sum())}/{int(np.isfinite(di).sum())}; nominal "
-                      f"orbit off median {np.nanmedian(dn):.3f}", flush=True)
+                      f"1e-2 {int((di < 1e-2).sum())}/{int(np.isfinite(di).sum())}; the orbit "
+                      f"table at the true offsets off median {np.nanmedian(dt):.1e}, max "
+                      f"{np.nanmax(dt):.1e}, within 3e-3 {int((dt < 3e-3).sum())}; nominal "
+                      f"orbit off median {np.nanmedian(dn):.3f}; the gate's residual min "
+                      f"{r.min():.1e}, median {np.median(r):.1e}, max {r.max():.1e}, below "
+                      f"{gate:g}: {int((r < gate).sum())}/{r.size}", flush=True)
             else:
                 over = {k: json.loads(v) for k, v in (kv.split("=", 1) for kv in args.set)}
                 s = measure_success(args.measure, jit, args.noise, not args.no_phi,
