@@ -21,6 +21,8 @@ randomness, no exceptions. Parameters arrive as ``p``, a float64 array in the or
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import inspect
 import math
 import os
 import sys
@@ -28,9 +30,12 @@ from collections import namedtuple
 
 import numba as nb
 import numpy as np
+from llvmlite import binding as _llvm
+from llvmlite import ir as _ir
 from numba import prange, types
-from numba.core import event, sigutils
+from numba.core import cgutils, errors, event, sigutils
 from numba.core.registry import CPUDispatcher
+from numba.extending import intrinsic
 
 # Threading layer of the parallel kernels. numba's default pick here (OpenMP, GNU libgomp) makes
 # a prange batch on a 2-core machine slower than one core (its spin-waiting workers compete with
@@ -116,6 +121,12 @@ class _Kernel(CPUDispatcher):
                                          {k: types.unliteral(v) for k, v in kws.items()})
 
     def compile(self, sig):
+        # the units first, each compiled (or loaded) on its own: not nested in this compile
+        for unit in self._units():
+            unit.load()
+        return self._compile(sig)
+
+    def _compile(self, sig):
         global _compiling
         if _compiling or not self._can_compile:
             return super().compile(sig)
@@ -128,6 +139,112 @@ class _Kernel(CPUDispatcher):
                 return super().compile(sig)
         finally:
             _compiling -= 1
+
+    def _units(self) -> tuple[_Unit, ...]:
+        """The separately compiled kernels (:class:`_Unit`) that this kernel's code calls, itself
+        or through the kernels it calls (found from the names its Python function reads)."""
+        units = self.__dict__.get("_lce_units")
+        if units is None:
+            self._lce_units = ()  # a cycle ends here
+            found: dict[int, _Unit] = {}
+            glb = self.py_func.__globals__
+            for name in self.py_func.__code__.co_names:
+                obj = glb.get(name)
+                unit = _UNITS.get(id(obj))
+                if unit is not None:
+                    found[id(unit)] = unit
+                elif isinstance(obj, _Kernel) and obj is not self:
+                    for u in obj._units():
+                        found[id(u)] = u
+            units = self._lce_units = tuple(found.values())
+        return units
+
+
+#: the separately compiled kernels, by the id of the intrinsic that calls each
+_UNITS: dict[int, _Unit] = {}
+
+
+class _Unit:
+    """A kernel compiled once, on its own, and called from other kernels through its address.
+
+    numba compiles a kernel that another kernel calls into the caller's code as well: the
+    caller's LLVM module links in the callee's, optimises the whole again and generates its
+    machine code again, and so on up every level of calls. The event integrator (the DOP853
+    steps, the boundary layers, the event search) sits four levels below the env's step kernel,
+    so it was optimised and compiled five times on a cold cache. A unit is compiled for the one
+    signature ``argtypes`` (arrays of layout ``A`` take any layout) and its callers call it
+    through a pointer held in a C global (``ctypes``, registered with LLVM by name at import):
+    their code holds the call, not the unit's code. :meth:`load` compiles the unit (or loads it
+    from numba's cache) and sets the pointer; a kernel loads the units its code reaches each
+    time numba compiles or loads it (``_Kernel.compile``), before it can run.
+
+    The arithmetic is the same instructions (no fast-math either way), so the results are the
+    same bits; only the inlining across the call is gone.
+    """
+
+    def __init__(self, kernel: _Kernel, argtypes: tuple):
+        self.kernel = kernel
+        self.argtypes = tuple(argtypes)
+        self.name = kernel.py_func.__name__ if not nb.config.DISABLE_JIT else kernel.__name__
+        self.symbol = f"lce_jump_env.physics.{self.name}.address"
+        self._slot = ctypes.c_void_p(0)
+        self.restype = None
+        if nb.config.DISABLE_JIT:
+            self.call = kernel
+            return
+        _llvm.add_symbol(self.symbol, ctypes.addressof(self._slot))
+        self.call = self._intrinsic()
+        _UNITS[id(self.call)] = self
+
+    def load(self) -> None:
+        """Compile (or load from the cache) the kernel and set the pointer its callers read."""
+        if self._slot.value:
+            return
+        self.kernel.compile(self.argtypes)
+        cres = self.kernel.overloads[self.argtypes]
+        self.restype = cres.signature.return_type
+        self._slot.value = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+
+    def _intrinsic(self):
+        unit = self
+
+        def typer(typingctx, *args):
+            args = tuple(types.unliteral(a) for a in args)
+            if len(args) != len(unit.argtypes):
+                raise errors.TypingError(f"{unit.name} takes {len(unit.argtypes)} arguments, "
+                                         f"got {len(args)}")
+            for i, (a, t) in enumerate(zip(args, unit.argtypes)):
+                if a != t and typingctx.can_convert(a, t) is None:
+                    raise errors.TypingError(f"{unit.name}: argument {i} is {a}, not {t}")
+            unit.load()
+            sig = unit.restype(*args)
+
+            def codegen(context, builder, signature, llargs):
+                fnty = context.call_conv.get_function_type(unit.restype, unit.argtypes)
+                mod = builder.module
+                gv = mod.globals.get(unit.symbol)
+                if gv is None:
+                    gv = _ir.GlobalVariable(mod, _ir.IntType(8).as_pointer(), name=unit.symbol)
+                    gv.linkage = "external"
+                fn = builder.bitcast(builder.load(gv), fnty.as_pointer())
+                cargs = [context.cast(builder, v, a, t)
+                         for v, a, t in zip(llargs, signature.args, unit.argtypes)]
+                status, res = context.call_conv.call_function(builder, fn, unit.restype,
+                                                              unit.argtypes, cargs)
+                with cgutils.if_unlikely(builder, status.is_error):
+                    context.call_conv.return_status_propagate(builder, status)
+                return res
+
+            return sig, codegen
+
+        # numba reads the intrinsic's arguments from the typer's signature (a ``*args`` one
+        # would be lowered as a star-argument call): name them
+        param = inspect.Parameter
+        typer.__signature__ = inspect.Signature(
+            [param("typingctx", param.POSITIONAL_ONLY)]
+            + [param(f"a{i}", param.POSITIONAL_OR_KEYWORD) for i in range(len(self.argtypes))])
+        typer.__name__ = f"_call_{self.name}"
+        return intrinsic(typer)
 
 
 def _decorator(**options):
@@ -1401,22 +1518,8 @@ def _x_apex(z, F, h, x_end, g, beta, contact):
     return -1.0
 
 
-# The arguments of the event integrator's kernels, bundled in named tuples (numba passes one as
-# a single argument; its fields are read without cost). The innermost kernels (the right-hand
-# side, the DOP853 steps and dense outputs, the root finders, the records of a step) keep
-# positional arguments: they run on every step.
-#: How a run steps and when it stops: the error tolerances ``rtol``, ``atol``, the largest step
-#: ``h_max``, the budget of attempted steps ``max_steps`` and the stop rule ``stop_kind``
-#: (``R_MAX``, ``APEX`` or -1), as :func:`event_integrate` takes them.
-StepControl = namedtuple("StepControl", ("rtol", "atol", "h_max", "max_steps", "stop_kind"))
-#: The output grid ``out_t0 + k dt_out`` (``dt_out <= 0``: no output) and its buffer ``out``.
-OutputGrid = namedtuple("OutputGrid", ("out", "out_t0", "dt_out"))
-#: The event records: the buffer ``ev``, the time ``record_from`` before which nothing is
-#: stored, and the kinds stored (``record_mask``: bit ``k`` for kind ``k``).
-Records = namedtuple("Records", ("ev", "record_from", "record_mask"))
-#: A light piece: the parameters ``p``, the anchor ``(t_a, phi_a)`` of phi's closed form on it
-#: and the light flag ``lit``.
-LightPiece = namedtuple("LightPiece", ("p", "t_a", "phi_a", "lit"))
+# The event integrator's two large kernels, _event_core and _sigma_phase, take flat arguments:
+# each is a unit (_Unit), compiled once for one signature and called through its address.
 
 
 @jit
@@ -1463,8 +1566,8 @@ _SIG_FAIL = -1.0
 
 
 @jit
-def _sigma_phase(z, t, sig0, sig1, t_limit, piece, rtol, atol, grid, n_out, out_k, rec, n_ev,
-                 forbid_rmax, W):
+def _sigma_phase(z, t, sig0, sig1, t_limit, p, t_a, phi_a, lit, rtol, atol, out, out_t0, dt_out,
+                 n_out, out_k, ev, record_from, record_mask, n_ev, forbid_rmax, W):
     """Integrate a contact boundary layer with ``sigma = sqrt(r - y)`` as the variable.
 
     From ``sigma = sig0`` to ``sig1`` (up or down), ``z = (y, ydot, r, rdot)`` at time ``t``.
@@ -1474,17 +1577,17 @@ def _sigma_phase(z, t, sig0, sig1, t_limit, piece, rtol, atol, grid, n_out, out_
     switches, the phase would pass ``t_limit``, or (with ``forbid_rmax``) a maximum of r falls
     inside it: the caller then steps in time as usual.
 
-    ``piece`` (:data:`LightPiece`) is the light piece, ``grid`` (:data:`OutputGrid`, ``n_out``
-    rows filled, next sample ``out_k``) the output, ``rec`` (:data:`Records`, ``n_ev`` rows
-    filled) the events, ``W`` the integrator's scratch space (:func:`work_space`).
+    The light piece is ``p`` (the parameters), the anchor ``(t_a, phi_a)`` of phi's closed form
+    and the flag ``lit``; the output grid is ``out_t0 + k dt_out`` into ``out`` (``n_out`` rows
+    filled, next sample ``out_k``), the events go to ``ev`` (``n_ev`` rows filled; those before
+    ``record_from`` or not in ``record_mask`` not stored), as in :func:`event_integrate`; ``W``
+    is the integrator's scratch space (:func:`work_space`). A unit (:data:`_SIGMA_PHASE`).
     Returns ``(tau, n_out, n_ev, out_k, n_steps)``; on success ``z`` is advanced by ``tau``.
     """
-    p, t_a, phi_a, lit = piece.p, piece.t_a, piece.phi_a, piece.lit
-    out, out_t0, dt_out = grid.out, grid.out_t0, grid.dt_out
-    ev, record_from, record_mask = rec.ev, rec.record_from, rec.record_mask
     K = W[W_K:W_K + 16]
     F = W[W_F:W_F + 7]
     znew = W[W_ZNEW]
+    tmp = W[W_TMP]
     R_p = p[R_P_]
     I = p[I_]
     n_ev0 = n_ev
@@ -1509,7 +1612,7 @@ def _sigma_phase(z, t, sig0, sig1, t_limit, piece, rtol, atol, grid, n_out, out_
         if (x + hs - sig1) * direction >= 0.0:
             hs = sig1 - x
             last = True
-        err = _dop853_step_s(x, w, hs, p, t_a, phi_a, lit, t, K, znew, rtol, atol)
+        err = _dop853_step(x, w, hs, p, t_a, phi_a, lit, True, True, t, 5, K, tmp, znew, rtol, atol)
         n_steps += 1
         if not math.isfinite(err) or err > 1.0:
             fac = 0.2 if not math.isfinite(err) else max(0.2, 0.9 * err ** -0.125)
@@ -1524,7 +1627,7 @@ def _sigma_phase(z, t, sig0, sig1, t_limit, piece, rtol, atol, grid, n_out, out_
         if rmax and forbid_rmax:
             return _SIG_FAIL, n_out0, n_ev0, out_k0, n_steps
         if need_out or rmax:
-            _dop853_dense_s(x, w, hs, znew, p, t_a, phi_a, lit, t, K, F)
+            _dop853_dense(x, w, hs, znew, p, t_a, phi_a, lit, True, True, t, 5, K, tmp, F)
             while dt_out > 0.0 and out_t0 + out_k * dt_out <= t_step_end:
                 if n_out >= out.shape[0]:
                     return _SIG_FAIL, n_out0, n_ev0, out_k0, n_steps
@@ -1567,6 +1670,19 @@ def _sigma_phase(z, t, sig0, sig1, t_limit, piece, rtol, atol, grid, n_out, out_
     for i in range(4):
         z[i] = w[i]
     return w[4], n_out, n_ev, out_k, n_steps
+
+
+_F64 = types.float64
+_I64 = types.int64
+_A1 = types.Array(_F64, 1, "A")
+_A2 = types.Array(_F64, 2, "A")
+_C2 = types.Array(_F64, 2, "C")
+#: :func:`_sigma_phase` as a unit (:class:`_Unit`): compiled once, not again inside
+#: :func:`_event_core` at each of its two calls.
+_SIGMA_PHASE = _Unit(_sigma_phase, (
+    _A1, _F64, _F64, _F64, _F64, _A1, _F64, _F64, types.boolean, _F64, _F64, _A2, _F64, _F64,
+    _I64, _I64, _A2, _F64, _I64, _I64, types.boolean, _C2))
+_sigma_phase_call = _SIGMA_PHASE.call
 
 
 # Rows of the scratch space of the event integrator (one allocation per call instead of five):
@@ -1629,9 +1745,9 @@ def event_integrate(s, mode, t0, t_end, p, rtol, atol, h0, h_max, out_t0, dt_out
     on where they are split.
     """
     W = work_space()
-    return _event_core(s, mode, W[W_MEM], False, t0, t_end, p, h0, out_k,
-                       StepControl(rtol, atol, h_max, max_steps, stop_kind),
-                       OutputGrid(out, out_t0, dt_out), Records(ev, record_from, record_mask), W)
+    return _event_core_call(s, mode, W[W_MEM], False, t0, t_end, p, h0, out_k, rtol, atol, h_max,
+                            max_steps, stop_kind, out, out_t0, dt_out, ev, record_from,
+                            record_mask, W)
 
 
 @jit
@@ -1662,27 +1778,24 @@ def event_integrate_resumable(s, mode, mem, t0, t_end, p, rtol, atol, h0, h_max,
     output buffer's room limits the steps) and the step budget is not spent. The step floor
     that reports ``STEP_UNDERFLOW`` scales with the current ``t``, never with ``t_end``.
     """
-    return _event_core(s, mode, mem, True, t0, t_end, p, h0, out_k,
-                       StepControl(rtol, atol, h_max, max_steps, stop_kind),
-                       OutputGrid(out, out_t0, dt_out), Records(ev, record_from, record_mask),
-                       work_space())
+    return _event_core_call(s, mode, mem, True, t0, t_end, p, h0, out_k, rtol, atol, h_max,
+                            max_steps, stop_kind, out, out_t0, dt_out, ev, record_from,
+                            record_mask, work_space())
 
 
 @jit
-def _event_core(s, mode, mem, resumable, t0, t_end, p, h0, out_k, ctl, grid, rec, W):
-    """The integrator of :func:`event_integrate`; ``resumable`` selects the variant of
-    :func:`event_integrate_resumable` (``mem`` read and written) over the per-call one.
-    ``ctl`` (:data:`StepControl`), ``grid`` (:data:`OutputGrid`) and ``rec`` (:data:`Records`)
-    bundle the arguments of :func:`event_integrate` of those names.
-    ``W`` is the scratch space (:func:`work_space`; its contents are not read)."""
-    rtol, atol, h_max = ctl.rtol, ctl.atol, ctl.h_max
-    max_steps, stop_kind = ctl.max_steps, ctl.stop_kind
-    out, out_t0, dt_out = grid.out, grid.out_t0, grid.dt_out
-    ev, record_from, record_mask = rec.ev, rec.record_from, rec.record_mask
+def _event_core(s, mode, mem, resumable, t0, t_end, p, h0, out_k, rtol, atol, h_max, max_steps,
+                stop_kind, out, out_t0, dt_out, ev, record_from, record_mask, W):
+    """The integrator of :func:`event_integrate` (the arguments of those names);
+    ``resumable`` selects the variant of :func:`event_integrate_resumable` (``mem`` read and
+    written) over the per-call one. ``W`` is the scratch space (:func:`work_space`; its
+    contents are not read). Compiled once, on its own (:data:`_EVENT_CORE`), and called through
+    :func:`_event_core_call`: flat arguments, as the one signature of a unit is spelt."""
     K = W[W_K:W_K + 16]
     F = W[W_F:W_F + 7]
     z = W[W_Z]
     znew = W[W_ZNEW]
+    tmp = W[W_TMP]
     for i in range(4):
         z[i] = s[i]
     phi_a = s[4]
@@ -1752,7 +1865,8 @@ def _event_core(s, mode, mem, resumable, t0, t_end, p, h0, out_k, ctl, grid, rec
         if t + hs >= t_end and not resumable:
             hs = t_end - t
             last = True
-        err = _dop853_step_t(t, z, hs, p, t_a, phi_a, lit, contact, K, znew, rtol, atol)
+        err = _dop853_step(t, z, hs, p, t_a, phi_a, lit, contact, False, 0.0, 4, K, tmp, znew, rtol,
+                          atol)
         if not math.isfinite(err):
             err = 1e10
         if err > 1.0:
@@ -1761,7 +1875,7 @@ def _event_core(s, mode, mem, resumable, t0, t_end, p, h0, out_k, ctl, grid, rec
             if contact and not aimed and znew[0] > znew[2]:
                 # The step failed because it ran past take-off, where the force's second
                 # derivative is singular: aim the next try once at the take-off itself.
-                _dop853_dense_t(t, z, hs, znew, p, t_a, phi_a, lit, contact, K, F)
+                _dop853_dense(t, z, hs, znew, p, t_a, phi_a, lit, contact, False, 0.0, 4, K, tmp, F)
                 x_off = _first_exit(1, z, F, R_p, True)
                 if 0.0 < x_off < 0.99:
                     h = max(h, x_off * hs)
@@ -1787,7 +1901,7 @@ def _event_core(s, mode, mem, resumable, t0, t_end, p, h0, out_k, ctl, grid, rec
         which = -1
         dense = near_sw or near_ct or to_record or outs
         if dense:
-            _dop853_dense_t(t, z, hs, znew, p, t_a, phi_a, lit, contact, K, F)
+            _dop853_dense(t, z, hs, znew, p, t_a, phi_a, lit, contact, False, 0.0, 4, K, tmp, F)
             if near_sw:
                 x_sw = _first_exit(0, z, F, R_p, not lit)
                 if x_sw >= 0.0:
@@ -1852,9 +1966,10 @@ def _event_core(s, mode, mem, resumable, t0, t_end, p, h0, out_k, ctl, grid, rec
                 elif (z[3] - z[1] < -v_min and 0.0 < d < 0.5 * d_max
                       and n_ev + _EV_ROOM <= n_ev_max):
                     # cross the take-off boundary layer in sigma, down to sigma = 0 exactly
-                    tau, n_out, n_ev, out_k, n_sig = _sigma_phase(
-                        z, t, math.sqrt(d), 0.0, t_limit, LightPiece(p, t_a, phi_a, lit),
-                        sig_rtol, sig_atol, grid, n_out, out_k, rec, n_ev, stop_kind == R_MAX, W)
+                    tau, n_out, n_ev, out_k, n_sig = _sigma_phase_call(
+                        z, t, math.sqrt(d), 0.0, t_limit, p, t_a, phi_a, lit, sig_rtol, sig_atol,
+                        out, out_t0, dt_out, n_out, out_k, ev, record_from, record_mask, n_ev,
+                        stop_kind == R_MAX, W)
                     n_acc += n_sig
                     if tau > 0.0:
                         t = t + tau
@@ -1869,7 +1984,8 @@ def _event_core(s, mode, mem, resumable, t0, t_end, p, h0, out_k, ctl, grid, rec
             # redo the step to end exactly at the event
             he = x_ev * hs
             if he > 0.0:
-                _dop853_step_t(t, z, he, p, t_a, phi_a, lit, contact, K, znew, rtol, atol)
+                _dop853_step(t, z, he, p, t_a, phi_a, lit, contact, False, 0.0, 4, K, tmp, znew, rtol,
+                             atol)
                 for i in range(4):
                     z[i] = znew[i]
                 t = t + he
@@ -1901,9 +2017,10 @@ def _event_core(s, mode, mem, resumable, t0, t_end, p, h0, out_k, ctl, grid, rec
                 v = z[3] - z[1]
                 if v > v_min and n_ev + _EV_ROOM <= n_ev_max:
                     d_est = (15.0 * v * v / (16.0 * p[E_] * math.sqrt(z[2]))) ** 0.4
-                    tau, n_out, n_ev, out_k, n_sig = _sigma_phase(
-                        z, t, 0.0, math.sqrt(0.5 * d_est), t_limit, LightPiece(p, t_a, phi_a, lit),
-                        sig_rtol, sig_atol, grid, n_out, out_k, rec, n_ev, stop_kind == R_MAX, W)
+                    tau, n_out, n_ev, out_k, n_sig = _sigma_phase_call(
+                        z, t, 0.0, math.sqrt(0.5 * d_est), t_limit, p, t_a, phi_a, lit, sig_rtol,
+                        sig_atol, out, out_t0, dt_out, n_out, out_k, ev, record_from,
+                        record_mask, n_ev, stop_kind == R_MAX, W)
                     n_acc += n_sig
                     if tau > 0.0:
                         t = t + tau
@@ -1938,6 +2055,15 @@ def _event_core(s, mode, mem, resumable, t0, t_end, p, h0, out_k, ctl, grid, rec
         mem[MEM_T_FRESH] = t + 1e-6 if status == STOPPED else t_fresh
         mem[MEM_VALID] = 1.0
     return status, t, n_acc, n_rej, n_out, n_ev, h, out_k
+
+
+#: The event integrator as a unit (:class:`_Unit`): compiled once for every caller (the env's
+#: step, :func:`event_integrate`, :func:`event_integrate_resumable`), with arrays of any layout
+#: but the scratch space's (C-contiguous, as :func:`work_space` makes it: the stages' rows).
+_EVENT_CORE = _Unit(_event_core, (
+    _A1, types.Array(_I64, 1, "A"), _A1, types.boolean, _F64, _F64, _A1, _F64, _I64, _F64, _F64,
+    _F64, _I64, _I64, _A2, _F64, _F64, _A2, _F64, _I64, _C2))
+_event_core_call = _EVENT_CORE.call
 
 
 @jit
@@ -2235,11 +2361,10 @@ def _advance(k, b, c, t_end, stop_kind, episode, out, Wk):
     last_ok = math.nan
     kmax = icfg[I_PERIOD_MAX]
     status = OK
-    ctl = StepControl(cfg[C_RTOL], cfg[C_ATOL], cfg[C_HMAX], icfg[I_MAX_STEPS], stop_kind)
-    grid = OutputGrid(no_out, 0.0, 0.0)
     while True:
-        res = _event_core(s, mode, Wk[W_MEM], False, T[k], t_end, p, H[k], 0, ctl, grid,
-                          Records(ev, T[k], _RECORD), Wk)
+        res = _event_core_call(s, mode, Wk[W_MEM], False, T[k], t_end, p, H[k], 0, cfg[C_RTOL],
+                               cfg[C_ATOL], cfg[C_HMAX], icfg[I_MAX_STEPS], stop_kind, no_out,
+                               0.0, 0.0, ev, T[k], _RECORD, Wk)
         st = res[0]
         T[k] = res[1]
         n_ev = res[5]
