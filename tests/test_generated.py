@@ -28,11 +28,11 @@ def test_the_dop853_block_is_what_the_generator_writes():
 
 
 @pytest.mark.nojit
-def test_the_block_holds_the_unrolled_and_the_generic_kernels_and_nothing_else():
+def test_the_block_holds_the_four_unrolled_kernels_and_nothing_else():
     gen = _generator()
     _, block, _ = gen.split(gen.PHYSICS.read_text())
     defs = [line.split("(")[0][4:] for line in block.splitlines() if line.startswith("def ")]
-    assert defs == ["_dop853_step_t", "_dop853_dense_t", "_dop853_step_g", "_dop853_dense_g"]
+    assert defs == ["_dop853_step_t", "_dop853_dense_t", "_dop853_step_s", "_dop853_dense_s"]
 
 
 @pytest.mark.nojit

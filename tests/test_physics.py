@@ -322,9 +322,8 @@ def test_stop_at_each_beating_maximum_advances_one_cycle_per_call():
 @pytest.mark.parametrize("lit", [False, True])
 @pytest.mark.parametrize("mode", ["time", "time_contact", "sigma"])
 def test_unrolled_dop853_gives_the_bits_of_the_generic_loops(mode, lit):
-    """The hot path (``_dop853_step_t``/``_dop853_dense_t`` in time, written out from the
-    tableau, and ``_dop853_step_g``/``_dop853_dense_g``, its sums written out, in either mode)
-    reproduces the generic loops ``_dop853_step``/``_dop853_dense`` bit for bit."""
+    """The hot path (``_dop853_step_t/_s``, ``_dop853_dense_t/_s``, written out from the
+    tableau) reproduces the generic loops ``_dop853_step``/``_dop853_dense`` bit for bit."""
     rng = np.random.default_rng(0)
     p = L.BalloonParams(I=0.51).as_array()
     sig = mode == "sigma"
@@ -342,24 +341,22 @@ def test_unrolled_dop853_gives_the_bits_of_the_generic_loops(mode, lit):
         h = 10.0 ** rng.uniform(-6, -0.5)
         tol = 10.0 ** rng.uniform(-12, -6)
         out = []
-        for unrolled in (False, True, "g"):
+        for unrolled in (False, True):
             K = np.zeros((16, 5))
             zn = np.zeros(5)
             F = np.zeros((7, 5))
             ph._f4(x, z, p, t_a, phi_a, lit, contact, sig, t, K, 0)
-            tmp = np.zeros(5)
-            if unrolled == "g" or (unrolled and sig):
-                err = ph._dop853_step_g(x, z, h, p, t_a, phi_a, lit, contact, sig, t, n, K, tmp,
-                                        zn, tol, tol)
-                ph._dop853_dense_g(x, z, h, zn, p, t_a, phi_a, lit, contact, sig, t, n, K, tmp,
-                                   F)
+            if unrolled and sig:
+                err = ph._dop853_step_s(x, z, h, p, t_a, phi_a, lit, t, K, zn, tol, tol)
+                ph._dop853_dense_s(x, z, h, zn, p, t_a, phi_a, lit, t, K, F)
             elif unrolled:
                 err = ph._dop853_step_t(x, z, h, p, t_a, phi_a, lit, contact, K, zn, tol, tol)
                 ph._dop853_dense_t(x, z, h, zn, p, t_a, phi_a, lit, contact, K, F)
             else:
+                tmp = np.zeros(5)
                 err = ph._dop853_step(x, z, h, p, t_a, phi_a, lit, contact, sig, t, n, K, tmp,
                                       zn, tol, tol)
                 ph._dop853_dense(x, z, h, zn, p, t_a, phi_a, lit, contact, sig, t, n, K, tmp, F)
             out.append((np.float64(err).tobytes(), K[:, :n].tobytes(), zn[:n].tobytes(),
                         F[:, :n].tobytes()))
-        assert out[0] == out[1] == out[2]
+        assert out[0] == out[1]
