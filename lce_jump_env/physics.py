@@ -48,7 +48,7 @@ if "NUMBA_THREADING_LAYER" not in os.environ and nb.config.THREADING_LAYER == "d
 
 #: How long the first compile of the env's kernels takes, as the compile message says (measured
 #: with ``python -m lce_jump_env.cli.cold_start`` on a 2-core machine; see docs/env.md).
-COMPILE_TIME = "about 30 s on 2 cores"
+COMPILE_TIME = "20-35 s of CPU time on 2 cores"
 _MESSAGE = ("lce_jump_env: compiling the simulator's numba kernels into numba's cache, once "
             f"({COMPILE_TIME}; later runs load them; 'lce-jump warmup' compiles them ahead)")
 _WAIT_MESSAGE = ("lce_jump_env: waiting for another process that is compiling the simulator's "
