@@ -15,7 +15,7 @@ CONDITIONS = ("nominal", "noise_1e-4", "noise_1e-3", "no_phi", "mismatch", "mism
 #: the page's rows: (task, controller, metric)
 ROWS = [("period1_apex", "table"), ("period1_apex", "table_adaptive"),
         ("period1_apex", "best_constant"), ("period2_cycle", "table"),
-        ("period2_cycle", "best_constant"), ("height_apex", "fqi"), ("height_apex", "fqi_family"),
+        ("period2_cycle", "table_scan"), ("period2_cycle", "best_constant"), ("height_apex", "fqi"), ("height_apex", "fqi_family"),
         ("height_apex", "best_constant")]
 
 
@@ -51,12 +51,16 @@ def test_the_robustness_page_quotes_its_report():
         float(got[("height_apex", "best_constant", "mismatch_5")]["apex_mean"]) - 1
     assert re.search(rf"it is \+{100 * gain:.0f} %", page)
     adaptive = 100 * float(got[("period1_apex", "table_adaptive", "mismatch")]["success"])
-    assert f"It lands {adaptive:.0f} % of the +-2 % plants" in page
+    assert f"It lands {adaptive:.1f} % of the +-2 % plants" in page
     fam = float(got[("height_apex", "fqi_family", "mismatch_5")]["apex_mean"]) / \
         float(got[("height_apex", "best_constant", "mismatch_5")]["apex_mean"]) - 1
     assert f"jumps +{100 * fam:.0f} % above the constant" in page
     r = got[("period1_apex", "table_adaptive", "noise_1e-3")]
-    assert f"noise it lands {100 * float(r['success']):.1f} % and holds {100 * float(r['holds']):.0f} %" in page
+    assert f"noise it lands {100 * float(r['success']):.0f} % and holds {100 * float(r['holds']):.1f} %" in page
     m5 = 100 * float(got[("period1_apex", "table_adaptive", "mismatch_5")]["success"])
-    comb = 100 * float(got[("period1_apex", "table_adaptive", "combined")]["success"])
-    assert f"plants it lands {m5:.0f} %" in page and f"combined column {comb:.1f} %" in page
+    assert f"plants it lands {m5:.0f} %" in page
+    for cond, text in (("mismatch", "It lands {:.1f} % of the +-2 % plants"),
+                       ("mismatch_5", "{:.0f} % of the +-5 % plants"),
+                       ("combined", "{:.1f} % in the combined column")):
+        r = got[("period2_cycle", "table_scan", cond)]
+        assert text.format(100 * float(r["success"])) in page, cond
