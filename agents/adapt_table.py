@@ -283,26 +283,12 @@ def measure_identification(folder: str | Path, jitter: float, beats: int = 20,
     for the measurement only), and the nominal model's one-beat error the gate reads
     (``residual``, :meth:`~lce_jump_env.control.tableadapt.IdentTable.nominal_residual`), on
     ``n`` plants of ``param_jitter=jitter`` (seeds ``seed ..``)."""
-    import gymnasium as gym
-
     from lce_jump_env.control.identify import fixed_point, scaled_distance
     from lce_jump_env.control.policies import load_policy
-    from lce_jump_env.plant import plant_of
+    from lce_jump_env.control.tableadapt import chaos_record
 
     pol = load_policy(folder)
-    ctrl = pol.batch(n)
-    venv = gym.make_vec(pol.env_id, num_envs=n, vectorization_mode="vector_entry_point",
-                        **pol.env_kwargs, param_jitter=jitter, obs_noise=noise)
-    try:
-        obs, _ = venv.reset(seed=seed)
-        true = plant_of(venv, "measure_identification").PB.copy()
-        xs = [ctrl.section_state(obs)]
-        for _ in range(beats):
-            obs, *_ = venv.step(np.zeros((n, 1), np.float32))
-            xs.append(ctrl.section_state(obs))
-    finally:
-        venv.close()
-    H = np.stack(xs)
+    H, true = chaos_record(pol, n, seed, beats, param_jitter=jitter, obs_noise=noise)
     th = np.array([pol.ident.identify(H[:-1, g], H[1:, g], pol.settings["jitter"], noise)
                    for g in range(n)])
     config, tpl, x0 = _template()

@@ -15,6 +15,7 @@ from lce_jump_env.control.policies import MODELS, AdaptiveTablePolicy
 from lce_jump_env.control.tableadapt import (
     IdentTable,
     OrbitTable,
+    chaos_record,
     row_sensitivities,
 )
 from lce_jump_env.plant import plant_of
@@ -213,18 +214,7 @@ def test_the_build_refuses_bad_settings():
 def _beats(jitter, noise, seed, n, beats, policy):
     """The section states the policy sees over ``beats`` beats of the chaos (a = 0) of ``n``
     plants (seeds ``seed ..``), (beats + 1, n, 4)."""
-    venv = gym.make_vec(policy.env_id, num_envs=n, vectorization_mode="vector_entry_point",
-                        param_jitter=jitter, obs_noise=noise)
-    ctrl = policy.batch(n)
-    try:
-        obs, _ = venv.reset(seed=seed)
-        xs = [ctrl.section_state(obs)]
-        for _ in range(beats):
-            obs, *_ = venv.step(np.zeros((n, 1), np.float32))
-            xs.append(ctrl.section_state(obs))
-    finally:
-        venv.close()
-    return np.stack(xs)
+    return chaos_record(policy, n, seed, beats, param_jitter=jitter, obs_noise=noise)[0]
 
 
 def test_the_nominal_residual_tells_sensor_noise_from_a_plant_off_the_model(policy):

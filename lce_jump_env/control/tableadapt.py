@@ -49,7 +49,7 @@ from .lqr import dlqr
 from .section import DEVIATION_WEIGHTS
 
 __all__ = ["row_sensitivities", "IdentTable", "OrbitTable", "AdaptiveTableLookahead",
-           "table_jtheta", "SECTION_WEIGHTS",
+           "table_jtheta", "chaos_record", "SECTION_WEIGHTS",
            "FILTER_SD", "filter_model_var", "load_adaptive", "describe"]
 
 #: the deviation scales of the apex section (y, r, rdot, phi)
@@ -491,6 +491,32 @@ class AdaptiveTableLookahead(TableLookahead):
 #: the filter's model error per beat of the height and of phi (r and rdot are taken as sensed,
 #: as :data:`~.beattable._APEX_MODEL_VAR` does)
 FILTER_SD = (1e-3, 1e-4)
+
+
+def chaos_record(policy: Any, n: int, seed: int, beats: int, **env_options: Any
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """What the identification reads: the section states ``policy`` sees (its
+    :meth:`AdaptiveTableLookahead.section_state`) over ``beats`` beats of the chaos under the
+    nominal light (``a = 0``) of ``n`` envs of its problem with ``env_options`` (e.g.
+    ``param_jitter``, ``obs_noise``), seeds ``seed ..``: an array (beats + 1, n, 4); and the
+    plants' true parameters (n, 11), read for measurements only."""
+    import gymnasium as gym
+
+    from lce_jump_env.plant import plant_of
+
+    ctrl = policy.batch(n)
+    venv = gym.make_vec(policy.env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                        **{**policy.env_kwargs, **env_options})
+    try:
+        obs, _ = venv.reset(seed=seed)
+        true = plant_of(venv, "chaos_record").PB.copy()
+        xs = [ctrl.section_state(obs)]
+        for _ in range(beats):
+            obs, *_ = venv.step(np.zeros((n, 1), np.float32))
+            xs.append(ctrl.section_state(obs))
+    finally:
+        venv.close()
+    return np.stack(xs), true
 
 
 def filter_model_var(sd: Sequence[float]) -> np.ndarray:
